@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.20)
+
+# IBB_TARGET selects the board: host (simulation + tests), stm32f303 (bare metal), linux (libgpiod board).
+set(IBB_TARGET "host" CACHE STRING "Build target: host, stm32f303, linux")
+set_property(CACHE IBB_TARGET PROPERTY STRINGS host stm32f303 linux)
+
+if(IBB_TARGET STREQUAL "stm32f303")
+  project(ibb VERSION 0.1.0 LANGUAGES C ASM)
+else()
+  project(ibb VERSION 0.1.0 LANGUAGES C CXX)
+endif()
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+include(cmake/flags.cmake)
+
+set(IBB_FW_VERSION "${PROJECT_VERSION}")
+
+# Pieces shared by every target.
+add_subdirectory(hal)        # interface + common, and the board implementation for IBB_TARGET
+add_subdirectory(drivers)
+add_subdirectory(firmware)
+
+if(IBB_TARGET STREQUAL "host")
+  add_subdirectory(host_sim)
+  option(IBB_BUILD_TESTS "Build the GoogleTest suite" ON)
+  if(IBB_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+  endif()
+endif()

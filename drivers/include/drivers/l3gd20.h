@@ -1,0 +1,50 @@
+/*
+ * L3GD20 gyroscope on SPI (mode 3). Register facts: ../shared/reference/hardware.md.
+ */
+#ifndef IBB_DRIVERS_L3GD20_H
+#define IBB_DRIVERS_L3GD20_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "hal/hal.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum { L3GD20_FS_250DPS = 0, L3GD20_FS_500DPS, L3GD20_FS_2000DPS } l3gd20_fs_t;
+
+typedef struct l3gd20_config {
+    const hal_spi_t *bus;
+    l3gd20_fs_t fs;      /* default 500 dps */
+    uint16_t odr_hz;     /* 95, 190, 380 or 760: the chip has no 200 Hz */
+    bool use_fifo;
+} l3gd20_config_t;
+
+typedef struct l3gd20_sample {
+    int16_t gyro_raw[3];
+    int8_t temp_raw;     /* OUT_TEMP, -1 count per deg C, offset unreliable */
+    uint8_t flags;       /* L3GD20_F_* */
+} l3gd20_sample_t;
+
+#define L3GD20_F_NEW 0x01u  /* STATUS ZYXDA was set */
+#define L3GD20_F_CLIP 0x02u /* an axis sat at full scale */
+
+typedef struct l3gd20 {
+    const l3gd20_config_t *cfg;
+    float rads_per_count;
+    uint32_t errors;
+    bool ready;
+} l3gd20_t;
+
+int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read);
+int l3gd20_read(l3gd20_t *dev, l3gd20_sample_t *out);
+
+float l3gd20_rads_per_count(l3gd20_fs_t fs);
+int l3gd20_fs_from_dps(unsigned dps, l3gd20_fs_t *out);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,101 @@
+/*
+ * The firmware application: one call per 200 Hz epoch. It reads the sensors through the drivers,
+ * optionally streams the raw native log, applies calibration, runs navigation and collision
+ * detection, and hands its results to sinks. Every board (hal/stm32f303 main, hal/linux main,
+ * host_sim's ibb-sim, the QEMU build) drives it the same way:
+ *
+ *     ibb_app_config_default(&cfg);            // then adjust ranges, calibration, mounting
+ *     ibb_app_init(&app, &board, &cfg, &sinks); // probes and configures the chips
+ *     every 5 ms: ibb_app_epoch(&app);
+ *
+ * No heap: ibb_app_t holds all state, sized at compile time.
+ */
+#ifndef IBB_APP_H
+#define IBB_APP_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "drivers/l3gd20.h"
+#include "drivers/lsm303dlhc.h"
+#include "drivers/ublox.h"
+#include "hal/hal.h"
+#include "log/ibb_log.h"
+#include "nav/nav.h"
+#include "collision/deltav.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct ibb_app_config {
+    uint16_t epoch_hz;                 /* 200 */
+    lsm303_accel_fs_t accel_fs;
+    uint16_t accel_odr_hz;
+    bool accel_hr;
+    lsm303_mag_gain_t mag_gain;
+    uint16_t mag_odr_dhz;
+    l3gd20_fs_t gyro_fs;
+    uint16_t gyro_odr_hz;
+    float mount_c_vb[9];               /* IMU body -> vehicle, row-major */
+    uint32_t cal_id;
+    ibb_triad_cal_t cal_accel, cal_gyro, cal_mag;
+    bool stream_raw_log;               /* emit native-log frames through sinks.raw_log */
+    uint16_t nav_output_decim;         /* nav output every N epochs (20 -> 10 Hz at 200 Hz) */
+    deltav_config_t deltav;
+    char device_id[16];
+} ibb_app_config_t;
+
+/* What the application reports. Any function pointer may be NULL. */
+typedef struct ibb_app_sinks {
+    void (*raw_log)(void *ctx, const uint8_t *frame, size_t len);
+    void (*nav)(void *ctx, const nav_output_t *out);
+    void (*event)(void *ctx, const deltav_event_t *ev, const nav_output_t *nav_at_t0);
+    void (*diag)(void *ctx, int err, const char *what); /* driver / pipeline errors, one line */
+    void *ctx;
+} ibb_app_sinks_t;
+
+typedef struct ibb_app_stats {
+    uint32_t epochs;
+    uint32_t missed_epochs;    /* epoch clock jumped by more than 1.5 periods */
+    uint32_t accel_errors, gyro_errors, mag_errors, gnss_errors;
+    uint32_t accel_stale, gyro_stale; /* epochs whose data did not update */
+    uint32_t gnss_fixes;
+    uint32_t events;
+    uint32_t clipped_accel_samples;
+} ibb_app_stats_t;
+
+typedef struct ibb_app {
+    const hal_board_t *board;
+    ibb_app_config_t cfg;
+    ibb_app_sinks_t sinks;
+    lsm303dlhc_config_t lsm_cfg;
+    lsm303dlhc_t lsm;
+    l3gd20_config_t gyro_cfg;
+    l3gd20_t gyro;
+    ublox_t gnss;
+    nav_t nav;
+    deltav_t deltav;
+    nav_output_t last_nav;
+    ibb_app_stats_t stats;
+    uint64_t last_epoch_us;
+    uint32_t seq;
+    bool started;
+} ibb_app_t;
+
+void ibb_app_config_default(ibb_app_config_t *cfg);
+/* Fill a native-log header describing this configuration. */
+void ibb_app_log_header(const ibb_app_config_t *cfg, ibb_log_header_t *h);
+/* Apply a log header's ranges, mounting and calibration to a configuration (replay). */
+int ibb_app_config_from_header(ibb_app_config_t *cfg, const ibb_log_header_t *h);
+/* Probe and configure the chips. Returns 0, or the first driver error (the diag sink has the detail). */
+int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
+                 const ibb_app_sinks_t *sinks);
+/* One epoch. Never blocks beyond the drivers' bus timeouts. Returns 0 or a negative error for an
+ * epoch that had a sensor failure (the pipeline still ran on what it had). */
+int ibb_app_epoch(ibb_app_t *app);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,20 @@
+# The HAL interface (hal/include) and the common code every board links.
+add_library(ibb_hal_iface INTERFACE)
+target_include_directories(ibb_hal_iface INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
+add_library(ibb_hal_common STATIC err.c)
+target_link_libraries(ibb_hal_common PUBLIC ibb_hal_iface)
+
+# The board for this build. Each board folder owns its CMakeLists.txt.
+# The host build also compiles hal/linux's portable parts (termios, file I/O) so tests can run them
+# against a pseudo-terminal.
+if(IBB_TARGET STREQUAL "host")
+  add_subdirectory(host)
+  add_subdirectory(linux)
+elseif(IBB_TARGET STREQUAL "stm32f303")
+  add_subdirectory(stm32f303)
+elseif(IBB_TARGET STREQUAL "linux")
+  add_subdirectory(linux)
+else()
+  message(FATAL_ERROR "unknown IBB_TARGET '${IBB_TARGET}' (host, stm32f303, linux)")
+endif()
