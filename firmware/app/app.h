@@ -77,6 +77,7 @@ typedef struct ibb_app {
     nav_t nav;
     deltav_t deltav;
     nav_output_t last_nav;
+    nav_output_t nav_at_t0;    /* snapshot when the delta-V window armed */
     ibb_app_stats_t stats;
     uint64_t last_epoch_us;
     uint32_t seq;

@@ -1,8 +1,10 @@
 /*
  * Navigation output and the navigation filter's interface.
  *
- * PARTIAL (Foundation): nav.c is a GNSS-driven navigator with constant-velocity extrapolation
- * between fixes and during outages, with an honest, growing standard deviation. It is the seam the
+ * PARTIAL (Foundation): nav.c is a GNSS-driven navigator. Between fixes and through outages it
+ * dead-reckons in 2-D: heading from the z gyro, speed from the last GNSS speed plus the
+ * gravity-compensated longitudinal acceleration; its standard deviation grows with a simple
+ * error model (see nav.c). No attitude filter, no bias estimation: that is the EKF's job. It is the seam the
  * GPS/INS EKF (the navigation issue) replaces; the output struct and the state names are the contract.
  */
 #ifndef IBB_NAV_H
@@ -41,6 +43,13 @@ typedef struct nav_output {
 } nav_output_t;
 
 typedef struct nav {
+    /* gravity tracker: slow low-pass of specific force in the vehicle frame */
+    float g_lp[3];
+    bool g_init;
+    bool hold_gravity;         /* frozen while a collision pulse is being measured */
+    float lin_acc[3];          /* last specific force minus the gravity estimate, m/s^2 */
+    float speed_mps;           /* along-track speed used by dead reckoning */
+    float yaw_rate_rads;
     bool have_origin;
     double origin_lat_rad, origin_lon_rad; /* re-based origin: positions are float offsets */
     float origin_h_m;
@@ -61,6 +70,10 @@ void nav_predict(nav_t *n, uint64_t t_us, const float accel_mps2[3], const float
 /* A GNSS fix. Returns 0 if used, IBB_EINVAL if rejected (no fix / absurd values). */
 int nav_gnss_update(nav_t *n, const gnss_fix_t *fix);
 void nav_output(const nav_t *n, uint64_t t_us, nav_output_t *out);
+/* Gravity-compensated acceleration of the last epoch in the vehicle frame (m/s^2). */
+void nav_linear_accel(const nav_t *n, float out[3]);
+/* Freeze the gravity estimate (true) while a pulse is measured, so it is not absorbed. */
+void nav_hold_gravity(nav_t *n, bool hold);
 
 #ifdef __cplusplus
 }

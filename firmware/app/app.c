@@ -1,0 +1,352 @@
+/*
+ * The firmware main loop body (see app.h). The order inside an epoch:
+ *   1. epoch bookkeeping (missed epochs from the monotonic clock),
+ *   2. sensor reads through the drivers (raw counts),
+ *   3. GNSS bytes drained from the UART and parsed,
+ *   4. raw native-log frames (counts and UART bytes, before calibration),
+ *   5. counts -> SI -> calibration -> mounting rotation into the vehicle frame,
+ *   6. navigation predict / GNSS update,
+ *   7. delta-V collision trigger on the gravity-compensated acceleration (no de-noising delay
+ *      on this path: the trigger sees the calibrated samples of this epoch),
+ *   8. outputs.
+ */
+#include "app/app.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "calib/calib.h"
+#include "hal/err.h"
+
+#define APP_UART_CHUNK 256u
+#define APP_UART_MAX_PER_EPOCH 2048u
+
+static const float k_identity3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+
+void ibb_app_config_default(ibb_app_config_t *cfg)
+{
+    memset(cfg, 0, sizeof(*cfg));
+    cfg->epoch_hz = 200;
+    /* +-8 g: a low-speed crash pulse of a few km/h over ~100 ms reaches several g and clips +-2 g
+     * (algorithms.md section 4); 4 mg per 12-bit count is still fine for navigation. */
+    cfg->accel_fs = LSM303_ACCEL_FS_8G;
+    cfg->accel_odr_hz = 400;
+    cfg->accel_hr = true;
+    cfg->mag_gain = LSM303_MAG_GN_1_3;
+    cfg->mag_odr_dhz = 2200;
+    cfg->gyro_fs = L3GD20_FS_500DPS;
+    cfg->gyro_odr_hz = 380;
+    memcpy(cfg->mount_c_vb, k_identity3, sizeof(k_identity3));
+    cfg->cal_id = 0;
+    calib_identity(&cfg->cal_accel);
+    calib_identity(&cfg->cal_gyro);
+    calib_identity(&cfg->cal_mag);
+    cfg->stream_raw_log = false;
+    cfg->nav_output_decim = 20;
+    deltav_config_default(&cfg->deltav, 200.0f);
+}
+
+static unsigned accel_fs_g(lsm303_accel_fs_t fs)
+{
+    static const unsigned g[] = {2, 4, 8, 16};
+    return (unsigned)fs < 4u ? g[fs] : 0u;
+}
+
+static unsigned gyro_fs_dps(l3gd20_fs_t fs)
+{
+    static const unsigned d[] = {250, 500, 2000};
+    return (unsigned)fs < 3u ? d[fs] : 0u;
+}
+
+void ibb_app_log_header(const ibb_app_config_t *cfg, ibb_log_header_t *h)
+{
+    ibb_log_header_default(h);
+    memset(h->fw_version, 0, sizeof(h->fw_version));
+    const char *v = "ibb " IBB_FW_VERSION;
+    for (size_t i = 0; v[i] != '\0' && i < sizeof(h->fw_version) - 1u; i++) {
+        h->fw_version[i] = v[i];
+    }
+    memcpy(h->device_id, cfg->device_id, sizeof(h->device_id));
+    h->epoch_hz = cfg->epoch_hz;
+    h->accel_fs_g = (uint8_t)accel_fs_g(cfg->accel_fs);
+    h->accel_flags = cfg->accel_hr ? 1u : 0u;
+    h->accel_odr_hz = cfg->accel_odr_hz;
+    h->gyro_fs_dps = (uint16_t)gyro_fs_dps(cfg->gyro_fs);
+    h->gyro_odr_hz = cfg->gyro_odr_hz;
+    h->mag_gain_code = (uint8_t)cfg->mag_gain;
+    h->mag_odr_dhz = cfg->mag_odr_dhz;
+    h->flags = IBB_HDR_MAG_PRESENT | IBB_HDR_TEMP_PRESENT | IBB_HDR_GNSS_PRESENT;
+    memcpy(h->mount_c_vb, cfg->mount_c_vb, sizeof(h->mount_c_vb));
+    h->cal_id = cfg->cal_id;
+    h->cal_accel = cfg->cal_accel;
+    h->cal_gyro = cfg->cal_gyro;
+    h->cal_mag = cfg->cal_mag;
+}
+
+int ibb_app_config_from_header(ibb_app_config_t *cfg, const ibb_log_header_t *h)
+{
+    lsm303_accel_fs_t afs;
+    l3gd20_fs_t gfs;
+    if (h->epoch_hz == 0 || h->epoch_hz > 1000) {
+        return IBB_EINVAL;
+    }
+    if (lsm303dlhc_accel_fs_from_g(h->accel_fs_g, &afs) != IBB_OK) {
+        return IBB_EINVAL;
+    }
+    if (l3gd20_fs_from_dps(h->gyro_fs_dps, &gfs) != IBB_OK) {
+        return IBB_EINVAL;
+    }
+    if (h->mag_gain_code > 7) {
+        return IBB_EINVAL;
+    }
+    if (calib_check(&h->cal_accel) != IBB_OK || calib_check(&h->cal_gyro) != IBB_OK ||
+        calib_check(&h->cal_mag) != IBB_OK) {
+        return IBB_EINVAL;
+    }
+    cfg->epoch_hz = h->epoch_hz;
+    cfg->accel_fs = afs;
+    cfg->accel_hr = (h->accel_flags & 1u) != 0;
+    cfg->accel_odr_hz = h->accel_odr_hz;
+    cfg->gyro_fs = gfs;
+    cfg->gyro_odr_hz = h->gyro_odr_hz;
+    cfg->mag_gain = h->mag_gain_code != 0 ? (lsm303_mag_gain_t)h->mag_gain_code : LSM303_MAG_GN_1_3;
+    cfg->mag_odr_dhz = h->mag_odr_dhz;
+    memcpy(cfg->mount_c_vb, h->mount_c_vb, sizeof(cfg->mount_c_vb));
+    cfg->cal_id = h->cal_id;
+    cfg->cal_accel = h->cal_accel;
+    cfg->cal_gyro = h->cal_gyro;
+    cfg->cal_mag = h->cal_mag;
+    memcpy(cfg->device_id, h->device_id, sizeof(cfg->device_id));
+    cfg->deltav.epoch_hz = (float)h->epoch_hz;
+    return IBB_OK;
+}
+
+static void diag(const ibb_app_t *app, int err, const char *what)
+{
+    if (app->sinks.diag != NULL) {
+        app->sinks.diag(app->sinks.ctx, err, what);
+    }
+}
+
+static void emit_frame(const ibb_app_t *app, const uint8_t *frame, int len)
+{
+    if (len > 0 && app->sinks.raw_log != NULL) {
+        app->sinks.raw_log(app->sinks.ctx, frame, (size_t)len);
+    }
+}
+
+int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
+                 const ibb_app_sinks_t *sinks)
+{
+    memset(app, 0, sizeof(*app));
+    app->board = board;
+    app->cfg = *cfg;
+    if (sinks != NULL) {
+        app->sinks = *sinks;
+    }
+    if (cfg->epoch_hz == 0 || cfg->nav_output_decim == 0) {
+        return IBB_EINVAL;
+    }
+    app->lsm_cfg.bus = &board->i2c;
+    app->lsm_cfg.accel_fs = cfg->accel_fs;
+    app->lsm_cfg.accel_odr_hz = cfg->accel_odr_hz;
+    app->lsm_cfg.accel_hr = cfg->accel_hr;
+    app->lsm_cfg.mag_gain = cfg->mag_gain;
+    app->lsm_cfg.mag_odr_dhz = cfg->mag_odr_dhz;
+    app->lsm_cfg.temp_enable = true;
+    app->gyro_cfg.bus = &board->spi_gyro;
+    app->gyro_cfg.fs = cfg->gyro_fs;
+    app->gyro_cfg.odr_hz = cfg->gyro_odr_hz;
+    app->gyro_cfg.use_fifo = false;
+
+    int first_err = IBB_OK;
+    uint8_t ids[2] = {0, 0};
+    int rc = lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids);
+    if (rc != IBB_OK) {
+        diag(app, rc, rc == IBB_ENODEV ? "lsm303dlhc: identity mismatch (expected accel 0x33, mag 0x3C)"
+                                       : "lsm303dlhc: init failed");
+        first_err = rc;
+    }
+    uint8_t gid = 0;
+    rc = l3gd20_init(&app->gyro, &app->gyro_cfg, &gid);
+    if (rc != IBB_OK) {
+        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4)" : "l3gd20: init failed");
+        if (first_err == IBB_OK) {
+            first_err = rc;
+        }
+    }
+    ublox_init(&app->gnss, &board->gnss);
+    nav_init(&app->nav);
+    rc = deltav_init(&app->deltav, &cfg->deltav);
+    if (rc != IBB_OK) {
+        diag(app, rc, "deltav: bad configuration");
+        return rc;
+    }
+    return first_err;
+}
+
+static void rotate(const float c[9], const float in[3], float out[3])
+{
+    for (int r = 0; r < 3; r++) {
+        out[r] = c[3 * r] * in[0] + c[3 * r + 1] * in[1] + c[3 * r + 2] * in[2];
+    }
+}
+
+static void poll_gnss(ibb_app_t *app, uint64_t now_us)
+{
+    const hal_uart_t *u = &app->board->gnss;
+    if (u->read == NULL) {
+        return;
+    }
+    uint8_t buf[APP_UART_CHUNK];
+    size_t total = 0;
+    while (total < APP_UART_MAX_PER_EPOCH) {
+        int n = u->read(u->ctx, buf, sizeof(buf));
+        if (n < 0) {
+            app->stats.gnss_errors++;
+            diag(app, n, "gnss: uart read failed");
+            return;
+        }
+        if (n == 0) {
+            return;
+        }
+        total += (size_t)n;
+        if (app->cfg.stream_raw_log) {
+            uint8_t frame[APP_UART_CHUNK + 8u + IBB_LOG_FRAME_OVERHEAD];
+            emit_frame(app, frame, ibb_log_encode_uart(now_us, buf, (size_t)n, frame, sizeof(frame)));
+        }
+        gnss_fix_t fix;
+        if (ublox_feed(&app->gnss, buf, (size_t)n, now_us, &fix) == 1) {
+            if (nav_gnss_update(&app->nav, &fix) == IBB_OK) {
+                app->stats.gnss_fixes++;
+            }
+        }
+    }
+}
+
+int ibb_app_epoch(ibb_app_t *app)
+{
+    const hal_clock_t *clk = &app->board->clock;
+    const uint64_t now_us = clk->now_us(clk->ctx);
+    const uint64_t period_us = 1000000u / app->cfg.epoch_hz;
+    int ret = IBB_OK;
+
+    if (app->started && now_us > app->last_epoch_us + period_us + period_us / 2u) {
+        app->stats.missed_epochs += (uint32_t)((now_us - app->last_epoch_us) / period_us) - 1u;
+    }
+    app->started = true;
+    app->last_epoch_us = now_us;
+    app->stats.epochs++;
+
+    ibb_log_imu_t rec;
+    memset(&rec, 0, sizeof(rec));
+    rec.t_us = now_us;
+    rec.seq = app->seq++;
+
+    lsm303dlhc_sample_t ls;
+    memset(&ls, 0, sizeof(ls));
+    int rc = lsm303dlhc_read(&app->lsm, &ls);
+    if (rc != IBB_OK) {
+        app->stats.accel_errors++;
+        rec.flags |= IBB_IMU_ACCEL_ERR | IBB_IMU_MAG_ERR;
+        diag(app, rc, "lsm303dlhc: read failed");
+        ret = rc;
+    } else {
+        memcpy(rec.accel, ls.accel_raw, sizeof(rec.accel));
+        memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
+        rec.temp = ls.temp_raw;
+        rec.flags |= IBB_IMU_TEMP_VALID;
+        if (ls.flags & LSM303_F_ACCEL_NEW) {
+            rec.flags |= IBB_IMU_ACCEL_NEW;
+        } else {
+            app->stats.accel_stale++;
+        }
+        if (ls.flags & LSM303_F_MAG_NEW) {
+            rec.flags |= IBB_IMU_MAG_NEW;
+        }
+        if (ls.flags & LSM303_F_ACCEL_CLIP) {
+            rec.flags |= IBB_IMU_ACCEL_CLIP;
+            app->stats.clipped_accel_samples++;
+        }
+        if (ls.flags & LSM303_F_MAG_CLIP) {
+            rec.flags |= IBB_IMU_MAG_CLIP;
+        }
+    }
+
+    l3gd20_sample_t gs;
+    memset(&gs, 0, sizeof(gs));
+    rc = l3gd20_read(&app->gyro, &gs);
+    if (rc != IBB_OK) {
+        app->stats.gyro_errors++;
+        rec.flags |= IBB_IMU_GYRO_ERR;
+        diag(app, rc, "l3gd20: read failed");
+        if (ret == IBB_OK) {
+            ret = rc;
+        }
+    } else {
+        memcpy(rec.gyro, gs.gyro_raw, sizeof(rec.gyro));
+        if (gs.flags & L3GD20_F_NEW) {
+            rec.flags |= IBB_IMU_GYRO_NEW;
+        } else {
+            app->stats.gyro_stale++;
+        }
+        if (gs.flags & L3GD20_F_CLIP) {
+            rec.flags |= IBB_IMU_GYRO_CLIP;
+        }
+    }
+
+    if (app->cfg.stream_raw_log) {
+        uint8_t frame[IBB_LOG_IMU_LEN + IBB_LOG_FRAME_OVERHEAD];
+        emit_frame(app, frame, ibb_log_encode_imu(&rec, frame, sizeof(frame)));
+    }
+
+    poll_gnss(app, now_us);
+
+    /* counts -> SI -> calibration -> vehicle frame */
+    float a_b[3], w_b[3], a_cal[3], w_cal[3], a_v[3], w_v[3];
+    for (int i = 0; i < 3; i++) {
+        a_b[i] = (float)rec.accel[i] * app->lsm.accel_mps2_per_count;
+        w_b[i] = (float)rec.gyro[i] * app->gyro.rads_per_count;
+    }
+    calib_apply(&app->cfg.cal_accel, a_b, a_cal);
+    calib_apply(&app->cfg.cal_gyro, w_b, w_cal);
+    rotate(app->cfg.mount_c_vb, a_cal, a_v);
+    rotate(app->cfg.mount_c_vb, w_cal, w_v);
+
+    nav_predict(&app->nav, now_us, a_v, w_v);
+
+    float lin[3];
+    nav_linear_accel(&app->nav, lin);
+    bool trig = false;
+    deltav_event_t ev;
+    const deltav_phase_t before = app->deltav.phase;
+    const bool clipped = (rec.flags & IBB_IMU_ACCEL_CLIP) != 0;
+    const int done = deltav_update(&app->deltav, now_us, lin[0], lin[1], clipped, &trig, &ev);
+    if (before == DELTAV_IDLE && app->deltav.phase != DELTAV_IDLE) {
+        nav_output(&app->nav, now_us, &app->nav_at_t0); /* position at time zero */
+        nav_hold_gravity(&app->nav, true);
+    }
+    if (app->deltav.phase == DELTAV_IDLE) {
+        nav_hold_gravity(&app->nav, false);
+    }
+    if (trig) {
+        const hal_gpio_t *g = &app->board->gpio;
+        if (g->write != NULL) {
+            (void)g->write(g->ctx, HAL_LINE_LED_EVENT, 1);
+        }
+    }
+    if (done == 1) {
+        app->stats.events++;
+        if (app->sinks.event != NULL) {
+            app->sinks.event(app->sinks.ctx, &ev, &app->nav_at_t0);
+        }
+    }
+
+    if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
+        nav_output(&app->nav, now_us, &app->last_nav);
+        if (app->sinks.nav != NULL) {
+            app->sinks.nav(app->sinks.ctx, &app->last_nav);
+        }
+    }
+    return ret;
+}

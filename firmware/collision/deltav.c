@@ -1,0 +1,197 @@
+#include "collision/deltav.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "hal/err.h"
+
+#define MPS2_TO_KMH 3.6f
+
+void deltav_config_default(deltav_config_t *c, float epoch_hz)
+{
+    c->epoch_hz = epoch_hz;
+    c->trigger_kmh = 8.0f;
+    c->trigger_window_ms = 150.0f;
+    c->t0_kmh = 0.8f;
+    c->t0_window_ms = 20.0f;
+    c->end_kmh = 0.8f;
+    c->max_event_ms = 300.0f;
+    c->multi_event_s = 5.0f;
+}
+
+static uint16_t ms_to_epochs(float ms, float epoch_hz)
+{
+    float n = ms * 1e-3f * epoch_hz;
+    if (n < 1.0f) {
+        n = 1.0f;
+    }
+    return (uint16_t)(n + 0.5f);
+}
+
+int deltav_init(deltav_t *d, const deltav_config_t *c)
+{
+    if (!(c->epoch_hz > 0.0f) || !(c->trigger_kmh > 0.0f) || !(c->t0_kmh > 0.0f) || !(c->end_kmh > 0.0f)) {
+        return IBB_EINVAL;
+    }
+    memset(d, 0, sizeof(*d));
+    d->cfg = *c;
+    d->win_n = ms_to_epochs(c->trigger_window_ms, c->epoch_hz);
+    d->t0_n = ms_to_epochs(c->t0_window_ms, c->epoch_hz);
+    d->max_n = ms_to_epochs(c->max_event_ms, c->epoch_hz);
+    d->end_n = d->t0_n;
+    if (d->win_n > DELTAV_MAX_WINDOW || d->t0_n > d->win_n) {
+        return IBB_EINVAL;
+    }
+    d->phase = DELTAV_IDLE;
+    return IBB_OK;
+}
+
+/* Sum of the last n per-epoch delta-V entries of the ring. */
+static void ring_sum(const deltav_t *d, uint16_t n, float *lon, float *lat)
+{
+    float sl = 0.0f, st = 0.0f;
+    uint32_t have = d->filled < n ? d->filled : n;
+    for (uint32_t k = 0; k < have; k++) {
+        uint16_t i = (uint16_t)((d->head + DELTAV_MAX_WINDOW - 1u - k) % DELTAV_MAX_WINDOW);
+        sl += d->ring_lon[i];
+        st += d->ring_lat[i];
+    }
+    *lon = sl;
+    *lat = st;
+}
+
+static float epoch_ms(const deltav_t *d)
+{
+    return 1000.0f / d->cfg.epoch_hz;
+}
+
+static void record_pulse(deltav_t *d)
+{
+    /* since_t0 counts epochs after t0; the pulse is sampled every 10 ms. */
+    float t_ms = (float)d->since_t0 * epoch_ms(d);
+    float k = t_ms / 10.0f;
+    uint32_t ki = (uint32_t)(k + 0.5f);
+    if (fabsf(k - (float)ki) < 0.26f && ki < DELTAV_PULSE_LEN) {
+        d->cur.pulse_lon_kmh[ki] = d->cum_lon;
+        d->cur.pulse_lat_kmh[ki] = d->cum_lat;
+    }
+}
+
+static void start_event(deltav_t *d, uint64_t t_us, float lon, float lat)
+{
+    memset(&d->cur, 0, sizeof(d->cur));
+    uint64_t back_us = (uint64_t)((float)(d->t0_n - 1u) * epoch_ms(d) * 1000.0f);
+    d->cur.t0_us = t_us > back_us ? t_us - back_us : 0;
+    d->cum_lon = lon;
+    d->cum_lat = lat;
+    d->since_t0 = (uint32_t)(d->t0_n - 1u);
+    d->phase = DELTAV_ARMED;
+    for (uint32_t i = 0; i < DELTAV_PULSE_LEN; i++) {
+        d->cur.pulse_lon_kmh[i] = NAN;
+        d->cur.pulse_lat_kmh[i] = NAN;
+    }
+    d->cur.pulse_lon_kmh[0] = 0.0f;
+    d->cur.pulse_lat_kmh[0] = 0.0f;
+}
+
+static void finish_event(deltav_t *d, deltav_event_t *out)
+{
+    /* Hold the last cumulative value in pulse slots the event did not reach. */
+    float last_lon = 0.0f, last_lat = 0.0f;
+    for (uint32_t i = 0; i < DELTAV_PULSE_LEN; i++) {
+        if (isnan(d->cur.pulse_lon_kmh[i])) {
+            d->cur.pulse_lon_kmh[i] = last_lon;
+            d->cur.pulse_lat_kmh[i] = last_lat;
+        }
+        last_lon = d->cur.pulse_lon_kmh[i];
+        last_lat = d->cur.pulse_lat_kmh[i];
+    }
+    d->events++;
+    d->cur.event_no = d->events;
+    if (d->have_prev) {
+        float gap_s = (float)(d->cur.t0_us - d->last_t0_us) * 1e-6f;
+        d->cur.since_prev_s = gap_s;
+        if (gap_s > d->cfg.multi_event_s) {
+            d->crashes++;
+        }
+    } else {
+        d->cur.since_prev_s = -1.0f;
+        d->crashes++;
+    }
+    d->cur.crash_no = d->crashes;
+    d->cur.dv_lon_kmh = d->cum_lon;
+    d->cur.dv_lat_kmh = d->cum_lat;
+    d->last_t0_us = d->cur.t0_us;
+    d->have_prev = true;
+    *out = d->cur;
+    d->phase = DELTAV_IDLE;
+    d->filled = 0; /* the pulse is spent: do not re-arm on its own samples */
+}
+
+int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2, bool clipped,
+                  bool *triggered_now, deltav_event_t *out)
+{
+    const float dt_s = 1.0f / d->cfg.epoch_hz;
+    const float dv_lon = a_lon_mps2 * dt_s * MPS2_TO_KMH;
+    const float dv_lat = a_lat_mps2 * dt_s * MPS2_TO_KMH;
+    *triggered_now = false;
+
+    d->ring_lon[d->head] = isfinite(dv_lon) ? dv_lon : 0.0f;
+    d->ring_lat[d->head] = isfinite(dv_lat) ? dv_lat : 0.0f;
+    d->head = (uint16_t)((d->head + 1u) % DELTAV_MAX_WINDOW);
+    d->filled++;
+
+    float w_lon, w_lat;
+    ring_sum(d, d->t0_n, &w_lon, &w_lat);
+    const float w_res = sqrtf(w_lon * w_lon + w_lat * w_lat);
+
+    if (d->phase == DELTAV_IDLE) {
+        if (d->filled >= d->t0_n && w_res > d->cfg.t0_kmh) {
+            start_event(d, t_us, w_lon, w_lat);
+            if (clipped) {
+                d->cur.clipped_samples++;
+            }
+        }
+        return 0;
+    }
+
+    d->since_t0++;
+    d->cum_lon += d->ring_lon[(d->head + DELTAV_MAX_WINDOW - 1u) % DELTAV_MAX_WINDOW];
+    d->cum_lat += d->ring_lat[(d->head + DELTAV_MAX_WINDOW - 1u) % DELTAV_MAX_WINDOW];
+    if (clipped) {
+        d->cur.clipped_samples++;
+    }
+    record_pulse(d);
+    const float res = sqrtf(d->cum_lon * d->cum_lon + d->cum_lat * d->cum_lat);
+    if (res > d->cur.max_dv_kmh && d->since_t0 <= d->max_n) {
+        d->cur.max_dv_kmh = res;
+        d->cur.max_dv_ms = (float)d->since_t0 * epoch_ms(d);
+    }
+    const bool quiet = w_res <= d->cfg.end_kmh;
+
+    if (d->phase == DELTAV_ARMED) {
+        if (d->since_t0 < d->win_n &&
+            (fabsf(d->cum_lon) >= d->cfg.trigger_kmh || fabsf(d->cum_lat) >= d->cfg.trigger_kmh)) {
+            d->phase = DELTAV_TRIGGERED;
+            d->cur.trigger_us = t_us;
+            *triggered_now = true;
+        } else if (d->since_t0 >= d->win_n || (quiet && d->since_t0 >= 2u * d->t0_n)) {
+            d->phase = DELTAV_IDLE; /* below the trigger: not an event */
+        }
+        return 0;
+    }
+
+    /* TRIGGERED: wait for the end of the event and for the recording span. */
+    if (quiet && d->cur.end_us == 0 && d->since_t0 >= 2u * d->t0_n) {
+        d->cur.end_us = t_us;
+    }
+    const uint32_t hard_cap = 2u * (uint32_t)d->cfg.epoch_hz; /* 2 s */
+    if ((d->cur.end_us != 0 && d->since_t0 >= d->max_n) || d->since_t0 >= hard_cap) {
+        if (d->cur.end_us == 0) {
+            d->cur.end_us = t_us;
+        }
+        finish_event(d, out);
+        return 1;
+    }
+    return 0;
+}
