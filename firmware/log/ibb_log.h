@@ -96,6 +96,7 @@ int ibb_log_frame(uint8_t type, const uint8_t *payload, size_t len, uint8_t *out
 int ibb_log_encode_header(const ibb_log_header_t *h, uint8_t *out, size_t cap);
 int ibb_log_encode_imu(const ibb_log_imu_t *r, uint8_t *out, size_t cap);
 int ibb_log_encode_uart(uint64_t t_us, const uint8_t *bytes, size_t n, uint8_t *out, size_t cap);
+int ibb_log_encode_note(const char *text, size_t n, uint8_t *out, size_t cap);
 
 /* Payload decoders: 0 or IBB_EBADMSG when the payload has the wrong size. */
 int ibb_log_decode_header(const uint8_t *payload, size_t len, ibb_log_header_t *h);
@@ -125,13 +126,19 @@ typedef struct ibb_log_reader {
     ibb_log_stats_t stats;
     ibb_log_record_cb cb;
     void *user;
+    bool in_bad;               /* inside a bad run (one bad_records count per run) */
 } ibb_log_reader_t;
 
 /* start_offset: the file offset of the first byte that will be fed (IBB_LOG_FILE_HDR_LEN
  * after the prologue was checked). */
 void ibb_log_reader_init(ibb_log_reader_t *r, uint64_t start_offset, ibb_log_record_cb cb, void *user);
+/* Good frames of the four known types are passed to cb (payload valid during the call only);
+ * good frames of other types are only counted (unknown_records). A bad run (bytes that form no
+ * good frame, however many) counts once in bad_records and all its bytes in skipped_bytes. */
 void ibb_log_reader_feed(ibb_log_reader_t *r, const uint8_t *data, size_t len);
-/* End of input: whatever is left is a truncated frame (counted). */
+/* End of input. Left-over bytes that start a plausible frame are searched for a later complete
+ * good frame (then they were a bad run); otherwise they are a truncated frame: truncated is set
+ * and the bytes are skipped_bytes, not a bad record and not first_error_offset. */
 void ibb_log_reader_finish(ibb_log_reader_t *r);
 
 #ifdef __cplusplus
