@@ -1,0 +1,487 @@
+/*
+ * Replay: the log's records drive the host board's virtual clock, register models and UART, and the
+ * unchanged firmware application runs one epoch per IMU record (docs/log-format.md, "Replay semantics").
+ */
+#include "replay.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "app/app.h"
+#include "hal_host/host_board.h"
+#include "log/ibb_log.h"
+#include "writers.h"
+
+#define MAX_EVENTS 4096u
+
+typedef struct track_pt { double lat, lon; float h; } track_pt_t;
+
+typedef struct sim {
+    const replay_options_t *opt;
+    host_board_t *hb;
+    ibb_app_t *app;
+    ibb_app_config_t cfg;
+    ibb_log_header_t hdr;
+    bool have_header;
+    bool fatal;
+    char fatal_msg[512];
+    float accel_scale, gyro_scale, mag_scale[3];
+    out_file_t track;
+    /* results */
+    deltav_event_t *events;
+    nav_output_t *events_nav;
+    uint32_t n_events, dropped_events;
+    track_pt_t *pts;
+    size_t n_pts, cap_pts;
+    double state_s[4];
+    double out_period_s;
+    uint64_t cur_us;
+    bool have_time;
+    uint32_t rec_imu, rec_uart, rec_note, rec_header, time_reversals;
+    uint32_t flags_new_seen;
+    uint32_t diag_lines;
+    uint64_t first_t_us, last_t_us;
+    uint64_t file_size;
+    uint64_t fed;
+    double next_progress;
+} sim_t;
+
+static void on_nav(void *ctx, const nav_output_t *n)
+{
+    sim_t *s = ctx;
+    write_track_row(s->track.f, n);
+    if ((unsigned)n->state < 4u) {
+        s->state_s[n->state] += s->out_period_s;
+    }
+    if (n->state != NAV_STATE_NONE) {
+        if (s->n_pts == s->cap_pts) {
+            size_t nc = s->cap_pts ? s->cap_pts * 2 : 4096;
+            track_pt_t *p = realloc(s->pts, nc * sizeof(*p));
+            if (p == NULL) {
+                return; /* geojson gets a shorter line; track.csv is complete */
+            }
+            s->pts = p;
+            s->cap_pts = nc;
+        }
+        s->pts[s->n_pts].lat = n->lat_deg;
+        s->pts[s->n_pts].lon = n->lon_deg;
+        s->pts[s->n_pts].h = n->h_m;
+        s->n_pts++;
+    }
+}
+
+static void on_event(void *ctx, const deltav_event_t *ev, const nav_output_t *at_t0)
+{
+    sim_t *s = ctx;
+    if (s->n_events >= MAX_EVENTS) {
+        s->dropped_events++;
+        return;
+    }
+    s->events[s->n_events] = *ev;
+    s->events_nav[s->n_events] = *at_t0;
+    s->n_events++;
+}
+
+static void on_diag(void *ctx, int err, const char *what)
+{
+    sim_t *s = ctx;
+    /* Driver errors are counted in the app's stats; print only the first few. */
+    if (s->diag_lines < 10) {
+        fprintf(stderr, "ibb-sim: firmware: %s (%s)\n", what, ibb_strerror(err));
+    } else if (s->diag_lines == 10) {
+        fprintf(stderr, "ibb-sim: firmware: further diagnostics suppressed (counted in summary.json)\n");
+    }
+    s->diag_lines++;
+}
+
+static void set_fatal(sim_t *s, uint64_t off, const char *msg)
+{
+    if (!s->fatal) {
+        s->fatal = true;
+        snprintf(s->fatal_msg, sizeof(s->fatal_msg), "ibb-sim: %s: offset %llu: %s", s->opt->log_path,
+                 (unsigned long long)off, msg);
+    }
+}
+
+static void handle_header(sim_t *s, const uint8_t *p, size_t len, uint64_t off)
+{
+    if (s->have_header) {
+        return; /* a second header is ignored (counted as a header record) */
+    }
+    if (ibb_log_decode_header(p, len, &s->hdr) != IBB_OK) {
+        set_fatal(s, off, "header record too short");
+        return;
+    }
+    ibb_app_config_default(&s->cfg);
+    if (ibb_app_config_from_header(&s->cfg, &s->hdr) != IBB_OK) {
+        set_fatal(s, off, "header has unsupported ranges or an invalid calibration");
+        return;
+    }
+    lsm303_accel_fs_t afs = s->cfg.accel_fs;
+    s->accel_scale = lsm303dlhc_accel_mps2_per_count(afs);
+    s->gyro_scale = l3gd20_rads_per_count(s->cfg.gyro_fs);
+    lsm303dlhc_mag_ut_per_count(s->cfg.mag_gain, s->mag_scale);
+    s->cfg.nav_output_decim = (uint16_t)fmax(1.0, floor((double)s->cfg.epoch_hz / s->opt->track_hz + 0.5));
+    s->out_period_s = (double)s->cfg.nav_output_decim / (double)s->cfg.epoch_hz;
+    host_board_init(s->hb);
+    ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = s};
+    int rc = ibb_app_init(s->app, &s->hb->hal, &s->cfg, &sinks);
+    if (rc != IBB_OK) {
+        fprintf(stderr, "ibb-sim: %s: firmware init reported %s; replaying with what works\n", s->opt->log_path,
+                ibb_strerror(rc));
+    }
+    s->have_header = true;
+}
+
+static void handle_imu(sim_t *s, const uint8_t *p, size_t len, uint64_t off)
+{
+    ibb_log_imu_t r;
+    if (ibb_log_decode_imu(p, len, &r) != IBB_OK) {
+        set_fatal(s, off, "IMU record of the wrong size");
+        return;
+    }
+    s->rec_imu++;
+    if (!s->have_time) {
+        s->first_t_us = r.t_us;
+        s->have_time = true;
+    } else if (r.t_us < s->cur_us) {
+        s->time_reversals++;
+        r.t_us = s->cur_us;
+    }
+    s->cur_us = r.t_us;
+    s->last_t_us = r.t_us;
+    host_clock_set_us(s->hb, r.t_us);
+    const uint16_t any_new = IBB_IMU_ACCEL_NEW | IBB_IMU_GYRO_NEW | IBB_IMU_MAG_NEW;
+    if (r.flags & any_new) {
+        s->flags_new_seen++;
+    }
+    /* A log without any data-ready flags (old tools) is treated as "every sample new". */
+    const bool legacy = s->flags_new_seen == 0 && s->rec_imu > 200;
+    if (((r.flags & IBB_IMU_ACCEL_NEW) || legacy) && !(r.flags & IBB_IMU_ACCEL_ERR)) {
+        float a[3] = {(float)r.accel[0] * s->accel_scale, (float)r.accel[1] * s->accel_scale,
+                      (float)r.accel[2] * s->accel_scale};
+        host_lsm303_set_accel(s->hb, a);
+    }
+    if (((r.flags & IBB_IMU_GYRO_NEW) || legacy) && !(r.flags & IBB_IMU_GYRO_ERR)) {
+        float w[3] = {(float)r.gyro[0] * s->gyro_scale, (float)r.gyro[1] * s->gyro_scale,
+                      (float)r.gyro[2] * s->gyro_scale};
+        host_l3gd20_set_rate(s->hb, w);
+    }
+    if (((r.flags & IBB_IMU_MAG_NEW) || legacy) && !(r.flags & IBB_IMU_MAG_ERR)) {
+        float m[3] = {(float)r.mag[0] * s->mag_scale[0], (float)r.mag[1] * s->mag_scale[1],
+                      (float)r.mag[2] * s->mag_scale[2]};
+        host_lsm303_set_mag(s->hb, m);
+    }
+    if (r.flags & IBB_IMU_TEMP_VALID) {
+        host_lsm303_set_temp(s->hb, (float)r.temp / 8.0f);
+    }
+    (void)ibb_app_epoch(s->app);
+}
+
+static void on_record(void *user, uint8_t type, const uint8_t *p, size_t len, uint64_t off)
+{
+    sim_t *s = user;
+    if (s->fatal) {
+        return;
+    }
+    if (!s->have_header && type != IBB_REC_HEADER) {
+        set_fatal(s, off, "first record is not a HEADER");
+        return;
+    }
+    switch (type) {
+    case IBB_REC_HEADER:
+        s->rec_header++;
+        handle_header(s, p, len, off);
+        break;
+    case IBB_REC_IMU:
+        handle_imu(s, p, len, off);
+        break;
+    case IBB_REC_UART:
+        if (len < 8) {
+            set_fatal(s, off, "UART record too short");
+            return;
+        }
+        s->rec_uart++;
+        host_uart_push(s->hb, p + 8, len - 8);
+        break;
+    case IBB_REC_NOTE:
+        s->rec_note++;
+        break;
+    default:
+        break;
+    }
+}
+
+static int write_events(sim_t *s)
+{
+    out_file_t o;
+    if (out_open(&o, s->opt->out_dir, "events.json") != 0) {
+        return -1;
+    }
+    fputs("[", o.f);
+    for (uint32_t i = 0; i < s->n_events; i++) {
+        fputs(i ? ",\n" : "\n", o.f);
+        write_event_json(o.f, &s->events[i], &s->events_nav[i], "delta_v", "  ");
+    }
+    fputs(s->n_events ? "\n]\n" : "]\n", o.f);
+    return out_commit(&o);
+}
+
+static int write_geojson(sim_t *s)
+{
+    out_file_t o;
+    if (out_open(&o, s->opt->out_dir, "track.geojson") != 0) {
+        return -1;
+    }
+    FILE *f = o.f;
+    fputs("{\"type\": \"FeatureCollection\", \"features\": [\n", f);
+    fputs("{\"type\": \"Feature\", \"properties\": {\"name\": \"track\"}, \"geometry\": {\"type\": \"LineString\", "
+          "\"coordinates\": [",
+          f);
+    for (size_t i = 0; i < s->n_pts; i++) {
+        fprintf(f, "%s[%.9f, %.9f, %.2f]", i ? ", " : "", s->pts[i].lon, s->pts[i].lat, (double)s->pts[i].h);
+    }
+    fputs("]}}", f);
+    for (uint32_t i = 0; i < s->n_events; i++) {
+        const nav_output_t *n = &s->events_nav[i];
+        if (n->state == NAV_STATE_NONE) {
+            continue;
+        }
+        fprintf(f, ",\n{\"type\": \"Feature\", \"geometry\": {\"type\": \"Point\", \"coordinates\": [%.9f, %.9f, "
+                   "%.2f]}, \"properties\":\n",
+                n->lon_deg, n->lat_deg, (double)n->h_m);
+        write_event_json(f, &s->events[i], n, "delta_v", "");
+        fputs("}", f);
+    }
+    fputs("\n]}\n", f);
+    return out_commit(&o);
+}
+
+static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
+{
+    out_file_t o;
+    if (out_open(&o, s->opt->out_dir, "summary.json") != 0) {
+        return -1;
+    }
+    FILE *f = o.f;
+    const ibb_app_stats_t *a = &s->app->stats;
+    double dur = s->have_time ? (double)(s->last_t_us - s->first_t_us) * 1e-6 + 1.0 / s->cfg.epoch_hz : 0.0;
+    char fw[17];
+    memcpy(fw, s->hdr.fw_version, 16);
+    fw[16] = '\0';
+    fputs("{\n  \"log\": ", f);
+    json_string(f, s->opt->log_path);
+    fprintf(f, ",\n  \"format_version\": %u,\n  \"fw_version\": ", IBB_LOG_VERSION);
+    json_string(f, fw);
+    fputs(",\n  \"replay_fw_version\": ", f);
+    json_string(f, "ibb " IBB_FW_VERSION);
+    fprintf(f, ",\n  \"epochs\": %u,\n  \"duration_s\": %.3f,\n", (unsigned)a->epochs, dur);
+    fprintf(f, "  \"records\": {\"header\": %u, \"imu\": %u, \"uart\": %u, \"note\": %u},\n", (unsigned)s->rec_header,
+            (unsigned)s->rec_imu, (unsigned)s->rec_uart, (unsigned)s->rec_note);
+    fprintf(f, "  \"bad_records\": %u,\n  \"skipped_bytes\": %llu,\n  \"unknown_records\": %u,\n",
+            (unsigned)st->bad_records, (unsigned long long)st->skipped_bytes, (unsigned)st->unknown_records);
+    fprintf(f, "  \"truncated\": %s,\n  \"first_error_offset\": ", st->truncated ? "true" : "false");
+    if (st->first_error_offset < 0) {
+        fputs("null", f);
+    } else {
+        fprintf(f, "%lld", (long long)st->first_error_offset);
+    }
+    fprintf(f, ",\n  \"time_reversals\": %u,\n  \"missed_epochs\": %u,\n", (unsigned)s->time_reversals,
+            (unsigned)a->missed_epochs);
+    fprintf(f, "  \"gnss\": {\"fixes\": %u, \"sentences\": %u, \"rejected\": %u},\n", (unsigned)a->gnss_fixes,
+            (unsigned)s->app->gnss.sentences, (unsigned)s->app->gnss.rejected);
+    fprintf(f, "  \"sensor_errors\": {\"accel\": %u, \"gyro\": %u, \"mag\": %u},\n", (unsigned)a->accel_errors,
+            (unsigned)a->gyro_errors, (unsigned)a->mag_errors);
+    fprintf(f, "  \"stale_samples\": {\"accel\": %u, \"gyro\": %u},\n", (unsigned)a->accel_stale,
+            (unsigned)a->gyro_stale);
+    fprintf(f, "  \"clipped_accel_samples\": %u,\n  \"events\": %u,\n  \"dropped_events\": %u,\n",
+            (unsigned)a->clipped_accel_samples, (unsigned)s->n_events, (unsigned)s->dropped_events);
+    fprintf(f, "  \"nav_state_epochs\": {\"NONE\": %.1f, \"GNSS\": %.1f, \"DR\": %.1f, \"DEGRADED\": %.1f},\n",
+            s->state_s[0], s->state_s[1], s->state_s[2], s->state_s[3]);
+    fprintf(f, "  \"wall_s\": %.3f,\n  \"realtime_factor\": ", wall_s);
+    json_num(f, wall_s > 0 ? dur / wall_s : NAN, 1);
+    fputs("\n}\n", f);
+    return out_commit(&o);
+}
+
+static double mono_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static int ensure_dir(const char *dir)
+{
+    struct stat st;
+    if (stat(dir, &st) == 0) {
+        if (!S_ISDIR(st.st_mode)) {
+            fprintf(stderr, "ibb-sim: %s: exists and is not a directory\n", dir);
+            return -1;
+        }
+        return 0;
+    }
+    if (mkdir(dir, 0777) != 0) {
+        fprintf(stderr, "ibb-sim: %s: cannot create directory: %s\n", dir, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int replay_run(const replay_options_t *opt)
+{
+    FILE *in = fopen(opt->log_path, "rb");
+    if (in == NULL) {
+        fprintf(stderr, "ibb-sim: %s: cannot open: %s\n", opt->log_path, strerror(errno));
+        return 2;
+    }
+    struct stat st;
+    uint64_t size = 0;
+    if (fstat(fileno(in), &st) == 0) {
+        if (S_ISDIR(st.st_mode)) {
+            fprintf(stderr, "ibb-sim: %s: is a directory\n", opt->log_path);
+            fclose(in);
+            return 2;
+        }
+        size = (uint64_t)st.st_size;
+    }
+    uint8_t pro[IBB_LOG_FILE_HDR_LEN];
+    size_t got = fread(pro, 1, sizeof(pro), in);
+    if (got < IBB_LOG_MAGIC_LEN) {
+        fprintf(stderr, "ibb-sim: %s: offset 0: %s\n", opt->log_path,
+                got == 0 ? "empty file" : "too short for a native log");
+        fclose(in);
+        return 2;
+    }
+    uint16_t version = 0;
+    int rc = ibb_log_check_prologue(pro, got, &version);
+    if (rc == IBB_EBADMSG) {
+        fprintf(stderr, "ibb-sim: %s: offset 0: bad magic (not a native .ibb log)\n", opt->log_path);
+        fclose(in);
+        return 2;
+    }
+    if (rc != IBB_OK) {
+        if (got < IBB_LOG_FILE_HDR_LEN) {
+            fprintf(stderr, "ibb-sim: %s: offset %zu: truncated file prologue\n", opt->log_path, got);
+        } else {
+            fprintf(stderr, "ibb-sim: %s: offset 8: unsupported version %u (this build reads %u)\n", opt->log_path,
+                    (unsigned)version, IBB_LOG_VERSION);
+        }
+        fclose(in);
+        return 2;
+    }
+    if (ensure_dir(opt->out_dir) != 0) {
+        fclose(in);
+        return 2;
+    }
+
+    static host_board_t hb;
+    static ibb_app_t app;
+    static ibb_log_reader_t reader;
+    sim_t *s = calloc(1, sizeof(*s));
+    if (s == NULL) {
+        fclose(in);
+        return 2;
+    }
+    s->opt = opt;
+    s->hb = &hb;
+    s->app = &app;
+    s->file_size = size;
+    s->events = calloc(MAX_EVENTS, sizeof(*s->events));
+    s->events_nav = calloc(MAX_EVENTS, sizeof(*s->events_nav));
+    if (s->events == NULL || s->events_nav == NULL || out_open(&s->track, opt->out_dir, "track.csv") != 0) {
+        free(s->events);
+        free(s->events_nav);
+        free(s);
+        fclose(in);
+        return 2;
+    }
+    write_track_header(s->track.f);
+
+    const double t_start = mono_s();
+    ibb_log_reader_init(&reader, IBB_LOG_FILE_HDR_LEN, on_record, s);
+    static uint8_t chunk[1 << 16];
+    size_t n;
+    s->next_progress = 0.0;
+    while (!s->fatal && (n = fread(chunk, 1, sizeof(chunk), in)) > 0) {
+        ibb_log_reader_feed(&reader, chunk, n);
+        s->fed += n;
+        if (opt->progress && size > 0) {
+            double frac = (double)(s->fed + IBB_LOG_FILE_HDR_LEN) / (double)size;
+            if (frac >= s->next_progress) {
+                fprintf(stderr, "\rreplay: %3.0f%%  t=%.0f s  events=%u", frac * 100.0,
+                        (double)(s->cur_us - s->first_t_us) * 1e-6, (unsigned)s->n_events);
+                s->next_progress = frac + 0.01;
+            }
+        }
+    }
+    const int read_err = ferror(in);
+    fclose(in);
+    if (opt->progress && size > 0) {
+        fputs("\n", stderr);
+    }
+    ibb_log_reader_finish(&reader);
+    const double wall = mono_s() - t_start;
+
+    int status = 0;
+    if (read_err) {
+        fprintf(stderr, "ibb-sim: %s: read error: %s\n", opt->log_path, strerror(errno));
+        out_abort(&s->track);
+        status = 2;
+    } else if (!s->fatal && !s->have_header) {
+        set_fatal(s, IBB_LOG_FILE_HDR_LEN, reader.stats.records == 0 ? "no valid record (no HEADER)" : "no HEADER");
+    }
+    if (s->fatal) {
+        fprintf(stderr, "%s\n", s->fatal_msg);
+        out_abort(&s->track);
+        status = 2;
+    }
+    if (status == 0) {
+        if (out_commit(&s->track) != 0 || write_events(s) != 0 || write_geojson(s) != 0 ||
+            write_summary(s, &reader.stats, wall) != 0) {
+            status = 2;
+        }
+    }
+    if (status == 0) {
+        const ibb_log_stats_t *ls = &reader.stats;
+        if (ls->bad_records || ls->truncated) {
+            fprintf(stderr, "ibb-sim: %s: offset %lld: %u corrupted record(s), %llu byte(s) skipped%s\n",
+                    opt->log_path, (long long)ls->first_error_offset, (unsigned)ls->bad_records,
+                    (unsigned long long)ls->skipped_bytes, ls->truncated ? ", file truncated" : "");
+            if (opt->strict) {
+                status = 1;
+            }
+        }
+        if (!opt->quiet) {
+            double dur = (double)(s->last_t_us - s->first_t_us) * 1e-6;
+            printf("replayed %s: %u epochs, %.1f s of log in %.2f s (%.0fx real time)\n", opt->log_path,
+                   (unsigned)app.stats.epochs, dur, wall, wall > 0 ? dur / wall : 0.0);
+            printf("gnss fixes %u, time in dead reckoning %.1f s, collisions detected %u\n",
+                   (unsigned)app.stats.gnss_fixes, s->state_s[NAV_STATE_DR] + s->state_s[NAV_STATE_DEGRADED],
+                   (unsigned)s->n_events);
+            for (uint32_t i = 0; i < s->n_events; i++) {
+                const nav_output_t *nv = &s->events_nav[i];
+                printf("  event %u at t=%.2f s: delta-V %.1f km/h, ", (unsigned)s->events[i].event_no,
+                       (double)s->events[i].t0_us * 1e-6, (double)s->events[i].max_dv_kmh);
+                if (nv->state != NAV_STATE_NONE) {
+                    printf("%.6f, %.6f (+-%.1f m, %s)\n", nv->lat_deg, nv->lon_deg, (double)nv->sigma_h_m,
+                           nav_state_str(nv->state));
+                } else {
+                    printf("no position\n");
+                }
+            }
+            printf("outputs in %s: track.csv events.json track.geojson summary.json\n", opt->out_dir);
+        }
+    }
+    free(s->events);
+    free(s->events_nav);
+    free(s->pts);
+    free(s);
+    return status;
+}

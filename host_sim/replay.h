@@ -1,0 +1,20 @@
+/* ibb-sim replay: native log -> host board -> firmware app -> output files (docs/outputs.md). */
+#ifndef IBB_SIM_REPLAY_H
+#define IBB_SIM_REPLAY_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+typedef struct replay_options {
+    const char *log_path;
+    const char *out_dir;
+    double track_hz;      /* default 10 */
+    bool strict;          /* exit 1 when any record was bad */
+    bool quiet;           /* no human summary */
+    bool progress;        /* progress on stderr (default: when stderr is a terminal) */
+} replay_options_t;
+
+/* Returns the process exit status (0, 1 or 2); errors are printed as one line on stderr. */
+int replay_run(const replay_options_t *opt);
+
+#endif

@@ -1,0 +1,210 @@
+#include "writers.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+int out_open(out_file_t *o, const char *dir, const char *name)
+{
+    memset(o, 0, sizeof(*o));
+    int n = snprintf(o->path, sizeof(o->path), "%s/%s", dir, name);
+    if (n < 0 || (size_t)n >= sizeof(o->path)) {
+        fprintf(stderr, "ibb-sim: %s/%s: path too long\n", dir, name);
+        return -1;
+    }
+    snprintf(o->part, sizeof(o->part), "%s.part", o->path);
+    o->f = fopen(o->part, "w");
+    if (o->f == NULL) {
+        fprintf(stderr, "ibb-sim: %s: cannot create: %s\n", o->part, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int out_commit(out_file_t *o)
+{
+    if (o->f == NULL) {
+        return -1;
+    }
+    int bad = ferror(o->f);
+    if (fclose(o->f) != 0) {
+        bad = 1;
+    }
+    o->f = NULL;
+    if (bad) {
+        fprintf(stderr, "ibb-sim: %s: write failed: %s\n", o->part, strerror(errno));
+        remove(o->part);
+        return -1;
+    }
+    if (rename(o->part, o->path) != 0) {
+        fprintf(stderr, "ibb-sim: %s: cannot rename into place: %s\n", o->path, strerror(errno));
+        remove(o->part);
+        return -1;
+    }
+    return 0;
+}
+
+void out_abort(out_file_t *o)
+{
+    if (o->f != NULL) {
+        fclose(o->f);
+        o->f = NULL;
+        remove(o->part);
+    }
+}
+
+void json_num(FILE *f, double v, int decimals)
+{
+    if (!isfinite(v)) {
+        fputs("null", f);
+    } else {
+        fprintf(f, "%.*f", decimals, v);
+    }
+}
+
+void json_string(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (; *s != '\0'; s++) {
+        unsigned char c = (unsigned char)*s;
+        if (c == '"' || c == '\\') {
+            fputc('\\', f);
+            fputc((int)c, f);
+        } else if (c < 0x20) {
+            fprintf(f, "\\u%04x", c);
+        } else {
+            fputc((int)c, f);
+        }
+    }
+    fputc('"', f);
+}
+
+void write_track_header(FILE *f)
+{
+    fputs("t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg,speed_mps,sigma_h_m,sigma_v_m,"
+          "state\n",
+          f);
+}
+
+void write_track_row(FILE *f, const nav_output_t *n)
+{
+    fprintf(f, "%.6f,", (double)n->t_us * 1e-6);
+    if (n->state == NAV_STATE_NONE) {
+        fprintf(f, ",,,,,,%.3f,%.3f,,,,,%s\n", (double)n->roll_deg, (double)n->pitch_deg, nav_state_str(n->state));
+        return;
+    }
+    fprintf(f, "%.9f,%.9f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%s\n", n->lat_deg, n->lon_deg,
+            (double)n->h_m, (double)n->vel_ned_mps[0], (double)n->vel_ned_mps[1], (double)n->vel_ned_mps[2],
+            (double)n->roll_deg, (double)n->pitch_deg, (double)n->yaw_deg, (double)n->speed_mps,
+            (double)n->sigma_h_m, (double)n->sigma_v_m, nav_state_str(n->state));
+}
+
+/* Days from 1970-01-01 of a civil date (proleptic Gregorian), and back. */
+static int64_t days_from_civil(int64_t y, unsigned m, unsigned d)
+{
+    y -= m <= 2;
+    const int64_t era = (y >= 0 ? y : y - 399) / 400;
+    const unsigned yoe = (unsigned)(y - era * 400);
+    const unsigned doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+    const unsigned doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    return era * 146097 + (int64_t)doe - 719468;
+}
+
+static void civil_from_days(int64_t z, int64_t *y, unsigned *m, unsigned *d)
+{
+    z += 719468;
+    const int64_t era = (z >= 0 ? z : z - 146096) / 146097;
+    const unsigned doe = (unsigned)(z - era * 146097);
+    const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    const unsigned mp = (5 * doy + 2) / 153;
+    *d = doy - (153 * mp + 2) / 5 + 1;
+    *m = mp < 10 ? mp + 3 : mp - 9;
+    *y = (int64_t)yoe + era * 400 + (*m <= 2);
+}
+
+bool nav_utc_iso(const nav_output_t *n, char *buf, size_t cap)
+{
+    if (!n->utc_valid || n->utc_month < 1 || n->utc_month > 12 || n->utc_day < 1 || n->utc_day > 31) {
+        return false;
+    }
+    double t = (double)days_from_civil(n->utc_year, n->utc_month, n->utc_day) * 86400.0 + n->utc_hour * 3600.0 +
+               n->utc_min * 60.0 + (double)n->utc_sec;
+    int64_t whole = (int64_t)floor(t);
+    double frac = t - (double)whole;
+    int64_t days = whole / 86400;
+    int64_t sod = whole % 86400;
+    int64_t y;
+    unsigned m, d;
+    civil_from_days(days, &y, &m, &d);
+    int ms = (int)lround(frac * 1000.0);
+    if (ms >= 1000) {
+        ms = 999;
+    }
+    snprintf(buf, cap, "%04lld-%02u-%02uT%02d:%02d:%02d.%03dZ", (long long)y, m, d, (int)(sod / 3600),
+             (int)(sod / 60 % 60), (int)(sod % 60), ms);
+    return true;
+}
+
+static void json_pulse(FILE *f, const float *p)
+{
+    fputc('[', f);
+    for (unsigned i = 0; i < DELTAV_PULSE_LEN; i++) {
+        if (i) {
+            fputs(", ", f);
+        }
+        json_num(f, (double)p[i], 2);
+    }
+    fputc(']', f);
+}
+
+void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *n, const char *trigger,
+                      const char *ind)
+{
+    const bool pos = n->state != NAV_STATE_NONE;
+    char utc[40];
+    fprintf(f, "%s{\n", ind);
+    fprintf(f, "%s  \"event_no\": %u,\n", ind, (unsigned)ev->event_no);
+    fprintf(f, "%s  \"crash_no\": %u,\n", ind, (unsigned)ev->crash_no);
+    fprintf(f, "%s  \"t_s\": %.3f,\n", ind, (double)ev->t0_us * 1e-6);
+    fprintf(f, "%s  \"trigger_t_s\": %.3f,\n", ind, (double)ev->trigger_us * 1e-6);
+    fprintf(f, "%s  \"end_t_s\": %.3f,\n", ind, (double)ev->end_us * 1e-6);
+    fprintf(f, "%s  \"trigger\": ", ind);
+    json_string(f, trigger);
+    fprintf(f, ",\n%s  \"lat_deg\": ", ind);
+    json_num(f, pos ? n->lat_deg : NAN, 9);
+    fprintf(f, ",\n%s  \"lon_deg\": ", ind);
+    json_num(f, pos ? n->lon_deg : NAN, 9);
+    fprintf(f, ",\n%s  \"h_m\": ", ind);
+    json_num(f, pos ? (double)n->h_m : NAN, 3);
+    fprintf(f, ",\n%s  \"sigma_h_m\": ", ind);
+    json_num(f, pos ? (double)n->sigma_h_m : NAN, 3);
+    fprintf(f, ",\n%s  \"nav_state\": \"%s\",\n", ind, nav_state_str(n->state));
+    fprintf(f, "%s  \"speed_kmh\": ", ind);
+    json_num(f, pos ? (double)n->speed_mps * 3.6 : NAN, 2);
+    fprintf(f, ",\n%s  \"heading_deg\": ", ind);
+    json_num(f, pos ? (double)n->yaw_deg : NAN, 2);
+    fprintf(f, ",\n%s  \"delta_v_kmh\": ", ind);
+    json_num(f, (double)ev->max_dv_kmh, 2);
+    fprintf(f, ",\n%s  \"delta_v_lon_kmh\": ", ind);
+    json_num(f, (double)ev->dv_lon_kmh, 2);
+    fprintf(f, ",\n%s  \"delta_v_lat_kmh\": ", ind);
+    json_num(f, (double)ev->dv_lat_kmh, 2);
+    fprintf(f, ",\n%s  \"max_delta_v_ms\": ", ind);
+    json_num(f, (double)ev->max_dv_ms, 1);
+    fprintf(f, ",\n%s  \"pulse_lon_kmh\": ", ind);
+    json_pulse(f, ev->pulse_lon_kmh);
+    fprintf(f, ",\n%s  \"pulse_lat_kmh\": ", ind);
+    json_pulse(f, ev->pulse_lat_kmh);
+    fprintf(f, ",\n%s  \"clipped_samples\": %u,\n", ind, (unsigned)ev->clipped_samples);
+    fprintf(f, "%s  \"since_prev_s\": ", ind);
+    json_num(f, ev->since_prev_s < 0.0f ? NAN : (double)ev->since_prev_s, 3);
+    fprintf(f, ",\n%s  \"utc\": ", ind);
+    if (nav_utc_iso(n, utc, sizeof(utc))) {
+        json_string(f, utc);
+    } else {
+        fputs("null", f);
+    }
+    fprintf(f, "\n%s}", ind);
+}

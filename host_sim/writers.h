@@ -1,0 +1,32 @@
+/* Output writers for ibb-sim: CSV/JSON/GeoJSON, written to DIR/name.part and renamed when whole. */
+#ifndef IBB_SIM_WRITERS_H
+#define IBB_SIM_WRITERS_H
+
+#include <stdbool.h>
+#include <stdio.h>
+
+#include "collision/deltav.h"
+#include "nav/nav.h"
+
+typedef struct out_file {
+    FILE *f;
+    char path[1024];
+    char part[1040];
+} out_file_t;
+
+int out_open(out_file_t *o, const char *dir, const char *name);
+/* Flush, close and rename into place; returns 0 or -1 (message printed). */
+int out_commit(out_file_t *o);
+/* Close and delete the partial file. */
+void out_abort(out_file_t *o);
+
+void write_track_header(FILE *f);
+void write_track_row(FILE *f, const nav_output_t *n);
+/* ISO-8601 UTC of a nav output (normalising seconds past 60); false when not valid. */
+bool nav_utc_iso(const nav_output_t *n, char *buf, size_t cap);
+void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *at_t0, const char *trigger,
+                      const char *indent);
+void json_string(FILE *f, const char *s);
+void json_num(FILE *f, double v, int decimals); /* null when not finite */
+
+#endif
