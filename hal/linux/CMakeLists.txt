@@ -11,3 +11,35 @@ add_library(ibb_hal_linux_portable STATIC
 )
 target_include_directories(ibb_hal_linux_portable PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ibb_hal_linux_portable PUBLIC ibb_hal_common)
+
+if(IBB_TARGET STREQUAL "linux")
+  find_package(PkgConfig QUIET)
+  if(NOT PKG_CONFIG_FOUND)
+    message(FATAL_ERROR "hal/linux: pkg-config not found; install the Debian packages pkg-config and libgpiod-dev")
+  endif()
+  pkg_check_modules(LIBGPIOD QUIET IMPORTED_TARGET libgpiod)
+  if(NOT LIBGPIOD_FOUND)
+    message(FATAL_ERROR "hal/linux: libgpiod (v1 API, 1.6) not found by pkg-config; install the Debian package libgpiod-dev")
+  endif()
+  if(LIBGPIOD_VERSION VERSION_GREATER_EQUAL "2.0")
+    message(FATAL_ERROR "hal/linux: libgpiod ${LIBGPIOD_VERSION} has the v2 API; this code uses the v1 API (Debian bookworm's libgpiod-dev 1.6)")
+  endif()
+  include(CheckIncludeFile)
+  check_include_file(linux/i2c-dev.h IBB_HAVE_I2C_DEV_H)
+  check_include_file(linux/spi/spidev.h IBB_HAVE_SPIDEV_H)
+  if(NOT IBB_HAVE_I2C_DEV_H OR NOT IBB_HAVE_SPIDEV_H)
+    message(FATAL_ERROR "hal/linux: linux/i2c-dev.h or linux/spi/spidev.h missing; install the Debian package linux-libc-dev")
+  endif()
+
+  add_library(ibb_hal_linux STATIC
+    linux_i2c.c
+    linux_spi.c
+    linux_gpio.c
+  )
+  target_include_directories(ibb_hal_linux PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(ibb_hal_linux PUBLIC ibb_hal_linux_portable PkgConfig::LIBGPIOD)
+
+  # The program: build/linux/hal/linux/ibb-linux with the linux preset.
+  add_executable(ibb-linux main.c)
+  target_link_libraries(ibb-linux PRIVATE ibb_firmware ibb_drivers ibb_hal_linux)
+endif()
