@@ -323,7 +323,7 @@ int ibb_app_epoch(ibb_app_t *app)
     const bool clipped = (rec.flags & IBB_IMU_ACCEL_CLIP) != 0;
     const int done = deltav_update(&app->deltav, now_us, lin[0], lin[1], clipped, &trig, &ev);
     if (before == DELTAV_IDLE && app->deltav.phase != DELTAV_IDLE) {
-        nav_output(&app->nav, now_us, &app->nav_at_t0); /* position at time zero */
+        nav_get_output(&app->nav, now_us, &app->nav_at_t0); /* position at time zero */
         nav_hold_gravity(&app->nav, true);
     }
     if (app->deltav.phase == DELTAV_IDLE) {
@@ -343,7 +343,7 @@ int ibb_app_epoch(ibb_app_t *app)
     }
 
     if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
-        nav_output(&app->nav, now_us, &app->last_nav);
+        nav_get_output(&app->nav, now_us, &app->last_nav);
         if (app->sinks.nav != NULL) {
             app->sinks.nav(app->sinks.ctx, &app->last_nav);
         }

@@ -219,7 +219,7 @@ void nav_hold_gravity(nav_t *n, bool hold)
     n->hold_gravity = hold;
 }
 
-void nav_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
+void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
 {
     memset(out, 0, sizeof(*out));
     out->t_us = t_us;

@@ -69,7 +69,7 @@ void nav_init(nav_t *n);
 void nav_predict(nav_t *n, uint64_t t_us, const float accel_mps2[3], const float rate_rads[3]);
 /* A GNSS fix. Returns 0 if used, IBB_EINVAL if rejected (no fix / absurd values). */
 int nav_gnss_update(nav_t *n, const gnss_fix_t *fix);
-void nav_output(const nav_t *n, uint64_t t_us, nav_output_t *out);
+void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out);
 /* Gravity-compensated acceleration of the last epoch in the vehicle frame (m/s^2). */
 void nav_linear_accel(const nav_t *n, float out[3]);
 /* Freeze the gravity estimate (true) while a pulse is measured, so it is not absorbed. */

@@ -1,0 +1,178 @@
+// Foundation navigator (firmware/nav/nav.c): GNSS fixes, dead reckoning, states, float origin.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+extern "C" {
+#include "nav/nav.h"
+}
+
+namespace {
+
+gnss_fix_t fix_at(uint64_t t_us, double lat, double lon, float speed, float course)
+{
+    gnss_fix_t f;
+    std::memset(&f, 0, sizeof(f));
+    f.t_us = t_us;
+    f.fix_quality = 1;
+    f.num_sv = 9;
+    f.lat_e7 = static_cast<int32_t>(std::lround(lat * 1e7));
+    f.lon_e7 = static_cast<int32_t>(std::lround(lon * 1e7));
+    f.alt_msl_mm = 50000;
+    f.geoid_sep_mm = -30000;
+    f.hdop_valid = true;
+    f.hdop = 0.9f;
+    f.vel_valid = true;
+    f.speed_mps = speed;
+    f.course_deg = course;
+    return f;
+}
+
+const float kLevel[3] = {0.0f, 0.0f, -9.80665f};
+const float kNoRate[3] = {0.0f, 0.0f, 0.0f};
+
+TEST(Nav, NoFixMeansNoPosition)
+{
+    nav_t n;
+    nav_init(&n);
+    nav_predict(&n, 5000, kLevel, kNoRate);
+    nav_output_t o;
+    nav_get_output(&n, 5000, &o);
+    EXPECT_EQ(o.state, NAV_STATE_NONE);
+    gnss_fix_t f = fix_at(5000, 45.0, -73.0, 0, 0);
+    f.fix_quality = 0;
+    EXPECT_EQ(nav_gnss_update(&n, &f), -5);  // IBB_EAGAIN: receiver alive, no fix
+}
+
+TEST(Nav, FixIsReproducedToTheMillimetre)
+{
+    nav_t n;
+    nav_init(&n);
+    gnss_fix_t f = fix_at(1000000, 45.4946123, -73.5627456, 0, 0);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    nav_output_t o;
+    nav_get_output(&n, 1000000, &o);
+    EXPECT_EQ(o.state, NAV_STATE_GNSS);
+    EXPECT_NEAR(o.lat_deg, 45.4946123, 1e-8);
+    EXPECT_NEAR(o.lon_deg, -73.5627456, 1e-8);
+    EXPECT_NEAR(o.h_m, 20.0f, 1e-3f);  // MSL 50 m + geoid -30 m
+    EXPECT_NEAR(o.sigma_h_m, 2.25f, 1e-4f);  // 2.5 m UERE x HDOP 0.9
+}
+
+TEST(Nav, SecondFixTenKmAwayKeepsMillimetres)
+{
+    // float32 offsets from a double origin: 10 km away the position still resolves to < 5 mm.
+    nav_t n;
+    nav_init(&n);
+    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 0, 0);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    f = fix_at(2000000, 45.09, -73.0000001, 0, 0);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    nav_output_t o;
+    nav_get_output(&n, 2000000, &o);
+    EXPECT_NEAR(o.lat_deg, 45.09, 5e-8);
+    EXPECT_NEAR(o.lon_deg, -73.0000001, 5e-8);
+}
+
+TEST(Nav, DeadReckoningStraightNorthAt10mps)
+{
+    nav_t n;
+    nav_init(&n);
+    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 10.0f, 0.0f);
+    nav_predict(&n, 1000000, kLevel, kNoRate);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    uint64_t t = 1000000;
+    for (int i = 0; i < 2000; i++) {  // 10 s of no GNSS
+        t += 5000;
+        nav_predict(&n, t, kLevel, kNoRate);
+    }
+    nav_output_t o;
+    nav_get_output(&n, t, &o);
+    EXPECT_EQ(o.state, NAV_STATE_DR);
+    // 100 m north: 1 deg of latitude at 45 deg is 111132.95 m (WGS-84 meridian arc rate).
+    EXPECT_NEAR((o.lat_deg - 45.0) * 111132.95, 100.0, 0.5);
+    EXPECT_NEAR(o.lon_deg, -73.0, 1e-7);
+    EXPECT_GT(o.sigma_h_m, 2.25f);
+    // sigma model at t = 10 s: sqrt(2.25^2 + 3^2 + 5^2 + (10 * 10 * 0.08727)^2) = sqrt(115.26) = 10.736 m
+    EXPECT_NEAR(o.sigma_h_m, 10.736f, 0.02f);
+}
+
+TEST(Nav, GyroTurnsTheDeadReckonedHeading)
+{
+    nav_t n;
+    nav_init(&n);
+    nav_predict(&n, 1000000, kLevel, kNoRate);
+    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 10.0f, 0.0f);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    const float rate[3] = {0.0f, 0.0f, static_cast<float>(M_PI / 2.0 / 5.0)};  // 90 deg in 5 s, right turn
+    uint64_t t = 1000000;
+    for (int i = 0; i < 1000; i++) {
+        t += 5000;
+        nav_predict(&n, t, kLevel, rate);
+    }
+    nav_output_t o;
+    nav_get_output(&n, t, &o);
+    EXPECT_NEAR(o.yaw_deg, 90.0f, 0.5f);
+    // Quarter circle of radius v/w = 10 / (pi/10) = 31.83 m: ends 31.83 m north and 31.83 m east.
+    EXPECT_NEAR((o.lat_deg - 45.0) * 111132.95, 31.83, 0.3);
+    EXPECT_NEAR((o.lon_deg + 73.0) * 78846.8, 31.83, 0.3);  // 1 deg lon at 45 deg: (N) cos(lat) = 78846.8 m
+}
+
+TEST(Nav, LongOutageBecomesDegraded)
+{
+    nav_t n;
+    nav_init(&n);
+    nav_predict(&n, 1000000, kLevel, kNoRate);
+    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 15.0f, 0.0f);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    uint64_t t = 1000000;
+    float last_sigma = 0.0f;
+    nav_state_t st = NAV_STATE_GNSS;
+    for (int i = 0; i < 200 * 90; i++) {
+        t += 5000;
+        nav_predict(&n, t, kLevel, kNoRate);
+        if (i % 200 == 199) {
+            nav_output_t o;
+            nav_get_output(&n, t, &o);
+            EXPECT_GE(o.sigma_h_m, last_sigma);
+            last_sigma = o.sigma_h_m;
+            st = o.state;
+        }
+    }
+    EXPECT_EQ(st, NAV_STATE_DEGRADED);
+    f = fix_at(t, 45.01, -73.0, 15.0f, 0.0f);
+    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
+    nav_output_t o;
+    nav_get_output(&n, t, &o);
+    EXPECT_EQ(o.state, NAV_STATE_GNSS);
+}
+
+TEST(Nav, AbsurdFixIsRejected)
+{
+    nav_t n;
+    nav_init(&n);
+    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 0, 0);
+    f.lat_e7 = 950000000;
+    EXPECT_EQ(nav_gnss_update(&n, &f), -4);
+    EXPECT_EQ(n.fixes_rejected, 1u);
+}
+
+TEST(Nav, TiltFromGravity)
+{
+    nav_t n;
+    nav_init(&n);
+    // 10 deg nose-up pitch at rest: f = [g sin(th), 0, -g cos(th)]
+    const float th = static_cast<float>(10.0 * M_PI / 180.0);
+    const float f[3] = {9.80665f * std::sin(th), 0.0f, -9.80665f * std::cos(th)};
+    nav_predict(&n, 5000, f, kNoRate);
+    nav_output_t o;
+    nav_get_output(&n, 5000, &o);
+    EXPECT_NEAR(o.pitch_deg, 10.0f, 1e-3f);
+    EXPECT_NEAR(o.roll_deg, 0.0f, 1e-3f);
+    float lin[3];
+    nav_linear_accel(&n, lin);
+    for (float v : lin) EXPECT_NEAR(v, 0.0f, 1e-5f);
+}
+
+}  // namespace
