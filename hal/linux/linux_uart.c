@@ -46,9 +46,10 @@ static void make_raw(struct termios *t)
     t->c_lflag &= ~(tcflag_t)(ECHO | ECHONL | ICANON | ISIG | IEXTEN);
     t->c_cflag &= ~(tcflag_t)(CSIZE | PARENB | CSTOPB | CRTSCTS);
     t->c_cflag |= (tcflag_t)(CS8 | CREAD | CLOCAL);
-    /* With O_NONBLOCK these do not matter for read(), but VMIN=0/VTIME=0 keeps the port
-     * non-waiting even if the file flags are changed later. */
-    t->c_cc[VMIN] = 0;
+    /* VMIN=1 with O_NONBLOCK: an empty port answers EAGAIN, and read() == 0 then means end of
+     * file, i.e. a hang-up (USB adapter unplugged, pty master closed). With VMIN=0 both would
+     * read as 0 and a vanished receiver would look like a silent one. */
+    t->c_cc[VMIN] = 1;
     t->c_cc[VTIME] = 0;
 }
 
@@ -135,16 +136,21 @@ int linux_uart_read(void *ctx, uint8_t *buf, size_t max)
     }
     for (;;) {
         ssize_t n = read(u->fd, buf, max);
-        if (n >= 0) {
-            return (int)n; /* 0: nothing waiting (VMIN=0) */
+        if (n > 0) {
+            return (int)n;
+        }
+        if (n == 0) {
+            u->sys_errno = EIO; /* end of file: the terminal hung up */
+            u->read_errors++;
+            return IBB_EIO;
         }
         if (errno == EINTR) {
             continue;
         }
         if (errno == EAGAIN || errno == EWOULDBLOCK) {
-            return 0;
+            return 0; /* nothing waiting */
         }
-        u->sys_errno = errno; /* EIO: device gone (USB adapter unplugged, pty master closed) */
+        u->sys_errno = errno;
         u->read_errors++;
         return IBB_EIO;
     }

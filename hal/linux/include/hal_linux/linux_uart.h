@@ -1,7 +1,8 @@
 /*
  * termios UART for the GNSS receiver on a Linux board (/dev/ttyS0, /dev/ttyAMA0, a USB adapter, or a
  * pseudo-terminal in the tests). Raw 8N1, no flow control, O_NONBLOCK: read() returns what the kernel
- * has buffered and never waits.
+ * has buffered (0 when nothing is) and never waits; a terminal that hung up (USB adapter unplugged)
+ * reads as IBB_EIO, so a vanished receiver does not look like a silent one.
  *
  * Portable part of hal/linux: only libc and termios, so the host build compiles it too.
  */
