@@ -26,19 +26,28 @@ typedef struct l3gd20_sample {
     int16_t gyro_raw[3];
     int8_t temp_raw;     /* OUT_TEMP, -1 count per deg C, offset unreliable */
     uint8_t flags;       /* L3GD20_F_* */
+    uint8_t fifo_samples; /* use_fifo: samples averaged into gyro_raw (0 without the FIFO) */
 } l3gd20_sample_t;
 
 #define L3GD20_F_NEW 0x01u  /* STATUS ZYXDA was set */
 #define L3GD20_F_CLIP 0x02u /* an axis sat at full scale */
+#define L3GD20_F_ERR 0x04u  /* the read failed (gyro_raw is 0) */
 
 typedef struct l3gd20 {
     const l3gd20_config_t *cfg;
     float rads_per_count;
     uint32_t errors;
     bool ready;
+    uint8_t ctrl1, ctrl4;  /* as written by init; checked on every read (chip reset / garbage) */
+    int16_t last_raw[3];   /* use_fifo: last average, repeated when the FIFO is empty */
 } l3gd20_t;
 
+/* Probe WHO_AM_I (0xD4; the L3GD20H's 0xD7 is IBB_ENODEV too) and configure. odr_hz 0 selects
+ * the default 380 Hz (see l3gd20.c for why). *id_read gets the identity read. */
 int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read);
+/* Latest sample (or, with use_fifo, the average of the samples since the last read). Returns 0,
+ * a bus error, or IBB_EIO when the control registers read back differ from the configuration
+ * (chip reset, or garbage on the bus). No L3GD20_F_NEW: the data did not update (frozen). */
 int l3gd20_read(l3gd20_t *dev, l3gd20_sample_t *out);
 
 float l3gd20_rads_per_count(l3gd20_fs_t fs);

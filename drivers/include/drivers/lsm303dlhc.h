@@ -48,6 +48,9 @@ typedef struct lsm303dlhc_sample {
 #define LSM303_F_MAG_NEW 0x02u     /* SR_REG_M DRDY was set */
 #define LSM303_F_ACCEL_CLIP 0x04u  /* an accel axis sat at full scale */
 #define LSM303_F_MAG_CLIP 0x08u    /* magnetometer overflow (-4096) */
+#define LSM303_F_TEMP_VALID 0x10u  /* temp_raw was read (temp_enable set) */
+#define LSM303_F_ACCEL_ERR 0x20u   /* the accelerometer read failed (accel_raw is 0) */
+#define LSM303_F_MAG_ERR 0x40u     /* the magnetometer read failed (mag_raw is 0) */
 
 typedef struct lsm303dlhc {
     const lsm303dlhc_config_t *cfg;
@@ -60,7 +63,10 @@ typedef struct lsm303dlhc {
 /* Probe both identities and configure. IBB_ENODEV names nothing by itself: the read identity
  * is left in *id_read (accel then mag), so callers can print expected vs read. */
 int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t id_read[2]);
-/* Burst-read accelerometer, magnetometer and temperature. */
+/* Burst-read accelerometer, magnetometer and temperature. Returns 0 or the first bus error
+ * (IBB_EIO NACK, IBB_ETIMEDOUT stuck bus: recover() is called once and the next read retries);
+ * the parts that failed are flagged LSM303_F_*_ERR and read as 0. Data that did not update since
+ * the last read comes back without LSM303_F_ACCEL_NEW / LSM303_F_MAG_NEW (a frozen sensor). */
 int lsm303dlhc_read(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out);
 
 /* Scale tables (usable without a device, e.g. to decode a log header). */
@@ -68,6 +74,8 @@ float lsm303dlhc_accel_mps2_per_count(lsm303_accel_fs_t fs);
 float lsm303dlhc_accel_full_scale_mps2(lsm303_accel_fs_t fs);
 void lsm303dlhc_mag_ut_per_count(lsm303_mag_gain_t gain, float out[3]);
 int lsm303dlhc_accel_fs_from_g(unsigned g, lsm303_accel_fs_t *out);
+/* Gain code as in the native-log header (1 = +-1.3 gauss ... 7 = +-8.1 gauss). */
+int lsm303dlhc_mag_gain_from_code(unsigned code, lsm303_mag_gain_t *out);
 
 #ifdef __cplusplus
 }

@@ -52,6 +52,10 @@ typedef struct host_l3gd20_model {
     float rate_rads[3];
     float temp_c;
     bool new_data;
+    /* FIFO (CTRL_REG5 FIFO_EN with FIFO_CTRL mode FIFO or stream): samples quantized when set. */
+    int16_t fifo[32][3];
+    uint8_t fifo_level;
+    bool fifo_ovrn;
 } host_l3gd20_model_t;
 
 typedef struct host_board {
@@ -82,6 +86,14 @@ void host_l3gd20_set_rate(host_board_t *hb, const float rate_rads[3]);
 /* Receiver bytes become readable on the virtual UART (subject to the UART faults).
  * Returns the number queued; bytes that do not fit are counted in uart_overflow. */
 size_t host_uart_push(host_board_t *hb, const uint8_t *bytes, size_t n);
+/* Bytes waiting in the virtual UART receive FIFO. */
+size_t host_uart_pending(const host_board_t *hb);
+/* The models' own scale tables (independent of the drivers' tables, so a driver table bug shows):
+ * accelerometer m/s^2 per 12-bit count for CTRL_REG4_A FS bits 0..3, magnetometer LSB/gauss for
+ * CRB_REG_M GN 1..7 (xy, z), gyroscope mdps per count for CTRL_REG4 FS bits 0..3. */
+float host_model_accel_mps2_per_12bit(unsigned fs_bits);
+void host_model_mag_lsb_per_gauss(unsigned gn, float *xy, float *z);
+float host_model_gyro_mdps_per_count(unsigned fs_bits);
 
 #ifdef __cplusplus
 }
