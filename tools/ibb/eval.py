@@ -160,8 +160,34 @@ def load_track(path):
     return out
 
 
+def _fast_numeric_csv(path, required):
+    """All-numeric CSV in one numpy conversion (an hour of 200 Hz truth is 720k rows); None when
+    anything looks wrong, so the careful row-by-row reader can name the bad line."""
+    try:
+        with open(path, "r", encoding="utf-8", newline="") as f:
+            first = f.readline()
+            if '"' in first:
+                return None
+            header = [c.strip() for c in first.split(",")]
+            if any(c not in header for c in required):
+                return None
+            a = np.loadtxt(f, delimiter=",", dtype=float, ndmin=2, comments=None)
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if a.shape[0] < 2 or a.shape[1] != len(header) or not np.all(np.isfinite(a)):
+        return None
+    t = a[:, header.index("t_s")]
+    if not np.all(np.diff(t) > 0):
+        return None
+    return {c: a[:, header.index(c)].copy() for c in required}
+
+
 def load_truth(path):
     """LOG.truth.csv -> dict of numpy arrays, at least two rows, strictly increasing t_s."""
+    fast = _fast_numeric_csv(path, TRUTH_COLUMNS)
+    if fast is not None and np.all(np.abs(fast["lat_deg"]) <= 90.0):
+        fast["path"] = path
+        return fast
     _, rows = _read_csv(path, TRUTH_COLUMNS)
     cols = {c: [] for c in TRUTH_COLUMNS}
     lines = []

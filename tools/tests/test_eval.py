@@ -457,3 +457,22 @@ def test_not_utf8(run):
     (d / "track.csv").write_bytes(b"\xff\xfe\x00garbage")
     rc, _, err = cli("--run", d, "--truth", truth)
     _err(rc, err, "track.csv", "not UTF-8")
+
+
+def test_truth_fast_and_careful_readers_agree(tmp_path, monkeypatch):
+    p = tmp_path / "t.csv"
+    write_truth(p, duration=10.0)
+    fast = ibb_eval.load_truth(str(p))
+    monkeypatch.setattr(ibb_eval, "_fast_numeric_csv", lambda path, req: None)
+    slow = ibb_eval.load_truth(str(p))
+    assert len(fast["t_s"]) == 2001
+    for c in ibb_eval.TRUTH_COLUMNS:
+        assert np.array_equal(fast[c], slow[c]), c
+
+
+def test_radii_against_known_values():
+    # WGS-84 at the equator: M = a (1 - e^2) = 6335439.327 m, N = a; at the pole both a^2 / b.
+    m, n = ibb_eval.radii(0.0)
+    assert m == pytest.approx(6335439.327, abs=1e-3) and n == pytest.approx(6378137.0, abs=1e-6)
+    m, n = ibb_eval.radii(90.0)
+    assert m == pytest.approx(6399593.626, abs=1e-3) and n == pytest.approx(6399593.626, abs=1e-3)
