@@ -1,32 +1,374 @@
-/* u-blox receiver: first cut, deepened in the next commits. */
+/*
+ * u-blox receiver: byte-stream demux (UBX frames vs NMEA sentences), grouping of NMEA sentences
+ * into one fix per navigation epoch, and the UBX start-up configuration as a state machine.
+ *
+ * Demux: every byte goes to the UBX frame parser first; a byte that is not part of a UBX frame
+ * (ubx_feed() == UBX_NOT_MINE) goes to the NMEA parser. A UBX frame that starts while a sentence
+ * is in progress aborts that sentence (it cannot be completed correctly any more).
+ *
+ * Epoch grouping rule. The sentences that carry an epoch's data are GGA (position, quality,
+ * altitude), RMC (date, speed, course), VTG (speed, course; no time field), GST (error
+ * estimates); GLL and ZDA are merged when they come but never wait for. They belong to the same
+ * epoch while their UTC time is the same. A fix is emitted
+ *   (1) as soon as the epoch holds every sentence type that the previous epoch held ("expect",
+ *       learned from the stream; a sentence that arrives after its epoch was emitted, with the
+ *       same time, is added to expect, so GGA,RMC,GST receivers wait for GST from the 2nd epoch);
+ *   (2) before anything was learned (first epoch): on GGA once RMC has been seen for that time,
+ *       or on RMC / GST arriving after GGA;
+ *   (3) when a sentence of a NEW time arrives, or a second sentence of a type already in the epoch
+ *       (receivers without time before their first fix): the open epoch is emitted as it is
+ *       (counted in `incomplete`), and expect becomes what that epoch had.
+ * An epoch without GGA is never emitted (counted in `dropped`). A GGA with quality 0 IS emitted
+ * (fix_quality 0): the navigator learns the receiver is alive but has no fix.
+ * For the RMC,VTG,GGA,GSA,GSV,GLL order of the captures the fix is emitted on the GGA; for the
+ * GGA,RMC,GST order, on the RMC in the first epoch and on the GST after that.
+ */
 #include "drivers/ublox.h"
 
 #include <string.h>
+
+#define GATE_TYPES (UBLOX_S_GGA | UBLOX_S_RMC | UBLOX_S_VTG | UBLOX_S_GST)
+#define POLL_MAX_BYTES 2048u   /* bound on the bytes drained per poll (115200 baud: ~58 per 5 ms) */
+#define BAUD_SETTLE_US 100000u /* after CFG-PRT at the old baud: its 28 bytes take 29 ms at 9600 */
+
+/* ------------------------------------------------------------------ epoch grouping ---- */
+
+static uint8_t type_bit(nmea_type_t t)
+{
+    switch (t) {
+    case NMEA_GGA: return UBLOX_S_GGA;
+    case NMEA_RMC: return UBLOX_S_RMC;
+    case NMEA_VTG: return UBLOX_S_VTG;
+    case NMEA_GST: return UBLOX_S_GST;
+    case NMEA_GLL: return UBLOX_S_GLL;
+    case NMEA_ZDA: return UBLOX_S_ZDA;
+    default: return 0;
+    }
+}
+
+static bool time_eq(const nmea_time_t *a, const nmea_time_t *b)
+{
+    return a->valid && b->valid && a->hour == b->hour && a->min == b->min && a->sec == b->sec && a->ms == b->ms;
+}
+
+static bool epoch_complete(const ublox_t *dev)
+{
+    uint8_t have = dev->pending.sentences;
+    if (!(have & UBLOX_S_GGA)) return false;
+    if (dev->expect) return (have & dev->expect) == dev->expect;
+    return (have & (UBLOX_S_RMC | UBLOX_S_GST)) != 0;
+}
+
+/* Close the open epoch. Returns 1 when a fix was written to *out. */
+static int close_epoch(ublox_t *dev, gnss_fix_t *out)
+{
+    if (!dev->have_pending) return 0;
+    dev->have_pending = false;
+    const gnss_fix_t *f = &dev->pending;
+    dev->expect = (uint8_t)(f->sentences & GATE_TYPES);
+    if (!(f->sentences & UBLOX_S_GGA)) {
+        dev->dropped++;
+        return 0;
+    }
+    dev->last_time = f->utc_time;
+    dev->have_last = true;
+    dev->fixes++;
+    if (out) *out = *f;
+    return 1;
+}
+
+static void merge(gnss_fix_t *f, const nmea_sentence_t *s)
+{
+    switch (s->type) {
+    case NMEA_GGA:
+        f->fix_quality = s->fix_quality;
+        f->num_sv = s->num_sv;
+        f->pos_valid = s->pos_valid;
+        f->lat_e7 = s->lat_e7;
+        f->lon_e7 = s->lon_e7;
+        f->alt_valid = s->alt_valid;
+        f->alt_msl_mm = s->alt_msl_mm;
+        f->geoid_sep_mm = s->geoid_sep_mm;
+        f->hdop_valid = s->hdop_valid;
+        f->hdop = s->hdop;
+        break;
+    case NMEA_RMC:
+        if (s->date.valid) f->utc_date = s->date;
+        if (!(f->sentences & UBLOX_S_GGA) && s->pos_valid) { /* GGA, when it comes, overrides */
+            f->pos_valid = true;
+            f->lat_e7 = s->lat_e7;
+            f->lon_e7 = s->lon_e7;
+        }
+        /* speed and course as for VTG: */
+        /* FALLTHROUGH */
+    case NMEA_VTG:
+        if (s->speed_valid && !(s->type == NMEA_VTG && f->vel_valid)) {
+            f->vel_valid = true;
+            f->speed_mps = s->speed_mps;
+            f->course_valid = s->course_valid;
+            f->course_deg = s->course_valid ? s->course_deg : 0.0f;
+        }
+        break;
+    case NMEA_GST:
+        f->gst_valid = s->gst_valid;
+        f->sigma_lat_m = s->gst_sigma_lat_m;
+        f->sigma_lon_m = s->gst_sigma_lon_m;
+        f->sigma_alt_m = s->gst_sigma_alt_m;
+        break;
+    case NMEA_ZDA:
+        if (s->date.valid) f->utc_date = s->date;
+        break;
+    default: break;
+    }
+}
+
+/* One accepted sentence. Returns the number of fixes written to *out (0, 1; 2 overwrite). */
+static int on_sentence(ublox_t *dev, const nmea_sentence_t *s, uint64_t now_us, gnss_fix_t *out)
+{
+    const uint8_t bit = type_bit(s->type);
+    int got = 0;
+    if (!bit) return 0; /* GSA, GSV, TXT, unknown: nothing the fix carries */
+    const bool has_time = s->type != NMEA_VTG && s->time.valid;
+
+    if (s->type == NMEA_VTG) { /* no time field: belongs to the open epoch, if any */
+        if (!dev->have_pending || (dev->pending.sentences & bit)) return 0;
+    } else {
+        if (dev->have_pending) {
+            const gnss_fix_t *p = &dev->pending;
+            bool new_time = has_time && p->utc_time.valid && !time_eq(&s->time, &p->utc_time);
+            if (new_time || (p->sentences & bit)) got |= close_epoch(dev, out);
+        }
+        if (!dev->have_pending) {
+            if (has_time && dev->have_last && time_eq(&s->time, &dev->last_time)) {
+                /* late for an epoch already emitted: wait for this type from now on */
+                dev->expect = (uint8_t)(dev->expect | (bit & GATE_TYPES));
+                return got;
+            }
+            memset(&dev->pending, 0, sizeof dev->pending);
+            dev->pending.utc_time = s->time;
+            dev->have_pending = true;
+        }
+    }
+    merge(&dev->pending, s);
+    dev->pending.sentences = (uint8_t)(dev->pending.sentences | bit);
+    dev->pending.t_us = now_us;
+    if (epoch_complete(dev)) got |= close_epoch(dev, out);
+    return got;
+}
+
+/* --------------------------------------------------------------- configuration ---- */
+
+void ublox_config_default(ublox_config_t *cfg)
+{
+    memset(cfg, 0, sizeof *cfg);
+    cfg->baud_from = 9600u;
+    cfg->baud = 115200u;
+    cfg->meas_rate_ms = 200u;
+    cfg->msgs[0] = (ublox_msg_rate_t){ UBX_CLASS_NMEA, UBX_NMEA_GST, 1u };
+    cfg->msgs[1] = (ublox_msg_rate_t){ UBX_CLASS_NMEA, UBX_NMEA_GSV, 0u };
+    cfg->msgs[2] = (ublox_msg_rate_t){ UBX_CLASS_NMEA, UBX_NMEA_GLL, 0u };
+    cfg->n_msgs = 3u;
+    cfg->ack_timeout_us = 1000000u;
+    cfg->attempts = 3u;
+}
+
+static void cfg_fail(ublox_t *dev, int err)
+{
+    dev->cfg_state = UBLOX_CFG_FAILED;
+    dev->cfg_result = err;
+    dev->failed_cls = dev->wait_cls;
+    dev->failed_id = dev->wait_id;
+    dev->waiting_ack = false;
+}
+
+/* Queue the frame of the current step (state and index) and arm its ACK wait. */
+static void cfg_send_step(ublox_t *dev, uint64_t now_us)
+{
+    int n = IBB_EINVAL;
+    switch (dev->cfg_state) {
+    case UBLOX_CFG_PRT_OLD:
+    case UBLOX_CFG_PRT_NEW:
+        n = ubx_build_cfg_prt_uart(dev->tx, sizeof dev->tx, 1u, dev->cfg.baud, UBX_PROTO_UBX | UBX_PROTO_NMEA,
+                                   UBX_PROTO_UBX | UBX_PROTO_NMEA);
+        dev->wait_id = UBX_ID_CFG_PRT;
+        break;
+    case UBLOX_CFG_RATE:
+        n = ubx_build_cfg_rate(dev->tx, sizeof dev->tx, dev->cfg.meas_rate_ms, 1u, 1u);
+        dev->wait_id = UBX_ID_CFG_RATE;
+        break;
+    case UBLOX_CFG_MSG: {
+        const ublox_msg_rate_t *m = &dev->cfg.msgs[dev->cfg_msg_idx];
+        n = ubx_build_cfg_msg(dev->tx, sizeof dev->tx, m->cls, m->id, m->rate);
+        dev->wait_id = UBX_ID_CFG_MSG;
+        break;
+    }
+    default: return;
+    }
+    dev->wait_cls = UBX_CLASS_CFG;
+    if (n < 0) {
+        cfg_fail(dev, n);
+        return;
+    }
+    dev->tx_len = (uint8_t)n;
+    dev->tx_off = 0;
+    dev->waiting_ack = true;
+    dev->deadline_us = now_us + (dev->cfg_state == UBLOX_CFG_PRT_OLD ? BAUD_SETTLE_US : dev->cfg.ack_timeout_us);
+}
+
+/* Move to the first step at or after `st` that has something to do. */
+static void cfg_enter(ublox_t *dev, ublox_cfg_state_t st, uint64_t now_us)
+{
+    dev->cfg_attempt = 0;
+    if (st == UBLOX_CFG_PRT_OLD && dev->cfg.baud == 0) st = UBLOX_CFG_RATE;
+    if (st == UBLOX_CFG_RATE && dev->cfg.meas_rate_ms == 0) st = UBLOX_CFG_MSG;
+    if (st == UBLOX_CFG_MSG && dev->cfg_msg_idx >= dev->cfg.n_msgs) st = UBLOX_CFG_DONE;
+    dev->cfg_state = st;
+    if (st == UBLOX_CFG_DONE) {
+        dev->cfg_result = IBB_OK;
+        dev->waiting_ack = false;
+        return;
+    }
+    cfg_send_step(dev, now_us);
+}
+
+static void cfg_acked(ublox_t *dev, uint64_t now_us)
+{
+    dev->waiting_ack = false;
+    switch (dev->cfg_state) {
+    case UBLOX_CFG_PRT_OLD: /* the receiver answered before switching: the new-baud check still runs */
+        if (dev->uart && dev->uart->set_baud) {
+            int r = dev->uart->set_baud(dev->uart->ctx, dev->cfg.baud);
+            if (r < 0) {
+                cfg_fail(dev, r);
+                return;
+            }
+        }
+        cfg_enter(dev, UBLOX_CFG_PRT_NEW, now_us);
+        break;
+    case UBLOX_CFG_PRT_NEW: cfg_enter(dev, UBLOX_CFG_RATE, now_us); break;
+    case UBLOX_CFG_RATE: cfg_enter(dev, UBLOX_CFG_MSG, now_us); break;
+    case UBLOX_CFG_MSG:
+        dev->cfg_msg_idx++;
+        cfg_enter(dev, UBLOX_CFG_MSG, now_us);
+        break;
+    default: break;
+    }
+}
+
+int ublox_configure_start(ublox_t *dev, const ublox_config_t *cfg, uint64_t now_us)
+{
+    if (!dev || !cfg || cfg->n_msgs > UBLOX_MAX_CFG_MSGS || cfg->attempts == 0 || cfg->ack_timeout_us == 0)
+        return IBB_EINVAL;
+    if (cfg->baud && (cfg->baud < 4800u || cfg->baud > 921600u)) return IBB_EINVAL;
+    dev->cfg = *cfg;
+    if (cfg->baud && cfg->baud_from && dev->uart && dev->uart->set_baud) {
+        int r = dev->uart->set_baud(dev->uart->ctx, cfg->baud_from);
+        if (r < 0) return r;
+    }
+    dev->cfg_msg_idx = 0;
+    dev->cfg_result = IBB_EBUSY;
+    dev->failed_cls = dev->failed_id = 0;
+    cfg_enter(dev, UBLOX_CFG_PRT_OLD, now_us);
+    return IBB_OK;
+}
+
+int ublox_configure_status(const ublox_t *dev)
+{
+    if (dev->cfg_state == UBLOX_CFG_IDLE) return IBB_ENOENT;
+    return dev->cfg_result;
+}
+
+/* Write what is left of the current frame, then check the ACK deadline. */
+static int cfg_tick(ublox_t *dev, uint64_t now_us)
+{
+    if (dev->cfg_state == UBLOX_CFG_IDLE || dev->cfg_state == UBLOX_CFG_DONE || dev->cfg_state == UBLOX_CFG_FAILED)
+        return IBB_OK;
+    if (dev->tx_off < dev->tx_len) {
+        if (!dev->uart || !dev->uart->write) {
+            cfg_fail(dev, IBB_ENOTSUP);
+            return IBB_OK;
+        }
+        int n = dev->uart->write(dev->uart->ctx, dev->tx + dev->tx_off, (size_t)(dev->tx_len - dev->tx_off));
+        if (n < 0) {
+            cfg_fail(dev, n);
+            return n;
+        }
+        dev->tx_off = (uint8_t)(dev->tx_off + n);
+    }
+    if (dev->waiting_ack && now_us >= dev->deadline_us) {
+        if (dev->cfg_state == UBLOX_CFG_PRT_OLD) {
+            /* No ACK at the old baud is expected (the receiver switches at once): switch too, and
+             * let CFG-PRT at the new baud prove the link. */
+            cfg_acked(dev, now_us);
+            return IBB_OK;
+        }
+        if (++dev->cfg_attempt >= dev->cfg.attempts) {
+            cfg_fail(dev, IBB_ETIMEDOUT);
+        } else {
+            uint8_t attempt = dev->cfg_attempt;
+            cfg_send_step(dev, now_us);
+            dev->cfg_attempt = attempt;
+        }
+    }
+    return IBB_OK;
+}
+
+static void on_ubx_frame(ublox_t *dev, uint64_t now_us)
+{
+    const ubx_parser_t *u = &dev->ubx;
+    uint8_t acls, aid;
+    dev->ubx_frames++;
+    int a = ubx_decode_ack(u->cls, u->id, u->payload, u->len, &acls, &aid);
+    if (a >= 0) {
+        if (dev->waiting_ack && acls == dev->wait_cls && aid == dev->wait_id) {
+            if (a == 1) cfg_acked(dev, now_us);
+            else cfg_fail(dev, IBB_ENAK);
+        }
+        return;
+    }
+    if (u->cls == UBX_CLASS_NAV && u->id == UBX_ID_NAV_PVT &&
+        ubx_decode_nav_pvt(u->payload, u->len, &dev->last_pvt) == IBB_OK)
+        dev->have_pvt = true;
+}
+
+/* -------------------------------------------------------------------------- public ---- */
 
 void ublox_init(ublox_t *dev, const hal_uart_t *uart)
 {
     memset(dev, 0, sizeof *dev);
     dev->uart = uart;
     nmea_parser_init(&dev->nmea);
+    ubx_parser_init(&dev->ubx);
+    dev->cfg_state = UBLOX_CFG_IDLE;
+    dev->cfg_result = IBB_ENOENT;
 }
 
 int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gnss_fix_t *out)
 {
     int got = 0;
+    if (!dev || (n && !bytes)) return IBB_EINVAL;
     for (size_t i = 0; i < n; i++) {
-        nmea_sentence_t s;
-        int r = nmea_feed(&dev->nmea, bytes[i], &s);
-        if (r < 0) dev->rejected++;
-        if (r == 1) {
-            dev->sentences++;
-            if (s.type == NMEA_GGA) {
-                memset(out, 0, sizeof *out);
-                out->t_us = now_us;
-                got = 1;
-                dev->fixes++;
+        const bool was_in_frame = ubx_in_frame(&dev->ubx);
+        int u = ubx_feed(&dev->ubx, bytes[i]);
+        if (u == UBX_NOT_MINE) {
+            nmea_sentence_t s;
+            int r = nmea_feed(&dev->nmea, bytes[i], &s);
+            if (r < 0) {
+                dev->rejected++;
+            } else if (r == 1) {
+                dev->sentences++;
+                got |= on_sentence(dev, &s, now_us, out);
             }
+            continue;
         }
+        if (!was_in_frame && ubx_in_frame(&dev->ubx) && dev->nmea.in_sentence) {
+            nmea_parser_abort(&dev->nmea);
+            dev->rejected++;
+        }
+        if (u == UBX_FRAME) on_ubx_frame(dev, now_us);
+        else if (u < 0) dev->ubx_errors++;
     }
+    (void)cfg_tick(dev, now_us);
     return got;
 }
 
@@ -34,12 +376,15 @@ int ublox_poll(ublox_t *dev, uint64_t now_us, gnss_fix_t *out)
 {
     uint8_t buf[128];
     int got = 0;
-    if (!dev->uart || !dev->uart->read) return IBB_EINVAL;
-    for (;;) {
+    size_t total = 0;
+    if (!dev || !dev->uart || !dev->uart->read) return IBB_EINVAL;
+    while (total < POLL_MAX_BYTES) {
         int n = dev->uart->read(dev->uart->ctx, buf, sizeof buf);
         if (n < 0) return n;
         if (n == 0) break;
-        if (ublox_feed(dev, buf, (size_t)n, now_us, out) == 1) got = 1;
+        total += (size_t)n;
+        got |= ublox_feed(dev, buf, (size_t)n, now_us, out);
     }
+    if (total == 0) (void)cfg_tick(dev, now_us);
     return got;
 }

@@ -50,6 +50,7 @@ typedef struct nmea_sentence {
     float speed_mps;          /* RMC/VTG */
     bool course_valid;
     float course_deg;         /* RMC/VTG, true */
+    bool dop_valid;           /* GSA: pdop, hdop and vdop all present */
     bool gst_valid;
     float gst_rms_m, gst_sigma_lat_m, gst_sigma_lon_m, gst_sigma_alt_m;
     char text[64];            /* TXT */
@@ -61,12 +62,16 @@ typedef struct nmea_parser {
     bool in_sentence;
     bool overflow;
     uint32_t accepted, rejected, unknown;
+    nmea_reject_t last_reject; /* why the last rejected sentence was rejected */
 } nmea_parser_t;
 
 void nmea_parser_init(nmea_parser_t *p);
 /* Returns 1 when a sentence was completed and decoded into *out, 0 when more bytes are needed,
  * or a negative nmea_reject_t (-NMEA_REJ_*) when a sentence was rejected (counted in p). */
 int nmea_feed(nmea_parser_t *p, uint8_t byte, nmea_sentence_t *out);
+/* Drop a sentence in progress (counted as rejected): used by the u-blox demux when a UBX frame
+ * starts in the middle of one. */
+void nmea_parser_abort(nmea_parser_t *p);
 /* Parse one complete sentence ("$...*hh", no CR LF needed). Same return convention. */
 int nmea_parse(const char *s, nmea_sentence_t *out);
 const char *nmea_reject_str(nmea_reject_t r);

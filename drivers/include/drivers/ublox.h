@@ -9,6 +9,7 @@
 #include <stdint.h>
 
 #include "drivers/nmea.h"
+#include "drivers/ubx.h"
 #include "hal/hal.h"
 
 #ifdef __cplusplus
@@ -31,7 +32,38 @@ typedef struct gnss_fix {
     float speed_mps, course_deg;
     bool gst_valid;
     float sigma_lat_m, sigma_lon_m, sigma_alt_m;
+    bool pos_valid;           /* lat/lon present (GGA, or RMC when the epoch had no GGA position) */
+    bool alt_valid;
+    bool course_valid;        /* course_deg present (empty when stationary); vel_valid = speed */
+    uint8_t sentences;        /* UBLOX_S_* bits of the sentences grouped into this fix */
 } gnss_fix_t;
+
+/* Sentence bits (gnss_fix_t.sentences, ublox_t.expect). */
+#define UBLOX_S_GGA 0x01u
+#define UBLOX_S_RMC 0x02u
+#define UBLOX_S_VTG 0x04u
+#define UBLOX_S_GST 0x08u
+#define UBLOX_S_GLL 0x10u
+#define UBLOX_S_ZDA 0x20u
+
+/* Start-up configuration (UBX), run as a state machine by ublox_poll()/ublox_feed(). */
+typedef struct ublox_msg_rate { uint8_t cls, id, rate; } ublox_msg_rate_t;
+#define UBLOX_MAX_CFG_MSGS 8
+
+typedef struct ublox_config {
+    uint32_t baud_from;       /* baud the receiver listens at now (u-blox default 9600) */
+    uint32_t baud;            /* baud to switch to (CFG-PRT UART1, UBX+NMEA); 0 = no switch */
+    uint16_t meas_rate_ms;    /* CFG-RATE measRate (200 = 5 Hz); 0 = leave the rate */
+    uint8_t n_msgs;
+    ublox_msg_rate_t msgs[UBLOX_MAX_CFG_MSGS]; /* CFG-MSG steps, in order */
+    uint32_t ack_timeout_us;  /* per attempt */
+    uint8_t attempts;         /* per step (>= 1) */
+} ublox_config_t;
+
+typedef enum {
+    UBLOX_CFG_IDLE = 0, UBLOX_CFG_PRT_OLD, UBLOX_CFG_PRT_NEW, UBLOX_CFG_RATE, UBLOX_CFG_MSG,
+    UBLOX_CFG_DONE, UBLOX_CFG_FAILED
+} ublox_cfg_state_t;
 
 typedef struct ublox {
     const hal_uart_t *uart;
@@ -39,6 +71,28 @@ typedef struct ublox {
     gnss_fix_t pending;
     bool have_pending;
     uint32_t fixes, sentences, rejected;
+    /* epoch grouping (see ublox.c) */
+    uint8_t expect;           /* UBLOX_S_* set that completes an epoch, learned; 0 = not yet */
+    bool have_last;
+    nmea_time_t last_time;    /* UTC time of the last emitted fix */
+    uint32_t incomplete;      /* epochs emitted because a newer one started (not all expected seen) */
+    uint32_t dropped;         /* epochs without GGA, not emitted */
+    /* UBX side of the stream */
+    ubx_parser_t ubx;
+    uint32_t ubx_frames, ubx_errors;
+    ubx_nav_pvt_t last_pvt;
+    bool have_pvt;
+    /* configuration state machine */
+    ublox_config_t cfg;
+    ublox_cfg_state_t cfg_state;
+    int cfg_result;           /* IBB_EBUSY while running, 0 done, IBB_ETIMEDOUT / IBB_ENAK / ... */
+    uint8_t cfg_msg_idx, cfg_attempt;
+    uint8_t wait_cls, wait_id; /* the CFG message whose ACK is awaited */
+    bool waiting_ack;
+    uint64_t deadline_us;
+    uint8_t tx[32];
+    uint8_t tx_len, tx_off;   /* frame being written (a UART may accept it in parts) */
+    uint8_t failed_cls, failed_id;
 } ublox_t;
 
 void ublox_init(ublox_t *dev, const hal_uart_t *uart);
@@ -47,6 +101,17 @@ void ublox_init(ublox_t *dev, const hal_uart_t *uart);
 int ublox_poll(ublox_t *dev, uint64_t now_us, gnss_fix_t *out);
 /* Feed bytes directly (for tools and tests); same return as ublox_poll for the last fix. */
 int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gnss_fix_t *out);
+
+/* Defaults: 9600 -> 115200 baud, 5 Hz (200 ms), GST on, GSV and GLL off; 1 s per attempt, 3 attempts. */
+void ublox_config_default(ublox_config_t *cfg);
+/* Start the UBX start-up sequence: CFG-PRT (baud switch), CFG-RATE, then each CFG-MSG, each waiting
+ * for its ACK-ACK. Nothing blocks: the steps advance in ublox_poll()/ublox_feed(), NMEA fixes keep
+ * flowing meanwhile. Returns IBB_EINVAL for a bad configuration, else IBB_OK. */
+int ublox_configure_start(ublox_t *dev, const ublox_config_t *cfg, uint64_t now_us);
+/* IBB_EBUSY while running, IBB_OK when every step was acknowledged, IBB_ENAK (a step got ACK-NAK:
+ * failed_cls/failed_id name it), IBB_ETIMEDOUT (no ACK after all attempts), or a UART error;
+ * IBB_ENOENT if never started. */
+int ublox_configure_status(const ublox_t *dev);
 
 #ifdef __cplusplus
 }
