@@ -225,7 +225,7 @@ def load_truth_events(path):
 
 _EVENT_NUMBERS = ("t_s", "trigger_t_s", "end_t_s", "lat_deg", "lon_deg", "h_m", "sigma_h_m",
                   "speed_kmh", "heading_deg", "delta_v_kmh", "delta_v_lon_kmh", "delta_v_lat_kmh",
-                  "max_delta_v_ms", "clipped_samples", "event_no", "crash_no")
+                  "max_delta_v_ms", "clipped_samples", "event_no", "crash_no", "since_prev_s")
 
 
 def load_events(path):

@@ -99,7 +99,9 @@ def build_reports(events, truth_events=None, window_s=1.0):
             "t_s": float(e["t_s"]),
             "trigger_t_s": g("trigger_t_s"),
             "end_t_s": g("end_t_s"),
-            "since_previous_s": None if prev_t is None else float(e["t_s"]) - prev_t,
+            # ibb-sim's own since_prev_s when present, else the t_s difference to the previous event
+            "since_previous_s": (g("since_prev_s") if g("since_prev_s") is not None
+                                 else (None if prev_t is None else float(e["t_s"]) - prev_t)),
             "utc": g("utc"),
             "trigger": g("trigger"),
             "lat_deg": g("lat_deg"), "lon_deg": g("lon_deg"), "h_m": g("h_m"),
@@ -157,7 +159,8 @@ def verdict(r):
     else:
         how = "by GNSS" if r["nav_state"] == "GNSS" else "by dead reckoning"
         if r["sigma_h_m"] is not None:
-            s += "; located %s to %.0f m (1 sigma)" % (how, r["sigma_h_m"])
+            sg = r["sigma_h_m"]
+            s += "; located %s to %s m (1 sigma)" % (how, ("%.1f" if sg < 10.0 else "%.0f") % sg)
         else:
             s += "; located %s, accuracy unknown" % how
         if r["position_trusted"] is False:
@@ -213,7 +216,7 @@ def _rows(r):
         ("Position", pos),
         ("Navigation", r["nav_words"]),
         ("Heading before crash", heading),
-        ("Speed before crash", "%s km/h" % _fmt(r["speed_kmh"])),
+        ("Speed before crash", _fmt(r["speed_kmh"], "%.1f km/h")),
         ("Delta-V", dv),
         ("Impact", r["impact"]),
         ("Clipped samples", clipped),

@@ -74,7 +74,7 @@ def run_tool(tool, *args):
 
 def test_text_report_numbers_come_from_events(tmp_path):
     d = write_run(tmp_path, [ev(), ev(event_no=2, crash_no=1, t_s=125.0, trigger_t_s=125.02, end_t_s=125.2,
-                                    nav_state="DR", sigma_h_m=7.25, delta_v_lon_kmh=3.0,
+                                    nav_state="DR", sigma_h_m=12.6, delta_v_lon_kmh=3.0,
                                     delta_v_lat_kmh=14.0, delta_v_kmh=14.6, clipped_samples=12,
                                     utc=None, speed_kmh=17.9, heading_deg=181.0)])
     rc, out, err = run_tool(REPORT, d)
@@ -90,13 +90,20 @@ def test_text_report_numbers_come_from_events(tmp_path):
     assert "lateral +4.3 km/h" in first
     assert "Impact:" in first and "frontal" in first
     assert "Verdict:" in first and "Frontal collision, delta-V 24 km/h, at 52 km/h" in first
-    assert "located by GNSS to 2 m (1 sigma)" in first
+    assert "located by GNSS to 2.4 m (1 sigma)" in first
     assert "Previous event:       1.54 s before this one" in second
+    assert "Previous event" not in first
     assert "dead reckoning (GNSS outage)" in second
     assert "unknown (no receiver time)" in second
     assert "left side" in second and "181.0 deg (S)" in second
     assert "12 (accelerometer at full scale" in second and "lower bound" in second
-    assert "Left side collision, delta-V 15 km/h, at 18 km/h; located by dead reckoning to 7 m" in second
+    assert "Left side collision, delta-V 15 km/h, at 18 km/h; located by dead reckoning to 13 m" in second
+
+
+def test_since_prev_taken_from_events_json():
+    reps, _ = report.build_reports([ev(), ev(event_no=2, t_s=130.0, since_prev_s=6.5)])
+    assert reps[0]["since_previous_s"] is None
+    assert reps[1]["since_previous_s"] == 6.5   # the replay's own figure, not 130 - 123.456
 
 
 def test_no_position_and_not_trusted(tmp_path):
