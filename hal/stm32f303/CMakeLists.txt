@@ -1,0 +1,82 @@
+# STM32F303 bare-metal board and the firmware image (IBB_TARGET=stm32f303, toolchain
+# cmake/arm-none-eabi.cmake). Output at the top of the build tree (build/stm32f303/ with the
+# preset): ibb-firmware.elf, .bin, .hex, .map. docs/flashing.md describes all of it.
+
+set(IBB_STM32_LD ${CMAKE_CURRENT_SOURCE_DIR}/stm32f303.ld)
+set(IBB_FW_OUT ${CMAKE_BINARY_DIR})
+
+# Board sources go straight into the executable, not into a static library: the interrupt
+# handlers override weak aliases in startup.c, and an archive member that nothing else
+# references would not be pulled in, leaving the weak default in the vector table.
+add_executable(ibb-firmware.elf
+  startup.c
+  system.c
+  timer.c
+  gpio.c
+  i2c.c
+  spi.c
+  uart.c
+  flash.c
+  board.c
+  fmt.c
+  main.c
+)
+target_include_directories(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ibb-firmware.elf PRIVATE ibb_firmware ibb_drivers ibb_hal_common m)
+target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
+# gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
+set_source_files_properties(startup.c PROPERTIES
+  COMPILE_OPTIONS "-ffreestanding;-fno-tree-loop-distribute-patterns")
+target_link_options(ibb-firmware.elf PRIVATE
+  -T${IBB_STM32_LD}
+  -nostartfiles
+  -Wl,-Map=${IBB_FW_OUT}/ibb-firmware.map
+  -Wl,--cref
+  -Wl,--print-memory-usage
+  -Wl,--no-warn-rwx-segments
+)
+set_target_properties(ibb-firmware.elf PROPERTIES
+  OUTPUT_NAME ibb-firmware
+  SUFFIX .elf
+  RUNTIME_OUTPUT_DIRECTORY ${IBB_FW_OUT}
+  LINK_DEPENDS ${IBB_STM32_LD}
+)
+add_custom_command(TARGET ibb-firmware.elf POST_BUILD
+  COMMAND ${CMAKE_COMMAND}
+          -DELF=$<TARGET_FILE:ibb-firmware.elf>
+          -DNM=${CMAKE_NM}
+          -DSIZE=${CMAKE_SIZE}
+          -DOBJCOPY=${CMAKE_OBJCOPY}
+          -DOUT_DIR=${IBB_FW_OUT}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/post_build.cmake
+  BYPRODUCTS ${IBB_FW_OUT}/ibb-firmware.bin ${IBB_FW_OUT}/ibb-firmware.hex
+  COMMENT "ibb-firmware: heap check, .bin/.hex, memory use"
+  VERBATIM
+)
+
+# Flashing (not built by default). Both need a board on USB; see docs/flashing.md.
+find_program(IBB_OPENOCD openocd)
+find_program(IBB_STFLASH st-flash)
+if(IBB_OPENOCD)
+  add_custom_target(flash-openocd
+    COMMAND ${IBB_OPENOCD} -f board/stm32f3discovery.cfg
+            -c "program $<TARGET_FILE:ibb-firmware.elf> verify reset exit"
+    DEPENDS ibb-firmware.elf
+    USES_TERMINAL VERBATIM)
+else()
+  add_custom_target(flash-openocd
+    COMMAND ${CMAKE_COMMAND} -E echo "flash-openocd: openocd not found (Debian: apt install openocd)"
+    COMMAND ${CMAKE_COMMAND} -E false
+    VERBATIM)
+endif()
+if(IBB_STFLASH)
+  add_custom_target(flash-stlink
+    COMMAND ${IBB_STFLASH} --reset write ${IBB_FW_OUT}/ibb-firmware.bin 0x08000000
+    DEPENDS ibb-firmware.elf
+    USES_TERMINAL VERBATIM)
+else()
+  add_custom_target(flash-stlink
+    COMMAND ${CMAKE_COMMAND} -E echo "flash-stlink: st-flash not found (Debian: apt install stlink-tools)"
+    COMMAND ${CMAKE_COMMAND} -E false
+    VERBATIM)
+endif()

@@ -1,0 +1,403 @@
+/*
+ * Firmware entry for the STM32F303: clocks, board, application, then one epoch per 200 Hz tick.
+ *
+ * Error handling keeps the box running on what works:
+ *  - ibb_app_init() failing (a sensor missing or not answering) is reported on the console and
+ *    by the error LED, and the epoch loop runs anyway: the application counts the failed reads
+ *    and still navigates on what it has (GNSS alone if need be).
+ *  - Once a second, a sensor whose driver is not ready, or whose reads failed for most of the
+ *    last second, is re-initialised (after an I2C bus recovery for the LSM303DLHC), at most
+ *    every RETRY_S seconds.
+ *  - The error LED (LD10, red) blinks the magnitude of the last error code (IBB_EIO = 1 flash,
+ *    IBB_ETIMEDOUT = 2, IBB_ENODEV = 3, ...), then pauses 1 s; it is dark when all is well.
+ *  - Heartbeat LED (LD7, green) toggles every 0.5 s while epochs run; LD6 (green, the
+ *    application's status line) is lit while navigation has a fresh GNSS fix.
+ *  - The independent watchdog (~0.5 s) resets a hung loop; a fault handler records the fault
+ *    and resets, and the record is printed at the next boot.
+ * Console (USART1, 115200 8N1) is text only: the raw native log needs a binary channel and more
+ * bandwidth than this console has, so stream_raw_log stays off on this board.
+ */
+#include <stdint.h>
+#include <string.h>
+
+#include "app/app.h"
+#include "fmt.h"
+#include "hal/err.h"
+#include "stm32f303/board.h"
+#include "stm32f303/regs.h"
+
+#define EPOCH_HZ 200u
+#define RETRY_S 2u
+#define STATUS_PERIOD_S 10u
+#define NAV_PRINT_DECIM 10u        /* nav outputs come at 10 Hz; print 1 Hz */
+#define DIAG_LINES_PER_S 8u
+#define WATCHDOG_MS 500u
+
+static ibb_app_t s_app;
+static ibb_app_config_t s_cfg;
+
+static uint32_t s_epoch;
+
+static struct {
+    uint32_t diag_in_window, diag_suppressed, lines_dropped, nav_calls;
+    int last_err;                  /* drives the error LED; 0 = none */
+    uint32_t last_err_epoch;
+    nav_state_t nav_state;
+} s_con;
+
+static void con_line(fmt_line_t *l)
+{
+    fmt_end(l);
+    stm32_uart_t *u = &g_stm32_board.console;
+    if (!u->ready || stm32_uart_tx_free(u) < l->n) {
+        s_con.lines_dropped++; /* whole lines or nothing: no half lines on the console */
+        return;
+    }
+    (void)stm32_uart_write(u, (const uint8_t *)l->buf, l->n);
+}
+
+static void note_error(int err)
+{
+    if (err < 0) {
+        s_con.last_err = err;
+        s_con.last_err_epoch = s_epoch;
+    }
+}
+
+static void sink_diag(void *ctx, int err, const char *what)
+{
+    (void)ctx;
+    note_error(err);
+    if (s_con.diag_in_window >= DIAG_LINES_PER_S) {
+        s_con.diag_suppressed++;
+        return;
+    }
+    s_con.diag_in_window++;
+    fmt_line_t l;
+    fmt_init(&l);
+    fmt_str(&l, "E ");
+    fmt_str(&l, ibb_strerror(err));
+    fmt_char(&l, ' ');
+    fmt_str(&l, what);
+    con_line(&l);
+}
+
+static void info(const char *what)
+{
+    fmt_line_t l;
+    fmt_init(&l);
+    fmt_str(&l, "I ");
+    fmt_str(&l, what);
+    con_line(&l);
+}
+
+static void put_time(fmt_line_t *l, uint64_t t_us)
+{
+    /* seconds.milliseconds; 32 bits of seconds last 136 years */
+    fmt_u32(l, (uint32_t)(t_us / 1000000u));
+    fmt_char(l, '.');
+    const uint32_t ms = (uint32_t)((t_us / 1000u) % 1000u);
+    fmt_char(l, (char)('0' + ms / 100u));
+    fmt_char(l, (char)('0' + (ms / 10u) % 10u));
+    fmt_char(l, (char)('0' + ms % 10u));
+}
+
+/* Degrees to 1e-7 degrees. double: the navigator hands out double latitude/longitude (float
+ * has ~1 m steps there); this runs once a second, the soft-float cost does not matter. */
+static int32_t deg_e7(double deg)
+{
+    if (!(deg >= -180.0 && deg <= 180.0)) {
+        return 0;
+    }
+    const double s = deg * 1e7;
+    return (int32_t)(s < 0.0 ? s - 0.5 : s + 0.5);
+}
+
+static void sink_nav(void *ctx, const nav_output_t *o)
+{
+    (void)ctx;
+    s_con.nav_state = o->state;
+    if (s_con.nav_calls++ % NAV_PRINT_DECIM != 0u) {
+        return;
+    }
+    fmt_line_t l;
+    fmt_init(&l);
+    fmt_str(&l, "N t=");
+    put_time(&l, o->t_us);
+    fmt_char(&l, ' ');
+    fmt_str(&l, nav_state_str(o->state));
+    if (o->state != NAV_STATE_NONE) {
+        fmt_str(&l, " lat=");
+        fmt_scaled(&l, deg_e7(o->lat_deg), 7u);
+        fmt_str(&l, " lon=");
+        fmt_scaled(&l, deg_e7(o->lon_deg), 7u);
+        fmt_str(&l, " h=");
+        fmt_fix(&l, o->h_m, 1u);
+        fmt_str(&l, " v=");
+        fmt_fix(&l, o->speed_mps, 2u);
+        fmt_str(&l, " yaw=");
+        fmt_fix(&l, o->yaw_deg, 1u);
+        fmt_str(&l, " sh=");
+        fmt_fix(&l, o->sigma_h_m, 1u);
+    }
+    con_line(&l);
+}
+
+static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *at_t0)
+{
+    (void)ctx;
+    fmt_line_t l;
+    fmt_init(&l);
+    fmt_str(&l, "EV ");
+    fmt_u32(&l, ev->event_no);
+    fmt_str(&l, " crash=");
+    fmt_u32(&l, ev->crash_no);
+    fmt_str(&l, " t0=");
+    put_time(&l, ev->t0_us);
+    fmt_str(&l, " dv_lon=");
+    fmt_fix(&l, ev->dv_lon_kmh, 2u);
+    fmt_str(&l, " dv_lat=");
+    fmt_fix(&l, ev->dv_lat_kmh, 2u);
+    fmt_str(&l, " max=");
+    fmt_fix(&l, ev->max_dv_kmh, 2u);
+    fmt_str(&l, " at_ms=");
+    fmt_fix(&l, ev->max_dv_ms, 0u);
+    fmt_str(&l, " clipped=");
+    fmt_u32(&l, ev->clipped_samples);
+    if (at_t0 != NULL && at_t0->state != NAV_STATE_NONE) {
+        fmt_str(&l, " lat=");
+        fmt_scaled(&l, deg_e7(at_t0->lat_deg), 7u);
+        fmt_str(&l, " lon=");
+        fmt_scaled(&l, deg_e7(at_t0->lon_deg), 7u);
+        fmt_str(&l, " v=");
+        fmt_fix(&l, at_t0->speed_mps, 2u);
+    }
+    con_line(&l);
+    /* Persisting the record in the reserved flash pages is not done here yet: it needs the
+     * record format and an erase schedule outside events (see docs/flashing.md). */
+}
+
+static void print_boot(const stm32_clocks_t *clk)
+{
+    fmt_line_t l;
+    fmt_init(&l);
+    fmt_str(&l, "Micro-iBB ");
+    fmt_str(&l, IBB_FW_VERSION);
+    fmt_str(&l, " stm32f303 id=");
+    fmt_str(&l, s_cfg.device_id);
+    fmt_str(&l, " sysclk=");
+    fmt_u32(&l, clk->sysclk_hz);
+    fmt_str(&l, clk->hse_ok ? " hse=bypass" : " hse=FAILED(hsi)");
+    if (!clk->pll_ok) {
+        fmt_str(&l, " pll=FAILED");
+    }
+    fmt_str(&l, " reset=");
+    fmt_hex(&l, stm32_reset_flags() >> 24, 2u);
+    fmt_str(&l, " flash_kb=");
+    fmt_u32(&l, STM32_FLASH_SIZE_KB);
+    con_line(&l);
+
+    fmt_init(&l);
+    fmt_str(&l, "M nv=");
+    fmt_hex(&l, stm32_nv_base(), 8u);
+    fmt_str(&l, " size=");
+    fmt_u32(&l, stm32_nv_size());
+    fmt_str(&l, " events=+");
+    fmt_u32(&l, stm32_nv_events_offset());
+    fmt_char(&l, '/');
+    fmt_u32(&l, stm32_nv_events_size());
+    fmt_str(&l, " calib=+");
+    fmt_u32(&l, stm32_nv_calib_offset());
+    fmt_char(&l, '/');
+    fmt_u32(&l, stm32_nv_calib_size());
+    con_line(&l);
+
+    stm32_fault_record_t f;
+    if (stm32_fault_take(&f)) {
+        fmt_init(&l);
+        fmt_str(&l, "F fault exc=");
+        fmt_u32(&l, f.psr & 0x1FFu);
+        fmt_str(&l, " pc=");
+        fmt_hex(&l, f.pc, 8u);
+        fmt_str(&l, " lr=");
+        fmt_hex(&l, f.lr, 8u);
+        fmt_str(&l, " cfsr=");
+        fmt_hex(&l, f.cfsr, 8u);
+        fmt_str(&l, " hfsr=");
+        fmt_hex(&l, f.hfsr, 8u);
+        fmt_str(&l, " bfar=");
+        fmt_hex(&l, f.bfar, 8u);
+        fmt_str(&l, " n=");
+        fmt_u32(&l, f.count);
+        con_line(&l);
+    }
+    const stm32_board_t *b = &g_stm32_board;
+    const int rcs[5] = {b->timer_rc, b->i2c_rc, b->spi_rc, b->gnss_rc, b->console_rc};
+    static const char *const names[5] = {"timer", "i2c1", "spi1", "usart2", "usart1"};
+    for (int i = 0; i < 5; i++) {
+        if (rcs[i] != IBB_OK) {
+            fmt_init(&l);
+            fmt_str(&l, "E ");
+            fmt_str(&l, ibb_strerror(rcs[i]));
+            fmt_str(&l, " board: ");
+            fmt_str(&l, names[i]);
+            fmt_str(&l, " init failed");
+            con_line(&l);
+            note_error(rcs[i]);
+        }
+    }
+}
+
+static void print_status(void)
+{
+    const ibb_app_stats_t *st = &s_app.stats;
+    const stm32_board_t *b = &g_stm32_board;
+    fmt_line_t l;
+    fmt_init(&l);
+    fmt_str(&l, "S ep=");
+    fmt_u32(&l, st->epochs);
+    fmt_str(&l, " miss=");
+    fmt_u32(&l, st->missed_epochs);
+    fmt_str(&l, " skip=");
+    fmt_u32(&l, stm32_ticks_skipped());
+    fmt_str(&l, " err a/g/m/n=");
+    fmt_u32(&l, st->accel_errors);
+    fmt_char(&l, '/');
+    fmt_u32(&l, st->gyro_errors);
+    fmt_char(&l, '/');
+    fmt_u32(&l, st->mag_errors);
+    fmt_char(&l, '/');
+    fmt_u32(&l, st->gnss_errors);
+    fmt_str(&l, " fix=");
+    fmt_u32(&l, st->gnss_fixes);
+    fmt_str(&l, " ev=");
+    fmt_u32(&l, st->events);
+    fmt_str(&l, " uart ovr/drop/fe=");
+    fmt_u32(&l, b->gnss.rx_overrun);
+    fmt_char(&l, '/');
+    fmt_u32(&l, b->gnss.rx_dropped);
+    fmt_char(&l, '/');
+    fmt_u32(&l, b->gnss.rx_framing);
+    fmt_str(&l, " i2c nak/to/rec=");
+    fmt_u32(&l, b->i2c.nacks);
+    fmt_char(&l, '/');
+    fmt_u32(&l, b->i2c.timeouts);
+    fmt_char(&l, '/');
+    fmt_u32(&l, b->i2c.recoveries);
+    fmt_str(&l, " diag_supp=");
+    fmt_u32(&l, s_con.diag_suppressed);
+    fmt_str(&l, " con_drop=");
+    fmt_u32(&l, s_con.lines_dropped);
+    fmt_str(&l, " stack_free=");
+    fmt_u32(&l, stm32_stack_unused());
+    con_line(&l);
+}
+
+/* Once a second: re-initialise a sensor that is down. */
+static void health_check(uint32_t *last_retry_s, uint32_t now_s, uint32_t *accel_err_prev,
+                         uint32_t *gyro_err_prev)
+{
+    const ibb_app_stats_t *st = &s_app.stats;
+    const bool lsm_down = !s_app.lsm.ready || st->accel_errors - *accel_err_prev > EPOCH_HZ / 2u;
+    const bool gyro_down = !s_app.gyro.ready || st->gyro_errors - *gyro_err_prev > EPOCH_HZ / 2u;
+    *accel_err_prev = st->accel_errors;
+    *gyro_err_prev = st->gyro_errors;
+    if ((!lsm_down && !gyro_down) || now_s - *last_retry_s < RETRY_S) {
+        return;
+    }
+    *last_retry_s = now_s;
+    const hal_board_t *h = &g_stm32_board.hal;
+    if (lsm_down) {
+        int rc = h->i2c.recover != NULL ? h->i2c.recover(h->i2c.ctx) : IBB_OK;
+        if (rc != IBB_OK) {
+            sink_diag(NULL, rc, "i2c1: bus still held low after recovery");
+        }
+        uint8_t ids[2] = {0, 0};
+        rc = lsm303dlhc_init(&s_app.lsm, &s_app.lsm_cfg, ids);
+        if (rc == IBB_OK) {
+            info("lsm303dlhc: re-initialised");
+        } else {
+            sink_diag(NULL, rc, "lsm303dlhc: re-init failed");
+        }
+    }
+    if (gyro_down) {
+        uint8_t id = 0;
+        const int rc = l3gd20_init(&s_app.gyro, &s_app.gyro_cfg, &id);
+        if (rc == IBB_OK) {
+            info("l3gd20: re-initialised");
+        } else {
+            sink_diag(NULL, rc, "l3gd20: re-init failed");
+        }
+    }
+}
+
+static void leds(uint32_t epoch)
+{
+    (void)stm32_line_write(STM32_LINE_LED_HEARTBEAT, (int)((epoch / (EPOCH_HZ / 2u)) & 1u));
+
+    const hal_gpio_t *g = &g_stm32_board.hal.gpio;
+    (void)g->write(g->ctx, HAL_LINE_LED_STATUS, s_con.nav_state == NAV_STATE_GNSS ? 1 : 0);
+
+    /* Error pattern: n flashes of 150 ms on / 150 ms off, 1 s pause; forgotten 10 s after
+     * the last error. */
+    if (s_con.last_err != 0 && epoch - s_con.last_err_epoch > 10u * EPOCH_HZ) {
+        s_con.last_err = 0;
+    }
+    int on = 0;
+    if (s_con.last_err != 0) {
+        uint32_t n = (uint32_t)(-s_con.last_err);
+        n = n > 15u ? 15u : n;
+        const uint32_t flash = 60u * EPOCH_HZ / 200u; /* 0.3 s */
+        const uint32_t cycle = n * flash + EPOCH_HZ;
+        const uint32_t p = epoch % cycle;
+        on = p < n * flash && (p % flash) < flash / 2u;
+    }
+    (void)stm32_line_write(STM32_LINE_LED_ERROR, on);
+}
+
+int main(void)
+{
+    stm32_clocks_t clk;
+    stm32_clock_init(&clk);
+    stm32_board_init(&g_stm32_board, EPOCH_HZ);
+
+    ibb_app_config_default(&s_cfg);
+    s_cfg.stream_raw_log = false;
+    stm32_device_id(s_cfg.device_id);
+    print_boot(&clk);
+
+    const ibb_app_sinks_t sinks = {
+        .raw_log = NULL,
+        .nav = sink_nav,
+        .event = sink_event,
+        .diag = sink_diag,
+        .ctx = NULL,
+    };
+    int rc = ibb_app_init(&s_app, &g_stm32_board.hal, &s_cfg, &sinks);
+    if (rc != IBB_OK) {
+        sink_diag(NULL, rc, "app: init incomplete, running with what works");
+        note_error(rc);
+    }
+    s_con.last_err_epoch = 0;
+
+    stm32_iwdg_start(WATCHDOG_MS);
+    uint32_t second = 0, last_retry_s = 0, accel_err_prev = 0, gyro_err_prev = 0;
+    for (;;) {
+        (void)stm32_tick_wait();
+        stm32_iwdg_kick();
+        rc = ibb_app_epoch(&s_app);
+        if (rc != IBB_OK) {
+            note_error(rc);
+        }
+        s_epoch++;
+        leds(s_epoch);
+        if (s_epoch % EPOCH_HZ == 0u) {
+            second++;
+            s_con.diag_in_window = 0;
+            health_check(&last_retry_s, second, &accel_err_prev, &gyro_err_prev);
+            if (second % STATUS_PERIOD_S == 0u) {
+                print_status();
+            }
+        }
+    }
+}

@@ -1,0 +1,119 @@
+/*
+ * STM32F303VC memory map (hardware.md; RM0316 section 3):
+ *   flash 256 KB @ 0x08000000, 2 KB pages; SRAM 40 KB @ 0x20000000; CCM RAM 8 KB @ 0x10000000.
+ *
+ * Flash: the first 224 KB hold the program; the last 32 KB (16 pages) are reserved for
+ * non-volatile data and never written by the linker:
+ *   0x08038000 .. 0x0803EFFF  28 KB (14 pages)  event records        __ibb_nv_events_*
+ *   0x0803F000 .. 0x0803FFFF   4 KB  (2 pages)  calibration, two     __ibb_nv_calib_*
+ *                                               pages so one valid copy survives a power
+ *                                               loss during an erase
+ * hal_flash_t (board.c) covers the whole reserved region, offset 0 = __ibb_nv_start.
+ *
+ * Stack: all of CCM (8 KB), growing down from 0x10002000. Why CCM rather than SRAM:
+ *   - an overflow runs off the bottom of CCM into unmapped address space and faults (a bus
+ *     fault on the stacking that escalates to a lock-up; the watchdog then resets the box)
+ *     instead of silently overwriting .bss/.data as a stack at the top of SRAM would;
+ *   - CCM is zero-wait and on its own bus, and it cannot be reached by DMA, which this firmware
+ *     does not use: a stack never needs DMA, so nothing is lost by putting it there;
+ *   - SRAM stays whole for .data/.bss (the application state, rings, the SRAM copy of the
+ *     vector table and the .ramfunc code).
+ * No heap: there is no heap region, and the build fails if malloc/free/_sbrk are linked
+ * (hal/stm32f303/post_build.cmake). `end` is defined only so that newlib's _sbrk, if something
+ * drags it in, links and is then reported by that check with its name.
+ */
+MEMORY
+{
+    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 224K
+    NVDATA (r)  : ORIGIN = 0x08038000, LENGTH = 32K
+    SRAM (rwx)  : ORIGIN = 0x20000000, LENGTH = 40K
+    CCM (rw)    : ORIGIN = 0x10000000, LENGTH = 8K
+}
+
+ENTRY(Reset_Handler)
+
+__ibb_nv_start = ORIGIN(NVDATA);
+__ibb_nv_end = ORIGIN(NVDATA) + LENGTH(NVDATA);
+__ibb_nv_events_start = __ibb_nv_start;
+__ibb_nv_events_end = __ibb_nv_start + 28K;
+__ibb_nv_calib_start = __ibb_nv_events_end;
+__ibb_nv_calib_end = __ibb_nv_end;
+
+SECTIONS
+{
+    .isr_vector ORIGIN(FLASH) :
+    {
+        KEEP(*(.isr_vector))
+    } > FLASH
+
+    .text :
+    {
+        . = ALIGN(4);
+        *(.text .text.*)
+        *(.glue_7) *(.glue_7t) *(.vfp11_veneer) *(.v4_bx)
+        *(.rodata .rodata.*)
+        . = ALIGN(4);
+    } > FLASH
+
+    .ARM.exidx :
+    {
+        *(.ARM.exidx* .gnu.linkonce.armexidx.*)
+    } > FLASH
+
+    /* Static constructors are not run by startup.c (C only): make sure there are none. */
+    .init_array (NOLOAD) : { *(.preinit_array*) *(.init_array*) *(.fini_array*) } > FLASH
+    ASSERT(SIZEOF(.init_array) == 0, "constructors present but startup.c does not run them")
+
+    /* SRAM copy of the vector table (startup.c), at the start of SRAM for its 512-byte
+     * alignment; filled by Reset_Handler, so not loaded. */
+    .ram_vectors ORIGIN(SRAM) (NOLOAD) :
+    {
+        KEEP(*(.ram_vectors))
+    } > SRAM
+
+    .data :
+    {
+        . = ALIGN(4);
+        __data_start = .;
+        *(.ramfunc .ramfunc.*)
+        *(.data .data.*)
+        . = ALIGN(4);
+        __data_end = .;
+    } > SRAM AT > FLASH
+    __data_load = LOADADDR(.data);
+
+    .bss (NOLOAD) :
+    {
+        . = ALIGN(4);
+        __bss_start = .;
+        *(.bss .bss.*)
+        *(COMMON)
+        . = ALIGN(4);
+        __bss_end = .;
+    } > SRAM
+
+    /* Kept across a reset (the fault record): not zeroed, not loaded. */
+    .noinit (NOLOAD) :
+    {
+        . = ALIGN(4);
+        *(.noinit .noinit.*)
+        . = ALIGN(4);
+    } > SRAM
+    end = .;
+    __sram_used_end = .;
+
+    .stack (NOLOAD) :
+    {
+        . = ALIGN(8);
+        __stack_bottom = .;
+        . = ORIGIN(CCM) + LENGTH(CCM);
+        __stack_top = .;
+    } > CCM
+
+    /DISCARD/ :
+    {
+        *(.ARM.attributes.discard)
+    }
+
+    .ARM.attributes 0 : { *(.ARM.attributes) }
+}
