@@ -3,6 +3,7 @@
 See `ibb-import --help` and docs/log-format.md, "Importing foreign recordings".
 """
 import argparse
+import array
 import csv
 import datetime as dt
 import math
@@ -98,8 +99,8 @@ def read_table(path, required, groups):
     with f:
         rd = csv.reader(f)
         cols = None
-        rows = []
-        lines = []
+        rows = array.array("d")   # flat, 8 bytes a value: millions of lines stay small
+        lines = array.array("q")
         try:
             for row in rd:
                 ln = rd.line_num
@@ -113,7 +114,7 @@ def read_table(path, required, groups):
                 if len(row) != ncol:
                     raise InputError(f"{name}:{ln}: expected {ncol} columns, got {len(row)}")
                 try:
-                    rows.append([float(c) for c in row])
+                    rows.extend([float(c) for c in row])
                 except ValueError:
                     for c, v in zip(cols, row):
                         try:
@@ -133,8 +134,8 @@ def read_table(path, required, groups):
         raise InputError(f"{name}: empty file (no header line)")
     if not rows:
         raise InputError(f"{name}: no data rows")
-    data = np.array(rows, dtype=np.float64)
-    lines = np.array(lines, dtype=np.int64)
+    data = np.frombuffer(rows, dtype=np.float64).reshape(-1, len(cols))
+    lines = np.frombuffer(lines, dtype=np.int64)
     bad = ~np.isfinite(data)
     if bad.any():
         r, c = np.argwhere(bad)[0]
