@@ -41,8 +41,12 @@ TRUTH_EVENT_COLUMNS = ("t_s", "kind", "delta_v_kmh", "direction", "duration_ms",
 TRACK_STATES = ("NONE", "GNSS", "DR", "DEGRADED")
 NAV_STATES = ("GNSS", "DR", "DEGRADED")  # states that carry a position
 
-# Interval markers in the events truth: environment, never a cause of a false alarm.
-INTERVAL_KINDS = ("tunnel_start", "tunnel_end", "canyon_start", "canyon_end")
+# Environments the scenario generator marks with KIND_start / KIND_end in the events truth.
+# Tunnels and indoor car parks have no GNSS fix: they are the outages. The markers are environment,
+# never the cause of a false alarm.
+ENV_KINDS = ("tunnel", "indoor", "canyon", "viaduct")
+OUTAGE_KINDS = ("tunnel", "indoor")
+INTERVAL_KINDS = tuple("%s_%s" % (k, e) for k in ENV_KINDS for e in ("start", "end"))
 
 # Fraction of a 2-D circular Gaussian inside k sigma (Rayleigh CDF): 1 - exp(-k^2 / 2).
 EXPECTED_WITHIN_1SIGMA = 1.0 - math.exp(-0.5)   # 0.3935
@@ -403,16 +407,17 @@ def evaluate_navigation(track, truth, truth_events):
                               "speed_mps": error_stats(errs["speed_mps"][m])}
 
     t_end = float(max(t[-1] if len(t) else 0.0, truth["t_s"][-1]))
-    tunnels = intervals(truth_events, "tunnel_start", "tunnel_end", t_end)
-    canyons = intervals(truth_events, "canyon_start", "canyon_end", t_end)
+    env = {k: intervals(truth_events, k + "_start", k + "_end", t_end) for k in ENV_KINDS}
+    canyons = env["canyon"]
     outages = []
-    for a, b, closed in tunnels:
+    for kind, a, b, closed in sorted((k, a, b, c) for k in OUTAGE_KINDS for a, b, c in env[k]):
         m = ok & (t >= a) & (t <= b)
         he = errs["horizontal_m"][m]
-        outages.append({"start_t_s": a, "end_t_s": b, "duration_s": b - a, "closed": closed,
+        outages.append({"kind": kind, "start_t_s": a, "end_t_s": b, "duration_s": b - a, "closed": closed,
                         "epochs": int(np.sum(m)),
                         "max_horizontal_m": _f(np.max(he)) if he.size else None,
                         "states": {s: int(np.sum(m & (states == s))) for s in NAV_STATES}})
+    outages.sort(key=lambda o: o["start_t_s"])
     res["outages"] = outages
 
     sig = track["sigma_h_m"]
@@ -427,9 +432,11 @@ def evaluate_navigation(track, truth, truth_events):
         "expected_2sigma_fraction": EXPECTED_WITHIN_2SIGMA,
     }
 
-    in_tunnel = _in_intervals(t, tunnels)
+    # Open sky: outside every marked environment (tunnel, indoor, canyon, viaduct).
+    in_any = _in_intervals(t, [iv for k in ENV_KINDS for iv in env[k]])
+    in_tunnel = _in_intervals(t, [iv for k in OUTAGE_KINDS for iv in env[k]])
     in_canyon = _in_intervals(t, canyons)
-    open_m = ok & ~in_tunnel & ~in_canyon
+    open_m = ok & ~in_any
     r144 = {"open_sky": _r144(errs["horizontal_m"][open_m], R144_OPEN_SKY_LIMIT_M),
             "urban_canyon": None,
             "canyon_segments": len(canyons)}
@@ -581,11 +588,11 @@ def format_text(res):
             out.append(_stat_row("horizontal %s" % s, b["horizontal_m"], "m"))
     out.append("  (p50/p95/max of |error|; mean is the signed bias)")
     if nav["outages"]:
-        out.append("GNSS outages (tunnels)")
+        out.append("GNSS outages (tunnel, indoor)")
         for i, o in enumerate(nav["outages"], 1):
-            out.append("  %d: %.1f .. %.1f s, %.1f s%s, %d epochs, max horizontal error %s m"
-                       % (i, o["start_t_s"], o["end_t_s"], o["duration_s"],
-                          "" if o["closed"] else " (no tunnel_end)", o["epochs"],
+            out.append("  %d: %s %.1f .. %.1f s, %.1f s%s, %d epochs, max horizontal error %s m"
+                       % (i, o["kind"], o["start_t_s"], o["end_t_s"], o["duration_s"],
+                          "" if o["closed"] else " (no %s_end)" % o["kind"], o["epochs"],
                           _n(o["max_horizontal_m"])))
     c = nav["consistency"]
     out.append("Consistency (%d epochs with sigma_h_m): within 1 sigma %s (expected %.3f), "

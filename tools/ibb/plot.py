@@ -4,7 +4,7 @@ track.png   east/north metres around the first estimated position (the first tru
             track has none): estimated track coloured by navigation state, truth in grey, detected
             events as numbered red stars, truth collisions as black circles.
 errors.png  horizontal error against truth and the 2-sigma bound over time, GNSS outages
-            (tunnel_start..tunnel_end from the events truth) shaded. Without truth only 2 sigma.
+            (tunnel and indoor intervals from the events truth) shaded. Without truth only 2 sigma.
 map.html    one HTML file with an inline SVG of the same east/north picture and a table of the
             events' lat/lon. It references nothing outside itself (no tile server, no script).
 """
@@ -131,7 +131,9 @@ def plot_errors(path, track, events, truth, truth_events):
         ax.plot(t, errs["horizontal_m"], color="#1f77b4", lw=1.0, label="horizontal error")
     ax.plot(t, 2.0 * track["sigma_h_m"], color="#d62728", lw=1.0, ls="--", label="2 sigma_h")
     t_end = float(t[-1]) if len(t) else 0.0
-    for k, (a, b, _) in enumerate(ev_mod.intervals(truth_events or [], "tunnel_start", "tunnel_end", t_end)):
+    outages = [iv for kind in ev_mod.OUTAGE_KINDS
+               for iv in ev_mod.intervals(truth_events or [], kind + "_start", kind + "_end", t_end)]
+    for k, (a, b, _) in enumerate(sorted(outages)):
         ax.axvspan(a, b, color="grey", alpha=0.25, label="GNSS outage" if k == 0 else None)
     for k, ev in enumerate(events):
         ax.axvline(float(ev["t_s"]), color="red", lw=0.8, ls=":",

@@ -476,3 +476,25 @@ def test_radii_against_known_values():
     assert m == pytest.approx(6335439.327, abs=1e-3) and n == pytest.approx(6378137.0, abs=1e-6)
     m, n = ibb_eval.radii(90.0)
     assert m == pytest.approx(6399593.626, abs=1e-3) and n == pytest.approx(6399593.626, abs=1e-3)
+
+
+def test_indoor_is_an_outage_and_viaduct_is_not_open_sky(run):
+    d, truth, tmp = run
+    times = [0.1 * k for k in range(1, 600)]
+    north = [20.0 if 10.0 <= t <= 20.0 else (8.0 if 30.0 <= t <= 40.0 else 1.0) for t in times]
+    write_track(d / "track.csv", times, north)
+    write_events(d / "events.json", [event(1, 35.0)])
+    ev = tmp / "LOG.events.csv"
+    write_truth_events(ev, [(10.0, "viaduct_start", "", "", "", "", "", ""),
+                            (20.0, "viaduct_end", "", "", "", "", "", ""),
+                            (30.0, "indoor_start", "", "", "", "", "", ""),
+                            (34.9, "speed_bump", "", "", "", "", "", ""),
+                            (35.05, "viaduct_start", "", "", "", "", "", ""),
+                            (40.0, "indoor_end", "", "", "", "", "", "")])
+    res = ibb_eval.evaluate(str(d), str(truth), str(ev))
+    nav = res["navigation"]
+    assert [o["kind"] for o in nav["outages"]] == ["indoor"]
+    assert nav["outages"][0]["max_horizontal_m"] == pytest.approx(8.0, abs=1e-3)
+    assert nav["un_r144"]["open_sky"]["p95_horizontal_m"] == pytest.approx(1.0, abs=1e-3)
+    fa = res["detection"]["false_alarm_events"][0]
+    assert fa["nearest_nuisance_kind"] == "speed_bump"   # viaduct_start at 35.05 is a marker
