@@ -335,9 +335,9 @@ static bool decode_gsv(const field_t *fl, int nf, nmea_sentence_t *o)
     if (nf < 4) return false;
     uint8_t total, num;
     if (!opt_u8(fl[1], &total) || !opt_u8(fl[2], &num) || !opt_u8(fl[3], &o->num_sv)) return false;
-    for (int i = 4; i < nf; i++) {
-        uint8_t v;
-        if (fl[i].n > 3 || !opt_u8(fl[i], &v)) return false;
+    for (int i = 4; i < nf; i++) { /* prn, elevation, azimuth (0..359), snr: digits or empty */
+        uint32_t v;
+        if (fl[i].n > 3 || (fl[i].n && !parse_uint(fl[i], &v))) return false;
     }
     return true;
 }
