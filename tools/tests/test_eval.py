@@ -408,7 +408,8 @@ def test_track_errors(run, text, needles):
 def test_none_rows_accepted(run):
     d, truth, _ = run
     write_events(d / "events.json", [])
-    _bad_track(d, HDR + "0.5,,,,,,,,,,,,,NONE\n" + ROW)
+    # a NONE row exactly as ibb-sim writes it (attitude known, no position)
+    _bad_track(d, HDR + "0.095000,,,,,,,-0.000,0.000,,,,,NONE\n" + ROW)
     rc, out, err = cli("--run", d, "--truth", truth, "--json")
     assert rc == 0, err
     assert json.loads(out)["navigation"]["state_epochs"]["NONE"] == 1

@@ -262,6 +262,15 @@ def test_plot_writes_files(tmp_path):
     assert html.count("<polygon") == 1          # event 2 has no position: in the table, not drawn
     assert html.count("<circle") == 1           # one truth collision
     assert html.count("<tr>") == 3              # header + 2 events
+    # the SVG is well-formed XML and every drawn point lies inside its 800 x 600 view box
+    import xml.etree.ElementTree as ET
+    svg = ET.fromstring(html[html.index("<svg"):html.index("</svg>") + 6])
+    pts = [tuple(map(float, p.split(","))) for el in svg.iter() if el.get("points")
+           for p in el.get("points").split()]
+    assert len(pts) > 300
+    assert all(0.0 <= x <= 800.0 and 0.0 <= y <= 600.0 for x, y in pts)
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    assert max(xs) - min(xs) > 700              # the 300 m wide drive fills the width
 
 
 def test_plot_without_truth_and_empty_events(tmp_path):
@@ -304,3 +313,6 @@ def test_map_thins_200hz_truth():
     truth_line = [ln for ln in page.splitlines() if "<title>truth</title>" in ln][0]
     pts = truth_line.split('points="')[1].split('"')[0].split()
     assert 4000 <= len(pts) <= plot.MAX_TRUTH_POINTS + 1
+    # north up, east right: truth runs north-east, so x grows and y (SVG down) shrinks
+    (x0, y0), (x1, y1) = [tuple(map(float, p.split(","))) for p in (pts[0], pts[-1])]
+    assert x1 > x0 and y1 < y0
