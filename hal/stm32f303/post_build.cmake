@@ -82,7 +82,7 @@ foreach(r flash sram ccm)
   set(${r}_pct "${pct_i}.${pct_f}")
 endforeach()
 message("flash: ${flash} / ${flash_avail} B (${flash_pct} %) program region; 32768 B reserved for event records + calibration at 0x08038000")
-message("sram:  ${sram} / ${sram_avail} B (${sram_pct} %) .data + .bss + .noinit incl. the SRAM vector table (no heap)")
+message("sram:  ${sram} / ${sram_avail} B (${sram_pct} %) vector table copy + .data + .bss + .noinit (no heap)")
 message("ccm:   ${ccm} / ${ccm_avail} B (${ccm_pct} %) stack (all of CCM is reserved for it; stack_free on the console shows the real high-water mark)")
 
 # 4. copies at the top of the build tree, if the image is elsewhere
