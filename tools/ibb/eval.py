@@ -369,7 +369,7 @@ def _in_intervals(t, ivs):
 def nav_errors(track, truth):
     """Per-epoch errors: dict of arrays over all track rows (NaN where not comparable)."""
     tr = interp_truth(truth, track["t_s"])
-    has_pos = np.array([s != "NONE" for s in track["state"]])
+    has_pos = np.array([s != "NONE" for s in track["state"]], dtype=bool)
     ok = has_pos & tr["inside"]
     e, n = enu_offset(np.where(ok, track["lat_deg"], 0.0), np.where(ok, track["lon_deg"], 0.0),
                       np.where(ok, tr["lat_deg"], 0.0), np.where(ok, tr["lon_deg"], 0.0),
@@ -386,7 +386,7 @@ def nav_errors(track, truth):
 def evaluate_navigation(track, truth, truth_events):
     errs = nav_errors(track, truth)
     ok = errs["compared"]
-    states = np.array(track["state"])
+    states = np.array(track["state"], dtype=object)
     t = track["t_s"]
     res = {
         "epochs": int(len(t)),

@@ -163,7 +163,7 @@ def map_html(track, events, truth, truth_events, title="ibb replay"):
     if g["origin"] is not None:
         xs, ys = [], []
         e, n = g["track"]
-        has = np.array([s != "NONE" for s in track["state"]])
+        has = np.array([s != "NONE" for s in track["state"]], dtype=bool)
         xs += list(e[has]); ys += list(n[has])
         if g["truth"] is not None:
             xs += list(g["truth"][0]); ys += list(g["truth"][1])

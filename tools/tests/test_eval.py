@@ -499,3 +499,16 @@ def test_indoor_is_an_outage_and_viaduct_is_not_open_sky(run):
     assert nav["un_r144"]["open_sky"]["p95_horizontal_m"] == pytest.approx(1.0, abs=1e-3)
     fa = res["detection"]["false_alarm_events"][0]
     assert fa["nearest_nuisance_kind"] == "speed_bump"   # viaduct_start at 35.05 is a marker
+
+
+@pytest.mark.parametrize("body", ["", "0.095000,,,,,,,-0.000,0.000,,,,,NONE\n"])
+def test_header_only_or_all_none_track(run, body):
+    d, truth, _ = run
+    write_events(d / "events.json", [])
+    _bad_track(d, HDR + body)
+    rc, out, err = cli("--run", d, "--truth", truth, "--json")
+    assert rc == 0, err
+    nav = json.loads(out)["navigation"]
+    assert nav["epochs_compared"] == 0 and nav["horizontal_m"]["rms"] is None
+    assert nav["consistency"]["within_2sigma_fraction"] is None
+    assert nav["un_r144"]["open_sky"]["pass"] is None

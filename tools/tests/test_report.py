@@ -316,3 +316,15 @@ def test_map_thins_200hz_truth():
     # north up, east right: truth runs north-east, so x grows and y (SVG down) shrinks
     (x0, y0), (x1, y1) = [tuple(map(float, p.split(","))) for p in (pts[0], pts[-1])]
     assert x1 > x0 and y1 < y0
+
+
+def test_plot_track_without_positions(tmp_path):
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "track.csv").write_text("t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg,"
+                                 "speed_mps,sigma_h_m,sigma_v_m,state\n0.095000,,,,,,,-0.000,0.000,,,,,NONE\n")
+    (d / "events.json").write_text(json.dumps([ev(lat_deg=None, lon_deg=None, nav_state="NONE")]))
+    rc, stdout, err = run_tool(PLOT, d, "--out-dir", tmp_path / "o")
+    assert rc == 0, err
+    assert "no position in the track" in open(tmp_path / "o" / "map.html").read()
+    assert all(os.path.getsize(p) > 0 for p in stdout.split())
