@@ -151,9 +151,9 @@ def load_track(path):
             for c in ("lat_deg", "lon_deg", "h_m"):
                 if math.isnan(cols[c][-1]):
                     raise InputError(path, "state %s without %s" % (state, c), line_no)
-            lat = cols["lat_deg"][-1]
-            if not -90.0 <= lat <= 90.0:
-                raise InputError(path, "lat_deg %r out of range" % lat, line_no)
+            for c, lim in (("lat_deg", 90.0), ("lon_deg", 180.0)):
+                if abs(cols[c][-1]) > lim:
+                    raise InputError(path, "%s %r out of range" % (c, cols[c][-1]), line_no)
         states.append(state)
         lines.append(line_no)
     out = {c: np.asarray(v, dtype=float) for c, v in cols.items()}
@@ -255,6 +255,9 @@ def load_events(path):
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise InputError(path, "%s: %s is not a number: %r" % (label, k, v))
+        for k, lim in (("lat_deg", 90.0), ("lon_deg", 180.0)):
+            if ev.get(k) is not None and abs(ev[k]) > lim:
+                raise InputError(path, "%s: %s %r out of range" % (label, k, ev[k]))
         for k in ("pulse_lon_kmh", "pulse_lat_kmh"):
             v = ev.get(k)
             if v is not None and (not isinstance(v, list) or

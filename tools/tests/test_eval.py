@@ -368,6 +368,9 @@ def test_cli_errors(run):
     (d / "events.json").write_text('[{"t_s": 1.0, "delta_v_kmh": NaN}]')
     rc, _, err = cli("--run", d, "--truth", truth)
     _err(rc, err, "delta_v_kmh is not a number")
+    (d / "events.json").write_text('[{"t_s": 1.0, "lat_deg": -90.5, "lon_deg": 3}]')
+    rc, _, err = cli("--run", d, "--truth", truth)
+    _err(rc, err, "event index 0", "lat_deg -90.5 out of range")
     (d / "events.json").write_text("[]")
     rc, _, err = cli("--run", d, "--truth", tmp / "missing.csv")
     _err(rc, err, "missing.csv", "no such file")
@@ -396,6 +399,7 @@ ROW = "1.0,48.1,11.5,500,0,10,0,0,0,90,10,1,2,GNSS\n"
     (HDR + ROW + ROW, ("line 3:", "does not increase")),
     (HDR + "1.0,95,11.5,500,0,10,0,0,0,90,10,1,2,GNSS\n", ("line 2:", "out of range")),
     (HDR + "inf,48,11.5,500,0,10,0,0,0,90,10,1,2,GNSS\n", ("line 2:", "not finite")),
+    (HDR + "1.0,48,181,500,0,10,0,0,0,90,10,1,2,GNSS\n", ("line 2:", "lon_deg 181.0 out of range")),
 ])
 def test_track_errors(run, text, needles):
     d, truth, _ = run
