@@ -487,6 +487,37 @@ TEST_P(LogVectorEncode, CEncodingIsByteIdenticalToPython) {
 INSTANTIATE_TEST_SUITE_P(SharedVectors, LogVector, ::testing::ValuesIn(vector_names(false)), param_name);
 INSTANTIATE_TEST_SUITE_P(SharedVectors, LogVectorEncode, ::testing::ValuesIn(vector_names(true)), param_name);
 
+// Random damage (tests/vectors/log/damage/): the C reader must read exactly what the Python reader
+// read when the generator wrote the expectations. Chunking must not matter either.
+TEST(LogVectorDamage, CAgreesWithPython) {
+    std::vector<uint8_t> raw = read_file("damage/expected.json");
+    const Json dmg = JsonParser(std::string(raw.begin(), raw.end())).parse();
+    ASSERT_GE(dmg["vectors"].obj.size(), 10u);
+    for (const auto &kv : dmg["vectors"].obj) {
+        const std::string &name = kv.first;
+        const Json &e = kv.second;
+        std::vector<uint8_t> file = read_file("damage/" + name);
+        ASSERT_EQ(static_cast<long long>(file.size()), e["stats"]["file_size"].i64()) << name;
+        for (size_t chunk : {size_t(1), size_t(5), size_t(0)}) {
+            Collected c;
+            ibb_log_stats_t s = read_records(file, chunk, &c);
+            const Json &st = e["stats"];
+            EXPECT_EQ(s.records, st["records"].i64()) << name << " chunk " << chunk;
+            EXPECT_EQ(s.bad_records, st["bad_records"].i64()) << name << " chunk " << chunk;
+            EXPECT_EQ(s.skipped_bytes, st["skipped_bytes"].u64()) << name << " chunk " << chunk;
+            EXPECT_EQ(s.unknown_records, st["unknown_records"].i64()) << name << " chunk " << chunk;
+            EXPECT_EQ(s.truncated, st["truncated"].b) << name << " chunk " << chunk;
+            EXPECT_EQ(s.first_error_offset, st["first_error_offset"].i64()) << name << " chunk " << chunk;
+            ASSERT_EQ(c.frames.size(), e["frames"].arr.size()) << name;
+            for (size_t i = 0; i < c.frames.size(); i++) {
+                EXPECT_EQ(c.frames[i].offset, e["frames"][i][0].u64()) << name << " frame " << i;
+                EXPECT_EQ(c.frames[i].type, e["frames"][i][1].i64()) << name << " frame " << i;
+                EXPECT_EQ(c.frames[i].payload.size(), e["frames"][i][2].u64()) << name << " frame " << i;
+            }
+        }
+    }
+}
+
 TEST(LogPrologue, WriteThenCheck) {
     uint8_t b[IBB_LOG_FILE_HDR_LEN];
     EXPECT_EQ(ibb_log_write_prologue(b, sizeof b - 1), 0u);

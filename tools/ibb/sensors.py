@@ -83,8 +83,8 @@ def quantize_accel(mps2, fs_g, hr=True):
     """SI -> (int16 register values, clipped).
 
     hr=True: 12-bit high-resolution mode, round to the 12-bit LSB, clip to -2048..2047, shift left 4.
-    hr=False: normal mode, taken as 10-bit (datasheet) with the same full scale: 4 x the 12-bit LSB,
-    -512..511, shifted left 6.
+    hr=False: normal mode, taken as 10-bit with the same full scale (4 x the 12-bit LSB, -512..511,
+    shifted left 6), as drivers/lsm303dlhc.c assumes; the DLHC datasheet is not explicit about it.
     """
     x = _finite(mps2, "accel") / (accel_mps2_per_count(fs_g) * 16.0)  # in 12-bit LSBs
     if hr:

@@ -90,8 +90,12 @@ def test_vector(name):
 
 def test_vectors_are_what_the_generator_writes(tmp_path):
     make_log_vectors.main(["make_log_vectors.py", str(tmp_path)])
-    names = sorted(os.listdir(tmp_path))
-    assert names == sorted(os.listdir(VEC_DIR))
+
+    def files(top):
+        return sorted(os.path.relpath(os.path.join(d, f), top) for d, _, fs in os.walk(top) for f in fs)
+    names = files(tmp_path)
+    assert names == files(VEC_DIR)
+    assert "damage/expected.json" in names and "clean.ibb" in names
     for n in names:
         with open(tmp_path / n, "rb") as a, open(os.path.join(VEC_DIR, n), "rb") as b:
             assert a.read() == b.read(), f"{n} is stale: rerun tools/ibb/make_log_vectors.py"
