@@ -65,11 +65,12 @@ static int close_epoch(ublox_t *dev, gnss_fix_t *out)
     if (!dev->have_pending) return 0;
     dev->have_pending = false;
     const gnss_fix_t *f = &dev->pending;
-    dev->expect = (uint8_t)(f->sentences & GATE_TYPES);
-    if (!(f->sentences & UBLOX_S_GGA)) {
+    if (!(f->sentences & UBLOX_S_GGA)) { /* not a fix; and teaches nothing about the epoch */
         dev->dropped++;
         return 0;
     }
+    if (!epoch_complete(dev)) dev->incomplete++;
+    dev->expect = (uint8_t)(f->sentences & GATE_TYPES);
     dev->last_time = f->utc_time;
     dev->have_last = true;
     dev->fixes++;
@@ -181,7 +182,24 @@ static void cfg_fail(ublox_t *dev, int err)
     dev->waiting_ack = false;
 }
 
-/* Queue the frame of the current step (state and index) and arm its ACK wait. */
+/* Write what is left of the frame being sent (a UART may accept it in parts). */
+static int cfg_flush(ublox_t *dev)
+{
+    if (dev->tx_off >= dev->tx_len) return IBB_OK;
+    if (!dev->uart || !dev->uart->write) {
+        cfg_fail(dev, IBB_ENOTSUP);
+        return IBB_ENOTSUP;
+    }
+    int n = dev->uart->write(dev->uart->ctx, dev->tx + dev->tx_off, (size_t)(dev->tx_len - dev->tx_off));
+    if (n < 0) {
+        cfg_fail(dev, n);
+        return n;
+    }
+    dev->tx_off = (uint8_t)(dev->tx_off + n);
+    return IBB_OK;
+}
+
+/* Send the frame of the current step (state and index) and arm its ACK wait. */
 static void cfg_send_step(ublox_t *dev, uint64_t now_us)
 {
     int n = IBB_EINVAL;
@@ -213,6 +231,7 @@ static void cfg_send_step(ublox_t *dev, uint64_t now_us)
     dev->tx_off = 0;
     dev->waiting_ack = true;
     dev->deadline_us = now_us + (dev->cfg_state == UBLOX_CFG_PRT_OLD ? BAUD_SETTLE_US : dev->cfg.ack_timeout_us);
+    (void)cfg_flush(dev);
 }
 
 /* Move to the first step at or after `st` that has something to do. */
@@ -283,18 +302,8 @@ static int cfg_tick(ublox_t *dev, uint64_t now_us)
 {
     if (dev->cfg_state == UBLOX_CFG_IDLE || dev->cfg_state == UBLOX_CFG_DONE || dev->cfg_state == UBLOX_CFG_FAILED)
         return IBB_OK;
-    if (dev->tx_off < dev->tx_len) {
-        if (!dev->uart || !dev->uart->write) {
-            cfg_fail(dev, IBB_ENOTSUP);
-            return IBB_OK;
-        }
-        int n = dev->uart->write(dev->uart->ctx, dev->tx + dev->tx_off, (size_t)(dev->tx_len - dev->tx_off));
-        if (n < 0) {
-            cfg_fail(dev, n);
-            return n;
-        }
-        dev->tx_off = (uint8_t)(dev->tx_off + n);
-    }
+    int r = cfg_flush(dev);
+    if (r < 0) return r;
     if (dev->waiting_ack && now_us >= dev->deadline_us) {
         if (dev->cfg_state == UBLOX_CFG_PRT_OLD) {
             /* No ACK at the old baud is expected (the receiver switches at once): switch too, and
