@@ -32,7 +32,8 @@ static const stm32_i2c_config_t k_i2c = {
     .sda_pin = 7,
     .af = 4,
     /* 400 kHz fast mode from the 8 MHz HSI: PRESC 0, SCLDEL 3, SDADEL 1, SCLH 3, SCLL 9
-     * (RM0316 "examples of timings settings for fI2CCLK = 8 MHz"). */
+     * (RM0316 "examples of timings settings for fI2CCLK = 8 MHz"). Nominal: rise times stretch
+     * it, a public logic-analyser note reports ~364 kHz for this value. */
     .timingr = 0x00310309u,
     /* The longest transaction (7-byte read) takes ~250 us at 400 kHz; 2 ms is generous and
      * still well inside the 5 ms epoch. */
