@@ -275,10 +275,8 @@ def imu_frames(rec: np.ndarray) -> bytes:
     span = 3 + IMU_LEN  # type, length, payload
     crcs = np.fromiter((crc32(mv[o:o + span]) for o in range(2, n * IMU_FRAME_LEN, IMU_FRAME_LEN)),
                        dtype="<u4", count=n)
-    fr2 = np.frombuffer(buf, dtype=_IMU_FRAME_DTYPE)
-    fr2 = fr2.copy()
-    fr2["crc"] = crcs
-    return fr2.tobytes()
+    np.frombuffer(buf, dtype=_IMU_FRAME_DTYPE)["crc"] = crcs  # a writable view of buf
+    return bytes(buf)
 
 
 def _as_records(imu) -> np.ndarray:
