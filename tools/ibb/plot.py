@@ -101,9 +101,9 @@ def plot_track(path, track, events, truth, truth_events):
         for state, a, b in _state_runs(track["state"]):
             lab = None if state in labelled else state
             labelled.add(state)
-            # Join each run to the next point so the line has no gap at a state change.
-            stop = min(b + 1, len(e)) if b < len(e) and track["state"][b] != "NONE" else b
-            ax.plot(e[a:stop], n[a:stop], color=STATE_COLOURS[state], lw=1.2, label=lab)
+            # Runs are not joined: when GNSS returns after dead reckoning the position jumps, and a
+            # joining segment would draw a path the vehicle never took. The gap is one epoch.
+            ax.plot(e[a:b], n[a:b], color=STATE_COLOURS[state], lw=1.2, label=lab)
         for k, (_, x, y) in enumerate(g["collisions"]):
             ax.plot(x, y, "o", ms=14, mfc="none", mec="black", mew=1.5,
                     label="truth collision" if k == 0 else None)
@@ -183,10 +183,9 @@ def map_html(track, events, truth, truth_events, title="ibb replay"):
                        'points="%s"><title>truth</title></polyline>'
                        % (TRUTH_COLOUR, _svg_points(g["truth"][0], g["truth"][1], tx)))
         for state, a, b in _state_runs(track["state"]):
-            stop = min(b + 1, len(e)) if b < len(e) and track["state"][b] != "NONE" else b
             svg.append('<polyline fill="none" stroke="%s" stroke-width="2" points="%s">'
                        '<title>%s</title></polyline>'
-                       % (STATE_COLOURS[state], _svg_points(e[a:stop], n[a:stop], tx), state))
+                       % (STATE_COLOURS[state], _svg_points(e[a:b], n[a:b], tx), state))
         for t_s, x, y in g["collisions"]:
             px, py = tx(x, y)
             svg.append('<circle cx="%.1f" cy="%.1f" r="10" fill="none" stroke="black" stroke-width="2">'
