@@ -33,7 +33,6 @@ target_link_options(ibb-firmware.elf PRIVATE
   -Wl,-Map=${IBB_FW_OUT}/ibb-firmware.map
   -Wl,--cref
   -Wl,--print-memory-usage
-  -Wl,--no-warn-rwx-segments
 )
 set_target_properties(ibb-firmware.elf PROPERTIES
   OUTPUT_NAME ibb-firmware
