@@ -457,6 +457,45 @@ def _r144(h_err, limit):
             "pass": None if p95 is None else bool(p95 <= limit)}
 
 
+# Below the Part 563 time-zero threshold a component carries no direction.
+DIRECTION_MIN_KMH = 0.8
+OBLIQUE_RATIO = 0.5
+# Truth `direction` words of the scenario generator -> the primary impact word.
+TRUTH_DIRECTION_WORDS = {"front": "frontal", "frontal": "frontal", "rear": "rear", "left": "left side",
+                         "right": "right side"}
+
+
+def impact_direction(dv_lon_kmh, dv_lat_kmh):
+    """Words for the impact side from the signed cumulative delta-V components (km/h).
+
+    Vehicle frame x forward, y right: the delta-V points away from the blow, so negative
+    longitudinal = frontal, positive = rear, positive lateral (pushed right) = left side, negative =
+    right side. The smaller component is named too (oblique) when it is at least half the larger."""
+    lon = 0.0 if dv_lon_kmh is None else float(dv_lon_kmh)
+    lat = 0.0 if dv_lat_kmh is None else float(dv_lat_kmh)
+    if dv_lon_kmh is None and dv_lat_kmh is None:
+        return "unknown"
+    lon_word = "frontal" if lon < 0 else "rear"
+    lat_word = "left side" if lat > 0 else "right side"
+    if max(abs(lon), abs(lat)) < DIRECTION_MIN_KMH:
+        return "undetermined"
+    if abs(lon) >= abs(lat):
+        major, minor, minor_v, major_v = lon_word, lat_word, abs(lat), abs(lon)
+    else:
+        major, minor, minor_v, major_v = lat_word, lon_word, abs(lon), abs(lat)
+    if minor_v >= OBLIQUE_RATIO * major_v and minor_v >= DIRECTION_MIN_KMH:
+        return "%s and %s (oblique)" % (major, minor)
+    return major
+
+
+def impact_agrees(words, truth_direction):
+    """True/False: the primary impact word matches the truth direction; None when either is unknown."""
+    want = TRUTH_DIRECTION_WORDS.get((truth_direction or "").strip().lower())
+    if want is None or words in ("unknown", "undetermined"):
+        return None
+    return words.split(" and ")[0] == want
+
+
 def match_events(detected_t, truth_t, window_s):
     """One-to-one matching, closest |dt| first. Returns {detected index: truth index}."""
     pairs = []
@@ -509,7 +548,9 @@ def evaluate_detection(events, truth_events, truth, window_s):
                 "delta_v_kmh": dv, "truth_delta_v_kmh": tdv,
                 "delta_v_error_kmh": None if dv is None or tdv is None else dv - tdv,
                 "truth_direction": c["direction"],
+                "impact": impact_direction(ev.get("delta_v_lon_kmh"), ev.get("delta_v_lat_kmh")),
             })
+            matches[-1]["impact_agrees"] = impact_agrees(matches[-1]["impact"], c["direction"])
         else:
             near = None
             if nuisance:
@@ -544,10 +585,17 @@ def evaluate_detection(events, truth_events, truth, window_s):
                                          if x["position_error_m"] is not None]),
         "delta_v_error_kmh": error_stats([x["delta_v_error_kmh"] for x in matches
                                           if x["delta_v_error_kmh"] is not None]),
+        "impact_agreement": _agreement([x["impact_agrees"] for x in matches]),
         "matches": matches,
         "missed_collisions": missed,
         "false_alarm_events": false_alarms,
     }
+
+
+def _agreement(flags):
+    known = [f for f in flags if f is not None]
+    return {"n": len(known), "agree": sum(1 for f in known if f),
+            "fraction": (sum(1 for f in known if f) / len(known)) if known else None}
 
 
 def evaluate(run_dir, truth_path, events_truth_path=None, window_s=1.0):
@@ -636,6 +684,9 @@ def format_text(res):
                           _n(x["position_error_m"]), _n(x["delta_v_kmh"], "%.1f"),
                           _n(x["truth_delta_v_kmh"], "%.1f"), _n(x["delta_v_error_kmh"], "%+.1f"),
                           x["nav_state"] or "-"))
+    ia = det["impact_agreement"]
+    if ia["n"]:
+        out.append("  impact side agrees with the truth direction: %d of %d" % (ia["agree"], ia["n"]))
     for x in det["missed_collisions"]:
         out.append("  missed collision at %.3f s (delta-V %s km/h, %s)"
                    % (x["t_s"], _n(x["delta_v_kmh"], "%.1f"), x["direction"] or "direction unknown"))

@@ -21,9 +21,8 @@ from ibb.eval import InputError
 
 PROG = "ibb-report"
 
-# Below the Part 563 time-zero threshold a component carries no direction.
-DIRECTION_MIN_KMH = 0.8
-OBLIQUE_RATIO = 0.5
+# The impact side is worked out in eval.py (ibb-eval scores it against the truth direction).
+impact_direction = ev_mod.impact_direction
 ECALL_TRUST_RADIUS_M = 150.0
 R95_PER_SIGMA = math.sqrt(-2.0 * math.log(0.05))  # 2.4477
 
@@ -35,25 +34,6 @@ NAV_WORDS = {
 }
 
 COMPASS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
-
-
-def impact_direction(dv_lon_kmh, dv_lat_kmh):
-    """Words for the impact side from the signed cumulative delta-V components (km/h)."""
-    lon = 0.0 if dv_lon_kmh is None else float(dv_lon_kmh)
-    lat = 0.0 if dv_lat_kmh is None else float(dv_lat_kmh)
-    if dv_lon_kmh is None and dv_lat_kmh is None:
-        return "unknown"
-    lon_word = "frontal" if lon < 0 else "rear"
-    lat_word = "left side" if lat > 0 else "right side"
-    if max(abs(lon), abs(lat)) < DIRECTION_MIN_KMH:
-        return "undetermined"
-    if abs(lon) >= abs(lat):
-        major, minor, minor_v, major_v = lon_word, lat_word, abs(lat), abs(lon)
-    else:
-        major, minor, minor_v, major_v = lat_word, lon_word, abs(lon), abs(lat)
-    if minor_v >= OBLIQUE_RATIO * major_v and minor_v >= DIRECTION_MIN_KMH:
-        return "%s and %s (oblique)" % (major, minor)
-    return major
 
 
 def compass(heading_deg):

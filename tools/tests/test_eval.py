@@ -277,6 +277,8 @@ def test_detection_tp_fa_missed(run):
     assert fa["event_no"] == 2 and fa["nearest_nuisance_kind"] == "pothole"
     assert fa["nearest_nuisance_dt_s"] == pytest.approx(0.5)
     assert det["missed_collisions"][0]["t_s"] == 40.0
+    assert m["impact"] == "frontal" and m["impact_agrees"] is True   # dv_lon -18, dv_lat +1
+    assert det["impact_agreement"] == {"n": 1, "agree": 1, "fraction": 1.0}
     assert det["missed_collisions"][0]["direction"] == "rear"
 
 
@@ -292,6 +294,7 @@ def test_match_window_and_one_to_one(run):
     assert det["true_positives"] == 1 and det["false_alarms"] == 2
     assert det["matches"][0]["event_no"] == 3
     assert det["matches"][0]["delta_v_error_kmh"] is None  # truth delta-V empty
+    assert det["matches"][0]["impact_agrees"] is False     # frontal detected, truth says left
     assert det["false_alarm_events"][0]["nearest_nuisance_kind"] is None
     det = ibb_eval.evaluate(str(d), str(truth), str(ev), 2.0)["detection"]
     assert det["true_positives"] == 2 and det["false_alarms"] == 1
@@ -516,3 +519,13 @@ def test_header_only_or_all_none_track(run, body):
     assert nav["epochs_compared"] == 0 and nav["horizontal_m"]["rms"] is None
     assert nav["consistency"]["within_2sigma_fraction"] is None
     assert nav["un_r144"]["open_sky"]["pass"] is None
+
+
+@pytest.mark.parametrize("words,truth,want", [
+    ("frontal", "front", True), ("rear", "rear", True), ("left side", "left", True),
+    ("right side", "Right", True), ("frontal and left side (oblique)", "front", True),
+    ("left side and frontal (oblique)", "front", False), ("rear", "front", False),
+    ("undetermined", "front", None), ("frontal", "", None), ("frontal", "sideways", None),
+])
+def test_impact_agrees(words, truth, want):
+    assert ibb_eval.impact_agrees(words, truth) is want
