@@ -12,7 +12,7 @@
  *    IBB_ETIMEDOUT = 2, IBB_ENODEV = 3, ...), then pauses 1 s; it is dark when all is well.
  *  - Heartbeat LED (LD7, green) toggles every 0.5 s while epochs run; LD6 (green, the
  *    application's status line) is lit while navigation has a fresh GNSS fix.
- *  - The independent watchdog (~0.5 s) resets a hung loop; a fault handler records the fault
+ *  - The independent watchdog (3 s during start-up, then ~0.5 s) resets a hung loop; a fault handler records the fault
  *    and resets, and the record is printed at the next boot.
  * Console (USART1, 115200 8N1) is text only: the raw native log needs a binary channel and more
  * bandwidth than this console has, so stream_raw_log stays off on this board.
@@ -32,6 +32,7 @@
 #define NAV_PRINT_DECIM 10u        /* nav outputs come at 10 Hz; print 1 Hz */
 #define DIAG_LINES_PER_S 8u
 #define WATCHDOG_MS 500u
+#define WATCHDOG_INIT_MS 3000u
 
 static ibb_app_t s_app;
 static ibb_app_config_t s_cfg;
@@ -373,6 +374,9 @@ int main(void)
         .diag = sink_diag,
         .ctx = NULL,
     };
+    /* A generous watchdog while the chips are probed (a stuck bus costs bounded timeouts, but
+     * several of them), the epoch-sized one from the first epoch on. */
+    stm32_iwdg_start(WATCHDOG_INIT_MS);
     int rc = ibb_app_init(&s_app, &g_stm32_board.hal, &s_cfg, &sinks);
     if (rc != IBB_OK) {
         sink_diag(NULL, rc, "app: init incomplete, running with what works");

@@ -103,6 +103,7 @@ const stm32_clocks_t *stm32_clocks(void)
     return &s_clocks;
 }
 
+/* Also changes the timeout of a running watchdog (the IWDG cannot be stopped once started). */
 void stm32_iwdg_start(uint32_t timeout_ms)
 {
     /* LSI ~40 kHz / 32 = 1250 Hz -> 0.8 ms per count, 12-bit reload (max ~3.3 s). */
