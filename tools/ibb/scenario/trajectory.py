@@ -471,16 +471,12 @@ class Builder:
         frac = cum / dv
         t0 = self.t
         u0 = self.u
-        # A side or oblique impact also yaws the car: 0.9 deg per m/s of lateral delta-V, in the
-        # direction the lateral push turns the nose (push to the right from behind the CG is modelled
-        # as a nose-right yaw), spread over the pulse.
-        dpsi = math.radians(0.9) * dvy
-        psi = self.psi + dpsi * s_curve(tau / T)
-        r = dpsi / T * s_curve_d(tau / T)
-        self.emit(n, self.u + dvx * frac, (dvx / dv) * a, self.v + dvy * frac, (dvy / dv) * a, psi, r)
+        # No rotation during the pulse: the body-frame and the inertial delta-V are then the same
+        # vector, the one in the events file.
+        self.emit(n, self.u + dvx * frac, (dvx / dv) * a, self.v + dvy * frac, (dvy / dv) * a,
+                  self.psi, 0.0)
         self.u += dvx
         self.v += dvy
-        self.psi += dpsi
         self.events.append(Event(t0, "collision", p["delta_v_kmh"], p["direction"], T * 1e3,
                                  f"{p['shape']} pulse, peak {amp / G0:.1f} g, speed before "
                                  f"{u0 / KMH:.1f} km/h"))
@@ -488,6 +484,9 @@ class Builder:
         self.after_crash(p)
 
     def after_crash(self, p):
+        """Post-crash: the tyres scrub the sideslip (peak 6 m/s^2) while a side impact yaws the car
+        (0.9 deg per m/s of lateral delta-V, nose turning with the push); the driver brakes to a
+        stop (peak 4 m/s^2) or drives on."""
         stop = p["then"] == "stop"
         u_to = 0.0 if stop else max(self.u, 0.0)
         tl = 2.0 * abs(self.v) / 6.0
@@ -496,6 +495,9 @@ class Builder:
         if T > 0:
             n = nsamples(T)
             tau = self.tau(n)
+            dpsi = math.radians(0.9) * self.v
+            psi = self.psi + dpsi * s_curve(tau / (n * DT))
+            r = dpsi / (n * DT) * s_curve_d(tau / (n * DT))
             u = np.full(n, u_to)
             du = np.zeros(n)
             v = np.zeros(n)
@@ -512,8 +514,9 @@ class Builder:
                 x = tau[:nl] / Tl
                 v[:nl] = self.v * (1.0 - s_curve(x))
                 dv[:nl] = -self.v / Tl * s_curve_d(x)
-            self.emit(n, u, du, v, dv, self.psi, 0.0)
+            self.emit(n, u, du, v, dv, psi, r)
             self.u, self.v = u_to, 0.0
+            self.psi += dpsi
         if stop:
             self.hold(p["rest_s"])
 
