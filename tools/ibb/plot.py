@@ -4,7 +4,8 @@ track.png   east/north metres around the first estimated position (the first tru
             track has none): estimated track coloured by navigation state, truth in grey, detected
             events as numbered red stars, truth collisions as black circles.
 errors.png  horizontal error against truth and the 2-sigma bound over time, GNSS outages
-            (tunnel and indoor intervals from the events truth) shaded. Without truth only 2 sigma.
+            (tunnel and indoor intervals from the events truth) shaded grey, urban canyons yellow,
+            viaducts blue. Without truth only 2 sigma.
 map.html    one HTML file with an inline SVG of the same east/north picture and a table of the
             events' lat/lon. It references nothing outside itself (no tile server, no script).
 """
@@ -135,6 +136,10 @@ def plot_errors(path, track, events, truth, truth_events):
                for iv in ev_mod.intervals(truth_events or [], kind + "_start", kind + "_end", t_end)]
     for k, (a, b, _) in enumerate(sorted(outages)):
         ax.axvspan(a, b, color="grey", alpha=0.25, label="GNSS outage" if k == 0 else None)
+    for kind, colour, label in (("canyon", "#f0c040", "urban canyon"), ("viaduct", "#80c0f0", "viaduct")):
+        ivs = ev_mod.intervals(truth_events or [], kind + "_start", kind + "_end", t_end)
+        for k, (a, b, _) in enumerate(ivs):
+            ax.axvspan(a, b, color=colour, alpha=0.18, label=label if k == 0 else None)
     for k, ev in enumerate(events):
         ax.axvline(float(ev["t_s"]), color="red", lw=0.8, ls=":",
                    label="detected event" if k == 0 else None)
