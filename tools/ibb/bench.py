@@ -176,6 +176,21 @@ SUITES = {
 }
 
 
+def _discover() -> None:
+    """Suites in tools/ibb/bench_<name>.py: a module-level `suite(seed, quick) -> dict` registers
+    as <name> and replaces a built-in suite of the same name (so an issue can take over its suite)."""
+    import importlib
+
+    for p in sorted(Path(__file__).parent.glob("bench_*.py")):
+        mod = importlib.import_module(f"ibb.{p.stem}")
+        fn = getattr(mod, "suite", None)
+        if callable(fn):
+            SUITES[p.stem[len("bench_"):]] = fn
+
+
+_discover()
+
+
 def fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
@@ -191,7 +206,12 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object (flat for one suite)")
     ap.add_argument("--seed", type=int, default=1, help="scenario seed (default 1)")
     ap.add_argument("--quick", action="store_true", help="shorter scenarios (for a quick look)")
+    ap.add_argument("--list", action="store_true", help="list the suites and exit")
     a = ap.parse_args(argv)
+    if a.list:
+        for n, fn in SUITES.items():
+            print(f"{n:<12} {(fn.__doc__ or '').strip().splitlines()[0] if fn.__doc__ else ''}")
+        return 0
     names = a.suites or list(SUITES)
     for n in names:
         if n not in SUITES:
