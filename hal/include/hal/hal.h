@@ -9,7 +9,8 @@
  *  - every function returns an ibb_err_t: 0 on success, a negative IBB_E* code on failure
  *    (see hal/err.h); counts (bytes read) are returned as non-negative values where stated;
  *  - no function blocks for longer than its documented bound: the 200 Hz epoch is 5000 us,
- *    and a bus transaction must give up (IBB_ETIMEDOUT) within hal_i2c_t.timeout_us.
+ *    and a bus transaction must give up (IBB_ETIMEDOUT) within a bound the board documents
+ *    (hal/stm32f303: 2 ms per I2C transaction).
  */
 #ifndef IBB_HAL_H
 #define IBB_HAL_H
