@@ -188,27 +188,27 @@ class _Plan:
 def _demo(rng, minutes):
     p = _Plan()
     p.add("env", env="open")
-    p.add("stop", duration_s=20)
+    p.add("stop", duration_s=15)                 # standstill: alignment, first fix at 3 s
     p.add("accelerate", to_kmh=40, accel_mps2=2.0)
-    p.add("cruise", duration_s=15)
+    p.add("cruise", duration_s=10)
     p.add("decelerate", to_kmh=25)
     p.add("turn", angle_deg=90, radius_m=20)
     p.add("accelerate", to_kmh=50, accel_mps2=2.0)
-    p.add("cruise", duration_s=15)
-    p.add("env", env="tunnel")
+    p.add("cruise", duration_s=12)
+    p.add("env", env="tunnel")                   # ~70 s without a fix
     p.add("cruise", duration_s=8)
     p.add("decelerate", to_kmh=30, accel_mps2=2.0)
     p.add("cruise", duration_s=4)
-    p.add("collision", delta_v_kmh=12, direction="front", duration_ms=100, rest_s=15)
+    p.add("collision", delta_v_kmh=12, direction="front", duration_ms=100, rest_s=12)
     p.add("accelerate", to_kmh=40, accel_mps2=1.8)
-    p.add("cruise", duration_s=10)
+    p.add("cruise", duration_s=8)
     p.add("env", env="open")
-    p.add("cruise", duration_s=15)
+    p.add("cruise", duration_s=10)
     p.add("decelerate", to_kmh=25)
     p.add("turn", angle_deg=-90, radius_m=18)
     p.add("accelerate", to_kmh=35)
-    p.add("cruise", duration_s=8)
-    p.add("stop", duration_s=10)
+    p.add("cruise", duration_s=5)
+    p.add("stop", duration_s=8)
     return p.segs, "demo: drive, tunnel, 12 km/h frontal collision inside the tunnel, exit (~2.5 min)"
 
 
@@ -296,7 +296,7 @@ def _harsh_route(rng, extra_m):
         p.add("accelerate", to_kmh=float(rng.uniform(25, 40)))
         p.add("cruise", distance_m=float(rng.uniform(150, 300)))
         if i % 3 == 0:
-            p.add("stop", duration_s=float(rng.uniform(10, 45)))
+            p.add("stop", duration_s=float(rng.uniform(40, 110)))
             p.add("accelerate", to_kmh=18)
         else:
             p.add("decelerate", to_kmh=18)
@@ -316,13 +316,13 @@ def _harsh_route(rng, extra_m):
         p.add("road", grade_pct=0.0, transition_s=4)
         p.add("env", env="open")
         p.add("cruise", distance_m=900)
-        p.add("turn", angle_deg=float(rng.uniform(-25, 25)) or 10.0, radius_m=400)
+        p.add("turn", angle_deg=-45.0 + float(rng.uniform(-5, 5)), radius_m=400)
         p.add("env", env="viaduct")
         p.add("cruise", distance_m=via_m)
         p.add("env", env="open")
         p.add("cruise", distance_m=1100)
     p.add("decelerate", to_kmh=50)
-    p.add("turn", angle_deg=70, radius_m=120)
+    p.add("turn", angle_deg=-80, radius_m=120)
     # 3. Jean-Talon and Cote-des-Neiges: open sky, traffic lights, a climb
     for i in range(8):
         p.add("accelerate", to_kmh=float(rng.uniform(40, 55)))
@@ -334,7 +334,7 @@ def _harsh_route(rng, extra_m):
         if i == 2:
             p.add("cruise", distance_m=extra_m)
         if i % 2 == 0:
-            p.add("stop", duration_s=float(rng.uniform(20, 50)))
+            p.add("stop", duration_s=float(rng.uniform(40, 90)))
         if i in (3, 7):
             p.add("decelerate", to_kmh=20)
             p.add("turn", angle_deg=-90.0 if i == 3 else 90.0, radius_m=15)
@@ -344,7 +344,7 @@ def _harsh_route(rng, extra_m):
         p.add("accelerate", to_kmh=float(rng.uniform(25, 40)))
         p.add("cruise", distance_m=float(rng.uniform(120, 250)))
         if i % 2 == 0:
-            p.add("stop", duration_s=float(rng.uniform(15, 45)))
+            p.add("stop", duration_s=float(rng.uniform(40, 100)))
             p.add("accelerate", to_kmh=18)
         else:
             p.add("decelerate", to_kmh=18)

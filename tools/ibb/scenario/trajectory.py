@@ -22,7 +22,7 @@ radii, trapezoid rule) and computes the ideal body-frame signals
 
 Frames: NED navigation frame; vehicle/body frame x forward, y right, z down; attitude as ZYX Euler
 angles (yaw psi, pitch theta, roll phi), C_nb = Rz(psi) Ry(theta) Rx(phi).
-The truth excludes the sub-millimetre displacement and sub-0.5-degree attitude ringing of the
+The truth excludes the few-millimetre displacement and sub-0.5-degree attitude ringing of the
 vibration shocks (they appear only in the sensor signals).
 """
 import dataclasses
@@ -446,9 +446,9 @@ class Builder:
               "-z": (0, 0, -1)}[p["axis"]]
         g = p["peak_g"] * G0
         t0 = self.t + 0.2
-        self.shocks.append(Shock(t0, 180.0, 0.0012, tuple(g * a for a in ax),
+        self.shocks.append(Shock(t0, 70.0, 0.003, tuple(g * a for a in ax),
                                  tuple(2.0 * a for a in (ax[1], ax[2], ax[0]))))
-        self.events.append(Event(t0, "unit_knock", None, p["axis"], 14 * 1.2,
+        self.events.append(Event(t0, "unit_knock", None, p["axis"], 14 * 3.0,
                                  f"peak {p['peak_g']:.0f} g on the unit, mounting unchanged"))
         self.hold(max(0.5, p["hold_s"]))
 
