@@ -225,6 +225,10 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
     const uint8_t ctrl1 = (uint8_t)(accel_odr | CTRL1_XYZ_EN); /* LPen = 0: normal or HR mode */
     const uint8_t ctrl4 = (uint8_t)(CTRL4_BDU | k_accel_fs[cfg->accel_fs].ctrl4 | (cfg->accel_hr ? CTRL4_HR : 0u));
     const uint8_t cra = (uint8_t)(mag_odr | (cfg->temp_enable ? CRA_TEMP_EN : 0u));
+    dev->ctrl1_a = ctrl1;
+    dev->ctrl4_a = ctrl4;
+    dev->cra_m = cra;
+    dev->crb_m = gain->crb;
     if ((r = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL4_A, ctrl4)) != IBB_OK) return r;
     if ((r = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL3_A, CTRL3_I1_DRDY1)) != IBB_OK) return r;
     if ((r = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL1_A, ctrl1)) != IBB_OK) return r;
@@ -268,7 +272,18 @@ static int read_accel(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
         int32_t c12 = asr4(out->accel_raw[i]);
         if (c12 >= 2048 - step || c12 <= -2048) out->flags |= LSM303_F_ACCEL_CLIP;
     }
-    if (b[0] & STATUS_ZYXDA) out->flags |= LSM303_F_ACCEL_NEW;
+    if (b[0] & STATUS_ZYXDA) {
+        out->flags |= LSM303_F_ACCEL_NEW;
+        return IBB_OK;
+    }
+    /* No new sample: frozen, or reset to power-down (CTRL_REG1_A 0x07) by a brown-out? */
+    uint8_t c[4];
+    r = rd(dev, LSM303_ACCEL_ADDR, (uint8_t)(REG_CTRL1_A | AUTO_INC), c, sizeof c);
+    if (r != IBB_OK) return r;
+    if (c[0] != dev->ctrl1_a || c[REG_CTRL4_A - REG_CTRL1_A] != dev->ctrl4_a) {
+        dev->errors++;
+        return IBB_EIO;
+    }
     return IBB_OK;
 }
 
@@ -284,7 +299,18 @@ static int read_mag(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
     out->mag_raw[1] = be16(&b[4]); /* Y */
     for (int i = 0; i < 3; i++)
         if (out->mag_raw[i] == MAG_OVERFLOW) out->flags |= LSM303_F_MAG_CLIP;
-    if (sr & SR_DRDY) out->flags |= LSM303_F_MAG_NEW;
+    if (sr & SR_DRDY) {
+        out->flags |= LSM303_F_MAG_NEW;
+        return IBB_OK;
+    }
+    /* No new sample: check CRA/CRB/MR still hold the configuration (reset value MR = 0x03, sleep). */
+    uint8_t c[3];
+    r = rd(dev, LSM303_MAG_ADDR, REG_CRA_M, c, sizeof c);
+    if (r != IBB_OK) return r;
+    if (c[0] != dev->cra_m || c[1] != dev->crb_m || c[2] != MR_CONTINUOUS) {
+        dev->errors++;
+        return IBB_EIO;
+    }
     return IBB_OK;
 }
 
@@ -312,7 +338,8 @@ int lsm303dlhc_read(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
     int first = IBB_OK;
     int r = read_accel(dev, out);
     if (r != IBB_OK) {
-        out->flags |= LSM303_F_ACCEL_ERR;
+        out->flags = (uint8_t)((out->flags & ~(LSM303_F_ACCEL_NEW | LSM303_F_ACCEL_CLIP)) | LSM303_F_ACCEL_ERR);
+        out->accel_raw[0] = out->accel_raw[1] = out->accel_raw[2] = 0;
         first = r;
         if (r == IBB_ETIMEDOUT) {
             out->flags |= LSM303_F_MAG_ERR;
@@ -321,7 +348,8 @@ int lsm303dlhc_read(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
     }
     r = read_mag(dev, out);
     if (r != IBB_OK) {
-        out->flags |= LSM303_F_MAG_ERR;
+        out->flags = (uint8_t)((out->flags & ~(LSM303_F_MAG_NEW | LSM303_F_MAG_CLIP)) | LSM303_F_MAG_ERR);
+        out->mag_raw[0] = out->mag_raw[1] = out->mag_raw[2] = 0;
         if (first == IBB_OK) first = r;
         if (r == IBB_ETIMEDOUT) return first;
     }

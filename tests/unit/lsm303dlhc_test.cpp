@@ -331,6 +331,38 @@ TEST_F(Lsm303, NewFlagsFollowTheStatusRegistersAndFrozenDataHasNone)
 
 // ------------------------------------------------------------------ faults ----
 
+TEST_F(Lsm303, AChipThatLostItsConfigurationIsAnErrorNotAFrozenSensor)
+{
+    ASSERT_EQ(init(), IBB_OK);
+    set_accel_g(0, 0, 1);
+    set_mag(10, 0, 0);
+    read_ok();
+    hb->lsm303.accel_regs[0x20] = 0x07; // brown-out: reset values (power-down, sleep)
+    hb->lsm303.mag_regs[0x02] = 0x03;
+    lsm303dlhc_sample_t s;
+    EXPECT_EQ(lsm303dlhc_read(&dev, &s), IBB_EIO);
+    EXPECT_TRUE(s.flags & LSM303_F_ACCEL_ERR);
+    EXPECT_TRUE(s.flags & LSM303_F_MAG_ERR);
+    EXPECT_EQ(s.accel_raw[2], 0);
+    EXPECT_EQ(s.mag_raw[0], 0);
+    ASSERT_EQ(init(), IBB_OK); // the application re-initialises
+    set_accel_g(0, 0, 1);
+    EXPECT_EQ(read_ok().accel_raw[2], 4000);
+}
+
+TEST_F(Lsm303, MagnetometerFailureDoesNotHideTheAccelerometerSample)
+{
+    ASSERT_EQ(init(), IBB_OK);
+    set_accel_g(0, 0, 1);
+    hb->lsm303.mag_regs[0x01] = 0x40; // CRB changed behind the driver's back, no new mag sample
+    lsm303dlhc_sample_t s;
+    EXPECT_EQ(lsm303dlhc_read(&dev, &s), IBB_EIO);
+    EXPECT_TRUE(s.flags & LSM303_F_ACCEL_NEW);
+    EXPECT_FALSE(s.flags & LSM303_F_ACCEL_ERR);
+    EXPECT_EQ(s.accel_raw[2], 4000);
+    EXPECT_TRUE(s.flags & LSM303_F_MAG_ERR);
+}
+
 TEST_F(Lsm303, WrongIdentityIsEnodevWithTheIdsRead)
 {
     hb->faults.accel_whoami = 0x32; // e.g. an LIS3DH-like part

@@ -58,6 +58,8 @@ typedef struct lsm303dlhc {
     float mag_ut_per_count[3];
     uint32_t errors;
     bool ready;
+    /* as written by init: checked whenever a read finds no new data (chip reset or bus garbage) */
+    uint8_t ctrl1_a, ctrl4_a, cra_m, crb_m;
 } lsm303dlhc_t;
 
 /* Probe both identities and configure. IBB_ENODEV names nothing by itself: the read identity
@@ -66,7 +68,9 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
 /* Burst-read accelerometer, magnetometer and temperature. Returns 0 or the first bus error
  * (IBB_EIO NACK, IBB_ETIMEDOUT stuck bus: recover() is called once and the next read retries);
  * the parts that failed are flagged LSM303_F_*_ERR and read as 0. Data that did not update since
- * the last read comes back without LSM303_F_ACCEL_NEW / LSM303_F_MAG_NEW (a frozen sensor). */
+ * the last read comes back without LSM303_F_ACCEL_NEW / LSM303_F_MAG_NEW (a frozen sensor); on
+ * such a read the control registers are read back too, and a chip that lost its configuration
+ * (brown-out reset) is IBB_EIO for that part. */
 int lsm303dlhc_read(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out);
 
 /* Scale tables (usable without a device, e.g. to decode a log header). */
