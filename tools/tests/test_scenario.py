@@ -227,6 +227,39 @@ def test_strapdown_on_ideal_signals_reproduces_truth(drive_perfect):
             assert ev > 5e-3, ev
 
 
+def test_strapdown_through_table_rotations_reproduces_truth():
+    res = run("static-cal", seed=4, perfect=True, minutes=1.5)
+    tr = res.truth
+    i, j = _window(tr, 28.0, 88.0)        # end of the flat start, then four to five rotations
+    c0 = euler_dcm(tr.roll[i], tr.pitch[i], tr.yaw[i])
+    cs, vs = strapdown(tr.t[i:j + 1], tr.f_b[i:j + 1], tr.w_b[i:j + 1], c0, tr.v_n[i].copy(),
+                       tr.lat[i], tr.lon[i], tr.h[i])
+    errs = [att_err(cs[k], euler_dcm(tr.roll[i + k], tr.pitch[i + k], tr.yaw[i + k]))
+            for k in range(0, j - i + 1, 40)]
+    turned = [att_err(c0, euler_dcm(tr.roll[i + k], tr.pitch[i + k], tr.yaw[i + k]))
+              for k in range(0, j - i + 1, 40)]
+    assert max(turned) > math.radians(80)
+    assert max(errs) < 2e-5, max(errs)
+    assert np.max(np.abs(vs)) < 2e-3       # the table does not move
+
+
+def test_magnetic_field_in_the_body_frame(drive_perfect):
+    tr = drive_perfect.truth
+    inc, dec, f = math.radians(69.5), math.radians(-13.5), 52.5
+    m_n = f * np.array([math.cos(inc) * math.cos(dec), math.cos(inc) * math.sin(dec), math.sin(inc)])
+    for k in range(0, tr.t.size, 997):
+        c = euler_dcm(tr.roll[k], tr.pitch[k], tr.yaw[k])
+        assert np.allclose(tr.m_b[k], c.T @ m_n, atol=1e-9)
+    assert np.allclose(np.linalg.norm(drive_perfect.reads["ideal_mag"], axis=1), f, atol=1e-6)
+
+
+def test_minutes_truncates_fixed_scenarios():
+    res = run("crash-suite", seed=1, minutes=2.0)
+    assert abs(res.truth.duration_s - 120.0) < 0.01
+    assert all(e.t_s <= 120.0 for e in res.events)
+    assert 1 <= sum(e.kind == "collision" for e in res.events) < 12
+
+
 def test_strapdown_on_logged_counts_reproduces_truth(tmp_path, drive_perfect):
     out = str(tmp_path / "drive.ibb")
     write_outputs(drive_perfect, out)

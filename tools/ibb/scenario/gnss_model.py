@@ -170,7 +170,7 @@ def env_at(env_list, t):
 
 def choose_baud(rate_hz, baud=None):
     """Smallest standard baud rate at which a full set of sentences fits in 80 % of the period."""
-    need = 420 * 10 * rate_hz / 0.8  # worst case ~420 bytes per fix epoch
+    need = 320 * 10 * rate_hz / 0.8  # RMC+VTG+GGA+GSA+GST are at most ~310 bytes per fix
     if baud is not None:
         return baud
     for b in BAUDS:

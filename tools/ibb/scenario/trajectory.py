@@ -193,10 +193,14 @@ def euler_to_dcm(roll, pitch, yaw):
 
 
 def dcm_to_euler(c):
-    """C_nb (...,3,3) -> (roll, pitch, yaw)."""
+    """C_nb (...,3,3) -> (roll, pitch, yaw). At pitch +-90 deg (gimbal lock) roll is set to 0 and
+    the whole rotation about the vertical goes into yaw."""
     roll = np.arctan2(c[..., 2, 1], c[..., 2, 2])
     pitch = -np.arcsin(np.clip(c[..., 2, 0], -1.0, 1.0))
     yaw = np.arctan2(c[..., 1, 0], c[..., 0, 0])
+    lock = np.abs(c[..., 2, 0]) > 1.0 - 1e-10
+    roll = np.where(lock, 0.0, roll)
+    yaw = np.where(lock, np.arctan2(-c[..., 0, 1], c[..., 1, 1]), yaw)
     return roll, pitch, yaw
 
 
