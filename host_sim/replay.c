@@ -16,6 +16,7 @@
 #include "app/app.h"
 #include "hal_host/host_board.h"
 #include "log/ibb_log.h"
+#include "replay_feed.h"
 #include "writers.h"
 
 #define MAX_EVENTS 4096u
@@ -26,12 +27,9 @@ typedef struct sim {
     const replay_options_t *opt;
     host_board_t *hb;
     ibb_app_t *app;
-    ibb_app_config_t cfg;
-    ibb_log_header_t hdr;
-    bool have_header;
+    replay_feed_t feed;  /* header, clock, models and record counters (replay_feed.c) */
     bool fatal;
     char fatal_msg[512];
-    float accel_scale, gyro_scale, mag_scale[3];
     out_file_t track;
     /* results */
     deltav_event_t *events;
@@ -40,13 +38,7 @@ typedef struct sim {
     track_pt_t *pts;
     size_t n_pts, cap_pts;
     double state_s[4];
-    double out_period_s;
-    uint64_t cur_us;
-    bool have_time;
-    uint32_t rec_imu, rec_uart, rec_note, rec_header, time_reversals;
-    uint32_t flags_new_seen;
     uint32_t diag_lines;
-    uint64_t first_t_us, last_t_us;
     uint64_t file_size;
     uint64_t fed;
     double next_progress;
@@ -57,7 +49,7 @@ static void on_nav(void *ctx, const nav_output_t *n)
     sim_t *s = ctx;
     write_track_row(s->track.f, n);
     if ((unsigned)n->state < 4u) {
-        s->state_s[n->state] += s->out_period_s;
+        s->state_s[n->state] += s->feed.out_period_s;
     }
     if (n->state != NAV_STATE_NONE) {
         if (s->n_pts == s->cap_pts) {
@@ -109,112 +101,21 @@ static void set_fatal(sim_t *s, uint64_t off, const char *msg)
     }
 }
 
-static void handle_header(sim_t *s, const uint8_t *p, size_t len, uint64_t off)
-{
-    if (s->have_header) {
-        return; /* a second header is ignored (counted as a header record) */
-    }
-    if (ibb_log_decode_header(p, len, &s->hdr) != IBB_OK) {
-        set_fatal(s, off, "header record too short");
-        return;
-    }
-    ibb_app_config_default(&s->cfg);
-    if (ibb_app_config_from_header(&s->cfg, &s->hdr) != IBB_OK) {
-        set_fatal(s, off, "header has unsupported ranges or an invalid calibration");
-        return;
-    }
-    lsm303_accel_fs_t afs = s->cfg.accel_fs;
-    s->accel_scale = lsm303dlhc_accel_mps2_per_count(afs);
-    s->gyro_scale = l3gd20_rads_per_count(s->cfg.gyro_fs);
-    lsm303dlhc_mag_ut_per_count(s->cfg.mag_gain, s->mag_scale);
-    s->cfg.nav_output_decim = (uint16_t)fmax(1.0, floor((double)s->cfg.epoch_hz / s->opt->track_hz + 0.5));
-    s->out_period_s = (double)s->cfg.nav_output_decim / (double)s->cfg.epoch_hz;
-    host_board_init(s->hb);
-    ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = s};
-    int rc = ibb_app_init(s->app, &s->hb->hal, &s->cfg, &sinks);
-    if (rc != IBB_OK) {
-        fprintf(stderr, "ibb-sim: %s: firmware init reported %s; replaying with what works\n", s->opt->log_path,
-                ibb_strerror(rc));
-    }
-    s->have_header = true;
-}
-
-static void handle_imu(sim_t *s, const uint8_t *p, size_t len, uint64_t off)
-{
-    ibb_log_imu_t r;
-    if (ibb_log_decode_imu(p, len, &r) != IBB_OK) {
-        set_fatal(s, off, "IMU record of the wrong size");
-        return;
-    }
-    s->rec_imu++;
-    if (!s->have_time) {
-        s->first_t_us = r.t_us;
-        s->have_time = true;
-    } else if (r.t_us < s->cur_us) {
-        s->time_reversals++;
-        r.t_us = s->cur_us;
-    }
-    s->cur_us = r.t_us;
-    s->last_t_us = r.t_us;
-    host_clock_set_us(s->hb, r.t_us);
-    const uint16_t any_new = IBB_IMU_ACCEL_NEW | IBB_IMU_GYRO_NEW | IBB_IMU_MAG_NEW;
-    if (r.flags & any_new) {
-        s->flags_new_seen++;
-    }
-    /* A log without any data-ready flags (old tools) is treated as "every sample new". */
-    const bool legacy = s->flags_new_seen == 0 && s->rec_imu > 200;
-    if (((r.flags & IBB_IMU_ACCEL_NEW) || legacy) && !(r.flags & IBB_IMU_ACCEL_ERR)) {
-        float a[3] = {(float)r.accel[0] * s->accel_scale, (float)r.accel[1] * s->accel_scale,
-                      (float)r.accel[2] * s->accel_scale};
-        host_lsm303_set_accel(s->hb, a);
-    }
-    if (((r.flags & IBB_IMU_GYRO_NEW) || legacy) && !(r.flags & IBB_IMU_GYRO_ERR)) {
-        float w[3] = {(float)r.gyro[0] * s->gyro_scale, (float)r.gyro[1] * s->gyro_scale,
-                      (float)r.gyro[2] * s->gyro_scale};
-        host_l3gd20_set_rate(s->hb, w);
-    }
-    if (((r.flags & IBB_IMU_MAG_NEW) || legacy) && !(r.flags & IBB_IMU_MAG_ERR)) {
-        float m[3] = {(float)r.mag[0] * s->mag_scale[0], (float)r.mag[1] * s->mag_scale[1],
-                      (float)r.mag[2] * s->mag_scale[2]};
-        host_lsm303_set_mag(s->hb, m);
-    }
-    if (r.flags & IBB_IMU_TEMP_VALID) {
-        host_lsm303_set_temp(s->hb, (float)r.temp / 8.0f);
-    }
-    (void)ibb_app_epoch(s->app);
-}
-
 static void on_record(void *user, uint8_t type, const uint8_t *p, size_t len, uint64_t off)
 {
     sim_t *s = user;
     if (s->fatal) {
         return;
     }
-    if (!s->have_header && type != IBB_REC_HEADER) {
-        set_fatal(s, off, "first record is not a HEADER");
-        return;
-    }
-    switch (type) {
-    case IBB_REC_HEADER:
-        s->rec_header++;
-        handle_header(s, p, len, off);
-        break;
-    case IBB_REC_IMU:
-        handle_imu(s, p, len, off);
-        break;
-    case IBB_REC_UART:
-        if (len < 8) {
-            set_fatal(s, off, "UART record too short");
-            return;
-        }
-        s->rec_uart++;
-        host_uart_push(s->hb, p + 8, len - 8);
-        break;
-    case IBB_REC_NOTE:
-        s->rec_note++;
-        break;
-    default:
-        break;
+    const char *msg = NULL;
+    const int rc = replay_feed_record(&s->feed, type, p, len, &msg);
+    if (rc < 0) {
+        set_fatal(s, off, msg);
+    } else if (rc == REPLAY_FEED_HEADER && s->feed.init_rc != IBB_OK) {
+        fprintf(stderr, "ibb-sim: %s: firmware init reported %s; replaying with what works\n", s->opt->log_path,
+                ibb_strerror(s->feed.init_rc));
+    } else if (rc == REPLAY_FEED_EPOCH) {
+        (void)ibb_app_epoch(s->app);
     }
 }
 
@@ -271,9 +172,10 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
     }
     FILE *f = o.f;
     const ibb_app_stats_t *a = &s->app->stats;
-    double dur = s->have_time ? (double)(s->last_t_us - s->first_t_us) * 1e-6 + 1.0 / s->cfg.epoch_hz : 0.0;
+    const replay_feed_t *fd = &s->feed;
+    double dur = fd->have_time ? (double)(fd->last_t_us - fd->first_t_us) * 1e-6 + 1.0 / fd->cfg.epoch_hz : 0.0;
     char fw[17];
-    memcpy(fw, s->hdr.fw_version, 16);
+    memcpy(fw, s->feed.hdr.fw_version, 16);
     fw[16] = '\0';
     fputs("{\n  \"log\": ", f);
     json_string(f, s->opt->log_path);
@@ -282,8 +184,8 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
     fputs(",\n  \"replay_fw_version\": ", f);
     json_string(f, "ibb " IBB_FW_VERSION);
     fprintf(f, ",\n  \"epochs\": %u,\n  \"duration_s\": %.3f,\n", (unsigned)a->epochs, dur);
-    fprintf(f, "  \"records\": {\"header\": %u, \"imu\": %u, \"uart\": %u, \"note\": %u},\n", (unsigned)s->rec_header,
-            (unsigned)s->rec_imu, (unsigned)s->rec_uart, (unsigned)s->rec_note);
+    fprintf(f, "  \"records\": {\"header\": %u, \"imu\": %u, \"uart\": %u, \"note\": %u},\n", (unsigned)fd->rec_header,
+            (unsigned)fd->rec_imu, (unsigned)fd->rec_uart, (unsigned)fd->rec_note);
     fprintf(f, "  \"bad_records\": %u,\n  \"skipped_bytes\": %llu,\n  \"unknown_records\": %u,\n",
             (unsigned)st->bad_records, (unsigned long long)st->skipped_bytes, (unsigned)st->unknown_records);
     fprintf(f, "  \"truncated\": %s,\n  \"first_error_offset\": ", st->truncated ? "true" : "false");
@@ -292,7 +194,7 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
     } else {
         fprintf(f, "%lld", (long long)st->first_error_offset);
     }
-    fprintf(f, ",\n  \"time_reversals\": %u,\n  \"missed_epochs\": %u,\n", (unsigned)s->time_reversals,
+    fprintf(f, ",\n  \"time_reversals\": %u,\n  \"missed_epochs\": %u,\n", (unsigned)s->feed.time_reversals,
             (unsigned)a->missed_epochs);
     fprintf(f, "  \"gnss\": {\"fixes\": %u, \"sentences\": %u, \"rejected\": %u},\n", (unsigned)a->gnss_fixes,
             (unsigned)s->app->gnss.sentences, (unsigned)s->app->gnss.rejected);
@@ -392,6 +294,8 @@ int replay_run(const replay_options_t *opt)
     s->opt = opt;
     s->hb = &hb;
     s->app = &app;
+    const ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = s};
+    replay_feed_init(&s->feed, &hb, &app, &sinks, opt->track_hz);
     s->file_size = size;
     s->events = calloc(MAX_EVENTS, sizeof(*s->events));
     s->events_nav = calloc(MAX_EVENTS, sizeof(*s->events_nav));
@@ -416,7 +320,7 @@ int replay_run(const replay_options_t *opt)
             double frac = (double)(s->fed + IBB_LOG_FILE_HDR_LEN) / (double)size;
             if (frac >= s->next_progress) {
                 fprintf(stderr, "\rreplay: %3.0f%%  t=%.0f s  events=%u", frac * 100.0,
-                        (double)(s->cur_us - s->first_t_us) * 1e-6, (unsigned)s->n_events);
+                        (double)(s->feed.cur_us - s->feed.first_t_us) * 1e-6, (unsigned)s->n_events);
                 s->next_progress = frac + 0.01;
             }
         }
@@ -434,7 +338,7 @@ int replay_run(const replay_options_t *opt)
         fprintf(stderr, "ibb-sim: %s: read error: %s\n", opt->log_path, strerror(errno));
         out_abort(&s->track);
         status = 2;
-    } else if (!s->fatal && !s->have_header) {
+    } else if (!s->fatal && !s->feed.have_header) {
         set_fatal(s, IBB_LOG_FILE_HDR_LEN, reader.stats.records == 0 ? "no valid record (no HEADER)" : "no HEADER");
     }
     if (s->fatal) {
@@ -459,7 +363,7 @@ int replay_run(const replay_options_t *opt)
             }
         }
         if (!opt->quiet) {
-            double dur = (double)(s->last_t_us - s->first_t_us) * 1e-6;
+            double dur = (double)(s->feed.last_t_us - s->feed.first_t_us) * 1e-6;
             printf("replayed %s: %u epochs, %.1f s of log in %.2f s (%.0fx real time)\n", opt->log_path,
                    (unsigned)app.stats.epochs, dur, wall, wall > 0 ? dur / wall : 0.0);
             printf("gnss fixes %u, time in dead reckoning %.1f s, collisions detected %u\n",
