@@ -84,8 +84,21 @@ TEST_F(Board, MagPointerFollowsTheDatasheetWrapRules)
     host_lsm303_set_mag(hb.get(), m);
     uint8_t b[8];
     ASSERT_EQ(i2c_rd(0x1E, 0x03, b, 8), IBB_OK); // 03..08 then back to 03, 04
+    // +-1.3 gauss: X 0.01 G * 1100 = 11, Y 0.02 * 1100 = 22, Z 0.03 * 980 = 29.4 -> 29;
+    // big-endian in the order X, Z, Y
+    EXPECT_EQ(b[0], 0);
+    EXPECT_EQ(b[1], 11);
+    EXPECT_EQ(b[2], 0);
+    EXPECT_EQ(b[3], 29);
+    EXPECT_EQ(b[4], 0);
+    EXPECT_EQ(b[5], 22);
     EXPECT_EQ(b[6], b[0]);
     EXPECT_EQ(b[7], b[1]);
+    const float neg[3] = { -1.0f, 0.0f, 0.0f }; // -11 = 0xFFF5
+    host_lsm303_set_mag(hb.get(), neg);
+    ASSERT_EQ(i2c_rd(0x1E, 0x03, b, 2), IBB_OK);
+    EXPECT_EQ(b[0], 0xFF);
+    EXPECT_EQ(b[1], 0xF5);
     ASSERT_EQ(i2c_rd(0x1E, 0x0A, b, 4), IBB_OK); // IRA, IRB, IRC, then 12 -> 00 (CRA)
     EXPECT_EQ(b[0], 'H');
     EXPECT_EQ(b[1], '4');
