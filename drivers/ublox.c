@@ -175,6 +175,10 @@ void ublox_config_default(ublox_config_t *cfg)
 
 static void cfg_fail(ublox_t *dev, int err)
 {
+    /* No answer at the new baud: go back to the old one, where the receiver was talking, so the
+     * NMEA stream (and the fixes) continue at the old rate. */
+    if (dev->cfg_state == UBLOX_CFG_PRT_NEW && dev->cfg.baud_from && dev->uart && dev->uart->set_baud)
+        (void)dev->uart->set_baud(dev->uart->ctx, dev->cfg.baud_from);
     dev->cfg_state = UBLOX_CFG_FAILED;
     dev->cfg_result = err;
     dev->failed_cls = dev->wait_cls;

@@ -547,6 +547,22 @@ TEST_F(UbloxConfigure, SilentReceiverTimesOutAfterTheConfiguredAttempts)
     poll(1100000);
     EXPECT_EQ(ublox_configure_status(&dev), IBB_ETIMEDOUT);
     EXPECT_EQ(dev.failed_id, 0x00);
+    EXPECT_EQ(hb->uart_baud, 9600u); // back where the receiver was, so its NMEA keeps coming
+}
+
+TEST_F(UbloxConfigure, NoAckAfterTheBaudSwitchIsTimedOutOnLaterStepsToo)
+{
+    ublox_config_t c = test_config();
+    c.attempts = 1;
+    ASSERT_EQ(ublox_configure_start(&dev, &c, 0), IBB_OK);
+    poll(100000);
+    push(hb, ack(0x06, 0x00));
+    poll(100001);
+    take_tx(hb);
+    poll(1100001); // CFG-RATE (sent at 100001) never acknowledged
+    EXPECT_EQ(ublox_configure_status(&dev), IBB_ETIMEDOUT);
+    EXPECT_EQ(dev.failed_id, 0x08);
+    EXPECT_EQ(hb->uart_baud, 115200u); // the link at the new baud was proven: stays
 }
 
 TEST_F(UbloxConfigure, FixesKeepFlowingWhileConfiguring)
