@@ -152,7 +152,9 @@ int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read)
     dev->ctrl4 = (uint8_t)(CTRL4_BDU | k_fs[cfg->fs].ctrl4);
     if ((r = reg_write_verify(dev, REG_CTRL4, dev->ctrl4)) != IBB_OK) return r;
     if ((r = reg_write_verify(dev, REG_CTRL3, CTRL3_I2_DRDY)) != IBB_OK) return r;
-    if ((r = reg_write_verify(dev, REG_FIFO_CTRL, cfg->use_fifo ? FIFO_CTRL_STREAM : 0x00u)) != IBB_OK) return r;
+    /* bypass first: it empties a FIFO left filled from before a restart of the MCU */
+    if ((r = reg_write_verify(dev, REG_FIFO_CTRL, 0x00u)) != IBB_OK) return r;
+    if (cfg->use_fifo && (r = reg_write_verify(dev, REG_FIFO_CTRL, FIFO_CTRL_STREAM)) != IBB_OK) return r;
     if ((r = reg_write_verify(dev, REG_CTRL5, cfg->use_fifo ? CTRL5_FIFO_EN : 0x00u)) != IBB_OK) return r;
     if ((r = reg_write_verify(dev, REG_CTRL1, dev->ctrl1)) != IBB_OK) return r;
     dev->ready = true;

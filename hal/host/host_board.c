@@ -333,6 +333,10 @@ static int spi_transfer(void *ctx, const uint8_t *tx, uint8_t *rx, size_t len)
             if (a >= G_OUT && a <= G_OUT + 5) data_read = true;
         } else if (gyro_writable(a)) {
             g->regs[a] = tx[i];
+            if (a == G_FIFO_CTRL && (tx[i] >> 5) == 0) { /* bypass mode resets the FIFO */
+                g->fifo_level = 0;
+                g->fifo_ovrn = false;
+            }
         }
         if (rx) rx[i] = hb->faults.spi_garbage ? 0xFFu : v;
         if (rd && fifo && a == G_OUT + 5) { /* a full sample was read: next one, address wraps */

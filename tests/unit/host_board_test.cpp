@@ -238,9 +238,10 @@ TEST_F(Board, GyroFifoStreamAndFifoModes)
     EXPECT_EQ(b[6], 9);
     EXPECT_EQ(hb->l3gd20.fifo_level, 30);
 
-    spi_wr(0x2E, 0x00); // bypass empties nothing in the model but stops the FIFO path
+    spi_wr(0x2E, 0x00); // bypass mode resets the FIFO
+    EXPECT_EQ(hb->l3gd20.fifo_level, 0);
+    EXPECT_EQ(spi_rd(0xAF, 1)[0] & 0x60, 0x20); // EMPTY, no OVRN
     spi_wr(0x2E, 0x20); // FIFO mode: stops collecting when full
-    hb->l3gd20.fifo_level = 0;
     for (int k = 0; k < 40; k++) {
         const float r[3] = { k * one_count, 0, 0 };
         host_l3gd20_set_rate(hb.get(), r);

@@ -217,6 +217,13 @@ TEST_F(Gyro, FifoAveragesTheSamplesSinceTheLastRead)
     EXPECT_EQ(s.fifo_samples, 3);
     EXPECT_EQ(s.gyro_raw[0], 2); // 5/3 = 1.67
     EXPECT_EQ(s.gyro_raw[2], 3); // 10/3 = 3.33
+    // a re-init (MCU restart) does not average in the samples left from before it
+    set_counts(1000, 0, 0);
+    ASSERT_EQ(init(), IBB_OK);
+    set_counts(10, 0, 0);
+    s = read_ok();
+    EXPECT_EQ(s.fifo_samples, 1);
+    EXPECT_EQ(s.gyro_raw[0], 10);
 }
 
 TEST_F(Gyro, FifoAtTheEpochRateHoldsAboutTwoSamples)
