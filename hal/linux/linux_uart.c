@@ -6,6 +6,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <stddef.h>
 #include <termios.h>
 #include <unistd.h>
@@ -140,9 +141,15 @@ int linux_uart_read(void *ctx, uint8_t *buf, size_t max)
             return (int)n;
         }
         if (n == 0) {
-            u->sys_errno = EIO; /* end of file: the terminal hung up */
-            u->read_errors++;
-            return IBB_EIO;
+            /* End of file: the terminal hung up. Confirmed with poll() so that a port whose VMIN
+             * someone else set to 0 (stty) reads as empty, not as gone. */
+            struct pollfd p = {.fd = u->fd, .events = POLLIN, .revents = 0};
+            if (poll(&p, 1, 0) == 1 && (p.revents & (POLLHUP | POLLERR)) != 0) {
+                u->sys_errno = EIO;
+                u->read_errors++;
+                return IBB_EIO;
+            }
+            return 0;
         }
         if (errno == EINTR) {
             continue;

@@ -38,6 +38,9 @@ protected:
     void SetUp() override
     {
         master_ = posix_openpt(O_RDWR | O_NOCTTY);
+        if (master_ < 0 && (errno == ENOENT || errno == ENODEV)) {
+            GTEST_SKIP() << "no pseudo-terminals on this machine (/dev/ptmx): " << std::strerror(errno);
+        }
         ASSERT_GE(master_, 0) << "posix_openpt: " << std::strerror(errno);
         ASSERT_EQ(grantpt(master_), 0) << std::strerror(errno);
         ASSERT_EQ(unlockpt(master_), 0) << std::strerror(errno);
@@ -237,6 +240,25 @@ TEST_F(Pty, ClosedMasterIsAnErrorNotABlock)
     EXPECT_EQ(u_.sys_errno, EIO);
     EXPECT_EQ(u_.read_errors, 1u);
     EXPECT_LT(ms, 100);
+}
+
+TEST_F(Pty, EmptyPortWithVminZeroStillReadsAsEmpty)
+{
+    // Another program (stty) may set VMIN=0, after which an empty port also reads 0 bytes like a
+    // hang-up does: the UART must tell the two apart.
+    struct termios t;
+    ASSERT_EQ(tcgetattr(u_.fd, &t), 0);
+    t.c_cc[VMIN] = 0;
+    ASSERT_EQ(tcsetattr(u_.fd, TCSANOW, &t), 0);
+    uint8_t buf[16];
+    EXPECT_EQ(hal_.read(hal_.ctx, buf, sizeof buf), 0);
+    EXPECT_EQ(u_.read_errors, 0u);
+    const std::vector<uint8_t> sent = {'$', 'G', 'P', 'G', 'G', 'A', '\r', '\n'};
+    master_write(sent);
+    EXPECT_EQ(uart_read_all(sent.size(), 16), sent);
+    close(master_);
+    master_ = -1;
+    EXPECT_EQ(hal_.read(hal_.ctx, buf, sizeof buf), IBB_EIO);
 }
 
 TEST(LinuxUartOpen, RejectsBadRateMissingPathAndNonTerminal)
