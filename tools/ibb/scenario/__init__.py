@@ -75,7 +75,7 @@ def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfec
     """Generate everything in memory. Returns a Result."""
     progress = progress or (lambda what: None)
     ss = np.random.SeedSequence(seed)
-    r_route, r_imu, r_gnss = (np.random.default_rng(s) for s in ss.spawn(3))
+    r_route, r_imu, r_gnss, r_vib = (np.random.default_rng(s) for s in ss.spawn(4))
     if scenario is None:
         scenario = load_scenario(name, scenario_file, r_route, minutes)
     elif not isinstance(scenario.get("start"), trajectory.Start):
@@ -83,7 +83,8 @@ def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfec
     t_max = None if minutes is None or scenario["name"] in scenarios.PROCEDURAL else minutes * 60.0
     progress("segments")
     b = trajectory.Builder(scenario["start"]).build(scenario["segments"], t_max=t_max)
-    truth = trajectory.assemble(b, mag_ned=scenario.get("mag_ned_ut"), t_max=t_max, progress=progress)
+    truth = trajectory.assemble(b, mag_ned=scenario.get("mag_ned_ut"), t_max=t_max, progress=progress,
+                                vib_rng=r_vib, roughness=scenario.get("road_roughness", 1.0))
     header = header or ibblog.Header(fw_version=HEADER_FW)
     sset = imu_model.draw_sensors(r_imu, header, perfect=perfect)
     progress("sensors")

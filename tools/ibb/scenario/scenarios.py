@@ -73,7 +73,8 @@ SEGMENTS = {
              "hold_s": (_num(0, 600), 10.0), "max_rate_dps": (_num(5, 400), 60.0)},
 }
 
-TOP_KEYS = {"name", "description", "start", "utc_start", "mag_ned_ut", "gnss_ttff_s", "segments"}
+TOP_KEYS = {"name", "description", "start", "utc_start", "mag_ned_ut", "gnss_ttff_s", "road_roughness",
+            "segments"}
 START_KEYS = {"lat_deg": _num(-85, 85), "lon_deg": _num(-180, 180), "h_m": _num(-500, 9000),
               "heading_deg": _num(-360, 360)}
 
@@ -148,6 +149,11 @@ def validate(doc, where="scenario"):
         if err:
             raise ScenarioError(f"mag_ned_ut: {err}")
         out["mag_ned_ut"] = [float(c) for c in doc["mag_ned_ut"]]
+    if "road_roughness" in doc:
+        err = _num(0, 10)(doc["road_roughness"])
+        if err:
+            raise ScenarioError(f"road_roughness: {err}")
+        out["road_roughness"] = float(doc["road_roughness"])
     if "gnss_ttff_s" in doc:
         err = _num(0, 3600)(doc["gnss_ttff_s"])
         if err:

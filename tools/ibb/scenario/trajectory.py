@@ -632,7 +632,37 @@ def _lowpass2(x, fn_hz, zeta, fs):
     return lfilter(b, a, x)
 
 
-def assemble(builder: Builder, mag_ned=None, t_max=None, progress=None) -> Truth:
+def _cumtrapz(x):
+    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * DT)])
+
+
+def road_vibration(u, rng, roughness=1.0):
+    """Road-induced body vibration while moving: (heave accel, heave rate, heave, roll rate, roll,
+    pitch rate, pitch), up positive. Band-limited noise (heave 8-20 Hz, roll/pitch 5-15 Hz,
+    2nd-order Butterworth band-pass: zero at DC, so the integrated velocity and displacement stay
+    bounded) scaled by min(1, |u| / 50 km/h): RMS at full scale 0.25 m/s^2 vertical and 0.4 deg/s
+    in roll and pitch. Integrated on the grid, so truth and signals stay consistent."""
+    from scipy.signal import butter, sosfilt
+    n = u.size
+    env = roughness * np.clip(np.abs(u) / (50.0 * KMH), 0.0, 1.0)
+    out = []
+    for band, rms in (((8.0, 20.0), VIB_HEAVE_MPS2), ((5.0, 15.0), VIB_RATE_RADS),
+                      ((5.0, 15.0), VIB_RATE_RADS)):
+        sos = butter(2, band, btype="bandpass", fs=FS_INT, output="sos")
+        x = sosfilt(sos, rng.standard_normal(n + 4000))[4000:]   # past the filter's start-up
+        x *= rms / max(np.std(x), 1e-12) * env
+        out.append(x)
+    a, rr, pr = out
+    v = _cumtrapz(a)
+    return a, v, _cumtrapz(v), rr, _cumtrapz(rr), pr, _cumtrapz(pr)
+
+
+VIB_HEAVE_MPS2 = 0.25
+VIB_RATE_RADS = math.radians(0.4)
+
+
+def assemble(builder: Builder, mag_ned=None, t_max=None, progress=None, vib_rng=None,
+             roughness=1.0) -> Truth:
     ch = {k: np.concatenate(v) if v else np.zeros(1) for k, v in builder.chunks.items()}
     # close with one final sample so the last state is on the grid
     for k in ch:
@@ -685,6 +715,16 @@ def assemble(builder: Builder, mag_ned=None, t_max=None, progress=None) -> Truth
     pitch = grade + ps + pb
     droll = dbank + drs
     dpitch = dgrade + dps + dpb
+    if vib_rng is not None and roughness > 0:
+        va, vv, vz, vrr, vr, vpr, vp = road_vibration(u, vib_rng, roughness)
+        ddeup += va
+        deup += vv
+        eup += vz
+        roll = roll + vr
+        droll = droll + vrr
+        pitch = pitch + vp
+        dpitch = dpitch + vpr
+        del va, vv, vz, vrr, vr, vpr, vp
     yaw = psi
 
     # NED velocity and its derivative (closed form from the kinematic profiles)
