@@ -471,3 +471,30 @@ TEST_P(NmeaCapture, WholeFileAsOneByteStreamIncludingComments)
 }
 
 INSTANTIATE_TEST_SUITE_P(Shared, NmeaCapture, ::testing::Values("gr601-w.log", "ublox-lea-5h.log"));
+
+TEST_P(NmeaCapture, AnySingleCharacterChangeIsRejected)
+{
+    // XOR over the body catches every single-byte substitution; a changed '*' or checksum digit
+    // fails too. No corrupted sentence may be accepted as valid data.
+    std::string path = std::string(IBB_SHARED_DIR) + "/data/nmea/" + GetParam();
+    std::ifstream f(path, std::ios::binary);
+    if (!f) GTEST_SKIP() << "capture not present: " << path;
+    std::string line;
+    long tried = 0, accepted = 0;
+    const char repl[] = { '0', '7', 'A', 'N', ',', '.', '*', '-', ' ', 'z' };
+    while (std::getline(f, line)) {
+        if (line.empty() || line[0] != '$') continue;
+        for (size_t i = 1; i < line.size(); i++) {
+            for (char r : repl) {
+                if (r == line[i]) continue;
+                std::string bad = line;
+                bad[i] = r;
+                nmea_sentence_t s;
+                tried++;
+                accepted += nmea_parse(bad.c_str(), &s) == 1;
+            }
+        }
+    }
+    EXPECT_GT(tried, 10000);
+    EXPECT_EQ(accepted, 0);
+}

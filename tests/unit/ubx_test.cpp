@@ -608,3 +608,61 @@ TEST_F(UbloxConfigure, PollDrainsTheUartAndReportsAFix)
     EXPECT_EQ(host_uart_pending(hb), 0u);
     EXPECT_EQ(ublox_poll(&dev, 800, &fix), 0);
 }
+
+// ------------------------------------------------------------- robustness ----
+
+TEST(UbloxRobustness, RandomBytesNeverCrashAndNeverMakeAFix)
+{
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    uint32_t x = 0xC0FFEEu;
+    uint8_t buf[4096];
+    int fixes = 0;
+    for (int round = 0; round < 250; round++) { // 1 MiB of noise
+        for (uint8_t &b : buf) {
+            x ^= x << 13, x ^= x >> 17, x ^= x << 5;
+            b = static_cast<uint8_t>(x);
+        }
+        gnss_fix_t fix;
+        fixes += ublox_feed(&dev, buf, sizeof buf, 0, &fix);
+    }
+    EXPECT_EQ(fixes, 0);
+    EXPECT_GT(dev.rejected + dev.ubx_errors, 0u);
+    // and it still works afterwards (the parsers resynchronise)
+    gnss_fix_t fix;
+    const std::string s = "\r\n$GPRMC,143252.00,A,4002.10513,N,07531.20562,W,0.016,,241013,,,A*60\r\n"
+                          "$GPGGA,143252.00,4002.10513,N,07531.20562,W,1,07,1.72,183.8,M,-34.4,M,,*61\r\n";
+    // a partial UBX frame may still be open: at most UBX_MAX_PAYLOAD + 8 bytes are consumed by it
+    std::string pad(UBX_MAX_PAYLOAD + UBX_OVERHEAD, '\n');
+    EXPECT_EQ(feed_str(&dev, pad + s + s, 1, &fix), 1);
+    EXPECT_EQ(fix.lat_e7, 400350855);
+}
+
+TEST(UbloxRobustness, CaptureWithUbxFramesBetweenEverySentenceGivesTheSameFixes)
+{
+    const std::string path = std::string(IBB_SHARED_DIR) + "/data/nmea/ublox-lea-5h.log";
+    std::ifstream f(path);
+    if (!f) GTEST_SKIP() << "capture not present";
+    ublox_t plain, mixed;
+    ublox_init(&plain, nullptr);
+    ublox_init(&mixed, nullptr);
+    Bytes pl(84, '$'); // a NAV-PVT full of '$' bytes
+    Bytes pvt = frame(0x01, 0x07, pl);
+    const std::string pvt_s(pvt.begin(), pvt.end());
+    std::string line;
+    int a = 0, b = 0;
+    while (std::getline(f, line)) {
+        gnss_fix_t fa, fb;
+        a += feed_str(&plain, line + "\r\n", 0, &fa);
+        int r = feed_str(&mixed, line + "\r\n" + pvt_s, 0, &fb);
+        b += r;
+        if (r == 1) {
+            EXPECT_EQ(fa.lat_e7, fb.lat_e7);
+            EXPECT_EQ(fa.alt_msl_mm, fb.alt_msl_mm);
+        }
+    }
+    EXPECT_EQ(a, b);
+    EXPECT_EQ(a, count_lines_with(path, "$GPGGA"));
+    EXPECT_EQ(mixed.rejected, 0u);
+    EXPECT_GT(mixed.ubx_frames, 100u);
+}
