@@ -27,6 +27,7 @@
 #include <string.h>
 #include <sys/mman.h>
 #include <sys/timerfd.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "app/app.h"
@@ -619,11 +620,11 @@ int main(int argc, char **argv)
         close_devices();
         return EXIT_START;
     }
-    const long period_ns = 1000000000L / (long)(cfg.epoch_hz != 0 ? cfg.epoch_hz : 200u);
+    const uint64_t period_ns = 1000000000u / (cfg.epoch_hz != 0 ? cfg.epoch_hz : 200u); /* 5 ms */
     struct itimerspec its;
     memset(&its, 0, sizeof its);
-    its.it_interval.tv_sec = 0;
-    its.it_interval.tv_nsec = period_ns;
+    its.it_interval.tv_sec = (time_t)(period_ns / 1000000000u);
+    its.it_interval.tv_nsec = (long)(period_ns % 1000000000u);
     its.it_value = its.it_interval;
     if (timerfd_settime(tfd, 0, &its, NULL) != 0) {
         fprintf(stderr, PROG ": timerfd_settime: %s\n", strerror(errno));
