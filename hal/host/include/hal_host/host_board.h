@@ -68,17 +68,20 @@ typedef struct host_board {
     uint32_t uart_head, uart_tail;
     uint32_t uart_overflow;       /* bytes dropped because the FIFO was full */
     uint32_t uart_baud;
-    uint8_t uart_tx[256];         /* last bytes the firmware wrote to the receiver */
+    uint8_t uart_tx[256];         /* last bytes the firmware wrote to the receiver (oldest dropped) */
     uint32_t uart_tx_len;
     uint8_t flash[HOST_FLASH_SIZE];
-    uint32_t prng;
+    uint32_t prng;                /* UART fault PRNG; 0 = seed from faults.seed at the next push */
     uint32_t i2c_transfers, spi_transfers;
     int gpio_level[HAL_LINE_COUNT];
 } host_board_t;
 
+/* Reset everything (registers to their reset values, faults off, flash erased, UART at 9600). */
 void host_board_init(host_board_t *hb);
+/* Set the virtual clock. The clock is monotonic: an earlier time is ignored. */
 void host_clock_set_us(host_board_t *hb, uint64_t t_us);
-/* New physical samples: the models set their data-ready bits. */
+/* New physical samples: the models set their data-ready bits (not when the chip is powered down or
+ * asleep, or the fault *_frozen is set). Quantization happens when the firmware reads. */
 void host_lsm303_set_accel(host_board_t *hb, const float accel_mps2[3]);
 void host_lsm303_set_mag(host_board_t *hb, const float mag_ut[3]);
 void host_lsm303_set_temp(host_board_t *hb, float temp_c);
