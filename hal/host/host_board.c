@@ -89,7 +89,8 @@ static void accel_counts(const host_lsm303_model_t *m, int16_t out[3])
     int32_t hi = 2048 / step - 1, lo = -2048 / step;
     for (int i = 0; i < 3; i++) {
         int32_t c = clamp_i32(round_sat(m->accel_mps2[i] / lsb), lo, hi);
-        out[i] = (int16_t)(c * step * 16); /* left-justified in 16 bits */
+        if (!(r[A_CTRL1] & (1u << i))) c = 0; /* Xen/Yen/Zen (bits 0..2) clear: axis off */
+        out[i] = (int16_t)(c * step * 16);    /* left-justified in 16 bits */
     }
 }
 

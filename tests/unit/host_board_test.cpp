@@ -162,6 +162,10 @@ TEST_F(Board, QuantizationFollowsTheControlRegistersAtReadTime)
             EXPECT_EQ(static_cast<int16_t>(b[4] | (b[5] << 8)), c.z) << std::hex << int(c.ctrl4);
         }
     }
+    ASSERT_EQ(i2c_wr(0x19, 0x23, 0x08), IBB_OK);
+    ASSERT_EQ(i2c_wr(0x19, 0x20, 0x63), IBB_OK); // Zen clear: Z reads 0
+    ASSERT_EQ(i2c_rd(0x19, 0xA8, b, 6), IBB_OK);
+    EXPECT_EQ(b[4] | b[5], 0);
     ASSERT_EQ(i2c_wr(0x19, 0x23, 0x00), IBB_OK);
     ASSERT_EQ(i2c_wr(0x19, 0x20, 0x6F), IBB_OK); // LPen: 8-bit, 16 mg steps at +-2 g
     host_lsm303_set_accel(hb.get(), kTenthGz);
