@@ -582,6 +582,18 @@ TEST_F(UbloxConfigure, FixesKeepFlowingWhileConfiguring)
     EXPECT_EQ(ublox_configure_status(&dev), IBB_EBUSY);
 }
 
+TEST_F(UbloxConfigure, FeedWithNoBytesAdvancesTheTimeouts)
+{
+    ublox_config_t c = test_config();
+    c.attempts = 1;
+    ASSERT_EQ(ublox_configure_start(&dev, &c, 0), IBB_OK);
+    gnss_fix_t fix;
+    EXPECT_EQ(ublox_feed(&dev, nullptr, 0, 100000, &fix), 0); // settle time over: switch baud
+    EXPECT_EQ(hb->uart_baud, 115200u);
+    EXPECT_EQ(ublox_feed(&dev, nullptr, 0, 1100000, &fix), 0);
+    EXPECT_EQ(ublox_configure_status(&dev), IBB_ETIMEDOUT);
+}
+
 TEST_F(UbloxConfigure, BadConfigurationIsRefused)
 {
     ublox_config_t c = test_config();

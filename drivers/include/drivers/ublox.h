@@ -99,7 +99,9 @@ void ublox_init(ublox_t *dev, const hal_uart_t *uart);
 /* Drain the UART (non-blocking). Returns 1 when a complete fix was written to *out,
  * 0 when none is complete yet, negative on a UART error. now_us stamps the fix. */
 int ublox_poll(ublox_t *dev, uint64_t now_us, gnss_fix_t *out);
-/* Feed bytes directly (for tools and tests); same return as ublox_poll for the last fix. */
+/* Feed bytes directly (for tools and tests); same return as ublox_poll for the last fix.
+ * ublox_feed(dev, NULL, 0, now_us, out) only advances the configuration state machine (its ACK
+ * timeouts): a caller that reads the UART itself should call it every epoch, bytes or not. */
 int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gnss_fix_t *out);
 
 /* Defaults: 9600 -> 115200 baud, 5 Hz (200 ms), GST on, GSV and GLL off; 1 s per attempt, 3 attempts. */
