@@ -437,6 +437,31 @@ def test_gnss_rate_option(tmp_path):
     assert res.info["gnss"]["baud"] > 9600
 
 
+def test_open_sky_error_statistics_match_the_documented_model():
+    from types import SimpleNamespace
+    from ibb.scenario import gnss_model
+    lat = math.radians(45.5)
+    fake = SimpleNamespace(t=np.array([0.0, 40000.0]), lat=np.array([lat, lat]),
+                           lon=np.array([-1.28, -1.28]), h=np.array([10.0, 10.0]),
+                           v_n=np.zeros((2, 3)), env=[(0.0, "open")], duration_s=40000.0)
+    _, fixes, events, _ = gnss_model.simulate(fake, np.random.default_rng(9), rate_hz=1.0)
+    f = [x for x in fixes if x.valid]
+    assert len(f) > 39000 and not events
+    en = np.array([x.err_n for x in f])
+    ee = np.array([x.err_e for x in f])
+    ed = np.array([x.err_d for x in f])
+    want_h = math.hypot(1.6, 0.35)
+    want_v = math.hypot(3.0, 0.35)
+    # 40000 s / 120 s correlation time: ~330 independent samples, so about +-8 % at 2 sigma
+    for e, want in ((en, want_h), (ee, want_h), (ed, want_v)):
+        assert abs(np.std(e) / want - 1) < 0.15, (np.std(e), want)
+    # correlation time: the lag-120 s autocorrelation of the Gauss-Markov part is exp(-1)
+    c = np.corrcoef(en[:-120], en[120:])[0, 1] * want_h ** 2 / 1.6 ** 2
+    assert 0.2 < c < 0.55, c
+    hd = np.array([x.hdop for x in f])
+    assert abs(np.median(hd) - math.hypot(want_h, want_h) / 2.2) < 0.05
+
+
 def test_canyon_multipath_jumps_are_flagged():
     doc = {"name": "c", "segments": [{"type": "stop", "duration_s": 5}, {"type": "env", "env": "canyon"},
                                      {"type": "stop", "duration_s": 900}]}

@@ -222,14 +222,15 @@ def main(argv=None):
             gnss_model.parse_utc(a.utc_start)
         except ValueError as e:
             ap.error(str(e))
+    d = os.path.dirname(os.path.abspath(a.out))
+    if not os.path.isdir(d):
+        sys.stderr.write(f"ibb-scenario: {a.out}: directory {d} does not exist\n")
+        return 2
     prog = _Progress(sys.stderr.isatty())
     try:
         t0 = time.monotonic()
         res = run(a.name, a.scenario_file, seed=a.seed, minutes=a.minutes, gnss_hz=a.gnss_hz,
                   perfect=a.perfect_sensors, utc_start=a.utc_start, baud=a.baud, progress=prog)
-        d = os.path.dirname(os.path.abspath(a.out))
-        if not os.path.isdir(d):
-            raise ScenarioError(f"{a.out}: directory {d} does not exist")
         write_outputs(res, a.out, a.truth_hz, progress=prog)
         prog.done()
         n_coll = sum(e.kind == "collision" for e in res.events)
