@@ -44,6 +44,8 @@ void ibb_app_config_default(ibb_app_config_t *cfg)
     cfg->stream_raw_log = false;
     cfg->nav_output_decim = 20;
     deltav_config_default(&cfg->deltav, 200.0f);
+    cfg->gnss_configure = true;
+    ublox_config_default(&cfg->gnss_cfg);
 }
 
 static unsigned accel_fs_g(lsm303_accel_fs_t fs)
@@ -176,6 +178,13 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         }
     }
     ublox_init(&app->gnss, &board->gnss);
+    app->gnss_cfg_reported = IBB_ENOENT;
+    if (cfg->gnss_configure && board->gnss.write != NULL) {
+        rc = ublox_configure_start(&app->gnss, &cfg->gnss_cfg, board->clock.now_us(board->clock.ctx));
+        if (rc != IBB_OK) {
+            diag(app, rc, "gnss: bad start-up configuration");
+        }
+    }
     nav_init(&app->nav);
     rc = deltav_init(&app->deltav, &cfg->deltav);
     if (rc != IBB_OK) {
@@ -208,7 +217,7 @@ static void poll_gnss(ibb_app_t *app, uint64_t now_us)
             return;
         }
         if (n == 0) {
-            return;
+            break;
         }
         total += (size_t)n;
         if (app->cfg.stream_raw_log) {
@@ -220,6 +229,20 @@ static void poll_gnss(ibb_app_t *app, uint64_t now_us)
             if (nav_gnss_update(&app->nav, &fix) == IBB_OK) {
                 app->stats.gnss_fixes++;
             }
+        }
+    }
+    if (total == 0) {
+        gnss_fix_t none;
+        (void)ublox_feed(&app->gnss, NULL, 0, now_us, &none); /* start-up step timeouts */
+    }
+    const int st = ublox_configure_status(&app->gnss);
+    if (st != app->gnss_cfg_reported && st != IBB_EBUSY) {
+        app->gnss_cfg_reported = st;
+        if (st == IBB_OK) {
+            diag(app, IBB_OK, "gnss: receiver configured (baud, rate, messages acknowledged)");
+        } else if (st != IBB_ENOENT) {
+            diag(app, st, st == IBB_ENAK ? "gnss: receiver refused a configuration step (ACK-NAK)"
+                                         : "gnss: receiver never acknowledged the start-up sequence");
         }
     }
 }
@@ -247,30 +270,42 @@ int ibb_app_epoch(ibb_app_t *app)
     memset(&ls, 0, sizeof(ls));
     int rc = lsm303dlhc_read(&app->lsm, &ls);
     if (rc != IBB_OK) {
-        app->stats.accel_errors++;
-        rec.flags |= IBB_IMU_ACCEL_ERR | IBB_IMU_MAG_ERR;
-        diag(app, rc, "lsm303dlhc: read failed");
         ret = rc;
+        diag(app, rc, "lsm303dlhc: read failed");
+    }
+    /* The driver flags each part: a failed magnetometer must not cost the accelerometer sample. */
+    const bool accel_ok = !(ls.flags & LSM303_F_ACCEL_ERR) && (rc == IBB_OK || (ls.flags & LSM303_F_MAG_ERR));
+    const bool mag_ok = !(ls.flags & LSM303_F_MAG_ERR) && (rc == IBB_OK || (ls.flags & LSM303_F_ACCEL_ERR));
+    if (!accel_ok) {
+        app->stats.accel_errors++;
+        rec.flags |= IBB_IMU_ACCEL_ERR;
     } else {
         memcpy(rec.accel, ls.accel_raw, sizeof(rec.accel));
-        memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
-        rec.temp = ls.temp_raw;
-        rec.flags |= IBB_IMU_TEMP_VALID;
         if (ls.flags & LSM303_F_ACCEL_NEW) {
             rec.flags |= IBB_IMU_ACCEL_NEW;
         } else {
             app->stats.accel_stale++;
         }
-        if (ls.flags & LSM303_F_MAG_NEW) {
-            rec.flags |= IBB_IMU_MAG_NEW;
-        }
         if (ls.flags & LSM303_F_ACCEL_CLIP) {
             rec.flags |= IBB_IMU_ACCEL_CLIP;
             app->stats.clipped_accel_samples++;
         }
+    }
+    if (!mag_ok) {
+        app->stats.mag_errors++;
+        rec.flags |= IBB_IMU_MAG_ERR;
+    } else {
+        memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
+        if (ls.flags & LSM303_F_MAG_NEW) {
+            rec.flags |= IBB_IMU_MAG_NEW;
+        }
         if (ls.flags & LSM303_F_MAG_CLIP) {
             rec.flags |= IBB_IMU_MAG_CLIP;
         }
+    }
+    if (ls.flags & LSM303_F_TEMP_VALID) {
+        rec.temp = ls.temp_raw;
+        rec.flags |= IBB_IMU_TEMP_VALID;
     }
 
     l3gd20_sample_t gs;

@@ -44,6 +44,9 @@ typedef struct ibb_app_config {
     uint16_t nav_output_decim;         /* nav output every N epochs (20 -> 10 Hz at 200 Hz) */
     deltav_config_t deltav;
     char device_id[16];
+    bool gnss_configure;               /* run the UBX start-up sequence at init (off in replay: a
+                                          replayed receiver cannot acknowledge) */
+    ublox_config_t gnss_cfg;
 } ibb_app_config_t;
 
 /* What the application reports. Any function pointer may be NULL. */
@@ -82,6 +85,7 @@ typedef struct ibb_app {
     uint64_t last_epoch_us;
     uint32_t seq;
     bool started;
+    int gnss_cfg_reported;     /* last start-up status passed to diag */
 } ibb_app_t;
 
 void ibb_app_config_default(ibb_app_config_t *cfg);
