@@ -253,6 +253,23 @@ def test_magnetic_field_in_the_body_frame(drive_perfect):
     assert np.allclose(np.linalg.norm(drive_perfect.reads["ideal_mag"], axis=1), f, atol=1e-6)
 
 
+def test_mounting_rotation_goes_into_the_header_and_the_signals(tmp_path):
+    doc = json.loads(json.dumps(DRIVE))
+    doc["mount_rpy_deg"] = [0.0, 0.0, 90.0]      # IMU x along the vehicle's right (y)
+    res = run(scenario=doc, seed=3, perfect=True)
+    ref = run(scenario=json.loads(json.dumps(DRIVE)), seed=3, perfect=True)
+    c_vb = np.array(res.header.mount_c_vb).reshape(3, 3)
+    assert np.allclose(c_vb, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-7)
+    a_imu = res.reads["ideal_accel"]
+    a_veh = ref.reads["ideal_accel"]
+    assert np.allclose(a_imu[:, 0], a_veh[:, 1], atol=1e-5)     # imu x = vehicle y
+    assert np.allclose(a_imu[:, 1], -a_veh[:, 0], atol=1e-5)    # imu y = -vehicle x
+    assert np.allclose(a_imu @ c_vb.T, a_veh, atol=1e-5)        # C_vb takes it back
+    out = str(tmp_path / "m.ibb")
+    write_outputs(res, out)
+    assert np.allclose(ibblog.read_log(out).header.mount_c_vb, res.header.mount_c_vb)
+
+
 def test_minutes_truncates_fixed_scenarios():
     res = run("crash-suite", seed=1, minutes=2.0)
     assert abs(res.truth.duration_s - 120.0) < 0.01
@@ -310,6 +327,11 @@ def test_static_specific_force_is_normal_gravity():
     # at rest the gyro sees the Earth rate only: 15.04 deg/h
     wn = np.linalg.norm(gyr[static], axis=1)
     assert np.allclose(wn, OMEGA, rtol=1e-6)
+    # in the first (level, unrotated) pose it is C_bn [cos lat, 0, -sin lat] Omega, heading 60 deg
+    k0 = np.argmax(static)
+    c = euler_dcm(0.0, 0.0, math.radians(60.0))
+    assert np.allclose(gyr[k0], c.T @ (OMEGA * np.array([math.cos(math.radians(45)), 0, -math.sin(math.radians(45))])),
+                       atol=1e-11)
     # and the gravity direction in the unit frame is the requested "down"
     k = np.argmax(static & (t > 8))
     assert np.allclose(ideal[k] / np.linalg.norm(ideal[k]), [-1, 0, 0], atol=1e-9)

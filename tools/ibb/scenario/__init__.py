@@ -71,7 +71,7 @@ def load_scenario(name=None, scenario_file=None, rng=None, minutes=None):
 
 
 def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfect=False,
-        utc_start=None, baud=None, progress=None, header=None, scenario=None):
+        utc_start=None, baud=None, progress=None, header=None, scenario=None, mount_rpy_deg=None):
     """Generate everything in memory. Returns a Result."""
     progress = progress or (lambda what: None)
     ss = np.random.SeedSequence(seed)
@@ -85,7 +85,13 @@ def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfec
     b = trajectory.Builder(scenario["start"]).build(scenario["segments"], t_max=t_max)
     truth = trajectory.assemble(b, mag_ned=scenario.get("mag_ned_ut"), t_max=t_max, progress=progress,
                                 vib_rng=r_vib, roughness=scenario.get("road_roughness", 1.0))
-    header = header or ibblog.Header(fw_version=HEADER_FW)
+    if header is None:
+        header = ibblog.Header(fw_version=HEADER_FW)
+        rpy = mount_rpy_deg if mount_rpy_deg is not None else scenario.get("mount_rpy_deg")
+        if rpy is not None:
+            c = trajectory.euler_to_dcm(*np.radians(np.asarray(rpy, dtype=np.float64)))
+            # float32 in the header: keep exactly what the log will hold
+            header.mount_c_vb = tuple(float(np.float32(v)) for v in c.reshape(-1))
     sset = imu_model.draw_sensors(r_imu, header, perfect=perfect)
     progress("sensors")
     reads = imu_model.sensor_reads(truth, sset, r_imu, header)
@@ -199,6 +205,9 @@ def main(argv=None):
                     help="receiver UART baud (default: 9600 if the sentences fit, else faster)")
     ap.add_argument("--utc-start", default=None, help=f"UTC of t=0 (default {gnss_model.DEFAULT_UTC_START})")
     ap.add_argument("--truth-hz", type=float, default=200.0, help="truth CSV rate (decimates 200 Hz)")
+    ap.add_argument("--mount-rpy", metavar="R,P,Y", default=None,
+                    help="IMU mounting in the vehicle, ZYX Euler angles in degrees (default 0,0,0); "
+                    "written to the header as C_vb")
     ap.add_argument("--perfect-sensors", action="store_true", help="no sensor errors (noise, bias, "
                     "scale, misalignment); quantization and sample-and-hold remain")
     a = ap.parse_args(argv)
@@ -217,6 +226,14 @@ def main(argv=None):
         ap.error("--minutes must be positive")
     if a.seed < 0:
         ap.error("--seed must be >= 0")
+    mount = None
+    if a.mount_rpy is not None:
+        try:
+            mount = [float(v) for v in a.mount_rpy.split(",")]
+            if len(mount) != 3 or not all(math.isfinite(v) for v in mount):
+                raise ValueError
+        except ValueError:
+            ap.error(f"--mount-rpy {a.mount_rpy!r}: expected three numbers R,P,Y in degrees")
     if a.utc_start is not None:
         try:
             gnss_model.parse_utc(a.utc_start)
@@ -230,7 +247,8 @@ def main(argv=None):
     try:
         t0 = time.monotonic()
         res = run(a.name, a.scenario_file, seed=a.seed, minutes=a.minutes, gnss_hz=a.gnss_hz,
-                  perfect=a.perfect_sensors, utc_start=a.utc_start, baud=a.baud, progress=prog)
+                  perfect=a.perfect_sensors, utc_start=a.utc_start, baud=a.baud, progress=prog,
+                  mount_rpy_deg=mount)
         write_outputs(res, a.out, a.truth_hz, progress=prog)
         prog.done()
         n_coll = sum(e.kind == "collision" for e in res.events)

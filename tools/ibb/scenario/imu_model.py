@@ -159,6 +159,9 @@ def sensor_reads(truth, sset: SensorSet, rng, header):
     dt = 1.0 / EPOCH_HZ
     temp = sset.temp_ambient_c + sset.temp_rise_c * (1.0 - np.exp(-te / sset.temp_tau_s))
     out = {"t_s": te, "temp_c": temp}
+    # mounting: the signals are in the vehicle frame; the IMU body frame is C_vb^T of it
+    c_vb = np.asarray(header.mount_c_vb, dtype=np.float64).reshape(3, 3)
+    rotate = not np.allclose(c_vb, np.eye(3), atol=0.0, rtol=0.0)
     for tri, sig, shocky in ((sset.accel, truth.f_b, "accel"), (sset.gyro, truth.w_b, "gyro"),
                              (sset.mag, truth.m_b, None)):
         ts = sample_times(te, tri.odr_hz, tri.phase_s)
@@ -167,6 +170,8 @@ def sensor_reads(truth, sset: SensorSet, rng, header):
             add_shocks(truth.shocks, ts, accel_out=x)
         elif shocky == "gyro":
             add_shocks(truth.shocks, ts, gyro_out=x)
+        if rotate:
+            x = x @ c_vb            # row vectors: (C_vb^T x_v)^T = x_v^T C_vb
         out["ideal_" + tri.name] = x.copy()
         if not sset.perfect:
             y = x @ (tri.mmat().T) * tri.sf[None, :]

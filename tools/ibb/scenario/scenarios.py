@@ -74,7 +74,7 @@ SEGMENTS = {
 }
 
 TOP_KEYS = {"name", "description", "start", "utc_start", "mag_ned_ut", "gnss_ttff_s", "road_roughness",
-            "segments"}
+            "mount_rpy_deg", "segments"}
 START_KEYS = {"lat_deg": _num(-85, 85), "lon_deg": _num(-180, 180), "h_m": _num(-500, 9000),
               "heading_deg": _num(-360, 360)}
 
@@ -149,6 +149,12 @@ def validate(doc, where="scenario"):
         if err:
             raise ScenarioError(f"mag_ned_ut: {err}")
         out["mag_ned_ut"] = [float(c) for c in doc["mag_ned_ut"]]
+    if "mount_rpy_deg" in doc:
+        v = doc["mount_rpy_deg"]
+        if (not isinstance(v, list) or len(v) != 3
+                or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in v)):
+            raise ScenarioError("mount_rpy_deg: expected a list of 3 numbers (degrees)")
+        out["mount_rpy_deg"] = [float(c) for c in v]
     if "road_roughness" in doc:
         err = _num(0, 10)(doc["road_roughness"])
         if err:
