@@ -1,0 +1,77 @@
+/* Internal to firmware/console: output lines, the queue, and what the command files share. */
+#ifndef IBB_CONSOLE_INT_H
+#define IBB_CONSOLE_INT_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "console/console.h"
+
+/* One output line being built; text beyond CONSOLE_OUT_LINE - 2 is cut (the line ends in "~"). */
+typedef struct con_line {
+    char buf[CONSOLE_OUT_LINE];
+    uint16_t n;
+    bool cut;
+} con_line_t;
+
+void cl_init(con_line_t *l);
+void cl_str(con_line_t *l, const char *s);
+void cl_strn(con_line_t *l, const char *s, size_t n);
+void cl_char(con_line_t *l, char ch);
+void cl_u32(con_line_t *l, uint32_t v);
+void cl_u64(con_line_t *l, uint64_t v);
+void cl_i32(con_line_t *l, int32_t v);
+void cl_fix(con_line_t *l, float v, unsigned decimals);
+void cl_hex(con_line_t *l, const uint8_t *b, size_t n);
+void cl_pad(con_line_t *l, uint16_t col); /* spaces up to column col */
+
+size_t con_free(const console_t *c);
+/* Queue a line plus CR LF, whole or not at all (IBB_ENOSPC, counted). Text is not queued while the
+ * raw stream runs (it would land inside the binary log). */
+int con_emit(console_t *c, const con_line_t *l);
+int con_puts(console_t *c, const char *s);
+/* "error: " + a + b + c (b, c may be NULL); returns IBB_EINVAL so handlers can `return con_error(...)`. */
+int con_error(console_t *c, const char *a, const char *b, const char *d);
+int con_push_bytes(console_t *c, const uint8_t *b, size_t n); /* whole or IBB_ENOSPC */
+/* Start a long answer: fn is called from later polls until it returns true. */
+void con_continue(console_t *c, console_more_fn fn, uint16_t sel);
+/* True when a line of CONSOLE_OUT_LINE bytes fits now. */
+bool con_room(const console_t *c);
+
+/* console_auth.c */
+int cmd_auth(console_t *c, int argc, char **argv);
+int cmd_logout(console_t *c, int argc, char **argv);
+int cmd_key_status(console_t *c, int argc, char **argv);
+int cmd_key_provision(console_t *c, int argc, char **argv);
+void auth_mix(console_t *c, uint64_t now_us, uint32_t byte);
+void auth_tick(console_t *c);
+void auth_init(console_t *c);
+
+/* console_params.c */
+int cmd_params(console_t *c, int argc, char **argv);
+int cmd_params_get(console_t *c, int argc, char **argv);
+int cmd_params_set(console_t *c, int argc, char **argv);
+
+typedef struct console_param {
+    const char *name;
+    const char *unit;
+    const char *help;
+    float min, max;
+    uint8_t decimals;            /* for display */
+    bool integer;                /* value must be a whole number */
+    bool needs_auth;
+    const uint16_t *choices;     /* non-NULL: the value must be one of these (n_choices) */
+    uint8_t n_choices;
+    float (*get)(const struct ibb_app *app);
+    /* Apply a validated value; returns NULL, or a one-line reason the value cannot be applied now. */
+    const char *(*set)(struct ibb_app *app, console_t *c, float v);
+} console_param_t;
+
+const console_param_t *console_params(size_t *n);
+const console_param_t *console_param_find(const char *name);
+
+/* console_status.c */
+int cmd_status(console_t *c, int argc, char **argv);
+
+#endif

@@ -1,0 +1,306 @@
+/*
+ * The parameter table behind `params`, `params get NAME`, `params set NAME VALUE`.
+ * Each entry has a range (and, for sensor ranges, the set of values the chip supports), whether
+ * changing it needs authentication, and an apply function that refuses a change that cannot be
+ * made now (an event being measured, the raw stream running). Values live in the application's
+ * configuration in RAM: they are not persisted across a reboot (docs/console.md).
+ */
+#include <math.h>
+#include <string.h>
+
+#include "app/app.h"
+#include "console/console_int.h"
+#include "hal/err.h"
+
+/* ---- delta-V trigger: re-initialised with the new configuration, event numbering kept ---- */
+
+static const char *apply_deltav(ibb_app_t *app, const deltav_config_t *nc)
+{
+    if (app->deltav.phase != DELTAV_IDLE) {
+        return "busy: a collision pulse is being measured; try again in a second";
+    }
+    const deltav_t old = app->deltav;
+    if (deltav_init(&app->deltav, nc) != IBB_OK) {
+        app->deltav = old;
+        return "the trigger rejects this combination (window longer than the ring, or t0 window above the "
+               "trigger window)";
+    }
+    app->deltav.events = old.events;
+    app->deltav.crashes = old.crashes;
+    app->deltav.last_t0_us = old.last_t0_us;
+    app->deltav.have_prev = old.have_prev;
+    app->cfg.deltav = *nc;
+    return NULL;
+}
+
+#define DV_PARAM(field)                                                                                      \
+    static float get_##field(const ibb_app_t *app) { return app->cfg.deltav.field; }                        \
+    static const char *set_##field(ibb_app_t *app, console_t *c, float v)                                    \
+    {                                                                                                        \
+        (void)c;                                                                                             \
+        deltav_config_t nc = app->cfg.deltav;                                                                \
+        nc.field = v;                                                                                        \
+        return apply_deltav(app, &nc);                                                                       \
+    }
+
+DV_PARAM(trigger_kmh)
+DV_PARAM(trigger_window_ms)
+DV_PARAM(t0_kmh)
+DV_PARAM(t0_window_ms)
+DV_PARAM(end_kmh)
+DV_PARAM(max_event_ms)
+DV_PARAM(multi_event_s)
+
+/* ---- navigation output rate ---- */
+
+static float get_track_hz(const ibb_app_t *app)
+{
+    return app->cfg.nav_output_decim != 0u ? (float)app->cfg.epoch_hz / (float)app->cfg.nav_output_decim : 0.0f;
+}
+
+static const char *set_track_hz(ibb_app_t *app, console_t *c, float v)
+{
+    (void)c;
+    const float d = floorf((float)app->cfg.epoch_hz / v + 0.5f);
+    if (d < 1.0f || d > 65535.0f) {
+        return "not reachable from the epoch rate";
+    }
+    app->cfg.nav_output_decim = (uint16_t)d;
+    return NULL;
+}
+
+/* ---- sensor ranges: the chip is re-configured at once (a few bus transactions, once) ---- */
+
+static const uint16_t k_accel_g[] = {2, 4, 8, 16};
+static const uint16_t k_gyro_dps[] = {250, 500, 2000};
+
+static float get_accel_range(const ibb_app_t *app)
+{
+    static const float g[] = {2.0f, 4.0f, 8.0f, 16.0f};
+    return (unsigned)app->cfg.accel_fs < 4u ? g[app->cfg.accel_fs] : 0.0f;
+}
+
+static const char *set_accel_range(ibb_app_t *app, console_t *c, float v)
+{
+    if (c->streaming || app->cfg.stream_raw_log) {
+        return "stop the raw log first: its header states the range";
+    }
+    lsm303_accel_fs_t fs;
+    if (lsm303dlhc_accel_fs_from_g((unsigned)v, &fs) != IBB_OK) {
+        return "the LSM303DLHC has 2, 4, 8 and 16 g";
+    }
+    const lsm303_accel_fs_t old = app->lsm_cfg.accel_fs;
+    app->lsm_cfg.accel_fs = fs;
+    uint8_t ids[2];
+    if (lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids) != IBB_OK) {
+        app->lsm_cfg.accel_fs = old;
+        (void)lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids);
+        return "the accelerometer did not take the new range (previous range restored)";
+    }
+    app->cfg.accel_fs = fs;
+    return NULL;
+}
+
+static float get_gyro_range(const ibb_app_t *app)
+{
+    static const float d[] = {250.0f, 500.0f, 2000.0f};
+    return (unsigned)app->cfg.gyro_fs < 3u ? d[app->cfg.gyro_fs] : 0.0f;
+}
+
+static const char *set_gyro_range(ibb_app_t *app, console_t *c, float v)
+{
+    if (c->streaming || app->cfg.stream_raw_log) {
+        return "stop the raw log first: its header states the range";
+    }
+    l3gd20_fs_t fs;
+    if (l3gd20_fs_from_dps((unsigned)v, &fs) != IBB_OK) {
+        return "the L3GD20 has 250, 500 and 2000 dps";
+    }
+    const l3gd20_fs_t old = app->gyro_cfg.fs;
+    app->gyro_cfg.fs = fs;
+    uint8_t id;
+    if (l3gd20_init(&app->gyro, &app->gyro_cfg, &id) != IBB_OK) {
+        app->gyro_cfg.fs = old;
+        (void)l3gd20_init(&app->gyro, &app->gyro_cfg, &id);
+        return "the gyroscope did not take the new range (previous range restored)";
+    }
+    app->cfg.gyro_fs = fs;
+    return NULL;
+}
+
+static const console_param_t k_params[] = {
+    {"trigger_kmh", "km/h", "delta-V trigger threshold within trigger_window_ms", 2.0f, 50.0f, 2, false, true,
+     NULL, 0, get_trigger_kmh, set_trigger_kmh},
+    {"trigger_window_ms", "ms", "window of the trigger threshold (Part 563: 150)", 20.0f, 300.0f, 0, false, true,
+     NULL, 0, get_trigger_window_ms, set_trigger_window_ms},
+    {"t0_kmh", "km/h", "time zero: cumulative delta-V within t0_window_ms", 0.1f, 5.0f, 2, false, true, NULL, 0,
+     get_t0_kmh, set_t0_kmh},
+    {"t0_window_ms", "ms", "window of time zero and of the end test (Part 563: 20)", 5.0f, 100.0f, 0, false, true,
+     NULL, 0, get_t0_window_ms, set_t0_window_ms},
+    {"end_kmh", "km/h", "end of event: delta-V per t0_window_ms at or below this", 0.1f, 5.0f, 2, false, true,
+     NULL, 0, get_end_kmh, set_end_kmh},
+    {"max_event_ms", "ms", "longest event record (maximum delta-V search)", 100.0f, 1000.0f, 0, false, true, NULL,
+     0, get_max_event_ms, set_max_event_ms},
+    {"multi_event_s", "s", "events closer than this belong to one crash", 0.5f, 60.0f, 1, false, true, NULL, 0,
+     get_multi_event_s, set_multi_event_s},
+    {"accel_range_g", "g", "accelerometer full scale", 2.0f, 16.0f, 0, true, true, k_accel_g,
+     (uint8_t)(sizeof(k_accel_g) / sizeof(k_accel_g[0])), get_accel_range, set_accel_range},
+    {"gyro_range_dps", "dps", "gyroscope full scale", 250.0f, 2000.0f, 0, true, true, k_gyro_dps,
+     (uint8_t)(sizeof(k_gyro_dps) / sizeof(k_gyro_dps[0])), get_gyro_range, set_gyro_range},
+    {"track_hz", "Hz", "navigation output (track) rate; the epoch rate divided by a whole number", 0.1f, 200.0f, 2,
+     false, false, NULL, 0, get_track_hz, set_track_hz},
+};
+
+const console_param_t *console_params(size_t *n)
+{
+    *n = sizeof(k_params) / sizeof(k_params[0]);
+    return k_params;
+}
+
+const console_param_t *console_param_find(const char *name)
+{
+    for (size_t i = 0; i < sizeof(k_params) / sizeof(k_params[0]); i++) {
+        if (strcmp(k_params[i].name, name) == 0) {
+            return &k_params[i];
+        }
+    }
+    return NULL;
+}
+
+static void param_line(con_line_t *l, const ibb_app_t *app, const console_param_t *p)
+{
+    cl_str(l, p->name);
+    cl_str(l, " = ");
+    cl_fix(l, p->get(app), p->decimals);
+    cl_char(l, ' ');
+    cl_str(l, p->unit);
+}
+
+static void range_text(con_line_t *l, const console_param_t *p)
+{
+    if (p->choices != NULL) {
+        cl_str(l, "one of");
+        for (uint8_t i = 0; i < p->n_choices; i++) {
+            cl_str(l, i == 0u ? " " : ", ");
+            cl_u32(l, p->choices[i]);
+        }
+    } else {
+        cl_fix(l, p->min, p->decimals);
+        cl_str(l, " .. ");
+        cl_fix(l, p->max, p->decimals);
+    }
+    cl_char(l, ' ');
+    cl_str(l, p->unit);
+}
+
+static bool params_more(console_t *c)
+{
+    size_t n;
+    const console_param_t *t = console_params(&n);
+    if (c->more_i >= n) {
+        return true;
+    }
+    const console_param_t *p = &t[c->more_i++];
+    con_line_t l;
+    cl_init(&l);
+    cl_str(&l, "  ");
+    param_line(&l, c->app, p);
+    cl_pad(&l, 34);
+    cl_str(&l, " [");
+    range_text(&l, p);
+    cl_str(&l, p->needs_auth ? "; set needs auth] " : "] ");
+    cl_str(&l, p->help);
+    (void)con_emit(c, &l);
+    return c->more_i >= n;
+}
+
+int cmd_params(console_t *c, int argc, char **argv)
+{
+    (void)argc;
+    (void)argv;
+    if (c->app == NULL) {
+        return con_error(c, "params: no application", NULL, NULL);
+    }
+    con_continue(c, params_more, 0);
+    return IBB_OK;
+}
+
+static const console_param_t *lookup(console_t *c, const char *name)
+{
+    const console_param_t *p = console_param_find(name);
+    if (p == NULL) {
+        (void)con_error(c, "params: no parameter '", name, "' (params lists them)");
+    }
+    return p;
+}
+
+int cmd_params_get(console_t *c, int argc, char **argv)
+{
+    (void)argc;
+    if (c->app == NULL) {
+        return con_error(c, "params: no application", NULL, NULL);
+    }
+    const console_param_t *p = lookup(c, argv[0]);
+    if (p == NULL) {
+        return IBB_EINVAL;
+    }
+    con_line_t l;
+    cl_init(&l);
+    param_line(&l, c->app, p);
+    return con_emit(c, &l);
+}
+
+int cmd_params_set(console_t *c, int argc, char **argv)
+{
+    (void)argc;
+    if (c->app == NULL) {
+        return con_error(c, "params: no application", NULL, NULL);
+    }
+    const console_param_t *p = lookup(c, argv[0]);
+    if (p == NULL) {
+        return IBB_EINVAL;
+    }
+    if (p->needs_auth && !c->authed) {
+        return con_error(c, "params set ", p->name, ": needs authentication: run auth first (help auth)");
+    }
+    float v;
+    const int rc = console_parse_float(argv[1], &v);
+    con_line_t l;
+    cl_init(&l);
+    cl_str(&l, "error: params set ");
+    cl_str(&l, p->name);
+    cl_str(&l, ": ");
+    if (rc != IBB_OK) {
+        cl_str(&l, "'");
+        cl_strn(&l, argv[1], 24);
+        cl_str(&l, "' is not a number");
+    } else if (p->integer && floorf(v) != v) {
+        cl_str(&l, "expected a whole number");
+    } else if (!(v >= p->min && v <= p->max)) {
+        cl_str(&l, "out of range (");
+        range_text(&l, p);
+        cl_char(&l, ')');
+    } else {
+        bool ok = p->choices == NULL;
+        for (uint8_t i = 0; p->choices != NULL && i < p->n_choices; i++) {
+            ok = ok || (float)p->choices[i] == v;
+        }
+        if (!ok) {
+            cl_str(&l, "not supported (");
+            range_text(&l, p);
+            cl_char(&l, ')');
+        } else {
+            const char *why = p->set(c->app, c, v);
+            if (why == NULL) {
+                cl_init(&l);
+                cl_str(&l, "ok: ");
+                param_line(&l, c->app, p);
+                return con_emit(c, &l);
+            }
+            cl_str(&l, why);
+        }
+    }
+    (void)con_emit(c, &l);
+    c->errors++;
+    return IBB_EINVAL;
+}
