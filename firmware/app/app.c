@@ -130,10 +130,13 @@ static void diag(const ibb_app_t *app, int err, const char *what)
     }
 }
 
-static void emit_frame(const ibb_app_t *app, const uint8_t *frame, int len)
+static void emit_frame(ibb_app_t *app, const uint8_t *frame, int len)
 {
     if (len > 0 && app->sinks.raw_log != NULL) {
         app->sinks.raw_log(app->sinks.ctx, frame, (size_t)len);
+    }
+    if (len > 0) {
+        console_raw_frame(&app->console, frame, (size_t)len); /* only while `stream raw` is on */
     }
 }
 
@@ -146,6 +149,7 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     if (sinks != NULL) {
         app->sinks = *sinks;
     }
+    console_init(&app->console, app, &board->console);
     if (cfg->epoch_hz == 0 || cfg->nav_output_decim == 0) {
         return IBB_EINVAL;
     }
@@ -383,5 +387,6 @@ int ibb_app_epoch(ibb_app_t *app)
             app->sinks.nav(app->sinks.ctx, &app->last_nav);
         }
     }
+    console_poll(&app->console, now_us); /* bounded: see console/console.h */
     return ret;
 }

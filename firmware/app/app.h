@@ -23,6 +23,7 @@
 #include "log/ibb_log.h"
 #include "nav/nav.h"
 #include "collision/deltav.h"
+#include "console/console.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -86,6 +87,7 @@ typedef struct ibb_app {
     uint32_t seq;
     bool started;
     int gnss_cfg_reported;     /* last start-up status passed to diag */
+    console_t console;         /* serial console on board->console, polled once per epoch */
 } ibb_app_t;
 
 void ibb_app_config_default(ibb_app_config_t *cfg);
