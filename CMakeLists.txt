@@ -1,10 +1,11 @@
 cmake_minimum_required(VERSION 3.20)
 
 # IBB_TARGET selects the board: host (simulation + tests), stm32f303 (bare metal), linux (libgpiod board).
-set(IBB_TARGET "host" CACHE STRING "Build target: host, stm32f303, linux")
-set_property(CACHE IBB_TARGET PROPERTY STRINGS host stm32f303 linux)
+set(IBB_TARGET "host" CACHE STRING "Build target: host, stm32f303, linux, qemu-m4")
+set_property(CACHE IBB_TARGET PROPERTY STRINGS host stm32f303 linux qemu-m4)
 
-if(IBB_TARGET STREQUAL "stm32f303")
+# qemu-m4: the replay bench cross-compiled for QEMU mps2-an386 (hal/qemu_m4, docs/performance.md).
+if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   project(ibb VERSION 0.1.0 LANGUAGES C ASM)
 else()
   project(ibb VERSION 0.1.0 LANGUAGES C CXX)
