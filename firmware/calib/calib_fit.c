@@ -1,0 +1,355 @@
+/* Multi-position triad calibration: eq. 7 residuals, observability, dog-leg solve. See calib_fit.h. */
+#include "calib/calib_fit.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "calib/calib.h"
+#include "hal/err.h"
+
+/* faces, then edges (axis pairs (x,y), (x,z), (y,z), signs ++ +- -+ --), then corners,
+ * in the order tools/ibb/scenario/scenarios.py cal_orientations() builds them */
+static const int8_t k_canon[CALIB_N_CANONICAL][3] = {
+    {0, 0, 1},   {0, 0, -1},  {1, 0, 0},   {-1, 0, 0},  {0, 1, 0},   {0, -1, 0},
+    {1, 1, 0},   {1, -1, 0},  {-1, 1, 0},  {-1, -1, 0}, {1, 0, 1},   {1, 0, -1},
+    {-1, 0, 1},  {-1, 0, -1}, {0, 1, 1},   {0, 1, -1},  {0, -1, 1},  {0, -1, -1},
+    {1, 1, 1},   {1, 1, -1},  {1, -1, 1},  {1, -1, -1}, {-1, 1, 1},  {-1, 1, -1},
+    {-1, -1, 1}, {-1, -1, -1},
+};
+static const char *const k_canon_name[CALIB_N_CANONICAL] = {
+    "+Z",     "-Z",     "+X",     "-X",     "+Y",     "-Y",     "+X+Y",   "+X-Y",   "-X+Y",
+    "-X-Y",   "+X+Z",   "+X-Z",   "-X+Z",   "-X-Z",   "+Y+Z",   "+Y-Z",   "-Y+Z",   "-Y-Z",
+    "+X+Y+Z", "+X+Y-Z", "+X-Y+Z", "+X-Y-Z", "-X+Y+Z", "-X+Y-Z", "-X-Y+Z", "-X-Y-Z",
+};
+
+void calib_canonical_down(int i, double down[3])
+{
+    if (i < 0 || i >= CALIB_N_CANONICAL) {
+        down[0] = down[1] = down[2] = 0.0;
+        return;
+    }
+    const double n = sqrt((double)(k_canon[i][0] * k_canon[i][0] + k_canon[i][1] * k_canon[i][1] +
+                                   k_canon[i][2] * k_canon[i][2]));
+    for (int a = 0; a < 3; a++) {
+        down[a] = (double)k_canon[i][a] / n;
+    }
+}
+
+const char *calib_canonical_name(int i)
+{
+    return (i >= 0 && i < CALIB_N_CANONICAL) ? k_canon_name[i] : "?";
+}
+
+int calib_classify(const double f[3], double max_angle_rad)
+{
+    const double n = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    if (!(n > 0.0) || !isfinite(n)) {
+        return -1;
+    }
+    int best = -1;
+    double best_c = cos(max_angle_rad);
+    for (int i = 0; i < CALIB_N_CANONICAL; i++) {
+        double d[3];
+        calib_canonical_down(i, d);
+        /* at rest the accelerometer reads the specific force -g * down */
+        const double c = -(f[0] * d[0] + f[1] * d[1] + f[2] * d[2]) / n;
+        if (c >= best_c) {
+            best_c = c;
+            best = i;
+        }
+    }
+    return best;
+}
+
+/* normalised information row of an ideal sensor at unit direction u (see calib_fit.h) */
+static void info_row(const double u[3], double row[CALIB_NPAR])
+{
+    row[0] = -u[0] * u[0];
+    row[1] = -u[1] * u[1];
+    row[2] = -u[2] * u[2];
+    row[3] = -u[1] * u[2];
+    row[4] = u[0] * u[2];
+    row[5] = -u[0] * u[1];
+    row[6] = -u[0];
+    row[7] = -u[1];
+    row[8] = -u[2];
+}
+
+static void info_add(double A[CALIB_NPAR * CALIB_NPAR], const double u[3])
+{
+    double row[CALIB_NPAR];
+    info_row(u, row);
+    for (int a = 0; a < CALIB_NPAR; a++) {
+        for (int b = 0; b < CALIB_NPAR; b++) {
+            A[a * CALIB_NPAR + b] += row[a] * row[b];
+        }
+    }
+}
+
+/* sqrt(diag((A + eps I)^-1)): the tiny ridge keeps the factorisation defined, so parameters in
+ * the null space come out with a huge (finite) dilution instead of a failed factorisation. */
+static double dilutions(const double A_in[CALIB_NPAR * CALIB_NPAR], double dil[CALIB_NPAR])
+{
+    double A[CALIB_NPAR * CALIB_NPAR], inv[CALIB_NPAR * CALIB_NPAR];
+    memcpy(A, A_in, sizeof(A));
+    double tr = 0.0;
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        tr += A[j * CALIB_NPAR + j];
+    }
+    const double eps = 1e-10 * (tr > 0.0 ? tr : 1.0);
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        A[j * CALIB_NPAR + j] += eps;
+    }
+    double worst = 0.0;
+    if (dl_cholesky(A, CALIB_NPAR) != IBB_OK) {
+        for (int j = 0; j < CALIB_NPAR; j++) {
+            dil[j] = HUGE_VAL;
+        }
+        return HUGE_VAL;
+    }
+    dl_cholesky_inverse(A, CALIB_NPAR, inv);
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        const double d = inv[j * CALIB_NPAR + j];
+        dil[j] = d > 0.0 ? sqrt(d) : HUGE_VAL;
+        if (dil[j] > worst) {
+            worst = dil[j];
+        }
+    }
+    return worst;
+}
+
+static bool unit_of(const double v[3], double u[3])
+{
+    const double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(n > 0.0) || !isfinite(n)) {
+        return false;
+    }
+    for (int a = 0; a < 3; a++) {
+        u[a] = v[a] / n;
+    }
+    return true;
+}
+
+static int build_info(const double (*v)[3], int n, double A[CALIB_NPAR * CALIB_NPAR])
+{
+    memset(A, 0, sizeof(double) * CALIB_NPAR * CALIB_NPAR);
+    for (int k = 0; k < n; k++) {
+        double u[3];
+        if (!unit_of(v[k], u)) {
+            return IBB_EINVAL;
+        }
+        info_add(A, u);
+    }
+    return IBB_OK;
+}
+
+int calib_check_observability(const double (*v)[3], int n, double limit, calib_observability_t *o)
+{
+    memset(o, 0, sizeof(*o));
+    if (v == NULL || n < 1 || !(limit > 0.0)) {
+        return IBB_EINVAL;
+    }
+    double A[CALIB_NPAR * CALIB_NPAR];
+    const int rc = build_info(v, n, A);
+    if (rc != IBB_OK) {
+        return rc;
+    }
+    o->max_dilution = dilutions(A, o->dilution);
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        if (!(o->dilution[j] <= limit)) {
+            o->undetermined |= (uint16_t)(1u << j);
+        }
+    }
+    o->ok = (n >= CALIB_NPAR + 1) && o->undetermined == 0;
+    return IBB_OK;
+}
+
+/* score of an information matrix: sum of log dilutions (rewards settling an undetermined
+ * parameter first, then balance) */
+static double info_score(const double A[CALIB_NPAR * CALIB_NPAR])
+{
+    double dil[CALIB_NPAR];
+    (void)dilutions(A, dil);
+    double s = 0.0;
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        s += log(dil[j] < 1e30 ? dil[j] : 1e30);
+    }
+    return s;
+}
+
+int calib_suggest(const double (*v)[3], int n, uint32_t captured, int *out, int max_out)
+{
+    double A[CALIB_NPAR * CALIB_NPAR];
+    if (out == NULL || max_out < 1 || n < 0 || (n > 0 && (v == NULL || build_info(v, n, A) != IBB_OK))) {
+        return 0;
+    }
+    if (n == 0) {
+        memset(A, 0, sizeof(A));
+    }
+    /* greedy: each pick is the orientation that helps most given the ones picked before it, so
+     * the first few together settle what is missing (one corner alone fixes only one
+     * combination of the three misalignments, as one edge does) */
+    uint32_t taken = captured;
+    int k = 0;
+    while (k < max_out) {
+        int best = -1;
+        double best_s = HUGE_VAL;
+        for (int i = 0; i < CALIB_N_CANONICAL; i++) {
+            if (taken & (1u << i)) {
+                continue;
+            }
+            double B[CALIB_NPAR * CALIB_NPAR], d[3];
+            memcpy(B, A, sizeof(B));
+            calib_canonical_down(i, d);
+            info_add(B, d);
+            const double s = info_score(B);
+            if (s < best_s) {
+                best_s = s;
+                best = i;
+            }
+        }
+        if (best < 0) {
+            break;
+        }
+        double d[3];
+        calib_canonical_down(best, d);
+        info_add(A, d);
+        taken |= 1u << best;
+        out[k++] = best;
+    }
+    return k;
+}
+
+void calib_fit_residuals(const double (*v)[3], int n, double ref, const double z[CALIB_NPAR], double *r,
+                         double *J)
+{
+    const double mx = z[3], my = z[4], mz = z[5];
+    for (int k = 0; k < n; k++) {
+        double d[3];
+        for (int i = 0; i < 3; i++) {
+            d[i] = (v[k][i] - z[6 + i]) / z[i];
+        }
+        const double f0 = d[0] - mz * d[1] + my * d[2];
+        const double f1 = d[1] - mx * d[2];
+        const double f2 = d[2];
+        r[k] = f0 * f0 + f1 * f1 + f2 * f2 - ref * ref;
+        if (J == NULL) {
+            continue;
+        }
+        /* u_i = d r / d d_i = 2 f . d f / d d_i */
+        const double u0 = 2.0 * f0;
+        const double u1 = 2.0 * (-mz * f0 + f1);
+        const double u2 = 2.0 * (my * f0 - mx * f1 + f2);
+        const double u[3] = {u0, u1, u2};
+        double *row = &J[k * CALIB_NPAR];
+        for (int i = 0; i < 3; i++) {
+            row[i] = -u[i] * d[i] / z[i];  /* d d_i / d SF_i = -d_i / SF_i */
+            row[6 + i] = -u[i] / z[i];     /* d d_i / d B_i = -1 / SF_i */
+        }
+        row[3] = -2.0 * f1 * d[2];  /* d f1 / d Mx = -d2 */
+        row[4] = 2.0 * f0 * d[2];   /* d f0 / d My = d2 */
+        row[5] = -2.0 * f0 * d[1];  /* d f0 / d Mz = -d1 */
+    }
+}
+
+static int fit_fn(void *ctx, const double *x, double *r, double *J)
+{
+    const calib_fit_work_t *w = (const calib_fit_work_t *)ctx;
+    for (int i = 0; i < 3; i++) {
+        if (!(fabs(x[i]) > 1e-6)) {
+            return IBB_ERANGE; /* a scale factor through zero: diverged */
+        }
+    }
+    calib_fit_residuals(w->v, w->n_poses, sqrt(w->ref2), x, r, J);
+    return IBB_OK;
+}
+
+static double norm_err_rms(const double (*v)[3], int n, double ref, const double z[CALIB_NPAR], double *max_abs)
+{
+    double s = 0.0, m = 0.0;
+    for (int k = 0; k < n; k++) {
+        double r;
+        calib_fit_residuals(&v[k], 1, ref, z, &r, NULL);
+        const double e = sqrt(r + ref * ref) - ref;
+        s += e * e;
+        if (fabs(e) > m) {
+            m = fabs(e);
+        }
+    }
+    if (max_abs != NULL) {
+        *max_abs = m;
+    }
+    return sqrt(s / (double)n);
+}
+
+int calib_fit_triad(const double (*v)[3], int n, double ref, const dl_options_t *opt, calib_fit_work_t *w,
+                    calib_fit_result_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    calib_identity(&out->cal);
+    out->n = n;
+    if (v == NULL || w == NULL || n < CALIB_NPAR + 1 || n > CALIB_MAX_POSES || !(ref > 0.0) || !isfinite(ref)) {
+        return IBB_EINVAL;
+    }
+    for (int k = 0; k < n; k++) {
+        for (int a = 0; a < 3; a++) {
+            if (!isfinite(v[k][a])) {
+                return IBB_EINVAL;
+            }
+        }
+    }
+    int rc = calib_check_observability(v, n, CALIB_DILUTION_LIMIT, &out->obs);
+    if (rc != IBB_OK) {
+        return rc;
+    }
+    static const double k_start[CALIB_NPAR] = {1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    memcpy(out->zeta, k_start, sizeof(k_start));
+    out->rms_before = norm_err_rms(v, n, ref, out->zeta, NULL);
+    if (!out->obs.ok) {
+        return IBB_ERANGE;
+    }
+    dl_options_t o;
+    if (opt != NULL) {
+        o = *opt;
+    } else {
+        dl_default_options(&o);
+    }
+    w->v = v;
+    w->n_poses = n;
+    w->ref2 = ref * ref;
+    rc = dl_solve(fit_fn, w, n, CALIB_NPAR, out->zeta, &o, &w->dl, &out->solver);
+    if (rc != IBB_OK) {
+        return rc;
+    }
+    out->rms_after = norm_err_rms(v, n, ref, out->zeta, &out->max_after);
+    /* covariance s^2 (J^T J)^-1 at the solution (w->dl.J is the Jacobian there) */
+    double A[CALIB_NPAR * CALIB_NPAR], inv[CALIB_NPAR * CALIB_NPAR];
+    for (int a = 0; a < CALIB_NPAR; a++) {
+        for (int b = 0; b < CALIB_NPAR; b++) {
+            double s = 0.0;
+            for (int k = 0; k < n; k++) {
+                s += w->dl.J[k * CALIB_NPAR + a] * w->dl.J[k * CALIB_NPAR + b];
+            }
+            A[a * CALIB_NPAR + b] = s;
+        }
+    }
+    double ssr = 0.0;
+    for (int k = 0; k < n; k++) {
+        ssr += w->dl.r[k] * w->dl.r[k];
+    }
+    const double s2 = ssr / (double)(n - CALIB_NPAR);
+    out->residual_sigma = sqrt(s2);
+    if (dl_cholesky(A, CALIB_NPAR) != IBB_OK) {
+        return IBB_ERANGE;
+    }
+    dl_cholesky_inverse(A, CALIB_NPAR, inv);
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        out->sigma[j] = sqrt(s2 * inv[j * CALIB_NPAR + j]);
+    }
+    for (int i = 0; i < 3; i++) {
+        out->cal.sf[i] = (float)out->zeta[i];
+        out->cal.m[i] = (float)out->zeta[3 + i];
+        out->cal.b[i] = (float)out->zeta[6 + i];
+    }
+    return calib_check(&out->cal) == IBB_OK ? IBB_OK : IBB_ERANGE;
+}

@@ -1,0 +1,322 @@
+/* Calibration session: static detection, averaging, coverage, solve. See calib_session.h. */
+#include "calib/calib_session.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "calib/calib.h"
+#include "calib/gravity.h"
+#include "hal/err.h"
+
+#define DEG2RAD 0.017453292519943295
+
+static const char *const k_param_names[CALIB_NPAR] = {"SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz"};
+
+const char *calib_param_name(int j)
+{
+    return (j >= 0 && j < CALIB_NPAR) ? k_param_names[j] : "?";
+}
+
+void calib_session_default_config(calib_session_config_t *cfg)
+{
+    cfg->rate_hz = 200.0f;
+    cfg->init_static_s = 5.0f;
+    cfg->window_s = 0.25f;
+    cfg->threshold_k = 3.0f;
+    cfg->min_static_s = 2.0f;
+    cfg->classify_deg = 15.0f;
+    cfg->lat_rad = 45.0 * DEG2RAD;
+    cfg->h_m = 0.0;
+    cfg->min_orientations = 12;
+}
+
+static void restart_init(calib_session_t *s)
+{
+    s->phase = CALIB_PHASE_INIT;
+    s->init_seen = 0;
+    s->init_var_sum = 0.0;
+    s->init_var_n = 0;
+    s->init_var_min = HUGE_VALF;
+    s->init_var_max = 0.0f;
+    s->in_run = false;
+    s->run_n = 0;
+    for (int a = 0; a < 3; a++) {
+        s->run_a[a] = s->run_g[a] = 0.0;
+    }
+}
+
+int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg)
+{
+    memset(s, 0, sizeof(*s));
+    if (cfg == NULL || !(cfg->rate_hz >= 1.0f && cfg->rate_hz <= 10000.0f) ||
+        !(cfg->threshold_k > 1.0f && cfg->threshold_k < 1000.0f) || !(cfg->min_static_s > 0.0f) ||
+        !(cfg->init_static_s > 0.0f) || !(cfg->classify_deg > 0.0f && cfg->classify_deg < 45.0f) ||
+        !(fabs(cfg->lat_rad) <= 90.0 * DEG2RAD) || !(cfg->h_m > -1000.0 && cfg->h_m < 20000.0) ||
+        cfg->min_orientations < CALIB_NPAR + 1 || cfg->min_orientations > CALIB_MAX_POSES) {
+        return IBB_EINVAL;
+    }
+    const float w = cfg->window_s * cfg->rate_hz;
+    if (!(w >= 4.0f && w <= (float)CALIB_WIN_MAX)) {
+        return IBB_EINVAL;
+    }
+    s->cfg = *cfg;
+    s->win = (uint16_t)lroundf(w);
+    s->init_n = (uint32_t)lroundf(cfg->init_static_s * cfg->rate_hz);
+    s->min_n = (uint32_t)lroundf(cfg->min_static_s * cfg->rate_hz);
+    if (s->init_n < s->win) {
+        return IBB_EINVAL;
+    }
+    s->gravity = calib_normal_gravity(cfg->lat_rad, cfg->h_m);
+    restart_init(s);
+    return IBB_OK;
+}
+
+/* sum of the three axes' variances over the ring (two passes, float: values of one window) */
+static float window_var(const calib_session_t *s)
+{
+    float mean[3] = {0.0f, 0.0f, 0.0f};
+    for (int k = 0; k < s->count; k++) {
+        for (int a = 0; a < 3; a++) {
+            mean[a] += s->ring_a[k][a];
+        }
+    }
+    const float inv = 1.0f / (float)s->count;
+    for (int a = 0; a < 3; a++) {
+        mean[a] *= inv;
+    }
+    float v = 0.0f;
+    for (int k = 0; k < s->count; k++) {
+        for (int a = 0; a < 3; a++) {
+            const float d = s->ring_a[k][a] - mean[a];
+            v += d * d;
+        }
+    }
+    return v / (float)(s->count - 1);
+}
+
+/* ring index of the j-th oldest sample */
+static int ring_at(const calib_session_t *s, int j)
+{
+    return (s->head + CALIB_WIN_MAX - s->count + j) % CALIB_WIN_MAX;
+}
+
+static void run_add_ring(calib_session_t *s, int from, int to, double sign)
+{
+    for (int j = from; j < to; j++) {
+        const int k = ring_at(s, j);
+        for (int a = 0; a < 3; a++) {
+            s->run_a[a] += sign * (double)s->ring_a[k][a];
+            s->run_g[a] += sign * (double)s->ring_g[k][a];
+        }
+    }
+}
+
+static int finish_run(calib_session_t *s)
+{
+    s->in_run = false;
+    const uint32_t n = s->run_n;
+    double acc[3], gyr[3];
+    for (int a = 0; a < 3; a++) {
+        acc[a] = n ? s->run_a[a] / (double)n : 0.0;
+        gyr[a] = n ? s->run_g[a] / (double)n : 0.0;
+        s->run_a[a] = s->run_g[a] = 0.0;
+    }
+    s->run_n = 0;
+    if (n < s->min_n) {
+        return CALIB_EV_TOO_SHORT;
+    }
+    const double mag = sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]);
+    if (!(mag > 0.5 * s->gravity && mag < 1.5 * s->gravity)) {
+        return CALIB_EV_TOO_SHORT; /* not resting on a table (free fall, a shaker...) */
+    }
+    if (s->n_poses >= CALIB_MAX_POSES) {
+        s->phase = CALIB_PHASE_FULL;
+        return CALIB_EV_FULL;
+    }
+    calib_pose_t *p = &s->poses[s->n_poses++];
+    memcpy(p->acc, acc, sizeof(acc));
+    memcpy(p->gyro, gyr, sizeof(gyr));
+    p->samples = n;
+    p->canonical = (int8_t)calib_classify(acc, (double)s->cfg.classify_deg * DEG2RAD);
+    if (p->canonical >= 0) {
+        s->captured_mask |= 1u << p->canonical;
+    }
+    if (s->n_poses >= CALIB_MAX_POSES) {
+        s->phase = CALIB_PHASE_FULL;
+    }
+    return CALIB_EV_CAPTURED;
+}
+
+int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3])
+{
+    for (int a = 0; a < 3; a++) {
+        if (!isfinite(acc[a]) || !isfinite(gyro[a])) {
+            return IBB_EINVAL;
+        }
+    }
+    if (s->phase == CALIB_PHASE_FULL) {
+        return CALIB_EV_NONE;
+    }
+    memcpy(s->ring_a[s->head], acc, sizeof(float) * 3);
+    memcpy(s->ring_g[s->head], gyro, sizeof(float) * 3);
+    s->head = (uint16_t)((s->head + 1) % CALIB_WIN_MAX);
+    if (s->count < s->win) {
+        s->count++;
+    }
+    if (s->count < s->win) {
+        return CALIB_EV_NONE; /* first window not yet full */
+    }
+    const float var = window_var(s);
+    s->last_var = var;
+
+    if (s->phase == CALIB_PHASE_INIT) {
+        /* the whole initial period is one static run (the operator holds the unit still) */
+        if (!s->in_run) {
+            s->in_run = true;
+            run_add_ring(s, 0, s->count, 1.0);
+            s->run_n = s->count;
+        } else {
+            run_add_ring(s, s->count - 1, s->count, 1.0);
+            s->run_n++;
+        }
+        s->is_static = true;
+        s->init_var_sum += (double)var;
+        s->init_var_n++;
+        if (var < s->init_var_min) {
+            s->init_var_min = var;
+        }
+        if (var > s->init_var_max) {
+            s->init_var_max = var;
+        }
+        s->init_seen++;
+        if (s->init_seen + s->win - 1u >= s->init_n) {
+            if (s->init_var_max > 10.0f * s->init_var_min) {
+                restart_init(s);
+                return CALIB_EV_INIT_RESTART;
+            }
+            s->threshold = s->cfg.threshold_k * (float)(s->init_var_sum / (double)s->init_var_n);
+            s->phase = CALIB_PHASE_CAPTURE;
+            return CALIB_EV_INIT_DONE;
+        }
+        return CALIB_EV_NONE;
+    }
+
+    const bool st = var < s->threshold;
+    s->is_static = st;
+    if (st) {
+        if (!s->in_run) {
+            s->in_run = true;
+            run_add_ring(s, 0, s->count, 1.0);
+            s->run_n = s->count;
+            return CALIB_EV_STATIC;
+        }
+        run_add_ring(s, s->count - 1, s->count, 1.0);
+        s->run_n++;
+        return CALIB_EV_NONE;
+    }
+    if (s->in_run) {
+        /* motion began somewhere in this window: take its older samples out again */
+        run_add_ring(s, 0, s->count - 1, -1.0);
+        s->run_n -= (uint32_t)(s->count - 1);
+        return finish_run(s);
+    }
+    return CALIB_EV_NONE;
+}
+
+int calib_session_flush(calib_session_t *s)
+{
+    if (s->phase != CALIB_PHASE_CAPTURE || !s->in_run) {
+        return CALIB_EV_NONE;
+    }
+    return finish_run(s);
+}
+
+static int pose_vectors(const calib_session_t *s, double (*v)[3])
+{
+    for (int k = 0; k < s->n_poses; k++) {
+        memcpy(v[k], s->poses[k].acc, sizeof(v[k]));
+    }
+    return s->n_poses;
+}
+
+void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
+{
+    memset(p, 0, sizeof(*p));
+    p->phase = s->phase;
+    p->poses = s->n_poses;
+    p->captured_mask = s->captured_mask;
+    for (int i = 0; i < CALIB_N_CANONICAL; i++) {
+        if (s->captured_mask & (1u << i)) {
+            p->canonical_captured++;
+        }
+    }
+    p->is_static = s->is_static;
+    p->static_s = s->in_run ? (float)s->run_n / s->cfg.rate_hz : 0.0f;
+    if (s->phase == CALIB_PHASE_INIT) {
+        const uint32_t done = s->init_seen + (s->count >= s->win ? s->win - 1u : s->count);
+        p->init_left_s = done >= s->init_n ? 0.0f : (float)(s->init_n - done) / s->cfg.rate_hz;
+    }
+    p->threshold = s->threshold;
+    p->undetermined = (uint16_t)((1u << CALIB_NPAR) - 1u);
+    if (s->n_poses > 0) {
+        double v[CALIB_MAX_POSES][3];
+        calib_observability_t o;
+        const int n = pose_vectors(s, v);
+        if (calib_check_observability((const double(*)[3])v, n, CALIB_DILUTION_LIMIT, &o) == IBB_OK) {
+            p->undetermined = o.undetermined;
+            p->ready = o.ok && n >= s->cfg.min_orientations;
+        }
+    }
+}
+
+int calib_session_missing(const calib_session_t *s, int *out, int max_out)
+{
+    double v[CALIB_MAX_POSES][3];
+    const int n = pose_vectors(s, v);
+    return calib_suggest((const double(*)[3])v, n, s->captured_mask, out, max_out);
+}
+
+const calib_pose_t *calib_session_pose(const calib_session_t *s, int i)
+{
+    return (i >= 0 && i < s->n_poses) ? &s->poses[i] : NULL;
+}
+
+int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
+{
+    memset(r, 0, sizeof(*r));
+    (void)calib_session_flush(s);
+    r->gravity = s->gravity;
+    calib_identity(&r->gyro);
+    calib_identity(&r->accel.cal);
+    r->accel.n = s->n_poses;
+    /* gyro bias: mean over every static sample; sigma from the spread of the orientation means */
+    uint64_t total = 0;
+    double sum[3] = {0.0, 0.0, 0.0};
+    for (int k = 0; k < s->n_poses; k++) {
+        total += s->poses[k].samples;
+        for (int a = 0; a < 3; a++) {
+            sum[a] += s->poses[k].gyro[a] * (double)s->poses[k].samples;
+        }
+    }
+    if (total > 0) {
+        for (int a = 0; a < 3; a++) {
+            const double mean = sum[a] / (double)total;
+            r->gyro.b[a] = (float)mean;
+            double ss = 0.0;
+            for (int k = 0; k < s->n_poses; k++) {
+                const double d = s->poses[k].gyro[a] - mean;
+                ss += d * d;
+            }
+            r->gyro_bias_sigma[a] = s->n_poses > 1 ? sqrt(ss / (double)(s->n_poses - 1) / (double)s->n_poses) : 0.0;
+        }
+    }
+    if (s->n_poses < s->cfg.min_orientations) {
+        if (s->n_poses > 0) {
+            (void)calib_check_observability((const double(*)[3])s->vbuf, pose_vectors(s, s->vbuf), CALIB_DILUTION_LIMIT,
+                                      &r->accel.obs);
+        }
+        return IBB_EAGAIN;
+    }
+    const int n = pose_vectors(s, s->vbuf);
+    return calib_fit_triad((const double(*)[3])s->vbuf, n, s->gravity, NULL, &s->work, &r->accel);
+}

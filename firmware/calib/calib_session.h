@@ -1,0 +1,144 @@
+/*
+ * A calibration session as a state machine a console (or ibb-sim calibrate, or a test) drives:
+ *
+ *     calib_session_default_config(&cfg); cfg.lat_rad = ...; cfg.h_m = ...;
+ *     calib_session_init(&s, &cfg);
+ *     every epoch: ev = calib_session_feed(&s, accel_mps2, gyro_rads);   // raw, uncalibrated SI
+ *                  (ev says when the initial still period ended, when an orientation was captured)
+ *     calib_session_progress(&s, &p);        // phase, orientations captured, static now, ready
+ *     calib_session_missing(&s, idx, 26);    // canonical orientations still missing, most useful first
+ *     calib_session_solve(&s, &result);      // accelerometer fit + gyro bias, or which parameters
+ *                                            // cannot be determined yet
+ *
+ * Static detection (imu_tk's scheme, Tedaldi et al. 2014): the accelerometer's variance over a
+ * sliding window (sum of the three axes' variances, default 0.25 s) is compared with k times the
+ * variance measured over an initial still period (default 5 s, k = 3); a run of static windows
+ * lasting at least min_static_s (default 2 s) becomes one orientation, averaged over exactly its
+ * static samples (the window that saw motion start is taken out again). The initial period is
+ * restarted when its window variances spread by more than 10x (the unit was moved).
+ *
+ * Gyroscope: the bias is the mean rate over all static samples (its sigma from the spread of the
+ * per-orientation means). The Earth rate (7.3e-5 rad/s, below the L3GD20's 0.03 dps/sqrt(Hz)
+ * noise) is not modelled: it averages out over well-spread orientations and is left in
+ * otherwise. Gyro scale factors and misalignments are NOT estimated (that needs known rotations:
+ * imu_tk integrates the gyro between static orientations); they stay 1 and 0. See docs/calibration.md.
+ *
+ * Sums are double: 2000 samples of ~9.8 m/s^2 summed in float32 lose ~0.1 mg, the size of the
+ * bias precision we are after. Everything is fixed-size; the struct is ~9 KB (the solver's
+ * workspace included), meant to be allocated once (static) by the console.
+ */
+#ifndef IBB_CALIB_SESSION_H
+#define IBB_CALIB_SESSION_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "calib/calib_fit.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define CALIB_WIN_MAX 64
+
+typedef struct calib_session_config {
+    float rate_hz;          /* samples per second fed (the epoch rate, 200) */
+    float init_static_s;    /* initial still period that sets the threshold */
+    float window_s;         /* sliding variance window (at most CALIB_WIN_MAX samples) */
+    float threshold_k;      /* static when window variance < k * initial variance */
+    float min_static_s;     /* shortest run that counts as an orientation */
+    float classify_deg;     /* max angle to a canonical orientation for it to count as captured */
+    double lat_rad, h_m;    /* site, for the normal gravity reference */
+    uint8_t min_orientations; /* solve refuses below this (default 12) */
+} calib_session_config_t;
+
+typedef enum calib_phase {
+    CALIB_PHASE_INIT = 0,   /* keep the unit still: measuring the noise */
+    CALIB_PHASE_CAPTURE,    /* turn it from orientation to orientation */
+    CALIB_PHASE_FULL        /* CALIB_MAX_POSES orientations: solve */
+} calib_phase_t;
+
+typedef enum calib_event {
+    CALIB_EV_NONE = 0,
+    CALIB_EV_INIT_DONE,     /* threshold set; capture begins */
+    CALIB_EV_INIT_RESTART,  /* the unit moved during the initial period */
+    CALIB_EV_STATIC,        /* a static run began */
+    CALIB_EV_CAPTURED,      /* a static run ended long enough: new orientation (last_pose) */
+    CALIB_EV_TOO_SHORT,     /* a static run ended too short (or implausible magnitude): ignored */
+    CALIB_EV_FULL           /* no room for more orientations */
+} calib_event_t;
+
+typedef struct calib_pose {
+    double acc[3];          /* mean specific force, m/s^2 (raw) */
+    double gyro[3];         /* mean rate, rad/s (raw) */
+    uint32_t samples;
+    int8_t canonical;       /* calib_classify(), -1 if between canonical orientations */
+} calib_pose_t;
+
+typedef struct calib_progress {
+    calib_phase_t phase;
+    int poses;              /* orientations captured */
+    int canonical_captured; /* distinct canonical orientations among them */
+    uint32_t captured_mask; /* bit i: canonical orientation i captured */
+    bool is_static;         /* the current window is static */
+    float static_s;         /* duration of the current static run */
+    float init_left_s;      /* INIT: seconds of stillness still needed */
+    bool ready;             /* enough orientations and all 9 parameters determined */
+    uint16_t undetermined;  /* parameters not yet determined (bit j of zeta) */
+    float threshold;        /* window-variance threshold, (m/s^2)^2 */
+} calib_progress_t;
+
+typedef struct calib_session_result {
+    calib_fit_result_t accel;
+    ibb_triad_cal_t gyro;   /* bias only: sf 1, m 0 */
+    double gyro_bias_sigma[3];
+    double gravity;         /* reference magnitude used, m/s^2 */
+} calib_session_result_t;
+
+typedef struct calib_session {
+    calib_session_config_t cfg;
+    uint16_t win;           /* window, samples */
+    uint32_t init_n, min_n; /* samples */
+    float ring_a[CALIB_WIN_MAX][3], ring_g[CALIB_WIN_MAX][3];
+    uint16_t head, count;
+    calib_phase_t phase;
+    uint32_t init_seen;     /* samples since the initial period (re)started */
+    double init_var_sum;
+    uint32_t init_var_n;
+    float init_var_min, init_var_max;
+    float threshold;
+    float last_var;
+    bool is_static, in_run;
+    double run_a[3], run_g[3];
+    uint32_t run_n;
+    calib_pose_t poses[CALIB_MAX_POSES];
+    int n_poses;
+    uint32_t captured_mask;
+    double gravity;
+    calib_fit_work_t work;
+    double vbuf[CALIB_MAX_POSES][3];
+} calib_session_t;
+
+void calib_session_default_config(calib_session_config_t *cfg);
+/* IBB_EINVAL for a bad configuration (rates, window longer than CALIB_WIN_MAX, latitude). */
+int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg);
+/* One raw sample (m/s^2, rad/s). Returns a calib_event_t (>= 0) or IBB_EINVAL for a non-finite
+ * sample (ignored). Constant time: O(window) float operations. */
+int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3]);
+/* End the current static run as if motion began (used by solve; a console may call it on
+ * "done"). Returns CALIB_EV_CAPTURED, CALIB_EV_TOO_SHORT or CALIB_EV_NONE. */
+int calib_session_flush(calib_session_t *s);
+void calib_session_progress(const calib_session_t *s, calib_progress_t *p);
+/* Uncaptured canonical orientations, the most useful first. Returns the count. */
+int calib_session_missing(const calib_session_t *s, int *out, int max_out);
+const calib_pose_t *calib_session_pose(const calib_session_t *s, int i);
+/* Solve. 0 ok; IBB_EAGAIN: fewer than min_orientations (result->accel.n says how many);
+ * IBB_ERANGE: not observable (result->accel.obs.undetermined) or implausible solution. */
+int calib_session_solve(calib_session_t *s, calib_session_result_t *result);
+/* "SFx".."Bz": the name of parameter j of zeta. */
+const char *calib_param_name(int j);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

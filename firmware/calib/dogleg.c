@@ -1,0 +1,291 @@
+/* Powell's dog leg (Madsen, Nielsen, Tingleff 2004, Algorithm 3.21). See dogleg.h. */
+#include "calib/dogleg.h"
+
+#include <math.h>
+#include <stdbool.h>
+#include <string.h>
+
+#include "hal/err.h"
+
+void dl_default_options(dl_options_t *o)
+{
+    o->max_iter = 200;
+    o->eps1 = 1e-12;
+    o->eps2 = 1e-12;
+    o->eps3 = 1e-12;
+    o->delta0 = 1.0;
+}
+
+static double dot(const double *a, const double *b, int n)
+{
+    double s = 0.0;
+    for (int i = 0; i < n; i++) {
+        s += a[i] * b[i];
+    }
+    return s;
+}
+
+static double norm_inf(const double *a, int n)
+{
+    double m = 0.0;
+    for (int i = 0; i < n; i++) {
+        const double v = fabs(a[i]);
+        if (v > m) {
+            m = v;
+        }
+    }
+    return m;
+}
+
+/* y[n] = J[n x p] x[p] */
+static void mat_vec(const double *J, int n, int p, const double *x, double *y)
+{
+    for (int i = 0; i < n; i++) {
+        y[i] = dot(&J[i * p], x, p);
+    }
+}
+
+/* g[p] = J^T r */
+static void mat_t_vec(const double *J, int n, int p, const double *r, double *g)
+{
+    for (int j = 0; j < p; j++) {
+        double s = 0.0;
+        for (int i = 0; i < n; i++) {
+            s += J[i * p + j] * r[i];
+        }
+        g[j] = s;
+    }
+}
+
+int dl_cholesky(double *A, int p)
+{
+    for (int j = 0; j < p; j++) {
+        double d = A[j * p + j];
+        for (int k = 0; k < j; k++) {
+            d -= A[j * p + k] * A[j * p + k];
+        }
+        /* relative pivot test: a pivot lost to rounding means a rank-deficient J */
+        if (!(d > 1e-13 * fabs(A[j * p + j])) || !(d > 0.0)) {
+            return IBB_ERANGE;
+        }
+        const double l = sqrt(d);
+        A[j * p + j] = l;
+        for (int i = j + 1; i < p; i++) {
+            double s = A[i * p + j];
+            for (int k = 0; k < j; k++) {
+                s -= A[i * p + k] * A[j * p + k];
+            }
+            A[i * p + j] = s / l;
+        }
+    }
+    for (int i = 0; i < p; i++) {
+        for (int j = i + 1; j < p; j++) {
+            A[i * p + j] = 0.0;
+        }
+    }
+    return IBB_OK;
+}
+
+void dl_cholesky_solve(const double *L, int p, double *b)
+{
+    for (int i = 0; i < p; i++) { /* L y = b */
+        double s = b[i];
+        for (int k = 0; k < i; k++) {
+            s -= L[i * p + k] * b[k];
+        }
+        b[i] = s / L[i * p + i];
+    }
+    for (int i = p - 1; i >= 0; i--) { /* L^T x = y */
+        double s = b[i];
+        for (int k = i + 1; k < p; k++) {
+            s -= L[k * p + i] * b[k];
+        }
+        b[i] = s / L[i * p + i];
+    }
+}
+
+void dl_cholesky_inverse(const double *L, int p, double *inv)
+{
+    double col[DL_MAX_P];
+    for (int j = 0; j < p; j++) {
+        for (int i = 0; i < p; i++) {
+            col[i] = (i == j) ? 1.0 : 0.0;
+        }
+        dl_cholesky_solve(L, p, col);
+        for (int i = 0; i < p; i++) {
+            inv[i * p + j] = col[i];
+        }
+    }
+}
+
+/* Gauss-Newton step: (J^T J) h = -g. Returns IBB_ERANGE when J^T J is not positive definite. */
+static int gauss_newton(dl_work_t *w, int n, int p, const double *g, double *h)
+{
+    for (int a = 0; a < p; a++) {
+        for (int b = 0; b <= a; b++) {
+            double s = 0.0;
+            for (int i = 0; i < n; i++) {
+                s += w->J[i * p + a] * w->J[i * p + b];
+            }
+            w->A[a * p + b] = s;
+            w->A[b * p + a] = s;
+        }
+    }
+    const int rc = dl_cholesky(w->A, p);
+    if (rc != IBB_OK) {
+        return rc;
+    }
+    for (int j = 0; j < p; j++) {
+        h[j] = -g[j];
+    }
+    dl_cholesky_solve(w->A, p, h);
+    for (int j = 0; j < p; j++) {
+        if (!isfinite(h[j])) {
+            return IBB_ERANGE;
+        }
+    }
+    return IBB_OK;
+}
+
+static bool all_finite(const double *v, int n)
+{
+    for (int i = 0; i < n; i++) {
+        if (!isfinite(v[i])) {
+            return false;
+        }
+    }
+    return true;
+}
+
+int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_options_t *opt,
+             dl_work_t *w, dl_result_t *res)
+{
+    memset(res, 0, sizeof(*res));
+    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !all_finite(x, p)) {
+        return IBB_EINVAL;
+    }
+    double g[DL_MAX_P], hsd[DL_MAX_P], hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
+    double jh[DL_MAX_N];
+
+    int rc = fn(ctx, x, w->r, w->J);
+    res->evaluations = 1;
+    if (rc != IBB_OK) {
+        return rc;
+    }
+    if (!all_finite(w->r, n) || !all_finite(w->J, n * p)) {
+        return IBB_ERANGE;
+    }
+    double F = 0.5 * dot(w->r, w->r, n);
+    res->cost0 = F;
+    mat_t_vec(w->J, n, p, w->r, g);
+    double delta = opt->delta0;
+    bool found = norm_inf(w->r, n) <= opt->eps3 || norm_inf(g, p) <= opt->eps1;
+    if (found) {
+        res->stop = norm_inf(w->r, n) <= opt->eps3 ? DL_STOP_RESIDUAL : DL_STOP_GRADIENT;
+    }
+    int k = 0;
+    while (!found && k < opt->max_iter) {
+        k++;
+        /* steepest descent: alpha = ||g||^2 / ||J g||^2, a = alpha h_sd with h_sd = -g */
+        mat_vec(w->J, n, p, g, jh);
+        const double gg = dot(g, g, p);
+        const double jg = dot(jh, jh, n);
+        const double alpha = (jg > 0.0) ? gg / jg : 0.0;
+        for (int j = 0; j < p; j++) {
+            hsd[j] = -g[j];
+        }
+        const double norm_g = sqrt(gg);
+        const bool have_gn = gauss_newton(w, n, p, g, hgn) == IBB_OK;
+        const double norm_gn = have_gn ? sqrt(dot(hgn, hgn, p)) : HUGE_VAL;
+        const double norm_a = alpha * norm_g;
+
+        if (have_gn && norm_gn <= delta) {
+            memcpy(hdl, hgn, sizeof(double) * (size_t)p);
+            res->gn_steps++;
+        } else if (norm_a >= delta || !have_gn) {
+            const double s = (norm_a >= delta) ? delta / norm_g : alpha;
+            for (int j = 0; j < p; j++) {
+                hdl[j] = s * hsd[j];
+            }
+            res->sd_steps++;
+        } else {
+            /* h_dl = a + beta (b - a) with ||h_dl|| = delta, 0 < beta < 1 (Madsen eq. 3.20) */
+            double a[DL_MAX_P], bma[DL_MAX_P];
+            for (int j = 0; j < p; j++) {
+                a[j] = alpha * hsd[j];
+                bma[j] = hgn[j] - a[j];
+            }
+            const double c = dot(a, bma, p);
+            const double bb = dot(bma, bma, p);
+            const double rest = delta * delta - norm_a * norm_a;
+            const double root = sqrt(c * c + bb * rest);
+            const double beta = (c <= 0.0) ? (-c + root) / bb : rest / (c + root);
+            for (int j = 0; j < p; j++) {
+                hdl[j] = a[j] + beta * bma[j];
+            }
+            res->blend_steps++;
+        }
+
+        const double norm_dl = sqrt(dot(hdl, hdl, p));
+        const double norm_x = sqrt(dot(x, x, p));
+        if (norm_dl <= opt->eps2 * (norm_x + opt->eps2)) {
+            found = true;
+            res->stop = DL_STOP_STEP;
+            break;
+        }
+        for (int j = 0; j < p; j++) {
+            xnew[j] = x[j] + hdl[j];
+        }
+        rc = fn(ctx, xnew, w->rn, w->Jn);
+        res->evaluations++;
+        if (rc != IBB_OK) {
+            return rc;
+        }
+        const bool finite = all_finite(w->rn, n) && all_finite(w->Jn, n * p);
+        const double Fnew = finite ? 0.5 * dot(w->rn, w->rn, n) : HUGE_VAL;
+        mat_vec(w->J, n, p, hdl, jh);
+        const double dL = -dot(hdl, g, p) - 0.5 * dot(jh, jh, n); /* L(0) - L(h_dl) */
+        /* F(x) - F(x_new) as 1/2 sum (r - r_new)(r + r_new): no cancellation of two large sums,
+         * so the gain ratio stays meaningful right down to the minimum */
+        double dF = 0.0;
+        if (finite) {
+            for (int i = 0; i < n; i++) {
+                dF += (w->r[i] - w->rn[i]) * (w->r[i] + w->rn[i]);
+            }
+            dF *= 0.5;
+        }
+        const double rho = (dL > 0.0 && finite) ? dF / dL : -1.0;
+        if (rho > 0.0) {
+            memcpy(x, xnew, sizeof(double) * (size_t)p);
+            memcpy(w->r, w->rn, sizeof(double) * (size_t)n);
+            memcpy(w->J, w->Jn, sizeof(double) * (size_t)(n * p));
+            F = Fnew;
+            mat_t_vec(w->J, n, p, w->r, g);
+            if (norm_inf(w->r, n) <= opt->eps3) {
+                found = true;
+                res->stop = DL_STOP_RESIDUAL;
+            } else if (norm_inf(g, p) <= opt->eps1) {
+                found = true;
+                res->stop = DL_STOP_GRADIENT;
+            }
+        }
+        if (rho > 0.75) {
+            const double d3 = 3.0 * norm_dl;
+            if (d3 > delta) {
+                delta = d3;
+            }
+        } else if (rho < 0.25) {
+            delta *= 0.5;
+            if (!found && delta <= opt->eps2 * (sqrt(dot(x, x, p)) + opt->eps2)) {
+                found = true;
+                res->stop = DL_STOP_RADIUS;
+            }
+        }
+    }
+    if (!found) {
+        res->stop = DL_STOP_MAX_ITER;
+    }
+    res->iterations = k;
+    res->cost = F;
+    return IBB_OK;
+}
