@@ -17,6 +17,9 @@ void deltav_config_default(deltav_config_t *c, float epoch_hz)
     c->end_kmh = 0.8f;
     c->max_event_ms = 300.0f;
     c->multi_event_s = 5.0f;
+    c->resultant = false;
+    c->lookback_ms = 0.0f;
+    c->baseline_tau_s = 0.0f;
 }
 
 static uint16_t ms_to_epochs(float ms, float epoch_hz)
@@ -39,25 +42,33 @@ int deltav_init(deltav_t *d, const deltav_config_t *c)
     d->t0_n = ms_to_epochs(c->t0_window_ms, c->epoch_hz);
     d->max_n = ms_to_epochs(c->max_event_ms, c->epoch_hz);
     d->end_n = d->t0_n;
-    if (d->win_n > DELTAV_MAX_WINDOW || d->t0_n > d->win_n) {
+    d->look_n = c->lookback_ms > 0.0f ? ms_to_epochs(c->lookback_ms, c->epoch_hz) : d->t0_n;
+    if (d->win_n > DELTAV_MAX_WINDOW || d->t0_n > d->win_n || d->look_n < d->t0_n || d->look_n >= DELTAV_MAX_WINDOW ||
+        !(c->baseline_tau_s >= 0.0f)) {
         return IBB_EINVAL;
+    }
+    d->base_alpha = c->baseline_tau_s > 0.0f ? 1.0f / (c->baseline_tau_s * c->epoch_hz) : 0.0f;
+    if (d->base_alpha > 1.0f) {
+        d->base_alpha = 1.0f;
     }
     d->phase = DELTAV_IDLE;
     return IBB_OK;
 }
 
-/* Sum of the last n per-epoch delta-V entries of the ring. */
-static void ring_sum(const deltav_t *d, uint16_t n, float *lon, float *lat)
+/* Sum of the last n per-epoch delta-V entries of the ring, minus the baseline (0 when off). */
+static void ring_sum(const deltav_t *d, uint16_t n, float *lon, float *lat, float *vert)
 {
-    float sl = 0.0f, st = 0.0f;
+    float sl = 0.0f, st = 0.0f, sv = 0.0f;
     uint32_t have = d->filled < n ? d->filled : n;
     for (uint32_t k = 0; k < have; k++) {
         uint16_t i = (uint16_t)((d->head + DELTAV_MAX_WINDOW - 1u - k) % DELTAV_MAX_WINDOW);
         sl += d->ring_lon[i];
         st += d->ring_lat[i];
+        sv += d->ring_vert[i];
     }
-    *lon = sl;
-    *lat = st;
+    *lon = sl - (float)have * d->base_lon;
+    *lat = st - (float)have * d->base_lat;
+    *vert = sv - (float)have * d->base_vert;
 }
 
 static float epoch_ms(const deltav_t *d)
@@ -77,13 +88,13 @@ static void record_pulse(deltav_t *d)
     }
 }
 
-static void start_event(deltav_t *d, uint64_t t_us, float lon, float lat)
+static void start_event(deltav_t *d, uint64_t t_us)
 {
     memset(&d->cur, 0, sizeof(d->cur));
     uint64_t back_us = (uint64_t)((float)(d->t0_n - 1u) * epoch_ms(d) * 1000.0f);
     d->cur.t0_us = t_us > back_us ? t_us - back_us : 0;
-    d->cum_lon = lon;
-    d->cum_lat = lat;
+    /* The cumulative sum starts look_n epochs back (t0_n by default: the time-zero window). */
+    ring_sum(d, d->look_n, &d->cum_lon, &d->cum_lat, &d->cum_vert);
     d->since_t0 = (uint32_t)(d->t0_n - 1u);
     d->phase = DELTAV_ARMED;
     for (uint32_t i = 0; i < DELTAV_PULSE_LEN; i++) {
@@ -121,6 +132,7 @@ static void finish_event(deltav_t *d, deltav_event_t *out)
     d->cur.crash_no = d->crashes;
     d->cur.dv_lon_kmh = d->cum_lon;
     d->cur.dv_lat_kmh = d->cum_lat;
+    d->cur.dv_vert_kmh = d->cum_vert;
     d->last_t0_us = d->cur.t0_us;
     d->have_prev = true;
     *out = d->cur;
@@ -128,26 +140,59 @@ static void finish_event(deltav_t *d, deltav_event_t *out)
     d->filled = 0; /* the pulse is spent: do not re-arm on its own samples */
 }
 
+/* The ring entry i epochs back (0: the newest). */
+static uint16_t back_index(const deltav_t *d, uint32_t i)
+{
+    return (uint16_t)((d->head + DELTAV_MAX_WINDOW - 1u - i) % DELTAV_MAX_WINDOW);
+}
+
+static float finite_or_zero(float x)
+{
+    return isfinite(x) ? x : 0.0f;
+}
+
 int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2, bool clipped,
                   bool *triggered_now, deltav_event_t *out)
 {
-    const float dt_s = 1.0f / d->cfg.epoch_hz;
-    const float dv_lon = a_lon_mps2 * dt_s * MPS2_TO_KMH;
-    const float dv_lat = a_lat_mps2 * dt_s * MPS2_TO_KMH;
+    const float a[3] = {a_lon_mps2, a_lat_mps2, 0.0f};
+    return deltav_update3(d, t_us, a, clipped, triggered_now, out);
+}
+
+void deltav_current(const deltav_t *d, float *lon_kmh, float *lat_kmh)
+{
+    const bool active = d->phase != DELTAV_IDLE;
+    *lon_kmh = active ? d->cum_lon : 0.0f;
+    *lat_kmh = active ? d->cum_lat : 0.0f;
+}
+
+int deltav_update3(deltav_t *d, uint64_t t_us, const float a_mps2[3], bool clipped, bool *triggered_now,
+                   deltav_event_t *out)
+{
+    const float k = MPS2_TO_KMH / d->cfg.epoch_hz;
     *triggered_now = false;
 
-    d->ring_lon[d->head] = isfinite(dv_lon) ? dv_lon : 0.0f;
-    d->ring_lat[d->head] = isfinite(dv_lat) ? dv_lat : 0.0f;
+    d->ring_lon[d->head] = finite_or_zero(a_mps2[0] * k);
+    d->ring_lat[d->head] = finite_or_zero(a_mps2[1] * k);
+    d->ring_vert[d->head] = finite_or_zero(a_mps2[2] * k);
     d->head = (uint16_t)((d->head + 1u) % DELTAV_MAX_WINDOW);
     d->filled++;
 
-    float w_lon, w_lat;
-    ring_sum(d, d->t0_n, &w_lon, &w_lat);
+    /* Baseline: EMA of the samples that have left the look-back window, only while idle, so the
+     * pulse itself never leaks into it. */
+    if (d->base_alpha > 0.0f && d->phase == DELTAV_IDLE && d->filled > d->look_n) {
+        const uint16_t j = back_index(d, d->look_n);
+        d->base_lon += d->base_alpha * (d->ring_lon[j] - d->base_lon);
+        d->base_lat += d->base_alpha * (d->ring_lat[j] - d->base_lat);
+        d->base_vert += d->base_alpha * (d->ring_vert[j] - d->base_vert);
+    }
+
+    float w_lon, w_lat, w_vert;
+    ring_sum(d, d->t0_n, &w_lon, &w_lat, &w_vert);
     const float w_res = sqrtf(w_lon * w_lon + w_lat * w_lat);
 
     if (d->phase == DELTAV_IDLE) {
         if (d->filled >= d->t0_n && w_res > d->cfg.t0_kmh) {
-            start_event(d, t_us, w_lon, w_lat);
+            start_event(d, t_us);
             if (clipped) {
                 d->cur.clipped_samples++;
             }
@@ -156,8 +201,10 @@ int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2
     }
 
     d->since_t0++;
-    d->cum_lon += d->ring_lon[(d->head + DELTAV_MAX_WINDOW - 1u) % DELTAV_MAX_WINDOW];
-    d->cum_lat += d->ring_lat[(d->head + DELTAV_MAX_WINDOW - 1u) % DELTAV_MAX_WINDOW];
+    const uint16_t n0 = back_index(d, 0);
+    d->cum_lon += d->ring_lon[n0] - d->base_lon;
+    d->cum_lat += d->ring_lat[n0] - d->base_lat;
+    d->cum_vert += d->ring_vert[n0] - d->base_vert;
     if (clipped) {
         d->cur.clipped_samples++;
     }
@@ -167,11 +214,16 @@ int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2
         d->cur.max_dv_kmh = res;
         d->cur.max_dv_ms = (float)d->since_t0 * epoch_ms(d);
     }
+    if (fabsf(d->cum_vert) > d->cur.max_dv_vert_kmh && d->since_t0 <= d->max_n) {
+        d->cur.max_dv_vert_kmh = fabsf(d->cum_vert);
+    }
     const bool quiet = w_res <= d->cfg.end_kmh;
 
     if (d->phase == DELTAV_ARMED) {
-        if (d->since_t0 < d->win_n &&
-            (fabsf(d->cum_lon) >= d->cfg.trigger_kmh || fabsf(d->cum_lat) >= d->cfg.trigger_kmh)) {
+        const bool over = d->cfg.resultant ? res >= d->cfg.trigger_kmh
+                                           : (fabsf(d->cum_lon) >= d->cfg.trigger_kmh ||
+                                              fabsf(d->cum_lat) >= d->cfg.trigger_kmh);
+        if (d->since_t0 < d->win_n && over) {
             d->phase = DELTAV_TRIGGERED;
             d->cur.trigger_us = t_us;
             *triggered_now = true;
@@ -180,7 +232,6 @@ int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2
         }
         return 0;
     }
-
     /* TRIGGERED: wait for the end of the event and for the recording span. */
     if (quiet && d->cur.end_us == 0 && d->since_t0 >= 2u * d->t0_n) {
         d->cur.end_us = t_us;

@@ -31,6 +31,12 @@ typedef struct deltav_config {
     float end_kmh;              /* 0.8 per t0_window */
     float max_event_ms;         /* 300: record length for max delta-V */
     float multi_event_s;        /* 5 */
+    /* Extensions (defaults keep the plain Part 563 behaviour above). */
+    bool resultant;             /* trigger on the horizontal resultant instead of lon or lat alone */
+    float lookback_ms;          /* at time zero, start the cumulative sum this far back (0: t0_window) */
+    float baseline_tau_s;       /* > 0: subtract the pre-event mean acceleration (EMA with this time
+                                 * constant, frozen while armed) so steady braking or cornering is not
+                                 * counted as impact delta-V; 0: off */
 } deltav_config_t;
 
 typedef struct deltav_event {
@@ -46,6 +52,11 @@ typedef struct deltav_event {
     float pulse_lat_kmh[DELTAV_PULSE_LEN];
     uint32_t clipped_samples;
     float since_prev_s;             /* time since the previous event, -1 for the first */
+    float dv_vert_kmh;              /* cumulative vertical delta-V t0..end (rollover-like events) */
+    float max_dv_vert_kmh;          /* its largest magnitude */
+    uint8_t mode;                   /* detector_mode_t of the rule that produced it (detector.h) */
+    uint8_t tier;                   /* 0: >= trigger_kmh, 1: low-speed tier (detector.h) */
+    uint8_t reserved[2];
 } deltav_event_t;
 
 typedef enum { DELTAV_IDLE = 0, DELTAV_ARMED, DELTAV_TRIGGERED } deltav_phase_t;
@@ -58,7 +69,11 @@ typedef struct deltav {
     uint32_t filled;
     deltav_phase_t phase;
     deltav_event_t cur;
-    float cum_lon, cum_lat;
+    float cum_lon, cum_lat, cum_vert;
+    float ring_vert[DELTAV_MAX_WINDOW];
+    float base_lon, base_lat, base_vert; /* baseline per-epoch dv (EMA), km/h */
+    float base_alpha;
+    uint16_t look_n;
     uint32_t since_t0;
     uint32_t quiet;
     uint32_t events;
@@ -74,6 +89,12 @@ int deltav_init(deltav_t *d, const deltav_config_t *c);
  * *triggered_now is set on the epoch the trigger threshold is crossed (latency: 0 epochs). */
 int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2, bool clipped,
                   bool *triggered_now, deltav_event_t *out);
+/* The same with the vertical axis (a[0] lon, a[1] lat, a[2] vertical, vehicle frame, m/s^2). The
+ * vertical delta-V is recorded, it does not trigger. */
+int deltav_update3(deltav_t *d, uint64_t t_us, const float a_mps2[3], bool clipped, bool *triggered_now,
+                   deltav_event_t *out);
+/* Cumulative delta-V of the event being measured (0 when idle), km/h. */
+void deltav_current(const deltav_t *d, float *lon_kmh, float *lat_kmh);
 
 #ifdef __cplusplus
 }

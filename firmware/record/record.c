@@ -1,0 +1,483 @@
+#include "record/record.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "hal/err.h"
+
+/* ---- little-endian writer / reader ---- */
+
+typedef struct wbuf { uint8_t *p; size_t n, cap; bool over; } wbuf_t;
+typedef struct rbuf { const uint8_t *p; size_t n, len; bool under; } rbuf_t;
+
+static void w_bytes(wbuf_t *w, const void *src, size_t n)
+{
+    if (w->over || n > w->cap - w->n) {
+        w->over = true;
+        return;
+    }
+    memcpy(w->p + w->n, src, n);
+    w->n += n;
+}
+
+static void w_u(wbuf_t *w, uint64_t v, size_t n)
+{
+    uint8_t b[8];
+    for (size_t i = 0; i < n; i++) {
+        b[i] = (uint8_t)(v >> (8u * i));
+    }
+    w_bytes(w, b, n);
+}
+
+static void w_f32(wbuf_t *w, float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    w_u(w, u, 4);
+}
+
+static void w_f64(wbuf_t *w, double f)
+{
+    uint64_t u;
+    memcpy(&u, &f, 8);
+    w_u(w, u, 8);
+}
+
+static uint64_t r_u(rbuf_t *r, size_t n)
+{
+    if (r->under || n > r->len - r->n) {
+        r->under = true;
+        return 0;
+    }
+    uint64_t v = 0;
+    for (size_t i = 0; i < n; i++) {
+        v |= (uint64_t)r->p[r->n + i] << (8u * i);
+    }
+    r->n += n;
+    return v;
+}
+
+static float r_f32(rbuf_t *r)
+{
+    uint32_t u = (uint32_t)r_u(r, 4);
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+
+static double r_f64(rbuf_t *r)
+{
+    uint64_t u = r_u(r, 8);
+    double f;
+    memcpy(&f, &u, 8);
+    return f;
+}
+
+static void w_f32s(wbuf_t *w, const float *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        w_f32(w, v[i]);
+    }
+}
+
+static void r_f32s(rbuf_t *r, float *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        v[i] = r_f32(r);
+    }
+}
+
+int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap)
+{
+    if (r->raw_n > RECORD_RAW_MAX || r->raw_pre > r->raw_n || r->pre_n > RECORD_PRE_N) {
+        return IBB_EINVAL;
+    }
+    wbuf_t w = {out, 0, cap, false};
+    w_u(&w, RECORD_FORMAT, 1);
+    w_u(&w, r->mode, 1);
+    w_u(&w, r->tier, 1);
+    w_u(&w, r->nav_state, 1);
+    w_u(&w, r->flags, 1);
+    w_u(&w, r->pre_n, 1);
+    w_u(&w, r->event_no, 2);
+    w_u(&w, r->crash_no, 2);
+    w_u(&w, r->seq, 4);
+    w_u(&w, r->t0_us, 8);
+    w_u(&w, r->trigger_us, 8);
+    w_u(&w, r->end_us, 8);
+    w_u(&w, r->utc_year, 2);
+    w_u(&w, r->utc_month, 1);
+    w_u(&w, r->utc_day, 1);
+    w_u(&w, r->utc_hour, 1);
+    w_u(&w, r->utc_min, 1);
+    w_f32(&w, r->utc_sec);
+    w_f64(&w, r->lat_deg);
+    w_f64(&w, r->lon_deg);
+    const float misc[] = {r->h_m, r->sigma_h_m, r->heading_deg, r->speed_mps, r->dv_lon_kmh, r->dv_lat_kmh,
+                          r->dv_vert_kmh, r->max_dv_kmh, r->max_dv_ms, r->since_prev_s};
+    w_f32s(&w, misc, sizeof(misc) / sizeof(misc[0]));
+    w_u(&w, r->clipped_samples, 4);
+    w_f32s(&w, r->pulse_lon_kmh, RECORD_PULSE_N);
+    w_f32s(&w, r->pulse_lat_kmh, RECORD_PULSE_N);
+    w_f32s(&w, r->pre_speed_mps, RECORD_PRE_N);
+    w_f32s(&w, r->pre_accel_mps2, RECORD_PRE_N);
+    w_f32s(&w, r->pre_yaw_rate_dps, RECORD_PRE_N);
+    for (size_t i = 0; i < RECORD_PRE_N; i++) {
+        w_u(&w, (uint32_t)r->pre_lat_e7[i], 4);
+        w_u(&w, (uint32_t)r->pre_lon_e7[i], 4);
+    }
+    w_f32(&w, r->accel_mps2_per_count);
+    w_f32(&w, r->gyro_rads_per_count);
+    w_bytes(&w, r->fw_version, sizeof(r->fw_version));
+    w_u(&w, r->cal_id, 4);
+    w_u(&w, r->raw_hz, 2);
+    w_u(&w, r->raw_n, 2);
+    w_u(&w, r->raw_pre, 2);
+    for (size_t i = 0; i < r->raw_n; i++) {
+        for (size_t k = 0; k < 3; k++) {
+            w_u(&w, (uint16_t)r->raw[i].accel[k], 2);
+        }
+        for (size_t k = 0; k < 3; k++) {
+            w_u(&w, (uint16_t)r->raw[i].gyro[k], 2);
+        }
+        w_u(&w, r->raw[i].flags, 2);
+    }
+    return w.over ? IBB_ENOSPC : (int)w.n;
+}
+
+int record_decode(const uint8_t *in, size_t len, ibb_record_t *r)
+{
+    rbuf_t b = {in, 0, len, false};
+    memset(r, 0, sizeof(*r));
+    if (r_u(&b, 1) != RECORD_FORMAT) {
+        return IBB_EBADMSG;
+    }
+    r->mode = (uint8_t)r_u(&b, 1);
+    r->tier = (uint8_t)r_u(&b, 1);
+    r->nav_state = (uint8_t)r_u(&b, 1);
+    r->flags = (uint8_t)r_u(&b, 1);
+    r->pre_n = (uint8_t)r_u(&b, 1);
+    r->event_no = (uint16_t)r_u(&b, 2);
+    r->crash_no = (uint16_t)r_u(&b, 2);
+    r->seq = (uint32_t)r_u(&b, 4);
+    r->t0_us = r_u(&b, 8);
+    r->trigger_us = r_u(&b, 8);
+    r->end_us = r_u(&b, 8);
+    r->utc_year = (uint16_t)r_u(&b, 2);
+    r->utc_month = (uint8_t)r_u(&b, 1);
+    r->utc_day = (uint8_t)r_u(&b, 1);
+    r->utc_hour = (uint8_t)r_u(&b, 1);
+    r->utc_min = (uint8_t)r_u(&b, 1);
+    r->utc_sec = r_f32(&b);
+    r->lat_deg = r_f64(&b);
+    r->lon_deg = r_f64(&b);
+    float misc[10];
+    r_f32s(&b, misc, 10);
+    r->h_m = misc[0];
+    r->sigma_h_m = misc[1];
+    r->heading_deg = misc[2];
+    r->speed_mps = misc[3];
+    r->dv_lon_kmh = misc[4];
+    r->dv_lat_kmh = misc[5];
+    r->dv_vert_kmh = misc[6];
+    r->max_dv_kmh = misc[7];
+    r->max_dv_ms = misc[8];
+    r->since_prev_s = misc[9];
+    r->clipped_samples = (uint32_t)r_u(&b, 4);
+    r_f32s(&b, r->pulse_lon_kmh, RECORD_PULSE_N);
+    r_f32s(&b, r->pulse_lat_kmh, RECORD_PULSE_N);
+    r_f32s(&b, r->pre_speed_mps, RECORD_PRE_N);
+    r_f32s(&b, r->pre_accel_mps2, RECORD_PRE_N);
+    r_f32s(&b, r->pre_yaw_rate_dps, RECORD_PRE_N);
+    for (size_t i = 0; i < RECORD_PRE_N; i++) {
+        r->pre_lat_e7[i] = (int32_t)(uint32_t)r_u(&b, 4);
+        r->pre_lon_e7[i] = (int32_t)(uint32_t)r_u(&b, 4);
+    }
+    r->accel_mps2_per_count = r_f32(&b);
+    r->gyro_rads_per_count = r_f32(&b);
+    if (!b.under && b.len - b.n >= sizeof(r->fw_version)) {
+        memcpy(r->fw_version, b.p + b.n, sizeof(r->fw_version));
+        b.n += sizeof(r->fw_version);
+    } else {
+        b.under = true;
+    }
+    r->fw_version[sizeof(r->fw_version) - 1u] = '\0';
+    r->cal_id = (uint32_t)r_u(&b, 4);
+    r->raw_hz = (uint16_t)r_u(&b, 2);
+    r->raw_n = (uint16_t)r_u(&b, 2);
+    r->raw_pre = (uint16_t)r_u(&b, 2);
+    if (b.under || r->raw_n > RECORD_RAW_MAX || r->raw_pre > r->raw_n || r->pre_n > RECORD_PRE_N) {
+        return IBB_EBADMSG;
+    }
+    for (size_t i = 0; i < r->raw_n; i++) {
+        for (size_t k = 0; k < 3; k++) {
+            r->raw[i].accel[k] = (int16_t)(uint16_t)r_u(&b, 2);
+        }
+        for (size_t k = 0; k < 3; k++) {
+            r->raw[i].gyro[k] = (int16_t)(uint16_t)r_u(&b, 2);
+        }
+        r->raw[i].flags = (uint16_t)r_u(&b, 2);
+    }
+    if (b.under || b.n != len) {
+        return IBB_EBADMSG;
+    }
+    return IBB_OK;
+}
+
+/* ---- text output without printf (newlib-nano has no float printf by default) ---- */
+
+typedef struct tbuf { char *p; size_t n, cap; bool over; } tbuf_t;
+
+static void t_str(tbuf_t *t, const char *s)
+{
+    for (; *s != '\0'; s++) {
+        if (t->n + 1u >= t->cap) {
+            t->over = true;
+            return;
+        }
+        t->p[t->n++] = *s;
+    }
+}
+
+static void t_int(tbuf_t *t, int64_t v)
+{
+    char tmp[24];
+    int i = 0;
+    uint64_t u = v < 0 ? (uint64_t)(-(v + 1)) + 1u : (uint64_t)v;
+    do {
+        tmp[i++] = (char)('0' + (int)(u % 10u));
+        u /= 10u;
+    } while (u != 0u && i < 22);
+    if (v < 0) {
+        tmp[i++] = '-';
+    }
+    char out[24];
+    for (int k = 0; k < i; k++) {
+        out[k] = tmp[i - 1 - k];
+    }
+    out[i] = '\0';
+    t_str(t, out);
+}
+
+/* Fixed-point number with `dec` decimals; "null" for a non-finite value. double: the latitude
+ * needs 9 significant decimals. */
+static void t_fix(tbuf_t *t, double v, int dec)
+{
+    if (!isfinite(v) || fabs(v) > 9.0e15) {
+        t_str(t, "null");
+        return;
+    }
+    int64_t scale = 1;
+    for (int i = 0; i < dec; i++) {
+        scale *= 10;
+    }
+    const double sv = v * (double)scale;
+    const int64_t q = (int64_t)(sv < 0.0 ? sv - 0.5 : sv + 0.5);
+    const uint64_t aq = q < 0 ? (uint64_t)(-q) : (uint64_t)q;
+    if (q < 0) {
+        t_str(t, "-");
+    }
+    t_int(t, (int64_t)(aq / (uint64_t)scale));
+    if (dec > 0) {
+        char frac[24];
+        uint64_t f = aq % (uint64_t)scale;
+        for (int i = dec - 1; i >= 0; i--) {
+            frac[i] = (char)('0' + (int)(f % 10u));
+            f /= 10u;
+        }
+        frac[dec] = '\0';
+        t_str(t, ".");
+        t_str(t, frac);
+    }
+}
+
+static void t_key(tbuf_t *t, const char *k)
+{
+    t_str(t, ",\"");
+    t_str(t, k);
+    t_str(t, "\":");
+}
+
+static void t_farr(tbuf_t *t, const char *k, const float *v, size_t n, int dec)
+{
+    t_key(t, k);
+    t_str(t, "[");
+    for (size_t i = 0; i < n; i++) {
+        if (i) {
+            t_str(t, ",");
+        }
+        t_fix(t, (double)v[i], dec);
+    }
+    t_str(t, "]");
+}
+
+static const char *mode_name(uint8_t m)
+{
+    return m == 1u ? "paper" : "delta_v";
+}
+
+static void t_pad(tbuf_t *t, unsigned v, unsigned digits)
+{
+    char s[8];
+    if (digits > 7u) {
+        digits = 7u;
+    }
+    for (unsigned i = digits; i > 0u; i--) {
+        s[i - 1u] = (char)('0' + (int)(v % 10u));
+        v /= 10u;
+    }
+    s[digits] = '\0';
+    t_str(t, s);
+}
+
+static void t_utc(tbuf_t *t, const ibb_record_t *r)
+{
+    if ((r->flags & RECORD_F_UTC_VALID) == 0u) {
+        t_str(t, "null");
+        return;
+    }
+    unsigned ms = (unsigned)((double)r->utc_sec * 1000.0 + 0.5);
+    if (ms > 60999u) {
+        ms = 60999u;
+    }
+    t_str(t, "\"");
+    t_pad(t, r->utc_year, 4);
+    t_str(t, "-");
+    t_pad(t, r->utc_month, 2);
+    t_str(t, "-");
+    t_pad(t, r->utc_day, 2);
+    t_str(t, "T");
+    t_pad(t, r->utc_hour, 2);
+    t_str(t, ":");
+    t_pad(t, r->utc_min, 2);
+    t_str(t, ":");
+    t_pad(t, ms / 1000u, 2);
+    t_str(t, ".");
+    t_pad(t, ms % 1000u, 3);
+    t_str(t, "Z\"");
+}
+
+int record_to_json(const ibb_record_t *r, char *out, size_t cap)
+{
+    if (cap == 0u) {
+        return IBB_ENOSPC;
+    }
+    tbuf_t t = {out, 0, cap, false};
+    const bool pos = r->nav_state != (uint8_t)NAV_STATE_NONE;
+    t_str(&t, "{\"seq\":");
+    t_int(&t, r->seq);
+    t_key(&t, "event_no");
+    t_int(&t, r->event_no);
+    t_key(&t, "crash_no");
+    t_int(&t, r->crash_no);
+    t_key(&t, "trigger");
+    t_str(&t, "\"");
+    t_str(&t, mode_name(r->mode));
+    t_str(&t, "\"");
+    t_key(&t, "tier");
+    t_int(&t, r->tier);
+    t_key(&t, "t_s");
+    t_fix(&t, (double)r->t0_us * 1e-6, 3);
+    t_key(&t, "trigger_t_s");
+    t_fix(&t, (double)r->trigger_us * 1e-6, 3);
+    t_key(&t, "end_t_s");
+    t_fix(&t, (double)r->end_us * 1e-6, 3);
+    t_key(&t, "utc");
+    t_utc(&t, r);
+    t_key(&t, "nav_state");
+    t_str(&t, "\"");
+    t_str(&t, nav_state_str((nav_state_t)r->nav_state));
+    t_str(&t, "\"");
+    t_key(&t, "lat_deg");
+    t_fix(&t, pos ? r->lat_deg : (double)NAN, 9);
+    t_key(&t, "lon_deg");
+    t_fix(&t, pos ? r->lon_deg : (double)NAN, 9);
+    t_key(&t, "h_m");
+    t_fix(&t, pos ? (double)r->h_m : (double)NAN, 3);
+    t_key(&t, "sigma_h_m");
+    t_fix(&t, pos ? (double)r->sigma_h_m : (double)NAN, 3);
+    t_key(&t, "speed_kmh");
+    t_fix(&t, (double)r->speed_mps * 3.6, 2);
+    t_key(&t, "heading_deg");
+    t_fix(&t, (double)r->heading_deg, 2);
+    t_key(&t, "delta_v_kmh");
+    t_fix(&t, (double)r->max_dv_kmh, 2);
+    t_key(&t, "delta_v_lon_kmh");
+    t_fix(&t, (double)r->dv_lon_kmh, 2);
+    t_key(&t, "delta_v_lat_kmh");
+    t_fix(&t, (double)r->dv_lat_kmh, 2);
+    t_key(&t, "delta_v_vert_kmh");
+    t_fix(&t, (double)r->dv_vert_kmh, 2);
+    t_key(&t, "max_delta_v_ms");
+    t_fix(&t, (double)r->max_dv_ms, 1);
+    t_farr(&t, "pulse_lon_kmh", r->pulse_lon_kmh, RECORD_PULSE_N, 2);
+    t_farr(&t, "pulse_lat_kmh", r->pulse_lat_kmh, RECORD_PULSE_N, 2);
+    t_farr(&t, "pre_speed_mps", r->pre_speed_mps, r->pre_n, 2);
+    t_farr(&t, "pre_accel_mps2", r->pre_accel_mps2, r->pre_n, 2);
+    t_farr(&t, "pre_yaw_rate_dps", r->pre_yaw_rate_dps, r->pre_n, 2);
+    t_key(&t, "clipped_samples");
+    t_int(&t, r->clipped_samples);
+    t_key(&t, "since_prev_s");
+    t_fix(&t, r->since_prev_s < 0.0f ? (double)NAN : (double)r->since_prev_s, 3);
+    t_key(&t, "complete");
+    t_str(&t, (r->flags & RECORD_F_COMPLETE) ? "true" : "false");
+    t_key(&t, "locked");
+    t_str(&t, (r->flags & RECORD_F_LOCKED) ? "true" : "false");
+    t_key(&t, "raw_samples");
+    t_int(&t, r->raw_n);
+    t_key(&t, "raw_before_t0");
+    t_int(&t, r->raw_pre);
+    t_key(&t, "fw_version");
+    t_str(&t, "\"");
+    char fw[sizeof(r->fw_version) + 1u];
+    size_t k = 0;
+    for (size_t i = 0; i < sizeof(r->fw_version) && r->fw_version[i] != '\0'; i++) {
+        const char c = r->fw_version[i];
+        if (c >= 0x20 && c < 0x7f && c != '"' && c != '\\') {
+            fw[k++] = c;
+        }
+    }
+    fw[k] = '\0';
+    t_str(&t, fw);
+    t_str(&t, "\"");
+    t_key(&t, "cal_id");
+    t_int(&t, r->cal_id);
+    t_str(&t, "}");
+    if (t.over) {
+        return IBB_ENOSPC;
+    }
+    out[t.n] = '\0';
+    return (int)t.n;
+}
+
+int record_summary(const ibb_record_t *r, char *out, size_t cap)
+{
+    if (cap == 0u) {
+        return IBB_ENOSPC;
+    }
+    tbuf_t t = {out, 0, cap, false};
+    t_str(&t, "#");
+    t_int(&t, r->seq);
+    t_str(&t, " event ");
+    t_int(&t, r->event_no);
+    t_str(&t, " crash ");
+    t_int(&t, r->crash_no);
+    t_str(&t, " t0 ");
+    t_fix(&t, (double)r->t0_us * 1e-6, 3);
+    t_str(&t, " s dv ");
+    t_fix(&t, (double)r->max_dv_kmh, 1);
+    t_str(&t, " km/h ");
+    t_str(&t, mode_name(r->mode));
+    t_str(&t, " ");
+    t_str(&t, nav_state_str((nav_state_t)r->nav_state));
+    t_str(&t, " ");
+    t_fix(&t, r->lat_deg, 6);
+    t_str(&t, " ");
+    t_fix(&t, r->lon_deg, 6);
+    t_str(&t, (r->flags & RECORD_F_COMPLETE) ? " complete" : " partial");
+    if (t.over) {
+        return IBB_ENOSPC;
+    }
+    out[t.n] = '\0';
+    return (int)t.n;
+}
