@@ -486,7 +486,7 @@ def test_open_sky_error_statistics_match_the_documented_model():
 
 def test_canyon_multipath_jumps_are_flagged():
     doc = {"name": "c", "segments": [{"type": "stop", "duration_s": 5}, {"type": "env", "env": "canyon"},
-                                     {"type": "stop", "duration_s": 900}]}
+                                     {"type": "stop", "duration_s": 1500}]}
     res = run(scenario=doc, seed=4)
     jumps = [e for e in res.events if e.kind == "multipath_jump"]
     assert len(jumps) >= 5

@@ -159,6 +159,7 @@ def write_outputs(res: Result, out, truth_hz=200, progress=None):
     progress("quantize")
     rec, qstats = imu_model.quantize(res.reads, res.header)
     res.info["quantization"] = qstats
+    res.info["mount_c_vb"] = list(res.header.mount_c_vb)
     sensor_json = res.sensors.to_json()
     note1 = (f"{VERSION} scenario={res.info['scenario']} seed={res.info['seed']} "
              f"minutes={res.info['minutes']} perfect_sensors={res.info['perfect_sensors']} "

@@ -11,7 +11,8 @@ environments. Environments:
   open     sigma_h 1.6 m/axis, sigma_v 3 m, tau 120 s, white 0.35 m, 9-12 satellites
   viaduct  sigma_h 4 m, sigma_v 8 m, tau 15 s, white 1.2 m, 5-7 satellites (brief degradation)
   canyon   sigma_h 7 m, sigma_v 12 m, tau 25 s, white 2 m, 4-7 satellites, multipath jumps of
-           50-500 m lasting 2-8 s at about one per 45 s (events CSV kind multipath_jump)
+           50-500 m (log-uniform) lasting 2-8 s at about one per 120 s (events CSV kind
+           multipath_jump)
   tunnel   no fix; the receiver keeps talking (GGA quality 0, empty position, RMC status V);
            fix again 2 s after the exit (re-acquisition)
   indoor   no fix (and, if there never was one, no time either: empty time fields)
@@ -38,7 +39,7 @@ ENV = {
     "viaduct": dict(fix=True, sig_h=4.0, sig_v=8.0, tau=15.0, white=1.2, vel=0.25, nsat=(5, 7),
                     uere=3.0, jump_rate=0.0),
     "canyon": dict(fix=True, sig_h=7.0, sig_v=12.0, tau=25.0, white=2.0, vel=0.35, nsat=(4, 7),
-                   uere=4.0, jump_rate=1.0 / 45.0),
+                   uere=4.0, jump_rate=1.0 / 120.0),
     "tunnel": dict(fix=False, sig_h=7.0, sig_v=12.0, tau=25.0, white=2.0, vel=0.3, nsat=(0, 0),
                    uere=4.0, jump_rate=0.0),
     "indoor": dict(fix=False, sig_h=7.0, sig_v=12.0, tau=25.0, white=2.0, vel=0.3, nsat=(0, 0),
@@ -231,7 +232,7 @@ def simulate(truth, rng, rate_hz=1.0, utc_start=DEFAULT_UTC_START, baud=None, tt
         if jump is not None and t >= jump[0]:
             jump = None
         if valid and jump is None and e["jump_rate"] > 0 and rng.random() < e["jump_rate"] * dtf:
-            mag = float(rng.uniform(50.0, 500.0))
+            mag = float(np.exp(rng.uniform(math.log(50.0), math.log(500.0))))  # log-uniform
             brg = float(rng.uniform(0.0, 2 * math.pi))
             dur = float(rng.uniform(2.0, 8.0))
             jump = (t + dur, mag * math.cos(brg), mag * math.sin(brg))
