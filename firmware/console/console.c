@@ -412,9 +412,15 @@ void console_poll(console_t *c, uint64_t now_us)
         run_line(c);
     }
 
+    if (c->more == NULL && !c->line_ready && c->prompt_due && !c->streaming && con_free(c) >= 8u) {
+        c->prompt_due = false;
+        (void)con_push_bytes(c, (const uint8_t *)CONSOLE_PROMPT, sizeof(CONSOLE_PROMPT) - 1u);
+    }
+
     /* Input, a byte at a time so that reading stops at the end of a line: the next line stays in
-     * the UART's buffer until this one has run (one command line per poll). */
-    for (unsigned i = 0; i < CONSOLE_RX_PER_POLL && !c->line_ready; i++) {
+     * the UART's buffer until this one has run and its answer is complete (one command line per
+     * poll, and no echo inside an answer). */
+    for (unsigned i = 0; i < CONSOLE_RX_PER_POLL && !c->line_ready && c->more == NULL; i++) {
         uint8_t b;
         const int n = u->read(u->ctx, &b, 1);
         if (n < 0) {
@@ -425,10 +431,6 @@ void console_poll(console_t *c, uint64_t now_us)
             break;
         }
         feed(c, b);
-    }
-    if (c->more == NULL && !c->line_ready && c->prompt_due && !c->streaming && con_free(c) >= 8u) {
-        c->prompt_due = false;
-        (void)con_push_bytes(c, (const uint8_t *)CONSOLE_PROMPT, sizeof(CONSOLE_PROMPT) - 1u);
     }
     drain(c, &budget);
     const size_t sent = CONSOLE_TX_PER_POLL - budget;
