@@ -14,5 +14,6 @@ typedef struct sim_command {
 } sim_command_t;
 
 int cmd_replay(int argc, char **argv);
+int cmd_console(int argc, char **argv);
 
 #endif

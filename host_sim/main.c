@@ -8,6 +8,9 @@ static const sim_command_t k_commands[] = {
     {"replay", "replay LOG --out DIR [--track-hz HZ] [--strict] [--quiet] [--progress|--no-progress]",
      "run the firmware against a native log; writes track.csv, events.json, track.geojson, summary.json",
      cmd_replay},
+    {"console", "console [--pty] [--log LOG] [--speed X] [--key-file FILE] [--lockout-ms MS]",
+     "the serial console (docs/console.md) with the epoch loop running, on stdin/stdout or a pseudo-terminal",
+     cmd_console},
 };
 
 static void usage(FILE *f)
