@@ -23,6 +23,10 @@ int cmd_replay(int argc, char **argv)
                 fprintf(stderr, "ibb-sim: --track-hz: expected a rate in (0, 200], got '%s'\n", argv[i]);
                 return 2;
             }
+        } else if (strcmp(a, "--fault") == 0 && i + 1 < argc) {
+            if (faults_parse(&o.faults, argv[++i]) != 0) {
+                return 2;
+            }
         } else if (strcmp(a, "--strict") == 0) {
             o.strict = true;
         } else if (strcmp(a, "--quiet") == 0) {

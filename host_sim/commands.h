@@ -15,5 +15,6 @@ typedef struct sim_command {
 
 int cmd_replay(int argc, char **argv);
 int cmd_console(int argc, char **argv);
+int cmd_nmea(int argc, char **argv);
 
 #endif

@@ -5,12 +5,19 @@
 #include "commands.h"
 
 static const sim_command_t k_commands[] = {
-    {"replay", "replay LOG --out DIR [--track-hz HZ] [--strict] [--quiet] [--progress|--no-progress]",
-     "run the firmware against a native log; writes track.csv, events.json, track.geojson, summary.json",
+    {"replay", "replay LOG --out DIR [--track-hz HZ] [--fault SPEC]... [--strict] [--quiet] [--progress|--no-progress]",
+     "run the firmware against a native log; writes track.csv, events.json, track.geojson, summary.json.\n"
+     "      --fault NAME[=VALUE][@T0[:T1]] injects a fault on the host board (times in log seconds): i2c-nack,\n"
+     "      i2c-stuck, spi-garbage, accel-id=0xNN, mag-id=0xNN, gyro-id=0xNN, accel-frozen, mag-frozen,\n"
+     "      gyro-frozen, uart-silent, uart-noise=PPM, uart-loss=PPM, drop-epochs=PERMILLE, late-epochs=US,\n"
+     "      clock-jump=US (host_sim/faults.h)",
      cmd_replay},
     {"console", "console [--pty] [--log LOG] [--speed X] [--key-file FILE] [--lockout-ms MS]",
      "the serial console (docs/console.md) with the epoch loop running, on stdin/stdout or a pseudo-terminal",
      cmd_console},
+    {"nmea", "nmea FILE",
+     "parse a raw receiver capture (NMEA + UBX; '#' lines are comments): one JSON object per sentence or frame",
+     cmd_nmea},
 };
 
 static void usage(FILE *f)

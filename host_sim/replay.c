@@ -25,6 +25,7 @@ typedef struct track_pt { double lat, lon; float h; } track_pt_t;
 
 typedef struct sim {
     const replay_options_t *opt;
+    sim_faults_t faults;
     host_board_t *hb;
     ibb_app_t *app;
     replay_feed_t feed;  /* header, clock, models and record counters (replay_feed.c) */
@@ -206,6 +207,16 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
             (unsigned)a->clipped_accel_samples, (unsigned)s->n_events, (unsigned)s->dropped_events);
     fprintf(f, "  \"nav_state_epochs\": {\"NONE\": %.1f, \"GNSS\": %.1f, \"DR\": %.1f, \"DEGRADED\": %.1f},\n",
             s->state_s[0], s->state_s[1], s->state_s[2], s->state_s[3]);
+    fputs("  \"faults\": [", f);
+    for (unsigned i = 0; i < s->faults.n; i++) {
+        const sim_fault_t *ft = &s->faults.f[i];
+        fprintf(f, "%s{\"name\": \"%s\", \"value\": %u, \"t0_s\": %.3f, \"t1_s\": ", i ? ", " : "",
+                faults_name(ft->kind), (unsigned)ft->value, ft->t0_s);
+        json_num(f, ft->t1_s, 3);
+        fputs("}", f);
+    }
+    fprintf(f, "],\n  \"dropped_epochs\": %u,\n  \"late_epochs\": %u,\n", (unsigned)s->faults.dropped,
+            (unsigned)s->faults.late);
     fprintf(f, "  \"wall_s\": %.3f,\n  \"realtime_factor\": ", wall_s);
     json_num(f, wall_s > 0 ? dur / wall_s : NAN, 1);
     fputs("\n}\n", f);
@@ -292,10 +303,14 @@ int replay_run(const replay_options_t *opt)
         return 2;
     }
     s->opt = opt;
+    s->faults = opt->faults;
     s->hb = &hb;
     s->app = &app;
     const ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = s};
     replay_feed_init(&s->feed, &hb, &app, &sinks, opt->track_hz);
+    s->feed.on_boot = faults_hook_boot;
+    s->feed.on_epoch = faults_hook_epoch;
+    s->feed.hook_ctx = &s->faults;
     s->file_size = size;
     s->events = calloc(MAX_EVENTS, sizeof(*s->events));
     s->events_nav = calloc(MAX_EVENTS, sizeof(*s->events_nav));

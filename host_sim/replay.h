@@ -5,6 +5,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "faults.h"
+
 typedef struct replay_options {
     const char *log_path;
     const char *out_dir;
@@ -12,6 +14,7 @@ typedef struct replay_options {
     bool strict;          /* exit 1 when any record was bad */
     bool quiet;           /* no human summary */
     bool progress;        /* progress on stderr (default: when stderr is a terminal) */
+    sim_faults_t faults;  /* --fault SPEC (host_sim/faults.h) */
 } replay_options_t;
 
 /* Returns the process exit status (0, 1 or 2); errors are printed as one line on stderr. */

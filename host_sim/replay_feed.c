@@ -35,7 +35,11 @@ static int handle_header(replay_feed_t *f, const uint8_t *p, size_t len, const c
     lsm303dlhc_mag_ut_per_count(f->cfg.mag_gain, f->mag_scale);
     f->cfg.nav_output_decim = (uint16_t)fmax(1.0, floor((double)f->cfg.epoch_hz / f->track_hz + 0.5));
     f->out_period_s = (double)f->cfg.nav_output_decim / (double)f->cfg.epoch_hz;
+    f->cfg.gnss_configure = false; /* a replayed receiver cannot acknowledge UBX configuration */
     host_board_init(f->hb);
+    if (f->on_boot != NULL) {
+        f->on_boot(f->hook_ctx, f->hb);
+    }
     f->init_rc = ibb_app_init(f->app, &f->hb->hal, &f->cfg, &f->sinks);
     f->have_header = true;
     return REPLAY_FEED_HEADER;
@@ -58,7 +62,12 @@ static int handle_imu(replay_feed_t *f, const uint8_t *p, size_t len, const char
     }
     f->cur_us = r.t_us;
     f->last_t_us = r.t_us;
-    host_clock_set_us(f->hb, r.t_us);
+    uint64_t clock_us = r.t_us;
+    bool run = true;
+    if (f->on_epoch != NULL) {
+        run = f->on_epoch(f->hook_ctx, f->hb, r.t_us, &clock_us);
+    }
+    host_clock_set_us(f->hb, clock_us);
     const uint16_t any_new = IBB_IMU_ACCEL_NEW | IBB_IMU_GYRO_NEW | IBB_IMU_MAG_NEW;
     if (r.flags & any_new) {
         f->flags_new_seen++;
@@ -83,7 +92,7 @@ static int handle_imu(replay_feed_t *f, const uint8_t *p, size_t len, const char
     if (r.flags & IBB_IMU_TEMP_VALID) {
         host_lsm303_set_temp(f->hb, (float)r.temp / 8.0f);
     }
-    return REPLAY_FEED_EPOCH;
+    return run ? REPLAY_FEED_EPOCH : REPLAY_FEED_NONE;
 }
 
 int replay_feed_record(replay_feed_t *f, uint8_t type, const uint8_t *p, size_t len, const char **msg)

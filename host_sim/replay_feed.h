@@ -31,6 +31,13 @@ typedef struct replay_feed {
     bool have_time;
     uint32_t rec_imu, rec_uart, rec_note, rec_header, time_reversals;
     uint32_t flags_new_seen;
+    /* Optional hooks (ibb-sim's fault injection, host_sim/faults.h); NULL in the QEMU image.
+     * on_boot runs after the board reset, before the firmware probes the chips; on_epoch runs before
+     * each IMU record is applied, may move the device clock (*clock_us) and returns false to drop
+     * the epoch (the firmware then sees a missed epoch). */
+    void (*on_boot)(void *ctx, host_board_t *hb);
+    bool (*on_epoch)(void *ctx, host_board_t *hb, uint64_t t_us, uint64_t *clock_us);
+    void *hook_ctx;
 } replay_feed_t;
 
 enum {
