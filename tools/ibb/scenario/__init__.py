@@ -241,8 +241,13 @@ def main(argv=None):
         except ValueError as e:
             ap.error(str(e))
     d = os.path.dirname(os.path.abspath(a.out))
-    if not os.path.isdir(d):
-        sys.stderr.write(f"ibb-scenario: {a.out}: directory {d} does not exist\n")
+    try:
+        os.makedirs(d, exist_ok=True)     # like `mkdir -p`: README examples write into out/
+    except OSError as e:
+        sys.stderr.write(f"ibb-scenario: {a.out}: cannot create directory {d}: {e.strerror}\n")
+        return 2
+    if os.path.isdir(a.out):
+        sys.stderr.write(f"ibb-scenario: {a.out}: is a directory (give a log file path)\n")
         return 2
     prog = _Progress(sys.stderr.isatty())
     try:
@@ -266,4 +271,8 @@ def main(argv=None):
         prog.done()
         sys.stderr.write(f"ibb-scenario: {e}\n")
         return 2
+    except KeyboardInterrupt:
+        prog.done()
+        sys.stderr.write("ibb-scenario: interrupted (no complete output written)\n")
+        return 130
     return 0
