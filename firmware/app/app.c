@@ -43,7 +43,10 @@ void ibb_app_config_default(ibb_app_config_t *cfg)
     calib_identity(&cfg->cal_mag);
     cfg->stream_raw_log = false;
     cfg->nav_output_decim = 20;
-    deltav_config_default(&cfg->deltav, 200.0f);
+    detector_config_default(&cfg->detector, 200.0f);
+    cfg->deltav = cfg->detector.deltav;
+    recorder_config_default(&cfg->recorder);
+    cfg->store_records = true;
     cfg->gnss_configure = true;
     ublox_config_default(&cfg->gnss_cfg);
 }
@@ -120,6 +123,9 @@ int ibb_app_config_from_header(ibb_app_config_t *cfg, const ibb_log_header_t *h)
     cfg->cal_mag = h->cal_mag;
     memcpy(cfg->device_id, h->device_id, sizeof(cfg->device_id));
     cfg->deltav.epoch_hz = (float)h->epoch_hz;
+    cfg->detector.deltav.epoch_hz = (float)h->epoch_hz;
+    cfg->detector.paper.epoch_hz = (float)h->epoch_hz;
+    cfg->recorder.epoch_hz = h->epoch_hz;
     return IBB_OK;
 }
 
@@ -137,6 +143,90 @@ static void emit_frame(ibb_app_t *app, const uint8_t *frame, int len)
     }
     if (len > 0) {
         console_raw_frame(&app->console, frame, (size_t)len); /* only while `stream raw` is on */
+    }
+}
+
+/* Event records go to the flash region's start; the last two pages stay for calibration (the
+ * STM32 layout: 28 KB events + 4 KB calibration, docs/flashing.md). Mounting only reads. */
+static void mount_store(ibb_app_t *app)
+{
+    const hal_flash_t *f = &app->board->flash;
+    if (f->read == NULL || f->program == NULL || f->erase_page == NULL || f->page_size == 0u ||
+        f->size < 4u * f->page_size) {
+        return;
+    }
+    store_config_t sc;
+    sc.flash = f;
+    sc.offset = 0;
+    sc.size = (f->size / f->page_size - 2u) * f->page_size;
+    sc.chunk_bytes = 32;
+    sc.reserve_bytes = RECORD_MAX_BYTES + STORE_HDR + STORE_TRL;
+    const int rc = store_mount(&app->store, &sc);
+    if (rc != IBB_OK) {
+        diag(app, rc, "record: flash store mount failed; records are not kept");
+        return;
+    }
+    app->store_ok = true;
+}
+
+/* Collision detection, event capture and the record store, once per epoch (after nav_predict). */
+static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t now_us, const float lin[3],
+                            const float a_v[3], const float w_v[3])
+{
+    recorder_epoch(&app->recorder, rec, lin[0], w_v[2], &app->last_nav);
+    detector_input_t in;
+    memcpy(in.lin_acc_mps2, lin, sizeof(in.lin_acc_mps2));
+    in.t_us = now_us;
+    in.specific_force_mps2 = sqrtf(a_v[0] * a_v[0] + a_v[1] * a_v[1] + a_v[2] * a_v[2]);
+    in.yaw_rate_rads = w_v[2];
+    in.speed_mps = app->last_nav.speed_mps;
+    in.clipped = (rec->flags & IBB_IMU_ACCEL_CLIP) != 0;
+    detector_status_t st;
+    deltav_event_t ev;
+    const int done = detector_update(&app->detector, &in, &st, &ev);
+    if (st.t0_now) {
+        nav_get_output(&app->nav, now_us, &app->nav_at_t0); /* position at time zero */
+        recorder_t0(&app->recorder, &app->nav_at_t0);
+    }
+    nav_hold_gravity(&app->nav, st.measuring);
+    if (st.triggered_now) {
+        const hal_gpio_t *g = &app->board->gpio;
+        if (g->write != NULL) {
+            (void)g->write(g->ctx, HAL_LINE_LED_EVENT, 1);
+        }
+    }
+    if (done == 1) {
+        app->stats.events++;
+        if (app->sinks.event != NULL) {
+            app->sinks.event(app->sinks.ctx, &ev, &app->nav_at_t0);
+        }
+        recorder_event(&app->recorder, &ev, &app->nav_at_t0);
+    }
+    ibb_record_t *r = recorder_take(&app->recorder);
+    if (r != NULL && app->store_ok) {
+        const int rc = store_append(&app->store, r);
+        if (rc == IBB_OK) {
+            app->stats.records_stored++;
+        } else {
+            app->stats.records_dropped++;
+            diag(app, rc, "record: store queue full, record dropped");
+        }
+    }
+    if (r != NULL && app->sinks.record != NULL) {
+        app->sinks.record(app->sinks.ctx, r);
+    }
+    if (!app->store_ok) {
+        return;
+    }
+    app->quiet_epochs = (st.measuring || done == 1) ? 0u : app->quiet_epochs + 1u;
+    /* One flash operation at most; erases only after 5 s without collision activity. */
+    const int rc = store_step(&app->store, app->quiet_epochs >= 5u * app->cfg.epoch_hz);
+    if (rc < 0 && rc != app->store_last_err) {
+        diag(app, rc, rc == IBB_ENOSPC ? "record: event store full, record not kept (earlier records are locked)"
+                                       : "record: flash operation failed");
+    }
+    if (rc < 0) {
+        app->store_last_err = rc;
     }
 }
 
@@ -190,10 +280,30 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         }
     }
     nav_init(&app->nav);
-    rc = deltav_init(&app->deltav, &cfg->deltav);
+    detector_config_t dcfg = cfg->detector;
+    dcfg.deltav = cfg->deltav;
+    rc = detector_init_with(&app->detector, &dcfg, &app->deltav);
     if (rc != IBB_OK) {
-        diag(app, rc, "deltav: bad configuration");
+        diag(app, rc, "collision: bad detector configuration");
         return rc;
+    }
+    recorder_config_t rcfg = cfg->recorder;
+    rcfg.epoch_hz = cfg->epoch_hz;
+    rcfg.accel_mps2_per_count = app->lsm.accel_mps2_per_count;
+    rcfg.gyro_rads_per_count = app->gyro.rads_per_count;
+    const char *fw = "ibb " IBB_FW_VERSION;
+    memset(rcfg.fw_version, 0, sizeof(rcfg.fw_version));
+    for (size_t i = 0; fw[i] != '\0' && i < sizeof(rcfg.fw_version) - 1u; i++) {
+        rcfg.fw_version[i] = fw[i];
+    }
+    rcfg.cal_id = cfg->cal_id;
+    rc = recorder_init(&app->recorder, &rcfg);
+    if (rc != IBB_OK) {
+        diag(app, rc, "record: bad recorder configuration");
+        return rc;
+    }
+    if (cfg->store_records) {
+        mount_store(app);
     }
     return first_err;
 }
@@ -356,30 +466,7 @@ int ibb_app_epoch(ibb_app_t *app)
 
     float lin[3];
     nav_linear_accel(&app->nav, lin);
-    bool trig = false;
-    deltav_event_t ev;
-    const deltav_phase_t before = app->deltav.phase;
-    const bool clipped = (rec.flags & IBB_IMU_ACCEL_CLIP) != 0;
-    const int done = deltav_update(&app->deltav, now_us, lin[0], lin[1], clipped, &trig, &ev);
-    if (before == DELTAV_IDLE && app->deltav.phase != DELTAV_IDLE) {
-        nav_get_output(&app->nav, now_us, &app->nav_at_t0); /* position at time zero */
-        nav_hold_gravity(&app->nav, true);
-    }
-    if (app->deltav.phase == DELTAV_IDLE) {
-        nav_hold_gravity(&app->nav, false);
-    }
-    if (trig) {
-        const hal_gpio_t *g = &app->board->gpio;
-        if (g->write != NULL) {
-            (void)g->write(g->ctx, HAL_LINE_LED_EVENT, 1);
-        }
-    }
-    if (done == 1) {
-        app->stats.events++;
-        if (app->sinks.event != NULL) {
-            app->sinks.event(app->sinks.ctx, &ev, &app->nav_at_t0);
-        }
-    }
+    collision_epoch(app, &rec, now_us, lin, a_v, w_v);
 
     if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
         nav_get_output(&app->nav, now_us, &app->last_nav);

@@ -23,7 +23,10 @@
 #include "log/ibb_log.h"
 #include "nav/nav.h"
 #include "collision/deltav.h"
+#include "collision/detector.h"
 #include "console/console.h"
+#include "record/recorder.h"
+#include "record/store.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -43,7 +46,11 @@ typedef struct ibb_app_config {
     ibb_triad_cal_t cal_accel, cal_gyro, cal_mag;
     bool stream_raw_log;               /* emit native-log frames through sinks.raw_log */
     uint16_t nav_output_decim;         /* nav output every N epochs (20 -> 10 Hz at 200 Hz) */
-    deltav_config_t deltav;
+    deltav_config_t deltav;            /* the delta-V engine (trigger_kmh 4.5: the low-speed setting) */
+    detector_config_t detector;        /* collision rule: mode, tier, paper thresholds, free-fall veto
+                                          (its .deltav is not used: the field above is the engine's) */
+    recorder_config_t recorder;        /* raw window span (epoch rate, scales, version, cal id set at init) */
+    bool store_records;                /* keep event records in board->flash (store.h) */
     char device_id[16];
     bool gnss_configure;               /* run the UBX start-up sequence at init (off in replay: a
                                           replayed receiver cannot acknowledge) */
@@ -57,6 +64,7 @@ typedef struct ibb_app_sinks {
     void (*event)(void *ctx, const deltav_event_t *ev, const nav_output_t *nav_at_t0);
     void (*diag)(void *ctx, int err, const char *what); /* driver / pipeline errors, one line */
     void *ctx;
+    void (*record)(void *ctx, const ibb_record_t *rec); /* a finished event record (before storing) */
 } ibb_app_sinks_t;
 
 typedef struct ibb_app_stats {
@@ -67,6 +75,7 @@ typedef struct ibb_app_stats {
     uint32_t gnss_fixes;
     uint32_t events;
     uint32_t clipped_accel_samples;
+    uint32_t records_stored, records_dropped; /* event records queued to / refused by the store */
 } ibb_app_stats_t;
 
 typedef struct ibb_app {
@@ -79,9 +88,15 @@ typedef struct ibb_app {
     l3gd20_t gyro;
     ublox_t gnss;
     nav_t nav;
-    deltav_t deltav;
+    deltav_t deltav;           /* the delta-V engine, run by the detector (detector_init_with) */
+    detector_t detector;
+    recorder_t recorder;
+    store_t store;             /* event records in board->flash: events(), event N use store_read() */
+    bool store_ok;
+    uint32_t quiet_epochs;     /* epochs since the last collision activity (erases wait for 5 s) */
+    int store_last_err;
     nav_output_t last_nav;
-    nav_output_t nav_at_t0;    /* snapshot when the delta-V window armed */
+    nav_output_t nav_at_t0;    /* snapshot at the candidate's time zero */
     ibb_app_stats_t stats;
     uint64_t last_epoch_us;
     uint32_t seq;

@@ -31,7 +31,8 @@ void detector_config_default(detector_config_t *c, float epoch_hz)
     c->deltav.resultant = true;      /* an oblique 8 km/h impact is 5.7 km/h per axis */
     c->deltav.lookback_ms = 40.0f;   /* a low pulse arms late: count its rise */
     c->deltav.baseline_tau_s = 0.5f;
-    c->low_speed_kmh = 4.5f;         /* 5 km/h with a 10 % margin for scale-factor error */
+    c->deltav.trigger_kmh = 4.5f;    /* low-speed setting: 5 km/h less a 10 % scale-factor margin */
+    c->tier_kmh = 8.0f;              /* Part 563 */
     paper_config_default(&c->paper, epoch_hz);
     c->freefall_mps2 = 3.0f;
     c->freefall_ms = 60.0f;
@@ -40,17 +41,20 @@ void detector_config_default(detector_config_t *c, float epoch_hz)
 
 int detector_init(detector_t *d, const detector_config_t *c)
 {
-    if ((c->mode != DETECTOR_DELTA_V && c->mode != DETECTOR_PAPER) || !(c->low_speed_kmh >= 0.0f) ||
+    return detector_init_with(d, c, NULL);
+}
+
+int detector_init_with(detector_t *d, const detector_config_t *c, deltav_t *engine)
+{
+    if ((c->mode != DETECTOR_DELTA_V && c->mode != DETECTOR_PAPER) || !(c->tier_kmh >= 0.0f) ||
         !(c->freefall_ms >= 0.0f) || !(c->veto_s >= 0.0f) || !(c->freefall_mps2 >= 0.0f)) {
         return IBB_EINVAL;
     }
     memset(d, 0, sizeof(*d));
     d->cfg = *c;
-    deltav_config_t dc = c->deltav;
-    if (c->low_speed_kmh > 0.0f && c->low_speed_kmh < dc.trigger_kmh) {
-        dc.trigger_kmh = c->low_speed_kmh;
-    }
-    int rc = deltav_init(&d->dv, &dc);
+    const deltav_config_t dc = c->deltav;
+    d->dv = engine != NULL ? engine : &d->dv_own;
+    int rc = deltav_init(d->dv, &dc);
     if (rc != IBB_OK) {
         return rc;
     }
@@ -71,7 +75,7 @@ static void number_event(detector_t *d, deltav_event_t *ev)
     if (d->have_prev) {
         const float gap_s = (float)(ev->t0_us - d->last_t0_us) * 1e-6f;
         ev->since_prev_s = gap_s;
-        if (gap_s > d->dv.cfg.multi_event_s) {
+        if (gap_s > d->dv->cfg.multi_event_s) {
             d->crashes++;
         }
     } else {
@@ -106,18 +110,18 @@ int detector_update(detector_t *d, const detector_input_t *in, detector_status_t
     memset(st, 0, sizeof(*st));
     update_freefall(d, in->specific_force_mps2);
 
-    const deltav_phase_t before = d->dv.phase;
+    const deltav_phase_t before = d->dv->phase;
     bool trig = false;
     deltav_event_t ev;
-    const int done = deltav_update3(&d->dv, in->t_us, in->lin_acc_mps2, in->clipped, &trig, &ev);
-    st->measuring = d->dv.phase != DELTAV_IDLE;
+    const int done = deltav_update3(d->dv, in->t_us, in->lin_acc_mps2, in->clipped, &trig, &ev);
+    st->measuring = d->dv->phase != DELTAV_IDLE;
 
     uint64_t step1_us = 0;
     const int paper_hit = paper_update(&d->paper, in->t_us, in->lin_acc_mps2, in->yaw_rate_rads, in->speed_mps,
                                        &step1_us);
 
     if (d->cfg.mode == DETECTOR_PAPER) {
-        st->t0_now = d->paper.armed_left == d->paper.confirm_n && d->paper.step1_us == in->t_us;
+        st->t0_now = d->paper.step1_us == in->t_us; /* step1_us is set only when step 1 starts */
         if (paper_hit != 1) {
             return 0;
         }
@@ -127,15 +131,15 @@ int detector_update(detector_t *d, const detector_input_t *in, detector_status_t
         out->trigger_us = in->t_us;
         out->end_us = in->t_us;
         /* The delta-V engine's measurement when it is measuring this pulse, else 0. */
-        deltav_current(&d->dv, &out->dv_lon_kmh, &out->dv_lat_kmh);
+        deltav_current(d->dv, &out->dv_lon_kmh, &out->dv_lat_kmh);
         out->max_dv_kmh = sqrtf(out->dv_lon_kmh * out->dv_lon_kmh + out->dv_lat_kmh * out->dv_lat_kmh);
-        out->clipped_samples = d->dv.phase != DELTAV_IDLE ? d->dv.cur.clipped_samples : 0u;
+        out->clipped_samples = d->dv->phase != DELTAV_IDLE ? d->dv->cur.clipped_samples : 0u;
         number_event(d, out);
         st->triggered_now = true;
         return 1;
     }
 
-    st->t0_now = before == DELTAV_IDLE && d->dv.phase != DELTAV_IDLE;
+    st->t0_now = before == DELTAV_IDLE && d->dv->phase != DELTAV_IDLE;
     if (trig) {
         d->veto_cur = d->veto_left > 0u;
         if (d->veto_cur) {
@@ -153,7 +157,7 @@ int detector_update(detector_t *d, const detector_input_t *in, detector_status_t
     }
     *out = ev;
     out->mode = DETECTOR_DELTA_V;
-    out->tier = ev.max_dv_kmh >= d->cfg.deltav.trigger_kmh ? 0u : 1u;
+    out->tier = ev.max_dv_kmh >= d->cfg.tier_kmh ? 0u : 1u;
     number_event(d, out);
     return 1;
 }

@@ -3,8 +3,9 @@
  *
  *   DETECTOR_DELTA_V (default): the Part 563 style delta-V trigger (deltav.h) on the horizontal
  *     resultant of the gravity-compensated acceleration, with
- *       - a low-speed setting (low_speed_kmh, default on at 4.5 km/h within 150 ms) for the paper's
- *         3.5 m/s collisions; events below deltav.trigger_kmh (8) are marked tier 1;
+ *       - a low-speed setting: deltav.trigger_kmh defaults to 4.5 km/h within 150 ms (5 km/h less a
+ *         10 % scale-factor margin) for the paper's 3.5 m/s collisions; set it to 8 for the plain
+ *         Part 563 trigger. Events below tier_kmh (8) are marked tier 1 (low-speed);
  *       - nuisance rejection: time zero needs 0.8 km/h in 20 ms (11 m/s^2 sustained: harsh braking,
  *         cornering and lane changes never arm), the trigger needs a net velocity change (a pothole,
  *         a speed bump, a door slam or a knock is a symmetric ring whose window sum stays near 0),
@@ -39,9 +40,8 @@ int detector_mode_parse(const char *s, detector_mode_t *m);      /* 0 or IBB_EIN
 
 typedef struct detector_config {
     detector_mode_t mode;
-    deltav_config_t deltav;      /* trigger_kmh is the Part 563 tier (8 km/h) */
-    float low_speed_kmh;         /* > 0: low-speed setting, trigger at this delta-V (tier 1 below
-                                  * deltav.trigger_kmh); 0: off */
+    deltav_config_t deltav;      /* the delta-V engine; trigger_kmh 4.5 = the low-speed setting */
+    float tier_kmh;              /* 8: events with a smaller maximum delta-V are tier 1 */
     paper_config_t paper;
     float freefall_mps2;         /* 3.0 */
     float freefall_ms;           /* 60 */
@@ -65,7 +65,8 @@ typedef struct detector_status {
 
 typedef struct detector {
     detector_config_t cfg;
-    deltav_t dv;
+    deltav_t dv_own;
+    deltav_t *dv;                /* the engine: dv_own, or the caller's (detector_init_with) */
     paper_t paper;
     uint32_t ff_n, ff_count, veto_n, veto_left;
     uint32_t vetoed;             /* triggers suppressed by the free-fall veto */
@@ -77,6 +78,9 @@ typedef struct detector {
 
 void detector_config_default(detector_config_t *c, float epoch_hz);
 int detector_init(detector_t *d, const detector_config_t *c);
+/* The same with the delta-V engine kept by the caller (the app keeps it as app->deltav so the
+ * console can re-configure it); it is initialised here from c->deltav. */
+int detector_init_with(detector_t *d, const detector_config_t *c, deltav_t *engine);
 /* One epoch. Returns 1 when an event is complete (*out filled, out->mode set), 0 otherwise. */
 int detector_update(detector_t *d, const detector_input_t *in, detector_status_t *st, deltav_event_t *out);
 
