@@ -1,14 +1,26 @@
 /*
- * Foundation navigator (PARTIAL, see nav.h): GNSS fixes plus 2-D dead reckoning.
+ * Navigation facade (see nav.h): alignment, the INS/EKF epoch, GNSS fusion, vehicle constraints,
+ * output. The equations are in ins.h (mechanization) and ekf.h (error model, updates).
  *
- * Position is kept as float32 NED offsets from a double-precision origin (float32 latitude has
- * ~1 m steps); the origin is re-based when the offset exceeds NAV_REBASE_M. The geodetic conversions
- * use double: they run once per GNSS fix and once per output row, not per 200 Hz epoch.
+ * Epoch (nav_predict, 200 Hz):
+ *   standstill detector -> before alignment: tilt from the averaged static specific force and the
+ *   gyro bias from the averaged static rate; attitude carried on the gyro until the heading is known
+ *   -> after alignment: mechanization every epoch, covariance propagation every cov_decim epochs
+ *   (with the mean specific force of the interval), and every aid_decim epochs either ZUPT + ZARU
+ *   (standstill) or the non-holonomic constraint (moving), then the health check.
+ * GNSS (nav_gnss_update, 1-10 Hz): the first fix sets the origin; the heading comes from the course
+ *   over ground once the speed exceeds align_speed_mps with a small yaw rate; then position (GST
+ *   sigmas, else HDOP x UERE) and horizontal velocity are fused, each chi-square gated.
  *
- * Dead-reckoning error model (1 sigma, horizontal), from the time t since the last fix:
- *   sigma_h(t)^2 = sigma_fix^2 + (sigma_v t)^2 + (0.5 sigma_a t^2)^2 + (v t sigma_yaw(t))^2
- * with sigma_v = 0.3 m/s, sigma_a = 0.1 m/s^2 (uncompensated accelerometer bias / tilt),
- * sigma_yaw(t) = 0.5 deg/s * t (uncompensated gyro bias of a consumer MEMS gyro).
+ * Receiver latency: gnss_fix_t.t_us is when the epoch's last sentence arrived, i.e. the fix epoch
+ * plus the output delay plus the transmission of every sentence (0.2-0.4 s at 9600 baud). The
+ * measurement is compared with the INS extrapolated back by the latency (p - v tau, v - a tau).
+ * The per-fix part of the latency comes from the UTC time of the fix: (arrival - UTC time of day)
+ * is the clock offset plus the latency, so its deviation from its slow average is the latency's
+ * deviation from its mean; the mean itself (gnss_latency_s) is refined from the along-track
+ * innovation while driving (adapt_latency).
+ *
+ * Geodetic conversions run in double once per fix, per output row and per re-base, never per epoch.
  */
 #include "nav/nav.h"
 
@@ -20,15 +32,17 @@
 #define NAV_PI 3.14159265358979323846
 #define WGS84_A 6378137.0
 #define WGS84_E2 6.69437999014e-3
-#define NAV_REBASE_M 20000.0f
 #define NAV_FIX_FRESH_US 1500000u
 #define NAV_DEGRADED_SIGMA_M 150.0f
 #define NAV_GRAVITY_TAU_S 2.0f
-
-#define DR_SIGMA_V_MPS 0.3f
-#define DR_SIGMA_A_MPS2 0.1f
-#define DR_SIGMA_YAWRATE_RADS (0.5f * 3.14159265f / 180.0f)
-#define UERE_M 2.5f /* HDOP to metres when the receiver gives no GST */
+#define NAV_UERE_M 2.5f         /* HDOP to metres when the receiver gives no GST */
+#define NAV_DEG (3.14159265f / 180.0f)
+#define NAV_G0 9.80665f
+#define NAV_STATIC_MIN_EPOCHS 100u /* 0.5 s of standstill before the tilt is taken */
+#define NAV_LATENCY_GAIN 0.05f
+#define NAV_STILL_GRAVITY_TOL 0.2f /* m/s^2 */
+#define NAV_ZUPT_CHI2 40.0f        /* a "standstill" whose velocity innovation is this large is motion */
+#define NAV_LATENCY_MAX_S 1.0f
 
 const char *nav_state_str(nav_state_t s)
 {
@@ -41,11 +55,64 @@ const char *nav_state_str(nav_state_t s)
     }
 }
 
-void nav_init(nav_t *n)
+void nav_config_default(nav_config_t *c)
+{
+    memset(c, 0, sizeof(*c));
+    c->gnss_latency_s = 0.30f;
+    c->adapt_latency = true;
+    /* Table 1 densities (accel 220 ug/sqrt(Hz), gyro 0.03 dps/sqrt(Hz)) inflated for quantization,
+     * sample-and-hold and the unmodelled scale factors; bias walks cover the temperature drift. */
+    c->noise.vrw = 0.005f;
+    c->noise.arw = 1.0e-3f;
+    c->noise.gyro_sf = 0.02f;
+    c->noise.bg_rw = 6.0e-5f;
+    c->noise.ba_rw = 1.0e-3f;
+    c->still.tau_s = 0.25f;
+    c->still.accel_std = 0.15f;
+    c->still.gyro_std = 0.03f;
+    c->still.min_still_s = 0.4f;
+    c->still.accel_drift = 0.08f;
+    c->still.gyro_drift = 0.01f;
+    c->zupt_sigma_mps = 0.02f;
+    c->zaru_sigma_rads = 0.003f;
+    c->nhc_sigma_lat_mps = 0.1f;
+    c->nhc_sigma_vert_mps = 0.1f;
+    c->chi2_pos = 16.27f; /* chi-square 3 dof, 0.999 */
+    c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
+    c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
+    c->pos_reject_reset = 10u;
+    c->align_speed_mps = 3.0f;
+    c->rebase_m = 1000.0f;
+    c->cov_decim = 2u;
+    c->aid_decim = 20u;
+}
+
+void nav_init_config(nav_t *n, const nav_config_t *cfg)
 {
     memset(n, 0, sizeof(*n));
+    n->cfg = *cfg;
+    if (n->cfg.cov_decim == 0u) {
+        n->cfg.cov_decim = 1u;
+    }
+    if (n->cfg.aid_decim == 0u) {
+        n->cfg.aid_decim = 1u;
+    }
     n->state = NAV_STATE_NONE;
+    n->latency_s = cfg->gnss_latency_s;
+    n->healthy = true;
+    n->tilt_q[0] = 1.0f;
+    n->ins.q[0] = 1.0f;
+    nav_still_init(&n->still);
 }
+
+void nav_init(nav_t *n)
+{
+    nav_config_t c;
+    nav_config_default(&c);
+    nav_init_config(n, &c);
+}
+
+/* ---- geodesy (double: once per fix / output / re-base) ---------------------------------------- */
 
 static void radii(double lat_rad, double *rm, double *rn)
 {
@@ -55,33 +122,64 @@ static void radii(double lat_rad, double *rm, double *rn)
     *rm = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
 }
 
-static void ned_to_geodetic(const nav_t *n, double *lat_rad, double *lon_rad, float *h_m)
+static void ned_to_geodetic(const nav_t *n, const float p[3], double *lat_rad, double *lon_rad, float *h_m)
 {
     double rm, rn;
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
-    *lat_rad = n->origin_lat_rad + (double)n->pos_ned_m[0] / (rm + h0);
-    *lon_rad = n->origin_lon_rad + (double)n->pos_ned_m[1] / ((rn + h0) * cos(n->origin_lat_rad));
-    *h_m = n->origin_h_m - n->pos_ned_m[2];
+    *lat_rad = n->origin_lat_rad + (double)p[0] / (rm + h0);
+    *lon_rad = n->origin_lon_rad + (double)p[1] / ((rn + h0) * cos(n->origin_lat_rad));
+    *h_m = n->origin_h_m - p[2];
 }
 
-static void rebase(nav_t *n)
+static void geodetic_to_ned(const nav_t *n, double lat, double lon, float h, float p[3])
+{
+    double rm, rn;
+    radii(n->origin_lat_rad, &rm, &rn);
+    double h0 = (double)n->origin_h_m;
+    p[0] = (float)((lat - n->origin_lat_rad) * (rm + h0));
+    p[1] = (float)((lon - n->origin_lon_rad) * (rn + h0) * cos(n->origin_lat_rad));
+    p[2] = n->origin_h_m - h;
+}
+
+/* Move the origin under the current position; the INS and the last fix are re-expressed. */
+static void rebase(nav_t *n, const float p[3])
 {
     double lat, lon;
     float h;
-    ned_to_geodetic(n, &lat, &lon, &h);
+    ned_to_geodetic(n, p, &lat, &lon, &h);
+    const float d[3] = {p[0], p[1], p[2]};
     n->origin_lat_rad = lat;
     n->origin_lon_rad = lon;
     n->origin_h_m = h;
-    n->pos_ned_m[0] = n->pos_ned_m[1] = n->pos_ned_m[2] = 0.0f;
+    for (int i = 0; i < 3; i++) {
+        n->ins.p[i] -= d[i];
+        n->fix_ned[i] -= d[i];
+    }
 }
 
-static float wrap_pi(float a)
+/* ---- helpers ---------------------------------------------------------------------------------- */
+
+static void dcm_t_vec(const float c[9], const float v[3], float o[3])
 {
-    while (a > 3.14159265f) {
+    for (int i = 0; i < 3; i++) {
+        o[i] = c[i] * v[0] + c[3 + i] * v[1] + c[6 + i] * v[2];
+    }
+}
+
+static void dcm_vec(const float c[9], const float v[3], float o[3])
+{
+    for (int i = 0; i < 3; i++) {
+        o[i] = c[3 * i] * v[0] + c[3 * i + 1] * v[1] + c[3 * i + 2] * v[2];
+    }
+}
+
+static float wrap_2pi(float a)
+{
+    while (a >= 6.2831853f) {
         a -= 6.2831853f;
     }
-    while (a < -3.14159265f) {
+    while (a < 0.0f) {
         a += 6.2831853f;
     }
     return a;
@@ -100,55 +198,362 @@ static void track_gravity(nav_t *n, float dt_s, const float f[3])
             n->g_lp[i] += k * (f[i] - n->g_lp[i]);
         }
     }
-    for (int i = 0; i < 3; i++) {
-        n->lin_acc[i] = f[i] - n->g_lp[i];
+}
+
+static float fix_age_s(const nav_t *n, uint64_t t_us)
+{
+    return t_us > n->last_fix_us ? (float)(t_us - n->last_fix_us) * 1e-6f : 0.0f;
+}
+
+static bool fix_fresh(const nav_t *n, uint64_t t_us)
+{
+    return n->have_fix && (t_us <= n->last_fix_us || t_us - n->last_fix_us <= NAV_FIX_FRESH_US);
+}
+
+static float speed_h(const float v[3])
+{
+    return sqrtf(v[0] * v[0] + v[1] * v[1]);
+}
+
+static void lose_alignment(nav_t *n)
+{
+    n->aligned = false;
+    n->tilt_ready = false;
+    n->tilt_static = false;
+    n->n_acc = 0;
+    n->tilt_q[0] = 1.0f;
+    n->tilt_q[1] = n->tilt_q[2] = n->tilt_q[3] = 0.0f;
+}
+
+/* ---- alignment -------------------------------------------------------------------------------- */
+
+static void align_epoch(nav_t *n, const float f[3], const float w[3], float dt, bool still)
+{
+    if (still && !n->hold_gravity) {
+        for (int i = 0; i < 3; i++) {
+            n->f_acc[i] += f[i];
+            n->w_acc[i] += w[i];
+        }
+        n->n_acc++;
+        if (n->n_acc >= NAV_STATIC_MIN_EPOCHS) {
+            float fm[3], roll, pitch;
+            for (int i = 0; i < 3; i++) {
+                fm[i] = n->f_acc[i] / (float)n->n_acc;
+            }
+            if (nav_align_tilt(fm, &roll, &pitch)) {
+                float r0, p0, yaw = 0.0f;
+                if (n->tilt_ready) {
+                    ins_quat_to_euler(n->tilt_q, &r0, &p0, &yaw);
+                }
+                ins_quat_from_euler(roll, pitch, yaw, n->tilt_q);
+                memcpy(n->tilt_q_static, n->tilt_q, sizeof(n->tilt_q));
+                /* bias = mean rate minus the Earth rate seen by the tilted, yaw-unknown body (its
+                 * vertical part; the horizontal part, < 0.005 deg/s, is left to the ZARU) */
+                float c[9], wie[3] = {0.0f, 0.0f, 0.0f}, wb[3];
+                if (n->have_origin) {
+                    wie[2] = -INS_OMEGA_IE * sinf((float)n->origin_lat_rad);
+                }
+                ins_quat_to_dcm(n->tilt_q, c);
+                dcm_t_vec(c, wie, wb);
+                for (int i = 0; i < 3; i++) {
+                    n->bg0[i] = n->w_acc[i] / (float)n->n_acc - wb[i];
+                }
+                n->tilt_ready = true;
+                n->tilt_static = true;
+            }
+        }
+    } else {
+        n->n_acc = 0;
+        for (int i = 0; i < 3; i++) {
+            n->f_acc[i] = n->w_acc[i] = 0.0f;
+        }
+        if (!n->tilt_ready && n->g_init && n->still.n * dt > 2.0f) {
+            /* re-alignment while driving: tilt from the low-passed specific force (coarse) */
+            float roll, pitch;
+            if (nav_align_tilt(n->g_lp, &roll, &pitch)) {
+                ins_quat_from_euler(roll, pitch, 0.0f, n->tilt_q);
+                memset(n->bg0, 0, sizeof(n->bg0));
+                n->tilt_ready = true;
+                n->tilt_static = false;
+            }
+        }
+    }
+    if (n->tilt_ready) { /* carry the attitude on the gyro until the heading is known */
+        float r[3], qb[4], tmp[4];
+        for (int i = 0; i < 3; i++) {
+            r[i] = (w[i] - n->bg0[i]) * dt;
+        }
+        ins_quat_from_rotvec(r, qb);
+        ins_quat_mul(n->tilt_q, qb, tmp);
+        memcpy(n->tilt_q, tmp, sizeof(tmp));
+        ins_quat_normalize(n->tilt_q);
     }
 }
 
-void nav_predict(nav_t *n, uint64_t t_us, const float accel_mps2[3], const float rate_rads[3])
+static void fix_sigmas(const gnss_fix_t *fix, float s[3])
 {
-    float dt_s = 0.0f;
+    if (fix->gst_valid && fix->sigma_lat_m > 0.0f && fix->sigma_lon_m > 0.0f) {
+        s[0] = fix->sigma_lat_m;
+        s[1] = fix->sigma_lon_m;
+        s[2] = fix->sigma_alt_m > 0.0f ? fix->sigma_alt_m : 2.0f * fix->sigma_lat_m;
+    } else {
+        const float hd = fix->hdop_valid && fix->hdop > 0.0f ? fix->hdop : 2.0f;
+        s[0] = s[1] = NAV_UERE_M * hd / 1.41421356f;
+        s[2] = 1.5f * NAV_UERE_M * hd;
+    }
+    for (int i = 0; i < 3; i++) {
+        if (s[i] < 0.3f) {
+            s[i] = 0.3f;
+        }
+    }
+}
+
+/* Heading from the course over ground: start the EKF. */
+static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], const float sig[3], float tau)
+{
+    float r0, p0, yaw_ins;
+    ins_quat_to_euler(n->tilt_q, &r0, &p0, &yaw_ins);
+    const float course = fix->course_deg * NAV_DEG;
+    const float dpsi = course - yaw_ins;
+    const float qz[4] = {cosf(0.5f * dpsi), 0.0f, 0.0f, sinf(0.5f * dpsi)};
+    ins_state_t *s = &n->ins;
+    memset(s, 0, sizeof(*s));
+    ins_quat_mul(qz, n->tilt_q, s->q);
+    ins_quat_normalize(s->q);
+    s->v[0] = fix->speed_mps * cosf(course);
+    s->v[1] = fix->speed_mps * sinf(course);
+    s->v[2] = 0.0f;
+    float c[9], l[3];
+    ins_quat_to_dcm(s->q, c);
+    dcm_vec(c, n->cfg.lever_b, l);
+    for (int i = 0; i < 3; i++) {
+        s->p[i] = z[i] + s->v[i] * tau - l[i];
+        s->bg[i] = n->bg0[i];
+    }
+    const float tilt_sig = (n->tilt_static ? 0.3f : 3.0f) * NAV_DEG;
+    const float bg_sig = (n->tilt_static ? 0.05f : 0.5f) * NAV_DEG;
+    const float sigma[EKF_N] = {sig[0], sig[1], sig[2], 0.3f, 0.3f, 0.3f, tilt_sig, tilt_sig, 5.0f * NAV_DEG,
+                                bg_sig, bg_sig, bg_sig, 0.15f, 0.15f, 0.25f};
+    ekf_init_diag(&n->ekf, sigma);
+    if (n->tilt_static) {
+        /* The static tilt absorbed the horizontal accelerometer bias: the tilt error and the bias are
+         * correlated so that [f^n x] phi = C dba at rest, i.e. phi_N = -(C dba)_E / g and
+         * phi_E = (C dba)_N / g with the attitude of the static interval. */
+        float qs[4], cs[9], a[2][3];
+        ins_quat_mul(qz, n->tilt_q_static, qs);
+        ins_quat_to_dcm(qs, cs);
+        for (int j = 0; j < 3; j++) {
+            a[0][j] = -cs[3 + j] / NAV_G0;
+            a[1][j] = cs[j] / NAV_G0;
+        }
+        float (*P)[EKF_N] = n->ekf.P;
+        for (int i = 0; i < 2; i++) {
+            for (int j = 0; j < 3; j++) {
+                const float v = a[i][j] * P[EKF_IBA + j][EKF_IBA + j];
+                P[EKF_IA + i][EKF_IBA + j] = v;
+                P[EKF_IBA + j][EKF_IA + i] = v;
+            }
+            for (int m = 0; m < 2; m++) {
+                float acc = 0.0f;
+                for (int j = 0; j < 3; j++) {
+                    acc += a[i][j] * a[m][j] * P[EKF_IBA + j][EKF_IBA + j];
+                }
+                P[EKF_IA + i][EKF_IA + m] += acc;
+            }
+        }
+    }
+    ins_earth_update(&n->earth, (float)n->origin_lat_rad, n->origin_h_m - s->p[2], s->v);
+    memset(n->fn_acc, 0, sizeof(n->fn_acc));
+    n->rate_acc = 0.0f;
+    n->dt_cov = 0.0f;
+    n->n_cov = 0;
+    n->n_aid = 0;
+    n->n_aid_still = 0;
+    memset(n->acc_n, 0, sizeof(n->acc_n));
+    n->aligned = true;
+    n->healthy = true;
+    n->pos_rejected_run = 0;
+    n->stats.alignments++;
+}
+
+/* ---- the epoch -------------------------------------------------------------------------------- */
+
+static void aid(nav_t *n, bool still)
+{
+    if (n->hold_gravity) {
+        return; /* a collision pulse: the car may slide, do not constrain it */
+    }
+    if (still && n->n_aid_still >= n->cfg.aid_decim) {
+        float wm[3], c[9], wb[3];
+        for (int i = 0; i < 3; i++) {
+            wm[i] = n->w_aid[i] / (float)n->n_aid_still;
+        }
+        ins_quat_to_dcm(n->ins.q, c);
+        dcm_t_vec(c, n->earth.w_ie, wb);
+        if (ekf_fuse_zupt(&n->ekf, &n->ins, n->cfg.zupt_sigma_mps, NAV_ZUPT_CHI2) == IBB_ERANGE) {
+            n->stats.zupt_gated++;
+            n->still.still_s = 0.0f; /* re-qualify the standstill */
+            return;
+        }
+        (void)ekf_fuse_zaru(&n->ekf, &n->ins, wm, wb, n->cfg.zaru_sigma_rads);
+        n->stats.zupts++;
+    } else if (!still) {
+        if (ekf_fuse_nhc(&n->ekf, &n->ins, n->cfg.nhc_sigma_lat_mps, n->cfg.nhc_sigma_vert_mps, n->cfg.chi2_nhc,
+                         NULL) == IBB_ERANGE) {
+            n->stats.nhc_gated++;
+        } else {
+            n->stats.nhcs++;
+        }
+    }
+}
+
+void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
+{
+    float dt = 0.0f;
     if (n->last_update_us != 0 && t_us > n->last_update_us) {
-        dt_s = (float)(t_us - n->last_update_us) * 1e-6f;
-        if (dt_s > 0.1f) {
-            dt_s = 0.1f; /* a clock jump must not throw the position away */
+        dt = (float)(t_us - n->last_update_us) * 1e-6f;
+        if (dt > 0.1f) {
+            dt = 0.1f; /* a clock jump must not throw the state away */
         }
     }
     n->last_update_us = t_us;
-    track_gravity(n, dt_s, accel_mps2);
-    n->yaw_rate_rads = rate_rads[2];
-    if (!n->have_fix) {
+    track_gravity(n, dt, f);
+    if (dt <= 0.0f) {
+        for (int i = 0; i < 3; i++) {
+            n->lin_acc[i] = f[i] - n->g_lp[i];
+        }
         return;
     }
-    /* 2-D dead reckoning in the horizontal plane (vehicle z is down: yaw rate about z). */
-    n->yaw_rad = wrap_pi(n->yaw_rad + rate_rads[2] * dt_s);
-    n->speed_mps += n->lin_acc[0] * dt_s;
-    if (n->speed_mps < 0.0f) {
-        n->speed_mps = 0.0f;
+    const bool imu_still = nav_still_update(&n->still, &n->cfg.still, f, w, dt);
+    bool still = imu_still;
+    if (fix_fresh(n, t_us) && n->last_fix.vel_valid && n->last_fix.speed_mps > 0.3f) {
+        still = false;
     }
-    n->vel_ned_mps[0] = n->speed_mps * cosf(n->yaw_rad);
-    n->vel_ned_mps[1] = n->speed_mps * sinf(n->yaw_rad);
-    n->vel_ned_mps[2] = 0.0f;
-    for (int i = 0; i < 3; i++) {
-        n->pos_ned_m[i] += n->vel_ned_mps[i] * dt_s;
-    }
-    if (fabsf(n->pos_ned_m[0]) > NAV_REBASE_M || fabsf(n->pos_ned_m[1]) > NAV_REBASE_M) {
-        rebase(n);
+    if (n->aligned && still) {
+        /* a steady acceleration has no variance either: the mean specific force must be gravity
+         * as the attitude predicts it (plus the bias estimate) */
+        float c[9], gb[3], e2 = 0.0f;
+        ins_quat_to_dcm(n->ins.q, c);
+        dcm_t_vec(c, n->earth.g, gb);
+        for (int i = 0; i < 3; i++) {
+            const float d = n->still.f_mean[i] - (n->ins.ba[i] - gb[i]);
+            e2 += d * d;
+        }
+        if (e2 > NAV_STILL_GRAVITY_TOL * NAV_STILL_GRAVITY_TOL || speed_h(n->ins.v) > 1.0f) {
+            still = false;
+        }
     }
 
-    uint64_t gap_us = t_us > n->last_fix_us ? t_us - n->last_fix_us : 0;
-    if (gap_us > NAV_FIX_FRESH_US) {
-        float t = (float)gap_us * 1e-6f;
-        float s0 = n->last_fix.gst_valid
-                       ? sqrtf(n->last_fix.sigma_lat_m * n->last_fix.sigma_lat_m +
-                               n->last_fix.sigma_lon_m * n->last_fix.sigma_lon_m)
-                       : UERE_M * (n->last_fix.hdop_valid ? n->last_fix.hdop : 2.0f);
-        float sv = DR_SIGMA_V_MPS * t;
-        float sa = 0.5f * DR_SIGMA_A_MPS2 * t * t;
-        float sy = n->speed_mps * t * (DR_SIGMA_YAWRATE_RADS * t);
-        n->sigma_h_m = sqrtf(s0 * s0 + sv * sv + sa * sa + sy * sy);
-        n->state = n->sigma_h_m > NAV_DEGRADED_SIGMA_M ? NAV_STATE_DEGRADED : NAV_STATE_DR;
+    if (!n->aligned) {
+        align_epoch(n, f, w, dt, still);
+        for (int i = 0; i < 3; i++) {
+            n->lin_acc[i] = f[i] - n->g_lp[i];
+            n->w_last[i] = w[i] - n->bg0[i];
+        }
+    } else {
+        const float lat = (float)n->origin_lat_rad + n->ins.p[0] / n->earth.rm_h;
+        const float h = n->origin_h_m - n->ins.p[2];
+        ins_earth_update(&n->earth, lat, h, n->ins.v);
+        float fn[3], wb[3];
+        ins_mechanize(&n->ins, &n->earth, f, w, dt, fn, wb);
+        float c[9], gb[3];
+        ins_quat_to_dcm(n->ins.q, c);
+        dcm_t_vec(c, n->earth.g, gb);
+        const float k = dt / (0.2f + dt);
+        for (int i = 0; i < 3; i++) {
+            n->lin_acc[i] = f[i] - n->ins.ba[i] + gb[i];
+            n->w_last[i] = wb[i];
+            n->fn_acc[i] += fn[i] * dt;
+            n->acc_n[i] += k * (fn[i] + n->earth.g[i] - n->acc_n[i]);
+        }
+        n->rate_acc += sqrtf(wb[0] * wb[0] + wb[1] * wb[1] + wb[2] * wb[2]) * dt;
+        n->dt_cov += dt;
+        if (++n->n_cov >= n->cfg.cov_decim) {
+            float fm[3];
+            for (int i = 0; i < 3; i++) {
+                fm[i] = n->fn_acc[i] / n->dt_cov;
+                n->fn_acc[i] = 0.0f;
+            }
+            ekf_propagate(&n->ekf, c, fm, n->rate_acc / n->dt_cov, n->dt_cov, &n->cfg.noise);
+            n->rate_acc = 0.0f;
+            n->dt_cov = 0.0f;
+            n->n_cov = 0;
+        }
+        if (still) {
+            for (int i = 0; i < 3; i++) {
+                n->w_aid[i] += w[i];
+            }
+            n->n_aid_still++;
+        } else {
+            n->n_aid_still = 0;
+            memset(n->w_aid, 0, sizeof(n->w_aid));
+        }
+        if (++n->n_aid >= n->cfg.aid_decim) {
+            n->n_aid = 0;
+            aid(n, still);
+            if (still) {
+                n->n_aid_still = 0;
+                memset(n->w_aid, 0, sizeof(n->w_aid));
+            }
+            if (!ekf_healthy(&n->ekf, &n->ins)) {
+                n->healthy = false;
+                n->stats.filter_resets++;
+                lose_alignment(n);
+            }
+        }
+        if (fabsf(n->ins.p[0]) > n->cfg.rebase_m || fabsf(n->ins.p[1]) > n->cfg.rebase_m) {
+            rebase(n, n->ins.p);
+        }
     }
+
+    if (!n->have_fix) {
+        n->state = NAV_STATE_NONE;
+    } else if (fix_fresh(n, t_us)) {
+        n->state = NAV_STATE_GNSS;
+    } else {
+        float sh;
+        if (n->aligned) {
+            sh = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
+        } else {
+            const float sp = n->last_fix.vel_valid ? n->last_fix.speed_mps : 0.0f;
+            sh = n->fix_sigma_h + (sp + 1.0f) * fix_age_s(n, t_us);
+        }
+        n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
+    }
+}
+
+/* Latency of this fix: mean latency plus the deviation of (arrival - UTC) from its slow average. */
+static float fix_latency(nav_t *n, const gnss_fix_t *fix)
+{
+    if (!fix->utc_time.valid) {
+        return n->latency_s;
+    }
+    const double tod = (double)fix->utc_time.hour * 3600.0 + (double)fix->utc_time.min * 60.0 +
+                       (double)fix->utc_time.sec + (double)fix->utc_time.ms * 1e-3;
+    double d = (double)fix->t_us * 1e-6 - tod;
+    if (!n->have_tod) {
+        n->tod_offset_s = d;
+        n->have_tod = true;
+        return n->latency_s;
+    }
+    /* unwrap midnight */
+    while (d - n->tod_offset_s > 43200.0) {
+        d -= 86400.0;
+    }
+    while (d - n->tod_offset_s < -43200.0) {
+        d += 86400.0;
+    }
+    double dev = d - n->tod_offset_s;
+    if (dev > 2.0 || dev < -2.0) { /* a clock step: start over */
+        n->tod_offset_s = d;
+        return n->latency_s;
+    }
+    n->tod_offset_s += 0.02 * dev;
+    float tau = n->latency_s + (float)dev;
+    if (tau < 0.0f) {
+        tau = 0.0f;
+    }
+    return tau;
 }
 
 int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
@@ -157,8 +562,10 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         return IBB_EAGAIN; /* receiver alive, no fix (tunnel): keep dead reckoning */
     }
     if (fix->lat_e7 > 900000000 || fix->lat_e7 < -900000000 || fix->lon_e7 > 1800000000 ||
-        fix->lon_e7 < -1800000000 || fix->alt_msl_mm > 20000000 || fix->alt_msl_mm < -1000000) {
-        n->fixes_rejected++;
+        fix->lon_e7 < -1800000000 || fix->alt_msl_mm > 20000000 || fix->alt_msl_mm < -1000000 ||
+        (fix->lat_e7 == 0 && fix->lon_e7 == 0)) {
+        n->stats.fixes_rejected++;
+        n->fixes_rejected = n->stats.fixes_rejected;
         return IBB_EINVAL;
     }
     const double lat = (double)fix->lat_e7 * 1e-7 * NAV_PI / 180.0;
@@ -170,40 +577,85 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         n->origin_h_m = h;
         n->have_origin = true;
     }
-    double rm, rn;
-    radii(n->origin_lat_rad, &rm, &rn);
-    double h0 = (double)n->origin_h_m;
-    n->pos_ned_m[0] = (float)((lat - n->origin_lat_rad) * (rm + h0));
-    n->pos_ned_m[1] = (float)((lon - n->origin_lon_rad) * (rn + h0) * cos(n->origin_lat_rad));
-    n->pos_ned_m[2] = n->origin_h_m - h;
-    if (fabsf(n->pos_ned_m[0]) > NAV_REBASE_M || fabsf(n->pos_ned_m[1]) > NAV_REBASE_M) {
-        n->origin_lat_rad = lat;
-        n->origin_lon_rad = lon;
-        n->origin_h_m = h;
-        n->pos_ned_m[0] = n->pos_ned_m[1] = n->pos_ned_m[2] = 0.0f;
-    }
-    if (fix->vel_valid) {
-        n->speed_mps = fix->speed_mps;
-        if (fix->speed_mps > 1.0f) {
-            n->yaw_rad = wrap_pi(fix->course_deg * 3.14159265f / 180.0f);
+    float z[3], sig[3];
+    geodetic_to_ned(n, lat, lon, h, z);
+    fix_sigmas(fix, sig);
+    const float tau = fix_latency(n, fix);
+    const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
+    int rc = IBB_OK;
+
+    if (n->aligned) {
+        float c[9], l[3], y[3];
+        ins_quat_to_dcm(n->ins.q, c);
+        dcm_vec(c, n->cfg.lever_b, l);
+        for (int i = 0; i < 3; i++) {
+            y[i] = n->ins.p[i] + l[i] - n->ins.v[i] * tau - z[i];
         }
+        rc = ekf_fuse_gnss_pos(&n->ekf, &n->ins, z, sig, n->cfg.lever_b, tau, n->cfg.chi2_pos, NULL);
+        if (rc == IBB_ERANGE) {
+            n->stats.pos_gated++;
+            n->stats.fixes_rejected++;
+            if (++n->pos_rejected_run >= n->cfg.pos_reject_reset) {
+                /* the filter, not the receiver, is wrong: take the fix and forget the position */
+                float (*P)[EKF_N] = n->ekf.P;
+                for (int i = 0; i < 3; i++) {
+                    n->ins.p[i] = z[i] + n->ins.v[i] * tau - l[i];
+                    for (int j = 0; j < EKF_N; j++) {
+                        P[i][j] = 0.0f;
+                        P[j][i] = 0.0f;
+                    }
+                    P[i][i] = sig[i] * sig[i];
+                }
+                n->stats.pos_resets++;
+                n->pos_rejected_run = 0;
+                rc = IBB_OK;
+            }
+        } else if (rc == IBB_OK) {
+            n->pos_rejected_run = 0;
+            const float sp = speed_h(n->ins.v);
+            if (n->cfg.adapt_latency && sp > 5.0f) {
+                const float along = (y[0] * n->ins.v[0] + y[1] * n->ins.v[1]) / sp;
+                n->latency_s += NAV_LATENCY_GAIN * along / sp;
+                if (n->latency_s < 0.0f) {
+                    n->latency_s = 0.0f;
+                } else if (n->latency_s > NAV_LATENCY_MAX_S) {
+                    n->latency_s = NAV_LATENCY_MAX_S;
+                }
+            }
+        }
+        if (fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f) {
+            const float cr = fix->course_deg * NAV_DEG;
+            const float zv[2] = {fix->speed_mps * cosf(cr), fix->speed_mps * sinf(cr)};
+            float sv = 0.05f * sh;
+            if (sv < 0.1f) {
+                sv = 0.1f;
+            }
+            if (ekf_fuse_gnss_vel(&n->ekf, &n->ins, zv, sv, n->acc_n, tau, n->cfg.chi2_vel, NULL) == IBB_ERANGE) {
+                n->stats.vel_gated++;
+            }
+        }
+        if (!ekf_healthy(&n->ekf, &n->ins)) {
+            n->healthy = false;
+            n->stats.filter_resets++;
+            lose_alignment(n);
+        }
+    } else if (n->tilt_ready && fix->vel_valid && fix->course_valid && fix->speed_mps >= n->cfg.align_speed_mps &&
+               fabsf(n->w_last[2]) < 0.1f && !n->hold_gravity) {
+        align_heading(n, fix, z, sig, tau);
     }
-    n->vel_ned_mps[0] = n->speed_mps * cosf(n->yaw_rad);
-    n->vel_ned_mps[1] = n->speed_mps * sinf(n->yaw_rad);
-    n->vel_ned_mps[2] = 0.0f;
-    if (fix->gst_valid) {
-        n->sigma_h_m = sqrtf(fix->sigma_lat_m * fix->sigma_lat_m + fix->sigma_lon_m * fix->sigma_lon_m);
-        n->sigma_v_m = fix->sigma_alt_m;
-    } else {
-        float hd = fix->hdop_valid ? fix->hdop : 2.0f;
-        n->sigma_h_m = UERE_M * hd;
-        n->sigma_v_m = 1.5f * UERE_M * hd;
+    if (rc != IBB_OK) {
+        return rc;
     }
+    memcpy(n->fix_ned, z, sizeof(z));
+    n->fix_sigma_h = sh;
+    n->fix_sigma_v = sig[2];
     n->last_fix = *fix;
     n->last_fix_us = fix->t_us;
     n->have_fix = true;
     n->state = NAV_STATE_GNSS;
-    n->fixes_used++;
+    n->stats.fixes_used++;
+    n->fixes_used = n->stats.fixes_used;
+    n->fixes_rejected = n->stats.fixes_rejected;
     return IBB_OK;
 }
 
@@ -224,29 +676,60 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
     memset(out, 0, sizeof(*out));
     out->t_us = t_us;
     out->state = n->have_fix ? n->state : NAV_STATE_NONE;
-    if (n->have_fix) {
+    out->aligned = n->aligned;
+    out->healthy = n->healthy;
+    if (n->aligned) {
         double lat, lon;
         float h;
-        ned_to_geodetic(n, &lat, &lon, &h);
+        ned_to_geodetic(n, n->ins.p, &lat, &lon, &h);
         out->lat_deg = lat * 180.0 / NAV_PI;
         out->lon_deg = lon * 180.0 / NAV_PI;
         out->h_m = h;
         for (int i = 0; i < 3; i++) {
-            out->vel_ned_mps[i] = n->vel_ned_mps[i];
+            out->vel_ned_mps[i] = n->ins.v[i];
         }
-        out->speed_mps = n->speed_mps;
-        out->sigma_h_m = n->sigma_h_m;
-        out->sigma_v_m = n->sigma_v_m;
-        out->yaw_deg = n->yaw_rad * 180.0f / 3.14159265f;
-        if (out->yaw_deg < 0.0f) {
-            out->yaw_deg += 360.0f;
+        out->speed_mps = speed_h(n->ins.v);
+        float r, p, y;
+        ins_quat_to_euler(n->ins.q, &r, &p, &y);
+        out->roll_deg = r / NAV_DEG;
+        out->pitch_deg = p / NAV_DEG;
+        out->yaw_deg = wrap_2pi(y) / NAV_DEG;
+        out->sigma_n_m = sqrtf(n->ekf.P[0][0]);
+        out->sigma_e_m = sqrtf(n->ekf.P[1][1]);
+        out->sigma_d_m = sqrtf(n->ekf.P[2][2]);
+        out->sigma_h_m = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
+        out->sigma_v_m = out->sigma_d_m;
+        if (out->state == NAV_STATE_NONE) {
+            out->state = NAV_STATE_DR; /* aligned without a fresh fix cannot be NONE */
         }
+    } else if (n->have_fix) {
+        double lat, lon;
+        float h;
+        ned_to_geodetic(n, n->fix_ned, &lat, &lon, &h);
+        out->lat_deg = lat * 180.0 / NAV_PI;
+        out->lon_deg = lon * 180.0 / NAV_PI;
+        out->h_m = h;
+        const gnss_fix_t *f = &n->last_fix;
+        const float sp = f->vel_valid ? f->speed_mps : 0.0f;
+        const float cr = f->course_valid ? f->course_deg * NAV_DEG : 0.0f;
+        out->vel_ned_mps[0] = sp * cosf(cr);
+        out->vel_ned_mps[1] = sp * sinf(cr);
+        out->speed_mps = sp;
+        out->yaw_deg = f->course_valid ? wrap_2pi(cr) / NAV_DEG : 0.0f;
+        const float grow = out->state == NAV_STATE_GNSS ? 0.0f : (sp + 1.0f) * fix_age_s(n, t_us);
+        out->sigma_h_m = n->fix_sigma_h + grow;
+        out->sigma_n_m = out->sigma_e_m = out->sigma_h_m / 1.41421356f;
+        out->sigma_v_m = out->sigma_d_m = n->fix_sigma_v + grow;
     }
-    /* Tilt from the gravity estimate (paper eq. 13-14, with f = -g at rest, z down). */
-    if (n->g_init) {
-        const float *g = n->g_lp;
-        out->roll_deg = atan2f(-g[1], -g[2]) * 180.0f / 3.14159265f;
-        out->pitch_deg = atan2f(g[0], sqrtf(g[1] * g[1] + g[2] * g[2])) * 180.0f / 3.14159265f;
+    if (!n->aligned) {
+        float roll = 0.0f, pitch = 0.0f, yaw;
+        if (n->tilt_ready) {
+            ins_quat_to_euler(n->tilt_q, &roll, &pitch, &yaw);
+        } else if (n->g_init) {
+            (void)nav_align_tilt(n->g_lp, &roll, &pitch);
+        }
+        out->roll_deg = roll / NAV_DEG;
+        out->pitch_deg = pitch / NAV_DEG;
     }
     const gnss_fix_t *f = &n->last_fix;
     if (n->have_fix && f->utc_time.valid && f->utc_date.valid) {

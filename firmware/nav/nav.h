@@ -1,11 +1,16 @@
 /*
- * Navigation output and the navigation filter's interface.
+ * Navigation: a loosely coupled GNSS/INS error-state EKF (paper section 3.2, improved).
  *
- * PARTIAL (Foundation): nav.c is a GNSS-driven navigator. Between fixes and through outages it
- * dead-reckons in 2-D: heading from the z gyro, speed from the last GNSS speed plus the
- * gravity-compensated longitudinal acceleration; its standard deviation grows with a simple
- * error model (see nav.c). No attitude filter, no bias estimation: that is the EKF's job. It is the seam the
- * GPS/INS EKF (the navigation issue) replaces; the output struct and the state names are the contract.
+ *   ins.c    strapdown mechanization in NED (quaternion, coning/sculling, Earth and transport
+ *            rate, normal gravity); position as float offsets from a double origin (nav_t)
+ *   ekf.c    15 error states (position, velocity, attitude, gyro bias, accel bias), closed loop,
+ *            block-sparse covariance propagation, sparse sequential updates, chi-square gating
+ *   align.c  standstill detector, tilt from averaged static specific force, magnetic heading
+ *   nav.c    this facade: alignment (tilt at standstill, heading from the GNSS course once moving),
+ *            GNSS position/velocity fusion with GST sigmas (HDOP fallback) and receiver latency,
+ *            zero-velocity / zero-rate updates at standstill, the non-holonomic constraint while
+ *            driving, health check and re-alignment, output state machine.
+ * docs/navigation.md describes the filter, its tuning and the measured figures.
  */
 #ifndef IBB_NAV_H
 #define IBB_NAV_H
@@ -14,6 +19,9 @@
 #include <stdint.h>
 
 #include "drivers/ublox.h"
+#include "nav/align.h"
+#include "nav/ekf.h"
+#include "nav/ins.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -40,29 +48,84 @@ typedef struct nav_output {
     bool utc_valid;
     uint16_t utc_year; uint8_t utc_month, utc_day, utc_hour, utc_min;
     float utc_sec;
+    /* added by the EKF (navigation issue) */
+    float sigma_n_m, sigma_e_m, sigma_d_m; /* 1-sigma position, NED */
+    bool aligned;              /* INS aligned and the EKF running */
+    bool healthy;              /* covariance and state finite (false: re-aligning after a reset) */
 } nav_output_t;
 
+/* Tuning and installation (const after nav_init_config; defaults in nav_config_default). */
+typedef struct nav_config {
+    float lever_b[3];          /* GNSS antenna position in the vehicle frame, m */
+    float gnss_latency_s;      /* mean delay from the receiver's fix epoch to the last sentence */
+    bool adapt_latency;        /* refine it from the along-track innovation while driving */
+    ekf_noise_t noise;
+    nav_still_cfg_t still;
+    float zupt_sigma_mps, zaru_sigma_rads;
+    float nhc_sigma_lat_mps, nhc_sigma_vert_mps;
+    float chi2_pos, chi2_vel, chi2_nhc; /* gates (0 = off) */
+    uint16_t pos_reject_reset;  /* consecutive rejected fixes after which the position is reset */
+    float align_speed_mps;     /* GNSS speed above which the course gives the heading */
+    float rebase_m;            /* re-base the origin beyond this horizontal offset */
+    uint8_t cov_decim;         /* covariance propagation every N epochs */
+    uint8_t aid_decim;         /* ZUPT / ZARU / NHC every N epochs */
+} nav_config_t;
+
+typedef struct nav_stats {
+    uint32_t fixes_used, fixes_rejected; /* position fixes fused / refused (range or gate) */
+    uint32_t pos_gated, vel_gated, nhc_gated, zupt_gated; /* chi-square rejections */
+    uint32_t zupts, nhcs, pos_resets, filter_resets, alignments;
+} nav_stats_t;
+
 typedef struct nav {
-    /* gravity tracker: slow low-pass of specific force in the vehicle frame */
+    nav_config_t cfg;
+    /* gravity tracker (before alignment): slow low-pass of the specific force */
     float g_lp[3];
     bool g_init;
-    bool hold_gravity;         /* frozen while a collision pulse is being measured */
-    float lin_acc[3];          /* last specific force minus the gravity estimate, m/s^2 */
-    float speed_mps;           /* along-track speed used by dead reckoning */
-    float yaw_rate_rads;
+    bool hold_gravity;         /* a collision pulse is being measured: no constraints, no re-alignment */
+    float lin_acc[3];          /* last gravity-compensated acceleration, vehicle frame, m/s^2 */
+    /* geodetic origin (double: float32 latitude has ~0.4 m steps) and the INS/EKF */
     bool have_origin;
-    double origin_lat_rad, origin_lon_rad; /* re-based origin: positions are float offsets */
+    double origin_lat_rad, origin_lon_rad;
     float origin_h_m;
-    float pos_ned_m[3];
-    float vel_ned_mps[3];
-    float yaw_rad;
-    float sigma_h_m, sigma_v_m;
-    uint64_t last_fix_us, last_update_us;
+    ins_state_t ins;
+    ins_earth_t earth;
+    ekf_t ekf;
+    /* alignment */
+    nav_still_t still;
+    bool tilt_ready, aligned, tilt_static;
+    float tilt_q[4];           /* attitude before the heading is known (yaw arbitrary) */
+    float tilt_q_static[4];    /* ... at the end of the last static average */
+    float bg0[3];              /* gyro bias from the static average */
+    float f_acc[3], w_acc[3];
+    uint32_t n_acc;
+    bool was_still;
+    /* accumulators: covariance propagation and aiding */
+    float fn_acc[3], rate_acc, dt_cov;
+    uint8_t n_cov, n_aid;
+    float w_aid[3];
+    uint8_t n_aid_still;
+    float acc_n[3];            /* low-passed NED acceleration (latency compensation of velocity) */
+    float w_last[3];           /* last bias-compensated rate */
+    /* GNSS */
     bool have_fix;
-    nav_state_t state;
     gnss_fix_t last_fix;
-    uint32_t fixes_used, fixes_rejected;
+    float fix_ned[3];          /* last fix, NED offset */
+    float fix_sigma_h, fix_sigma_v;
+    uint64_t last_fix_us, last_update_us;
+    float latency_s;
+    bool have_tod;
+    double tod_offset_s;       /* EMA of (arrival time - UTC time of day) */
+    uint16_t pos_rejected_run;
+    nav_state_t state;
+    bool healthy;
+    nav_stats_t stats;
+    uint32_t fixes_used, fixes_rejected; /* kept for the foundation's users (= stats) */
 } nav_t;
+
+void nav_config_default(nav_config_t *cfg);
+/* nav_init with a given configuration (nav_init uses nav_config_default). */
+void nav_init_config(nav_t *n, const nav_config_t *cfg);
 
 void nav_init(nav_t *n);
 /* One IMU epoch (rates and specific force in the vehicle frame, SI). */

@@ -75,41 +75,56 @@ TEST(Nav, SecondFixTenKmAwayKeepsMillimetres)
     EXPECT_NEAR(o.lon_deg, -73.0000001, 5e-8);
 }
 
+// The EKF needs a tilt (a static second) and a heading (a fix moving faster than 3 m/s) first.
+// No receiver latency here: the fix time is the fix epoch.
+void align_at(nav_t *n, uint64_t *t, double lat, double lon, float speed, float course)
+{
+    nav_config_t c;
+    nav_config_default(&c);
+    c.gnss_latency_s = 0.0f;
+    c.adapt_latency = false;
+    nav_init_config(n, &c);
+    for (int i = 0; i < 300; i++) {  // 1.5 s at rest
+        *t += 5000;
+        nav_predict(n, *t, kLevel, kNoRate);
+    }
+    gnss_fix_t f = fix_at(*t, lat, lon, speed, course);
+    f.course_valid = true;
+    ASSERT_EQ(nav_gnss_update(n, &f), 0);
+    ASSERT_TRUE(n->aligned);
+}
+
 TEST(Nav, DeadReckoningStraightNorthAt10mps)
 {
     nav_t n;
-    nav_init(&n);
-    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 10.0f, 0.0f);
-    nav_predict(&n, 1000000, kLevel, kNoRate);
-    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
     uint64_t t = 1000000;
-    for (int i = 0; i < 2000; i++) {  // 10 s of no GNSS
+    align_at(&n, &t, 45.0, -73.0, 10.0f, 0.0f);
+    for (int i = 0; i < 2000; i++) {  // 10 s of no GNSS, level, no acceleration
         t += 5000;
         nav_predict(&n, t, kLevel, kNoRate);
     }
     nav_output_t o;
     nav_get_output(&n, t, &o);
     EXPECT_EQ(o.state, NAV_STATE_DR);
-    // 100 m north: 1 deg of latitude at 45 deg is 111132.95 m (WGS-84 meridian arc rate).
-    EXPECT_NEAR((o.lat_deg - 45.0) * 111132.95, 100.0, 0.5);
-    EXPECT_NEAR(o.lon_deg, -73.0, 1e-7);
+    // 100 m north: 1 deg of latitude at 45 deg is 111132.95 m (WGS-84 meridian arc rate). The input
+    // lacks the Coriolis term (2 Omega v = 1.5e-3 m/s^2: 7 cm in 10 s) and uses g0 for gravity.
+    EXPECT_NEAR((o.lat_deg - 45.0) * 111132.95, 100.0, 0.3);
+    EXPECT_NEAR((o.lon_deg + 73.0) * 78846.8, 0.0, 0.3);
     EXPECT_GT(o.sigma_h_m, 2.25f);
-    // sigma model at t = 10 s: sqrt(2.25^2 + 3^2 + 5^2 + (10 * 10 * 0.08727)^2) = sqrt(115.26) = 10.736 m
-    EXPECT_NEAR(o.sigma_h_m, 10.736f, 0.02f);
+    EXPECT_LT(o.sigma_h_m, 20.0f);
 }
 
 TEST(Nav, GyroTurnsTheDeadReckonedHeading)
 {
     nav_t n;
-    nav_init(&n);
-    nav_predict(&n, 1000000, kLevel, kNoRate);
-    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 10.0f, 0.0f);
-    ASSERT_EQ(nav_gnss_update(&n, &f), 0);
-    const float rate[3] = {0.0f, 0.0f, static_cast<float>(M_PI / 2.0 / 5.0)};  // 90 deg in 5 s, right turn
     uint64_t t = 1000000;
+    align_at(&n, &t, 45.0, -73.0, 10.0f, 0.0f);
+    const float w = static_cast<float>(M_PI / 2.0 / 5.0);  // 90 deg in 5 s, right turn
+    const float rate[3] = {0.0f, 0.0f, w};
+    const float f[3] = {0.0f, 10.0f * w, -9.80665f};      // centripetal acceleration to the right
     for (int i = 0; i < 1000; i++) {
         t += 5000;
-        nav_predict(&n, t, kLevel, rate);
+        nav_predict(&n, t, f, rate);
     }
     nav_output_t o;
     nav_get_output(&n, t, &o);

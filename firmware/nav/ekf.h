@@ -1,0 +1,106 @@
+/*
+ * 15-state error-state EKF around the strapdown INS (ins.h), closed loop, float32.
+ *
+ * Error state dx = x_hat - x (estimate minus truth), in this order:
+ *   0-2  dp    position error, NED, m
+ *   3-5  dv    velocity error, NED, m/s
+ *   6-8  phi   attitude error, NED, rad:  C_hat = (I - [phi x]) C_true
+ *   9-11 dbg   gyro bias error, body, rad/s
+ *   12-14 dba  accelerometer bias error, body, m/s^2
+ *
+ * Continuous error model (biases as random walks):
+ *   dp'  = dv
+ *   dv'  = [f^n x] phi - C_nb dba
+ *   phi' = C_nb dbg
+ *   dbg' = w_g,  dba' = w_a
+ * The Earth-rate and transport-rate couplings (-[w_in x] phi, -(2 w_ie + w_en) x dv) are left out
+ * of F: they are below 1.5e-4 1/s for a car, against the 1e-2 deg/s class gyro bias they sit next to.
+ * Phi = I + F dt over the propagation interval; Phi P Phi^T is computed by 3x3 blocks on the
+ * non-zero blocks of F only (about 900 multiply-adds instead of 6750 for the dense product), in
+ * place, then symmetrised exactly (mirror of the upper triangle).
+ *
+ * Measurements are fused one scalar at a time (R diagonal, so this equals the batch update):
+ *   s = h P h^T + r,  K = P h^T / s,  dx += K (y - h dx),  P -= (P h^T)(P h^T)^T / s
+ * with h sparse (index list). After every measurement the error estimate is injected into the
+ * nominal state and reset to zero (closed loop). A vector measurement is first gated as a whole:
+ * y^T (H P H^T + R)^-1 y > chi2_max rejects it (returns IBB_ERANGE, nothing is changed).
+ * Covariance hygiene: P is kept exactly symmetric, diagonal entries are floored at EKF_P_FLOOR
+ * (counted in `repairs`), and ekf_healthy() tells whether P and the state are finite and bounded.
+ */
+#ifndef IBB_NAV_EKF_H
+#define IBB_NAV_EKF_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "nav/ins.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define EKF_N 15
+#define EKF_IP 0
+#define EKF_IV 3
+#define EKF_IA 6
+#define EKF_IBG 9
+#define EKF_IBA 12
+#define EKF_P_FLOOR 1e-12f
+#define EKF_ROW_MAX 8
+
+/* Process noise (continuous densities). */
+typedef struct ekf_noise {
+    float vrw;        /* accelerometer velocity random walk, m/s/sqrt(s) */
+    float arw;        /* gyro angle random walk, rad/sqrt(s) */
+    float gyro_sf;    /* angle noise per rad/s of body rate (scale factor / misalignment), sqrt(s) */
+    float bg_rw;      /* gyro bias random walk, rad/s/sqrt(s) */
+    float ba_rw;      /* accelerometer bias random walk, m/s^2/sqrt(s) */
+} ekf_noise_t;
+
+typedef struct ekf {
+    float P[EKF_N][EKF_N];
+    uint32_t updates, rejects, repairs;
+} ekf_t;
+
+/* One sparse measurement row h (non-zero entries only). */
+typedef struct ekf_row {
+    uint8_t n;
+    uint8_t idx[EKF_ROW_MAX];
+    float val[EKF_ROW_MAX];
+} ekf_row_t;
+
+void ekf_init_diag(ekf_t *k, const float sigma[EKF_N]);
+/* P <- Phi P Phi^T + Q dt. c_nb row-major, fn the mean specific force in NED over dt, rate_mag
+ * the body rate magnitude (for the scale-factor term). */
+void ekf_propagate(ekf_t *k, const float c_nb[9], const float fn[3], float rate_mag, float dt,
+                   const ekf_noise_t *q);
+/* Chi-square statistic y^T (H P H^T + R)^-1 y of an m-row measurement (m <= 3); negative when S
+ * is not positive definite. */
+float ekf_chi2(const ekf_t *k, const ekf_row_t *rows, const float *y, const float *r, int m);
+/* Sequential scalar updates of m rows into dx (dx accumulates; start it at zero). */
+void ekf_update(ekf_t *k, const ekf_row_t *rows, const float *y, const float *r, int m, float dx[EKF_N]);
+/* Inject dx into the nominal state (closed loop); dx is then zero. */
+void ekf_inject(ins_state_t *s, float dx[EKF_N]);
+bool ekf_healthy(const ekf_t *k, const ins_state_t *s);
+
+/* Measurement models. Each returns IBB_OK when fused, IBB_ERANGE when gated out (chi2_max > 0),
+ * IBB_EINVAL for unusable input. chi2_out (optional) receives the statistic. y = h(x_hat) - z. */
+
+/* GNSS position: z = antenna position (NED offset) at t - latency_s; lever_b antenna in body. */
+int ekf_fuse_gnss_pos(ekf_t *k, ins_state_t *s, const float z_ned[3], const float sigma[3],
+                      const float lever_b[3], float latency_s, float chi2_max, float *chi2_out);
+/* GNSS horizontal velocity (N, E) at t - latency_s; acc_n the current NED acceleration. */
+int ekf_fuse_gnss_vel(ekf_t *k, ins_state_t *s, const float z_ne[2], float sigma, const float acc_n[3],
+                      float latency_s, float chi2_max, float *chi2_out);
+/* Zero velocity (standstill); chi2_max > 0 refuses a "standstill" that is motion. */
+int ekf_fuse_zupt(ekf_t *k, ins_state_t *s, float sigma, float chi2_max);
+/* Zero angular rate (standstill): w_meas_b the mean raw rate, w_true_b the rate the standing vehicle
+ * has (Earth rate in body). Re-estimates the gyro bias. */
+int ekf_fuse_zaru(ekf_t *k, ins_state_t *s, const float w_meas_b[3], const float w_true_b[3], float sigma);
+/* Non-holonomic constraint: body-frame lateral (y) and vertical (z) velocity are zero. */
+int ekf_fuse_nhc(ekf_t *k, ins_state_t *s, float sigma_lat, float sigma_vert, float chi2_max, float *chi2_out);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
