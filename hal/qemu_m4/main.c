@@ -136,6 +136,15 @@ static int flash_erase(void *ctx, uint32_t off)
     return s_flash_inner.erase_page(ctx, off);
 }
 
+/* replay_feed's on_boot hook: after the board reset, before ibb_app_init probes the chips. */
+static void on_boot(void *ctx, host_board_t *hb)
+{
+    (void)ctx;
+    s_flash_inner = hb->hal.flash;
+    hb->hal.flash.program = flash_program;
+    hb->hal.flash.erase_page = flash_erase;
+}
+
 /* ---- sinks: called inside the epoch, so they only copy (the writing is outside the count) ---- */
 static void on_nav(void *ctx, const nav_output_t *n)
 {
@@ -250,9 +259,6 @@ static void on_record(void *user, uint8_t type, const uint8_t *p, size_t len, ui
             fprintf(stderr, "ibb-qemu: %s: firmware init reported %s; replaying with what works\n", s_log_path,
                     ibb_strerror(s_feed.init_rc));
         }
-        s_flash_inner = s_hb.hal.flash;
-        s_hb.hal.flash.program = flash_program;
-        s_hb.hal.flash.erase_page = flash_erase;
     } else if (rc == REPLAY_FEED_EPOCH) {
         run_epoch();
         flush_queues();
@@ -382,6 +388,7 @@ int main(void)
 
     const ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = NULL};
     replay_feed_init(&s_feed, &s_hb, &s_app, &sinks, track_hz);
+    s_feed.on_boot = on_boot;
     ibb_log_reader_init(&s_reader, IBB_LOG_FILE_HDR_LEN, on_record, NULL);
     int n;
     while (!s_fatal && (n = sh_read(in, s_chunk, sizeof(s_chunk))) > 0) {
