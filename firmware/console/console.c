@@ -43,10 +43,38 @@ static const console_cmd_t k_cmds[] = {
      cmd_key_provision},
 };
 
-const console_cmd_t *console_commands(size_t *n)
+static const console_cmd_t *main_commands(size_t *n)
 {
     *n = sizeof(k_cmds) / sizeof(k_cmds[0]);
     return k_cmds;
+}
+
+/* The tables, in help order: the core, the event records, the calibration session. */
+typedef const console_cmd_t *(*table_fn)(size_t *n);
+static const table_fn k_tables[] = {main_commands, console_event_commands, console_cal_commands};
+
+size_t console_command_count(void)
+{
+    size_t total = 0;
+    for (size_t t = 0; t < sizeof(k_tables) / sizeof(k_tables[0]); t++) {
+        size_t n;
+        (void)k_tables[t](&n);
+        total += n;
+    }
+    return total;
+}
+
+const console_cmd_t *console_command_at(size_t i)
+{
+    for (size_t t = 0; t < sizeof(k_tables) / sizeof(k_tables[0]); t++) {
+        size_t n;
+        const console_cmd_t *tab = k_tables[t](&n);
+        if (i < n) {
+            return &tab[i];
+        }
+        i -= n;
+    }
+    return NULL;
 }
 
 /* ---- output queue ---- */
@@ -192,19 +220,19 @@ static bool first_word_is(const char *name, const char *w)
 static const console_cmd_t *find_cmd(int argc, char **argv, unsigned *used)
 {
     const console_cmd_t *one = NULL;
-    for (size_t i = 0; i < sizeof(k_cmds) / sizeof(k_cmds[0]); i++) {
+    for (size_t i = 0; i < console_command_count(); i++) {
         const char *second;
-        const unsigned w = name_words(k_cmds[i].name, &second);
-        if (!first_word_is(k_cmds[i].name, argv[0])) {
+        const unsigned w = name_words(console_command_at(i)->name, &second);
+        if (!first_word_is(console_command_at(i)->name, argv[0])) {
             continue;
         }
         if (w == 2u) {
             if (argc >= 2 && strcmp(second, argv[1]) == 0) {
                 *used = 2;
-                return &k_cmds[i];
+                return console_command_at(i);
             }
         } else {
-            one = &k_cmds[i];
+            one = console_command_at(i);
         }
     }
     if (one != NULL) {
@@ -233,9 +261,9 @@ static void unknown(console_t *c, int argc, char **argv)
     con_line_t l;
     cl_init(&l);
     bool any = false;
-    for (size_t i = 0; i < sizeof(k_cmds) / sizeof(k_cmds[0]); i++) {
+    for (size_t i = 0; i < console_command_count(); i++) {
         const char *second;
-        if (name_words(k_cmds[i].name, &second) == 2u && first_word_is(k_cmds[i].name, argv[0])) {
+        if (name_words(console_command_at(i)->name, &second) == 2u && first_word_is(console_command_at(i)->name, argv[0])) {
             if (!any) {
                 cl_str(&l, "error: ");
                 if (argc >= 2) {
@@ -311,12 +339,12 @@ static void run_line(console_t *c)
         /* `params foo` reaches the one-word `params` with an extra argument: say what exists. */
         const char *second;
         bool has_sub = false;
-        for (size_t i = 0; i < sizeof(k_cmds) / sizeof(k_cmds[0]); i++) {
-            if (name_words(k_cmds[i].name, &second) == 2u && first_word_is(k_cmds[i].name, argv[0])) {
+        for (size_t i = 0; i < console_command_count(); i++) {
+            if (name_words(console_command_at(i)->name, &second) == 2u && first_word_is(console_command_at(i)->name, argv[0])) {
                 has_sub = true;
             }
         }
-        if (has_sub && used == 1u) {
+        if (has_sub && used == 1u && cmd->max_args == 0u) {
             unknown(c, argc, argv);
         } else {
             usage_error(c, cmd);
@@ -443,17 +471,16 @@ void console_poll(console_t *c, uint64_t now_us)
 
 static bool help_more(console_t *c)
 {
-    size_t n;
-    const console_cmd_t *t = console_commands(&n);
+    const size_t n = console_command_count();
     /* skip entries that do not match the topic */
-    while (c->more_i < n && c->more_arg[0] != '\0' && !first_word_is(t[c->more_i].name, c->more_arg) &&
-           strcmp(t[c->more_i].name, c->more_arg) != 0) {
+    while (c->more_i < n && c->more_arg[0] != '\0' && !first_word_is(console_command_at(c->more_i)->name, c->more_arg) &&
+           strcmp(console_command_at(c->more_i)->name, c->more_arg) != 0) {
         c->more_i++;
     }
     if (c->more_i >= n) {
         return true;
     }
-    const console_cmd_t *e = &t[c->more_i++];
+    const console_cmd_t *e = console_command_at(c->more_i++);
     con_line_t l;
     cl_init(&l);
     cl_str(&l, "  ");
@@ -487,11 +514,10 @@ static int cmd_help(console_t *c, int argc, char **argv)
             n += w;
         }
         c->more_arg[n] = '\0';
-        size_t nc;
-        const console_cmd_t *t = console_commands(&nc);
+        const size_t nc = console_command_count();
         bool found = false;
         for (size_t i = 0; i < nc; i++) {
-            if (first_word_is(t[i].name, c->more_arg) || strcmp(t[i].name, c->more_arg) == 0) {
+            if (first_word_is(console_command_at(i)->name, c->more_arg) || strcmp(console_command_at(i)->name, c->more_arg) == 0) {
                 found = true;
             }
         }

@@ -115,6 +115,12 @@ typedef struct console {
     uint32_t jitter;
     uint32_t nonce_ctr;
 
+    /* calibration session (console_cal.c; the session itself is a static there, ~9 KB) */
+    bool cal_active;
+    bool cal_solved;
+    char cal_kind;               /* 'a' accel, 'g' gyro */
+    uint32_t cal_samples;
+
     /* measured epoch rate (status) */
     uint64_t rate_t0_us;
     uint32_t rate_ep0;
@@ -134,11 +140,15 @@ void console_poll(console_t *c, uint64_t now_us);
 /* A native-log frame from the epoch (app.c calls this for every frame it emits); queued whole,
  * or dropped and counted, while `stream raw` is on; ignored otherwise. */
 void console_raw_frame(console_t *c, const uint8_t *frame, size_t len);
+/* This epoch's raw (uncalibrated) sample in SI units, body frame; ok is false when a read failed.
+ * Feeds the calibration session while `cal accel` / `cal gyro` runs (app.c calls it every epoch). */
+void console_sample(console_t *c, const float accel_mps2[3], const float gyro_rads[3], bool ok);
 /* True while nothing is queued, no answer is being continued and no line waits. */
 bool console_idle(const console_t *c);
 
-/* The command table (for help and tests). */
-const console_cmd_t *console_commands(size_t *n);
+/* The command table (for help and tests): every command of every part, in help order. */
+size_t console_command_count(void);
+const console_cmd_t *console_command_at(size_t i);
 
 /* Parsing helpers (exposed for tests). Tokenize splits on spaces/tabs in place; returns argc or
  * IBB_ERANGE when there are more than max tokens. */

@@ -71,6 +71,10 @@ typedef struct console_param {
 const console_param_t *console_params(size_t *n);
 const console_param_t *console_param_find(const char *name);
 
+/* console_events.c, console_cal.c: their parts of the command table */
+const console_cmd_t *console_event_commands(size_t *n);
+const console_cmd_t *console_cal_commands(size_t *n);
+
 /* console_status.c */
 int cmd_status(console_t *c, int argc, char **argv);
 
