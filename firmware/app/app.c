@@ -457,6 +457,7 @@ int ibb_app_epoch(ibb_app_t *app)
         a_b[i] = (float)rec.accel[i] * app->lsm.accel_mps2_per_count;
         w_b[i] = (float)rec.gyro[i] * app->gyro.rads_per_count;
     }
+    console_sample(&app->console, a_b, w_b, (rec.flags & (IBB_IMU_ACCEL_ERR | IBB_IMU_GYRO_ERR)) == 0u);
     calib_apply(&app->cfg.cal_accel, a_b, a_cal);
     calib_apply(&app->cfg.cal_gyro, w_b, w_cal);
     rotate(app->cfg.mount_c_vb, a_cal, a_v);
