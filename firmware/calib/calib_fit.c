@@ -7,17 +7,17 @@
 #include "calib/calib.h"
 #include "hal/err.h"
 
-/* faces, then edges (axis pairs (x,y), (x,z), (y,z), signs ++ +- -+ --), then corners,
+/* faces (+X -X +Y -Y +Z -Z), then edges (axis pairs (x,y), (x,z), (y,z), signs ++ +- -+ --), then corners,
  * in the order tools/ibb/scenario/scenarios.py cal_orientations() builds them */
 static const int8_t k_canon[CALIB_N_CANONICAL][3] = {
-    {0, 0, 1},   {0, 0, -1},  {1, 0, 0},   {-1, 0, 0},  {0, 1, 0},   {0, -1, 0},
+    {1, 0, 0},   {-1, 0, 0},  {0, 1, 0},   {0, -1, 0},  {0, 0, 1},   {0, 0, -1},
     {1, 1, 0},   {1, -1, 0},  {-1, 1, 0},  {-1, -1, 0}, {1, 0, 1},   {1, 0, -1},
     {-1, 0, 1},  {-1, 0, -1}, {0, 1, 1},   {0, 1, -1},  {0, -1, 1},  {0, -1, -1},
     {1, 1, 1},   {1, 1, -1},  {1, -1, 1},  {1, -1, -1}, {-1, 1, 1},  {-1, 1, -1},
     {-1, -1, 1}, {-1, -1, -1},
 };
 static const char *const k_canon_name[CALIB_N_CANONICAL] = {
-    "+Z",     "-Z",     "+X",     "-X",     "+Y",     "-Y",     "+X+Y",   "+X-Y",   "-X+Y",
+    "+X",     "-X",     "+Y",     "-Y",     "+Z",     "-Z",     "+X+Y",   "+X-Y",   "-X+Y",
     "-X-Y",   "+X+Z",   "+X-Z",   "-X+Z",   "-X-Z",   "+Y+Z",   "+Y-Z",   "-Y+Z",   "-Y-Z",
     "+X+Y+Z", "+X+Y-Z", "+X-Y+Z", "+X-Y-Z", "-X+Y+Z", "-X+Y-Z", "-X-Y+Z", "-X-Y-Z",
 };
@@ -118,6 +118,58 @@ static double dilutions(const double A_in[CALIB_NPAR * CALIB_NPAR], double dil[C
     return worst;
 }
 
+/* Cyclic Jacobi eigen-decomposition of a symmetric p x p matrix (p <= CALIB_NPAR): eigenvalues in
+ * w, eigenvectors in the columns of V. A is destroyed. */
+static void jacobi_eigen(double *A, int p, double *w, double *V)
+{
+    for (int i = 0; i < p; i++) {
+        for (int j = 0; j < p; j++) {
+            V[i * p + j] = (i == j) ? 1.0 : 0.0;
+        }
+    }
+    for (int sweep = 0; sweep < 60; sweep++) {
+        double off = 0.0, diag = 0.0;
+        for (int i = 0; i < p; i++) {
+            diag += A[i * p + i] * A[i * p + i];
+            for (int j = i + 1; j < p; j++) {
+                off += A[i * p + j] * A[i * p + j];
+            }
+        }
+        if (off <= 1e-30 * diag) {
+            break;
+        }
+        for (int pi = 0; pi < p; pi++) {
+            for (int q = pi + 1; q < p; q++) {
+                const double apq = A[pi * p + q];
+                if (fabs(apq) < 1e-300) {
+                    continue;
+                }
+                const double theta = (A[q * p + q] - A[pi * p + pi]) / (2.0 * apq);
+                const double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                const double c = 1.0 / sqrt(t * t + 1.0), sn = t * c;
+                for (int k = 0; k < p; k++) { /* A = J^T A J, columns then rows */
+                    const double akp = A[k * p + pi], akq = A[k * p + q];
+                    A[k * p + pi] = c * akp - sn * akq;
+                    A[k * p + q] = sn * akp + c * akq;
+                }
+                for (int k = 0; k < p; k++) {
+                    const double apk = A[pi * p + k], aqk = A[q * p + k];
+                    A[pi * p + k] = c * apk - sn * aqk;
+                    A[q * p + k] = sn * apk + c * aqk;
+                }
+                for (int k = 0; k < p; k++) {
+                    const double vkp = V[k * p + pi], vkq = V[k * p + q];
+                    V[k * p + pi] = c * vkp - sn * vkq;
+                    V[k * p + q] = sn * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    for (int i = 0; i < p; i++) {
+        w[i] = A[i * p + i];
+    }
+}
+
 static bool unit_of(const double v[3], double u[3])
 {
     const double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
@@ -155,12 +207,35 @@ int calib_check_observability(const double (*v)[3], int n, double limit, calib_o
         return rc;
     }
     o->max_dilution = dilutions(A, o->dilution);
-    for (int j = 0; j < CALIB_NPAR; j++) {
-        if (!(o->dilution[j] <= limit)) {
-            o->undetermined |= (uint16_t)(1u << j);
+    o->ok = (n >= CALIB_NPAR + 1) && o->max_dilution <= limit;
+    if (o->max_dilution <= limit) {
+        return IBB_OK;
+    }
+    /* Which parameters: the dominant components of the weak eigen-directions (eigenvalue below
+     * 4 / limit^2, i.e. a dilution above limit / 2 along them). A plain "dilution > limit" would
+     * also flag parameters merely correlated with the missing ones: on the six faces the raw
+     * vectors' bias tilt couples the biases to the misalignments. */
+    double E[CALIB_NPAR * CALIB_NPAR], ev[CALIB_NPAR], V[CALIB_NPAR * CALIB_NPAR];
+    memcpy(E, A, sizeof(E));
+    jacobi_eigen(E, CALIB_NPAR, ev, V);
+    const double lim = 4.0 / (limit * limit);
+    for (int k = 0; k < CALIB_NPAR; k++) {
+        if (ev[k] >= lim) {
+            continue;
+        }
+        for (int j = 0; j < CALIB_NPAR; j++) {
+            if (fabs(V[j * CALIB_NPAR + k]) > 0.3) {
+                o->undetermined |= (uint16_t)(1u << j);
+            }
         }
     }
-    o->ok = (n >= CALIB_NPAR + 1) && o->undetermined == 0;
+    if (o->undetermined == 0) { /* ill-conditioned without a clear weak direction */
+        for (int j = 0; j < CALIB_NPAR; j++) {
+            if (!(o->dilution[j] <= limit)) {
+                o->undetermined |= (uint16_t)(1u << j);
+            }
+        }
+    }
     return IBB_OK;
 }
 

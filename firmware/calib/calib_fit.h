@@ -10,8 +10,9 @@
  * through v_x v_y), so orientations on the six faces alone leave Mx, My, Mz undetermined. The
  * check below works on the normalised information matrix of an ideal sensor at the measured
  * directions u_k: rows [-ux^2, -uy^2, -uz^2, -uy uz, ux uz, -ux uy, -ux, -uy, -uz] (d r / d zeta
- * over 2 ref^2, biases in units of ref). The dilution of parameter j is sqrt((A^-1)_jj); a
- * parameter whose dilution exceeds the limit (default 30) is "undetermined". With random
+ * over 2 ref^2, biases in units of ref). The dilution of parameter j is sqrt((A^-1)_jj); the set
+ * is refused when a dilution exceeds the limit (default 30), and the parameters named as
+ * undetermined are the dominant components of A's weak eigen-directions. With random
  * orientations that limit refuses 34 % of 9-orientation sets and 0.2 % of 12-orientation sets
  * (numpy, 2000 draws each); 26 canonical orientations give 0.73, faces + corners 1.06.
  */
@@ -45,7 +46,7 @@ int calib_classify(const double f[3], double max_angle_rad);
 
 typedef struct calib_observability {
     bool ok;
-    uint16_t undetermined;    /* bit j: parameter j of zeta is not determined */
+    uint16_t undetermined;    /* bit j: parameter j of zeta is not determined (0 when ok) */
     double dilution[CALIB_NPAR];
     double max_dilution;
 } calib_observability_t;

@@ -40,8 +40,10 @@ static void restart_init(calib_session_t *s)
     s->init_var_max = 0.0f;
     s->in_run = false;
     s->run_n = 0;
+    s->init_g_sq = 0.0;
     for (int a = 0; a < 3; a++) {
         s->run_a[a] = s->run_g[a] = 0.0;
+        s->init_g_sum[a] = 0.0;
     }
 }
 
@@ -92,6 +94,23 @@ static float window_var(const calib_session_t *s)
         }
     }
     return v / (float)(s->count - 1);
+}
+
+/* |window mean gyro - g_ref|^2 */
+static float gyro_dev2(const calib_session_t *s)
+{
+    float mean[3] = {0.0f, 0.0f, 0.0f};
+    for (int k = 0; k < s->count; k++) {
+        for (int a = 0; a < 3; a++) {
+            mean[a] += s->ring_g[k][a];
+        }
+    }
+    float d2 = 0.0f;
+    for (int a = 0; a < 3; a++) {
+        const float d = mean[a] / (float)s->count - s->g_ref[a];
+        d2 += d * d;
+    }
+    return d2;
 }
 
 /* ring index of the j-th oldest sample */
@@ -180,6 +199,13 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
             s->run_n++;
         }
         s->is_static = true;
+        {
+            const int k = ring_at(s, s->count - 1);
+            for (int a = 0; a < 3; a++) {
+                s->init_g_sum[a] += (double)s->ring_g[k][a];
+                s->init_g_sq += (double)s->ring_g[k][a] * (double)s->ring_g[k][a];
+            }
+        }
         s->init_var_sum += (double)var;
         s->init_var_n++;
         if (var < s->init_var_min) {
@@ -195,13 +221,28 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
                 return CALIB_EV_INIT_RESTART;
             }
             s->threshold = s->cfg.threshold_k * (float)(s->init_var_sum / (double)s->init_var_n);
+            /* gyro: total variance over the initial period, scatter of a W-sample mean */
+            const double ng = (double)s->init_var_n;
+            double mean2 = 0.0;
+            for (int a = 0; a < 3; a++) {
+                const double m = s->init_g_sum[a] / ng;
+                s->g_ref[a] = (float)m;
+                mean2 += m * m;
+            }
+            double gvar = s->init_g_sq / ng - mean2;
+            if (gvar < 0.0) {
+                gvar = 0.0;
+            }
+            const double k = (double)s->cfg.threshold_k;
+            /* floor: a gyro quantised to one count would give zero variance */
+            s->g_threshold = (float)(k * k * gvar / (double)s->win) + 1e-10f;
             s->phase = CALIB_PHASE_CAPTURE;
             return CALIB_EV_INIT_DONE;
         }
         return CALIB_EV_NONE;
     }
 
-    const bool st = var < s->threshold;
+    const bool st = var < s->threshold && gyro_dev2(s) < s->g_threshold;
     s->is_static = st;
     if (st) {
         if (!s->in_run) {
@@ -231,12 +272,39 @@ int calib_session_flush(calib_session_t *s)
     return finish_run(s);
 }
 
-static int pose_vectors(const calib_session_t *s, double (*v)[3])
+static bool pending_run(const calib_session_t *s)
+{
+    return s->phase == CALIB_PHASE_CAPTURE && s->in_run && s->run_n >= s->min_n && s->n_poses < CALIB_MAX_POSES;
+}
+
+/* the captured orientations, plus the running static interval when it is already long enough
+ * (so "ready" and "missing" count the orientation the operator is holding right now) */
+static int pose_vectors(const calib_session_t *s, double (*v)[3], bool with_pending)
 {
     for (int k = 0; k < s->n_poses; k++) {
         memcpy(v[k], s->poses[k].acc, sizeof(v[k]));
     }
-    return s->n_poses;
+    int n = s->n_poses;
+    if (with_pending && pending_run(s)) {
+        for (int a = 0; a < 3; a++) {
+            v[n][a] = s->run_a[a] / (double)s->run_n;
+        }
+        n++;
+    }
+    return n;
+}
+
+static uint32_t pending_mask(const calib_session_t *s)
+{
+    if (!pending_run(s)) {
+        return 0;
+    }
+    double acc[3];
+    for (int a = 0; a < 3; a++) {
+        acc[a] = s->run_a[a] / (double)s->run_n;
+    }
+    const int c = calib_classify(acc, (double)s->cfg.classify_deg * DEG2RAD);
+    return c >= 0 ? 1u << c : 0u;
 }
 
 void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
@@ -244,7 +312,8 @@ void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
     memset(p, 0, sizeof(*p));
     p->phase = s->phase;
     p->poses = s->n_poses;
-    p->captured_mask = s->captured_mask;
+    p->pending = pending_run(s);
+    p->captured_mask = s->captured_mask | pending_mask(s);
     for (int i = 0; i < CALIB_N_CANONICAL; i++) {
         if (s->captured_mask & (1u << i)) {
             p->canonical_captured++;
@@ -258,10 +327,10 @@ void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
     }
     p->threshold = s->threshold;
     p->undetermined = (uint16_t)((1u << CALIB_NPAR) - 1u);
-    if (s->n_poses > 0) {
-        double v[CALIB_MAX_POSES][3];
+    double v[CALIB_MAX_POSES][3];
+    const int n = pose_vectors(s, v, true);
+    if (n > 0) {
         calib_observability_t o;
-        const int n = pose_vectors(s, v);
         if (calib_check_observability((const double(*)[3])v, n, CALIB_DILUTION_LIMIT, &o) == IBB_OK) {
             p->undetermined = o.undetermined;
             p->ready = o.ok && n >= s->cfg.min_orientations;
@@ -272,8 +341,8 @@ void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
 int calib_session_missing(const calib_session_t *s, int *out, int max_out)
 {
     double v[CALIB_MAX_POSES][3];
-    const int n = pose_vectors(s, v);
-    return calib_suggest((const double(*)[3])v, n, s->captured_mask, out, max_out);
+    const int n = pose_vectors(s, v, true);
+    return calib_suggest((const double(*)[3])v, n, s->captured_mask | pending_mask(s), out, max_out);
 }
 
 const calib_pose_t *calib_session_pose(const calib_session_t *s, int i)
@@ -312,11 +381,11 @@ int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
     }
     if (s->n_poses < s->cfg.min_orientations) {
         if (s->n_poses > 0) {
-            (void)calib_check_observability((const double(*)[3])s->vbuf, pose_vectors(s, s->vbuf), CALIB_DILUTION_LIMIT,
+            (void)calib_check_observability((const double(*)[3])s->vbuf, pose_vectors(s, s->vbuf, false), CALIB_DILUTION_LIMIT,
                                       &r->accel.obs);
         }
         return IBB_EAGAIN;
     }
-    const int n = pose_vectors(s, s->vbuf);
+    const int n = pose_vectors(s, s->vbuf, false);
     return calib_fit_triad((const double(*)[3])s->vbuf, n, s->gravity, NULL, &s->work, &r->accel);
 }

@@ -12,7 +12,11 @@
  *
  * Static detection (imu_tk's scheme, Tedaldi et al. 2014): the accelerometer's variance over a
  * sliding window (sum of the three axes' variances, default 0.25 s) is compared with k times the
- * variance measured over an initial still period (default 5 s, k = 3); a run of static windows
+ * variance measured over an initial still period (default 5 s, k = 3). The accelerometer alone
+ * cannot see a slow turn (a 0.25 s window misses rotations below ~6 deg/s at 3 mg noise), which
+ * would put rotation rate into the gyro bias, so a window is static only if also the gyro's
+ * window mean stays within k^2 times its expected scatter (k^2 sigma_g^2 / W summed over the
+ * axes, about 0.3 deg/s for the L3GD20) of the initial period's mean. A run of static windows
  * lasting at least min_static_s (default 2 s) becomes one orientation, averaged over exactly its
  * static samples (the window that saw motion start is taken out again). The initial period is
  * restarted when its window variances spread by more than 10x (the unit was moved).
@@ -77,7 +81,10 @@ typedef struct calib_pose {
 
 typedef struct calib_progress {
     calib_phase_t phase;
-    int poses;              /* orientations captured */
+    int poses;              /* orientations captured (not counting the pending one) */
+    bool pending;           /* the orientation held now is already long enough: it counts in
+                               ready, undetermined, captured_mask and missing, and becomes a
+                               pose when the unit moves (or on flush/solve) */
     int canonical_captured; /* distinct canonical orientations among them */
     uint32_t captured_mask; /* bit i: canonical orientation i captured */
     bool is_static;         /* the current window is static */
@@ -108,6 +115,9 @@ typedef struct calib_session {
     float init_var_min, init_var_max;
     float threshold;
     float last_var;
+    double init_g_sum[3], init_g_sq;  /* gyro over the initial period */
+    float g_ref[3];         /* mean gyro rate of the initial period (bias + Earth rate) */
+    float g_threshold;      /* (rad/s)^2 on |window mean rate - g_ref|^2 */
     bool is_static, in_run;
     double run_a[3], run_g[3];
     uint32_t run_n;

@@ -1,0 +1,348 @@
+/*
+ * ibb-sim calibrate: the firmware's calibration session (firmware/calib/calib_session.h) run over
+ * a native log (static detection, averaging, observability, Powell's dog leg), or the triad fit
+ * alone over averaged readings given as text (--poses FILE|-, one "ax ay az" per line), which is
+ * how tools/ibb/bench_calibration.py compares the C solver with scipy on identical data.
+ *
+ *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--init S] [--min-static S] [--k K] [--json]
+ *   ibb-sim calibrate --poses FILE|- --gravity G [--json]
+ *
+ * Exit status: 0 solved, 1 not solvable (too few orientations, unobservable: the output names the
+ * missing orientations and undetermined parameters), 2 bad usage or unreadable input.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "calib/calib_fit.h"
+#include "calib/calib_session.h"
+#include "commands.h"
+#include "drivers/l3gd20.h"
+#include "drivers/lsm303dlhc.h"
+#include "hal/err.h"
+#include "log/ibb_log.h"
+
+#define D2R 0.017453292519943295
+
+typedef struct cal_ctx {
+    calib_session_t *s;
+    bool have_header;
+    float acc_per_count, rads_per_count;
+    uint32_t imu, skipped, fed;
+    int events_captured;
+    bool bad_header;
+} cal_ctx_t;
+
+static void on_record(void *user, uint8_t type, const uint8_t *payload, size_t len, uint64_t off)
+{
+    (void)off;
+    cal_ctx_t *c = (cal_ctx_t *)user;
+    if (type == IBB_REC_HEADER) {
+        ibb_log_header_t h;
+        lsm303_accel_fs_t afs;
+        l3gd20_fs_t gfs;
+        if (ibb_log_decode_header(payload, len, &h) != IBB_OK || lsm303dlhc_accel_fs_from_g(h.accel_fs_g, &afs) != 0 ||
+            l3gd20_fs_from_dps(h.gyro_fs_dps, &gfs) != 0) {
+            c->bad_header = true;
+            return;
+        }
+        c->acc_per_count = lsm303dlhc_accel_mps2_per_count(afs);
+        c->rads_per_count = l3gd20_rads_per_count(gfs);
+        c->have_header = true;
+        return;
+    }
+    if (type != IBB_REC_IMU || !c->have_header) {
+        return;
+    }
+    ibb_log_imu_t r;
+    if (ibb_log_decode_imu(payload, len, &r) != IBB_OK) {
+        return;
+    }
+    c->imu++;
+    if (r.flags & (IBB_IMU_ACCEL_ERR | IBB_IMU_GYRO_ERR | IBB_IMU_ACCEL_CLIP | IBB_IMU_GYRO_CLIP)) {
+        c->skipped++;
+        return;
+    }
+    float a[3], g[3];
+    for (int i = 0; i < 3; i++) {
+        a[i] = (float)r.accel[i] * c->acc_per_count;
+        g[i] = (float)r.gyro[i] * c->rads_per_count;
+    }
+    if (calib_session_feed(c->s, a, g) == CALIB_EV_CAPTURED) {
+        c->events_captured++;
+    }
+    c->fed++;
+}
+
+static int parse_num(const char *opt, const char *s, double lo, double hi, double *out)
+{
+    char *end;
+    errno = 0;
+    const double v = strtod(s, &end);
+    if (end == s || *end != '\0' || errno != 0 || !(v >= lo && v <= hi)) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: expected a number in [%g, %g], got '%s'\n", opt, lo, hi, s);
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+static void print_params_json(const calib_fit_result_t *f)
+{
+    printf("  \"accel\": {\n    \"zeta\": [");
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        printf("%s%.17g", j ? ", " : "", f->zeta[j]);
+    }
+    printf("],\n    \"sigma\": [");
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        printf("%s%.6g", j ? ", " : "", f->sigma[j]);
+    }
+    printf("],\n    \"names\": [");
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        printf("%s\"%s\"", j ? ", " : "", calib_param_name(j));
+    }
+    printf("],\n    \"rms_before_mps2\": %.6g, \"rms_after_mps2\": %.6g, \"max_after_mps2\": %.6g,\n",
+           f->rms_before, f->rms_after, f->max_after);
+    printf("    \"iterations\": %d, \"evaluations\": %d, \"stop\": %d, \"cost0\": %.6g, \"cost\": %.6g,\n",
+           f->solver.iterations, f->solver.evaluations, (int)f->solver.stop, f->solver.cost0, f->solver.cost);
+    printf("    \"steps\": {\"gauss_newton\": %d, \"steepest\": %d, \"blend\": %d}\n  },\n", f->solver.gn_steps,
+           f->solver.sd_steps, f->solver.blend_steps);
+}
+
+static void print_undetermined_json(uint16_t und)
+{
+    printf("  \"undetermined\": [");
+    int k = 0;
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        if (und & (1u << j)) {
+            printf("%s\"%s\"", k++ ? ", " : "", calib_param_name(j));
+        }
+    }
+    printf("],\n");
+}
+
+static void print_params_text(const calib_fit_result_t *f)
+{
+    static const char *const unit[CALIB_NPAR] = {"", "", "", "rad", "rad", "rad", "m/s^2", "m/s^2", "m/s^2"};
+    printf("accelerometer (X = M SF^-1 (raw - B), paper eq. 5):\n");
+    for (int j = 0; j < CALIB_NPAR; j++) {
+        printf("  %-3s = %+.7f +- %.2g %s\n", calib_param_name(j), f->zeta[j], f->sigma[j], unit[j]);
+    }
+    printf("  norm error RMS: before %.2f mg, after %.3f mg (max %.3f mg)\n", f->rms_before / 9.80665e-3,
+           f->rms_after / 9.80665e-3, f->max_after / 9.80665e-3);
+    printf("  dog leg: %d iterations (%d GN, %d steepest, %d blended), stop %d\n", f->solver.iterations,
+           f->solver.gn_steps, f->solver.sd_steps, f->solver.blend_steps, (int)f->solver.stop);
+}
+
+static int run_poses(const char *path, double gravity, bool json)
+{
+    FILE *in = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
+    if (in == NULL) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: cannot open: %s\n", path, strerror(errno));
+        return 2;
+    }
+    static double v[CALIB_MAX_POSES][3];
+    int n = 0, line = 0;
+    char buf[256];
+    while (fgets(buf, sizeof(buf), in) != NULL) {
+        line++;
+        char *p = buf;
+        while (*p == ' ' || *p == '\t') {
+            p++;
+        }
+        if (*p == '\n' || *p == '\0' || *p == '#') {
+            continue;
+        }
+        if (n >= CALIB_MAX_POSES) {
+            fprintf(stderr, "ibb-sim: calibrate: %s:%d: more than %d poses\n", path, line, CALIB_MAX_POSES);
+            if (in != stdin) fclose(in);
+            return 2;
+        }
+        char *end;
+        for (int a = 0; a < 3; a++) {
+            v[n][a] = strtod(p, &end);
+            if (end == p || !isfinite(v[n][a])) {
+                fprintf(stderr, "ibb-sim: calibrate: %s:%d: expected three numbers\n", path, line);
+                if (in != stdin) fclose(in);
+                return 2;
+            }
+            p = end;
+        }
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') {
+            p++;
+        }
+        if (*p != '\0') {
+            fprintf(stderr, "ibb-sim: calibrate: %s:%d: trailing text after three numbers\n", path, line);
+            if (in != stdin) fclose(in);
+            return 2;
+        }
+        n++;
+    }
+    if (in != stdin) {
+        fclose(in);
+    }
+    static calib_fit_work_t w;
+    static calib_fit_result_t f;
+    const int rc = calib_fit_triad((const double(*)[3])v, n, gravity, NULL, &w, &f);
+    if (rc == IBB_EINVAL) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: need %d..%d finite poses, got %d\n", path, CALIB_NPAR + 1,
+                CALIB_MAX_POSES, n);
+        return 2;
+    }
+    if (json) {
+        printf("{\n  \"ok\": %s,\n  \"poses\": %d,\n  \"gravity_mps2\": %.17g,\n", rc == 0 ? "true" : "false", n, gravity);
+        print_undetermined_json(f.obs.undetermined);
+        print_params_json(&f);
+        printf("  \"max_dilution\": %.6g\n}\n", f.obs.max_dilution);
+    } else if (rc == 0) {
+        print_params_text(&f);
+    } else {
+        printf("not solvable: %s\n", f.obs.ok ? "solution out of range" : "parameters undetermined");
+    }
+    return rc == 0 ? 0 : 1;
+}
+
+int cmd_calibrate(int argc, char **argv)
+{
+    static calib_session_t s;
+    calib_session_config_t cfg;
+    calib_session_default_config(&cfg);
+    const char *log_path = NULL, *poses = NULL;
+    double lat = 45.0, h = 0.0, gravity = 0.0, v;
+    bool json = false;
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i];
+        const bool has = i + 1 < argc;
+        if (strcmp(a, "--lat") == 0 && has) {
+            if (parse_num(a, argv[++i], -90.0, 90.0, &lat) != 0) return 2;
+        } else if (strcmp(a, "--height") == 0 && has) {
+            if (parse_num(a, argv[++i], -500.0, 9000.0, &h) != 0) return 2;
+        } else if (strcmp(a, "--init") == 0 && has) {
+            if (parse_num(a, argv[++i], 0.5, 600.0, &v) != 0) return 2;
+            cfg.init_static_s = (float)v;
+        } else if (strcmp(a, "--min-static") == 0 && has) {
+            if (parse_num(a, argv[++i], 0.1, 600.0, &v) != 0) return 2;
+            cfg.min_static_s = (float)v;
+        } else if (strcmp(a, "--k") == 0 && has) {
+            if (parse_num(a, argv[++i], 1.1, 100.0, &v) != 0) return 2;
+            cfg.threshold_k = (float)v;
+        } else if (strcmp(a, "--poses") == 0 && has) {
+            poses = argv[++i];
+        } else if (strcmp(a, "--gravity") == 0 && has) {
+            if (parse_num(a, argv[++i], 9.7, 9.9, &gravity) != 0) return 2;
+        } else if (strcmp(a, "--json") == 0) {
+            json = true;
+        } else if (a[0] == '-' && a[1] != '\0') {
+            fprintf(stderr, "ibb-sim: calibrate: unknown option or missing value '%s'\n", a);
+            return 2;
+        } else if (log_path == NULL) {
+            log_path = a;
+        } else {
+            fprintf(stderr, "ibb-sim: calibrate: unexpected argument '%s'\n", a);
+            return 2;
+        }
+    }
+    if (poses != NULL) {
+        if (log_path != NULL || !(gravity > 0.0)) {
+            fprintf(stderr, "ibb-sim: calibrate: --poses needs --gravity G and no LOG\n");
+            return 2;
+        }
+        return run_poses(poses, gravity, json);
+    }
+    if (log_path == NULL) {
+        fprintf(stderr, "ibb-sim: calibrate: needs LOG or --poses FILE (ibb-sim --help)\n");
+        return 2;
+    }
+    cfg.lat_rad = lat * D2R;
+    cfg.h_m = h;
+    if (calib_session_init(&s, &cfg) != IBB_OK) {
+        fprintf(stderr, "ibb-sim: calibrate: bad session configuration\n");
+        return 2;
+    }
+    FILE *in = fopen(log_path, "rb");
+    if (in == NULL) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: cannot open: %s\n", log_path, strerror(errno));
+        return 2;
+    }
+    uint8_t pro[IBB_LOG_FILE_HDR_LEN];
+    uint16_t version = 0;
+    const size_t got = fread(pro, 1, sizeof(pro), in);
+    if (got < IBB_LOG_FILE_HDR_LEN || ibb_log_check_prologue(pro, got, &version) != IBB_OK) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: offset 0: not a native log of version %u\n", log_path,
+                (unsigned)IBB_LOG_VERSION);
+        fclose(in);
+        return 2;
+    }
+    static ibb_log_reader_t reader;
+    cal_ctx_t c = {.s = &s};
+    ibb_log_reader_init(&reader, IBB_LOG_FILE_HDR_LEN, on_record, &c);
+    static uint8_t chunk[1 << 16];
+    size_t n;
+    while ((n = fread(chunk, 1, sizeof(chunk), in)) > 0) {
+        ibb_log_reader_feed(&reader, chunk, n);
+    }
+    ibb_log_reader_finish(&reader);
+    fclose(in);
+    if (c.bad_header || !c.have_header) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: %s\n", log_path,
+                c.bad_header ? "header with unknown accel/gyro ranges" : "no header record");
+        return 2;
+    }
+    static calib_session_result_t res;
+    const int rc = calib_session_solve(&s, &res);
+    calib_progress_t p;
+    calib_session_progress(&s, &p);
+    int missing[CALIB_N_CANONICAL];
+    const int nm = calib_session_missing(&s, missing, CALIB_N_CANONICAL);
+    if (json) {
+        printf("{\n  \"ok\": %s,\n  \"log\": \"%s\",\n  \"imu_records\": %u, \"skipped\": %u,\n", rc == 0 ? "true" : "false",
+               log_path, (unsigned)c.imu, (unsigned)c.skipped);
+        printf("  \"gravity_mps2\": %.17g,\n  \"threshold_mps2sq\": %.6g,\n  \"poses\": %d,\n", res.gravity,
+               (double)p.threshold, p.poses);
+        printf("  \"orientations\": [");
+        for (int k = 0; k < p.poses; k++) {
+            const calib_pose_t *q = calib_session_pose(&s, k);
+            printf("%s{\"name\": \"%s\", \"samples\": %u, \"acc\": [%.9g, %.9g, %.9g]}", k ? ",\n    " : "\n    ",
+                   q->canonical >= 0 ? calib_canonical_name(q->canonical) : "other", (unsigned)q->samples, q->acc[0],
+                   q->acc[1], q->acc[2]);
+        }
+        printf("],\n  \"missing\": [");
+        for (int k = 0; k < nm; k++) {
+            printf("%s\"%s\"", k ? ", " : "", calib_canonical_name(missing[k]));
+        }
+        printf("],\n");
+        print_undetermined_json(res.accel.obs.undetermined);
+        print_params_json(&res.accel);
+        printf("  \"gyro_bias_rads\": [%.9g, %.9g, %.9g],\n  \"gyro_bias_sigma_rads\": [%.3g, %.3g, %.3g]\n}\n",
+               (double)res.gyro.b[0], (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0],
+               res.gyro_bias_sigma[1], res.gyro_bias_sigma[2]);
+    } else {
+        printf("%s: %u IMU records, %d static orientations (%d of the 26 canonical ones), g = %.6f m/s^2\n",
+               log_path, (unsigned)c.imu, p.poses, p.canonical_captured, res.gravity);
+        if (rc == 0) {
+            print_params_text(&res.accel);
+            printf("gyroscope bias: %+.6f %+.6f %+.6f rad/s (+- %.1g %.1g %.1g); scale/misalignment not estimated\n",
+                   (double)res.gyro.b[0], (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0],
+                   res.gyro_bias_sigma[1], res.gyro_bias_sigma[2]);
+        } else {
+            printf("not solvable: %s\n", rc == IBB_EAGAIN ? "too few orientations" : "parameters undetermined");
+            if (res.accel.obs.undetermined) {
+                printf("  undetermined:");
+                for (int j = 0; j < CALIB_NPAR; j++) {
+                    if (res.accel.obs.undetermined & (1u << j)) printf(" %s", calib_param_name(j));
+                }
+                printf("\n");
+            }
+        }
+        if (nm > 0) {
+            printf("missing orientations (most useful first):");
+            for (int k = 0; k < nm; k++) {
+                printf(" %s", calib_canonical_name(missing[k]));
+            }
+            printf("\n");
+        }
+    }
+    return rc == 0 ? 0 : 1;
+}
