@@ -180,6 +180,9 @@ static void drain(console_t *c, size_t *budget)
 
 void console_init(console_t *c, struct ibb_app *app, const hal_uart_t *uart)
 {
+    if (g_console_cal_owner == c) {
+        g_console_cal_owner = NULL; /* a re-initialised console has no session */
+    }
     memset(c, 0, sizeof(*c));
     c->app = app;
     c->uart = uart;

@@ -28,7 +28,7 @@ extern "C" {
 
 #define CONSOLE_LINE_MAX 120u        /* characters of one input line */
 #define CONSOLE_MAX_ARGS 8u
-#define CONSOLE_OUTQ 4096u           /* output queue (text and raw-stream frames) */
+#define CONSOLE_OUTQ 2048u           /* output queue (text and raw-stream frames) */
 #define CONSOLE_OUT_LINE 160u        /* longest output line */
 #define CONSOLE_RX_PER_POLL 64u
 #define CONSOLE_TX_PER_POLL 1024u

@@ -22,10 +22,23 @@
 
 #define DEG2RAD_D 0.017453292519943295
 
-/* One session per device: ~9 KB (calib_session.h), too large for the application struct. */
-static calib_session_t s_session;
-static calib_session_result_t s_result;
-static console_t *s_owner;
+/* One session per device: ~10 KB (calib_session.h), too large for the application struct; it
+ * lives in the console's shared scratch (console_int.h). */
+#define s_session (g_console_scratch.cal.session)
+#define s_result (g_console_scratch.cal.result)
+#define s_owner g_console_cal_owner
+
+console_scratch_t g_console_scratch;
+console_t *g_console_cal_owner;
+
+static void release(console_t *c)
+{
+    c->cal_active = false;
+    c->cal_solved = false;
+    if (s_owner == c) {
+        s_owner = NULL;
+    }
+}
 
 static void cal_line2(console_t *c, const char *a, const char *b)
 {
@@ -132,7 +145,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     if (app == NULL) {
         return con_error(c, "cal: no application", NULL, NULL);
     }
-    if (s_owner != NULL && s_owner != c && s_owner->cal_active) {
+    if (s_owner != NULL && s_owner != c) {
         return con_error(c, "cal: a session runs on another console", NULL, NULL);
     }
     calib_session_config_t cfg;
@@ -222,8 +235,7 @@ static int cmd_cal_abort(console_t *c, int argc, char **argv)
     if (!session_here(c)) {
         return IBB_EINVAL;
     }
-    c->cal_active = false;
-    c->cal_solved = false;
+    release(c);
     return con_puts(c, "ok: calibration session ended, nothing changed");
 }
 
@@ -373,8 +385,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         app->cfg.cal_gyro.b[2] = s_result.gyro.b[2];
     }
     app->cfg.cal_id++;
-    c->cal_active = false;
-    c->cal_solved = false;
+    release(c);
     con_line_t l;
     cl_init(&l);
     cl_str(&l, "ok: calibration id ");

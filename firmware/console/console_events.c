@@ -15,16 +15,20 @@
 #include "record/record.h"
 #include "record/store.h"
 
-#define JSON_MAX 12288u
 #define JSON_PIECE 120u
 
-static ibb_record_t s_rec;
-static uint8_t s_buf[RECORD_MAX_BYTES];
-static char s_json[JSON_MAX];
-static uint32_t s_json_len;
+/* In the console's shared scratch (console_int.h). */
+#define s_rec (g_console_scratch.ev.rec)
+#define s_buf (g_console_scratch.ev.buf)
+#define s_json (g_console_scratch.ev.json)
+#define s_json_len (g_console_scratch.ev.json_len)
 
 static bool have_store(console_t *c)
 {
+    if (g_console_cal_owner != NULL) {
+        (void)con_error(c, "events: a calibration session is open (cal save or cal abort first)", NULL, NULL);
+        return false;
+    }
     if (c->app == NULL || !c->app->store_ok) {
         (void)con_error(c, "events: no record store on this unit (flash not mounted)", NULL, NULL);
         return false;

@@ -6,7 +6,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "calib/calib_session.h"
 #include "console/console.h"
+#include "record/record.h"
 
 /* One output line being built; text beyond CONSOLE_OUT_LINE - 2 is cut (the line ends in "~"). */
 typedef struct con_line {
@@ -74,6 +76,26 @@ const console_param_t *console_param_find(const char *name);
 /* console_events.c, console_cal.c: their parts of the command table */
 const console_cmd_t *console_event_commands(size_t *n);
 const console_cmd_t *console_cal_commands(size_t *n);
+
+/* Large scratch shared by the calibration session and the record commands, which never run at the
+ * same time (the record commands refuse while a session is open): a session is ~10 KB, a record and
+ * its encoded form ~5.5 KB, and the STM32F303 has 40 KB of SRAM for everything. */
+#define CONSOLE_JSON_MAX 3072u   /* record_to_json of a full record is ~1.3 KB */
+typedef union console_scratch {
+    struct {
+        calib_session_t session;
+        calib_session_result_t result;
+    } cal;
+    struct {
+        ibb_record_t rec;
+        uint8_t buf[RECORD_MAX_BYTES];
+        char json[CONSOLE_JSON_MAX];
+        uint32_t json_len;
+    } ev;
+} console_scratch_t;
+extern console_scratch_t g_console_scratch;
+/* The console whose calibration session holds the scratch, or NULL. */
+extern console_t *g_console_cal_owner;
 
 /* console_status.c */
 int cmd_status(console_t *c, int argc, char **argv);
