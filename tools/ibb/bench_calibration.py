@@ -1,0 +1,220 @@
+"""Calibration bench (./tools/bench calibration): accuracy of the multi-position accelerometer
+calibration (firmware/calib: eq. 7 norm cost, Powell's dog leg) over many seeds.
+
+For 12, 18 and 24 random orientations per seed, the averaged readings are simulated in Python
+from known parameters (algorithms.md section 2 set-up: true scale factors +-3 %, misalignments
++-1 deg, biases +-60 mg, uniform; LSM303DLHC-class 2.2 mg per sample, each orientation averaged
+over 2 s at 200 Hz) and solved twice on identical numbers: by the C solver through
+`ibb-sim calibrate --poses - --gravity G --json`, and by scipy.optimize.least_squares ('lm', the
+same residual) as the oracle. Figures: median / 95th percentile of the absolute parameter errors
+(the three axes of every seed pooled), their RMS next to the Cramer-Rao bound (the inverse Fisher
+information of the averaged readings at the true parameters), the solver's refusals (sets it
+found unobservable) and the largest C-vs-oracle relative difference. A `static-cal` scenario
+(tools/ibb-scenario, with temperature drift and bias instability) is calibrated end to end by
+`ibb-sim calibrate LOG` and compared with its truth-sensor.json.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+G0 = 9.80665
+ARCMIN = math.pi / (180 * 60)
+MG = G0 * 1e-3
+# WGS-84 normal gravity at the scenarios' default site (45.4946 N, h -7 m): the bench's reference
+LAT_DEG, H_M = 45.4946, -7.0
+
+
+def normal_gravity(lat_rad, h):
+    """WGS-84 Somigliana + TR8350.2 second-order height term (as firmware/calib/gravity.c)."""
+    a, f = 6378137.0, 1 / 298.257223563
+    e2 = f * (2 - f)
+    ge, k, m = 9.7803253359, 0.00193185265241, 0.00344978650684
+    s2 = math.sin(lat_rad) ** 2
+    g0 = ge * (1 + k * s2) / math.sqrt(1 - e2 * s2)
+    return g0 * (1 - 2 / a * (1 + f + m - 2 * f * s2) * h + 3 * h * h / (a * a))
+
+
+def misalign(m):
+    mx, my, mz = m
+    return np.array([[1.0, -mz, my], [0.0, 1.0, -mx], [0.0, 0.0, 1.0]])
+
+
+def apply_eq5(zeta, raw):
+    """X = M SF^-1 (raw - B) for raw of shape (n, 3)."""
+    sf, m, b = zeta[0:3], zeta[3:6], zeta[6:9]
+    return ((raw - b) / sf) @ misalign(m).T
+
+
+def forward_eq5(zeta, x):
+    """The raw reading that eq. 5 maps exactly to x: raw = SF M^-1 x + B."""
+    sf, m, b = zeta[0:3], zeta[3:6], zeta[6:9]
+    return (x @ np.linalg.inv(misalign(m)).T) * sf + b
+
+
+def residuals(zeta, raw, g):
+    """Eq. 7 residuals ||f(raw, zeta)||^2 - g^2 (the C solver's)."""
+    f = apply_eq5(zeta, raw)
+    return np.sum(f * f, axis=1) - g * g
+
+
+def jac_fd(fun, z, h=1e-7):
+    r0 = fun(z)
+    J = np.empty((r0.size, z.size))
+    for j in range(z.size):
+        zp = z.copy()
+        zm = z.copy()
+        zp[j] += h
+        zm[j] -= h
+        J[:, j] = (fun(zp) - fun(zm)) / (2 * h)
+    return J
+
+
+def crb(zeta, raw_true, g, sigma):
+    """Cramer-Rao covariance of zeta: (J^T W J)^-1, W = 1 / var(r_k) with var(r_k) = sigma^2
+    ||d r_k / d raw_k||^2 (independent noise sigma on every averaged axis)."""
+    J = jac_fd(lambda z: residuals(z, raw_true, g), zeta)
+    f = apply_eq5(zeta, raw_true)
+    sf, m = zeta[0:3], zeta[3:6]
+    # d r / d raw = 2 f^T M SF^-1
+    D = 2 * (f @ misalign(m)) / sf
+    var_r = sigma ** 2 * np.sum(D * D, axis=1)
+    Jw = J / np.sqrt(var_r)[:, None]
+    return np.linalg.inv(Jw.T @ Jw)
+
+
+def draw_problem(rng, n, g, sigma):
+    sf = 1 + rng.uniform(-0.03, 0.03, 3)
+    m = np.radians(rng.uniform(-1, 1, 3))
+    b = rng.uniform(-60, 60, 3) * MG
+    zeta = np.concatenate([sf, m, b])
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    raw_true = forward_eq5(zeta, -g * d)
+    raw = raw_true + rng.normal(0, sigma, raw_true.shape)
+    return zeta, raw_true, raw
+
+
+def oracle(raw, g):
+    from scipy.optimize import least_squares
+    z0 = np.array([1, 1, 1, 0, 0, 0, 0, 0, 0], float)
+    res = least_squares(residuals, z0, args=(raw, g), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                        max_nfev=20000)
+    return res.x
+
+
+def c_solve(sim, raw, g):
+    text = "".join(f"{a:.17g} {b:.17g} {c:.17g}\n" for a, b, c in raw)
+    r = subprocess.run([str(sim), "calibrate", "--poses", "-", "--gravity", f"{g:.17g}", "--json"], input=text,
+                       capture_output=True, text=True)
+    if r.returncode not in (0, 1):
+        raise RuntimeError(f"ibb-sim calibrate failed ({r.returncode}): {r.stderr.strip()}")
+    out = json.loads(r.stdout)
+    return out, np.array(out["accel"]["zeta"]) if out["ok"] else None
+
+
+def rel_diff(c, o):
+    """|c - o| / max(|o|, 1e-6) per parameter: relative, with a floor for values near zero."""
+    return np.abs(c - o) / np.maximum(np.abs(o), 1e-6)
+
+
+def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=200.0):
+    g = normal_gravity(math.radians(LAT_DEG), H_M)
+    sigma = per_sample_mg * MG / math.sqrt(avg_s * rate_hz)
+    err_s, err_m, err_b, crb_s, crb_m, crb_b = [], [], [], [], [], []
+    max_rel, refused, iters = 0.0, 0, []
+    for k in range(seeds):
+        rng = np.random.default_rng([seed0, n, k])
+        zeta, raw_true, raw = draw_problem(rng, n, g, sigma)
+        out, zc = c_solve(sim, raw, g)
+        if zc is None:
+            refused += 1
+            continue
+        zo = oracle(raw, g)
+        max_rel = max(max_rel, float(np.max(rel_diff(zc, zo))))
+        e = np.abs(zc - zeta)
+        err_s += list(e[0:3] / 1e-6)
+        err_m += list(e[3:6] / ARCMIN)
+        err_b += list(e[6:9] / MG)
+        C = np.diag(crb(zeta, raw_true, g, sigma))
+        crb_s += list(C[0:3] / 1e-12)
+        crb_m += list(C[3:6] / ARCMIN ** 2)
+        crb_b += list(C[6:9] / MG ** 2)
+        iters.append(out["accel"]["iterations"])
+
+    def q(v, p):
+        return round(float(np.percentile(v, p)), 4) if v else None
+
+    def rms(v):
+        return round(float(np.sqrt(np.mean(np.square(v)))), 4) if v else None
+
+    return {
+        "seeds": seeds,
+        "solved": seeds - refused,
+        "refused_unobservable": refused,
+        "scale_ppm_median": q(err_s, 50), "scale_ppm_p95": q(err_s, 95),
+        "misalign_arcmin_median": q(err_m, 50), "misalign_arcmin_p95": q(err_m, 95),
+        "bias_mg_median": q(err_b, 50), "bias_mg_p95": q(err_b, 95),
+        "scale_ppm_rms": rms(err_s), "crb_scale_ppm_rms": round(float(np.sqrt(np.mean(crb_s))), 4) if crb_s else None,
+        "misalign_arcmin_rms": rms(err_m),
+        "crb_misalign_arcmin_rms": round(float(np.sqrt(np.mean(crb_m))), 4) if crb_m else None,
+        "bias_mg_rms": rms(err_b), "crb_bias_mg_rms": round(float(np.sqrt(np.mean(crb_b))), 4) if crb_b else None,
+        "iterations_median": float(np.median(iters)) if iters else None,
+        "oracle_max_rel_diff": max_rel,
+    }
+
+
+def scenario_figures(sim, log_path):
+    """ibb-sim calibrate on a static-cal log vs the scenario's truth (eq. 5 convention)."""
+    truth = json.loads(Path(f"{log_path}.truth-sensor.json").read_text())
+    st = truth["info"]["start"]
+    r = subprocess.run([str(sim), "calibrate", str(log_path), "--lat", str(st["lat_deg"]), "--height", str(st["h_m"]),
+                        "--json"], capture_output=True, text=True)
+    if r.returncode not in (0, 1):
+        raise RuntimeError(f"ibb-sim calibrate {log_path} failed ({r.returncode}): {r.stderr.strip()}")
+    out = json.loads(r.stdout)
+    ce = truth["sensors"]["accel"]["calibration_eq5"]
+    zt = np.array(ce["SF"] + ce["M"] + ce["B"])
+    fig = {"poses": out["poses"], "missing": out["missing"], "ok": out["ok"]}
+    if out["ok"]:
+        z = np.array(out["accel"]["zeta"])
+        e = np.abs(z - zt)
+        fig.update({
+            "scale_ppm_max": round(float(np.max(e[0:3]) / 1e-6), 1),
+            "misalign_arcmin_max": round(float(np.max(e[3:6]) / ARCMIN), 3),
+            "bias_mg_max": round(float(np.max(e[6:9]) / MG), 3),
+            "norm_rms_before_mg": round(out["accel"]["rms_before_mps2"] / MG, 3),
+            "norm_rms_after_mg": round(out["accel"]["rms_after_mps2"] / MG, 3),
+        })
+        gb = np.array(truth["sensors"]["gyro"]["calibration_eq5"]["B"])
+        fig["gyro_bias_err_dps_max"] = round(float(np.max(np.abs(np.array(out["gyro_bias_rads"]) - gb))) * 180 / math.pi, 5)
+    return fig
+
+
+def suite(seed: int, quick: bool) -> dict:
+    """Accelerometer calibration: C dog leg vs scipy oracle vs Cramer-Rao, 12/18/24 orientations."""
+    from ibb import bench
+    sim = bench.ensure_sim()
+    seeds = 40 if quick else 300
+    res = {"orientations": {}, "oracle_max_rel_diff": 0.0}
+    for n in (12, 18, 24):
+        bench.log(f"calibration: {n} orientations x {seeds} seeds")
+        fig = monte_carlo(sim, n, seeds, seed0=seed)
+        res["oracle_max_rel_diff"] = max(res["oracle_max_rel_diff"], fig.pop("oracle_max_rel_diff"))
+        res["orientations"][str(n)] = fig
+    res["setup"] = {"per_sample_mg": 2.2, "averaged_s": 2.0, "rate_hz": 200, "true_scale_pct": 3,
+                    "true_misalign_deg": 1, "true_bias_mg": 60, "orientations": "uniform random",
+                    "gravity_mps2": normal_gravity(math.radians(LAT_DEG), H_M)}
+    lp = bench.scenario("static-cal", seed)
+    res["static_cal_scenario"] = scenario_figures(sim, lp)
+    return res
+
+
+if __name__ == "__main__":  # quick look without ./tools/bench
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    print(json.dumps(monte_carlo(Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])), indent=1))
