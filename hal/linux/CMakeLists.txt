@@ -43,3 +43,11 @@ if(IBB_TARGET STREQUAL "linux")
   add_executable(ibb-linux main.c)
   target_link_libraries(ibb-linux PRIVATE ibb_firmware ibb_drivers ibb_hal_linux)
 endif()
+
+if(IBB_TARGET STREQUAL "linux")
+  # Bench stand-in for the buses (LD_PRELOAD), to run ibb-linux without the chips: see
+  # hal/linux/bench/run.sh and docs/bringup.md.
+  add_library(ibb_fakebus MODULE bench/fakebus.c)
+  target_link_libraries(ibb_fakebus PRIVATE ${CMAKE_DL_LIBS})
+  set_target_properties(ibb_fakebus PROPERTIES PREFIX "lib" OUTPUT_NAME "ibb_fakebus" C_EXTENSIONS OFF)
+endif()

@@ -290,9 +290,9 @@ static void sink_nav(void *ctx, const nav_output_t *n)
     run_state_t *rs = ctx;
     int r;
     if (n->state == NAV_STATE_NONE) {
-        r = printf("nav t_s=%.3f state=%s\n", (double)n->t_us / 1e6, nav_state_str(n->state));
+        r = printf("nav t_s=%.6f state=%s\n", (double)n->t_us / 1e6, nav_state_str(n->state));
     } else {
-        r = printf("nav t_s=%.3f state=%s lat_deg=%.9f lon_deg=%.9f h_m=%.2f vn_mps=%.2f ve_mps=%.2f "
+        r = printf("nav t_s=%.6f state=%s lat_deg=%.9f lon_deg=%.9f h_m=%.2f vn_mps=%.2f ve_mps=%.2f "
                    "vd_mps=%.2f speed_mps=%.2f roll_deg=%.1f pitch_deg=%.1f yaw_deg=%.1f "
                    "sigma_h_m=%.1f sigma_v_m=%.2f\n",
                    (double)n->t_us / 1e6, nav_state_str(n->state), n->lat_deg, n->lon_deg,
@@ -307,7 +307,7 @@ static void sink_nav(void *ctx, const nav_output_t *n)
 static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *n)
 {
     run_state_t *rs = ctx;
-    int r = printf("event no=%" PRIu32 " crash=%" PRIu32 " t0_s=%.3f trigger_s=%.3f end_s=%.3f "
+    int r = printf("event no=%" PRIu32 " crash=%" PRIu32 " t0_s=%.6f trigger_s=%.6f end_s=%.6f "
                    "delta_v_kmh=%.2f delta_v_lon_kmh=%.2f delta_v_lat_kmh=%.2f max_delta_v_ms=%.0f "
                    "clipped=%" PRIu32 " nav_state=%s",
                    ev->event_no, ev->crash_no, (double)ev->t0_us / 1e6, (double)ev->trigger_us / 1e6,
