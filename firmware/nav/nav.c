@@ -81,6 +81,8 @@ void nav_config_default(nav_config_t *c)
     c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
     c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
     c->pos_reject_reset = 10u;
+    c->gnss_h_scale = 1.0f;
+    c->gnss_v_scale = 1.0f;
     c->align_speed_mps = 3.0f;
     c->rebase_m = 1000.0f;
     c->cov_decim = 2u;
@@ -580,8 +582,11 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     float z[3], sig[3];
     geodetic_to_ned(n, lat, lon, h, z);
     fix_sigmas(fix, sig);
-    const float tau = fix_latency(n, fix);
     const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
+    sig[0] *= n->cfg.gnss_h_scale;
+    sig[1] *= n->cfg.gnss_h_scale;
+    sig[2] *= n->cfg.gnss_v_scale;
+    const float tau = fix_latency(n, fix);
     int rc = IBB_OK;
 
     if (n->aligned) {

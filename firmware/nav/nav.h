@@ -64,6 +64,8 @@ typedef struct nav_config {
     float zupt_sigma_mps, zaru_sigma_rads;
     float nhc_sigma_lat_mps, nhc_sigma_vert_mps;
     float chi2_pos, chi2_vel, chi2_nhc; /* gates (0 = off) */
+    float gnss_h_scale, gnss_v_scale; /* receiver sigmas are multiplied by these: its errors are
+                                       * time-correlated (tens of seconds), the filter takes them white */
     uint16_t pos_reject_reset;  /* consecutive rejected fixes after which the position is reset */
     float align_speed_mps;     /* GNSS speed above which the course gives the heading */
     float rebase_m;            /* re-base the origin beyond this horizontal offset */
