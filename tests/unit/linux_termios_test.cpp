@@ -286,8 +286,10 @@ class FileFlash : public ::testing::Test {
 protected:
     void SetUp() override
     {
-        const char *tmp = getenv("TMPDIR");
-        std::string tmpl = std::string(tmp != nullptr && tmp[0] != '\0' ? tmp : "/tmp") + "/ibbflashXXXXXX";
+        std::string tmpl = ::testing::TempDir() + "ibbflashXXXXXX"; // TempDir() ends with '/'
+        if (tmpl.find('/') == std::string::npos) {
+            tmpl = "./" + tmpl;
+        }
         std::vector<char> buf(tmpl.begin(), tmpl.end());
         buf.push_back('\0');
         ASSERT_NE(mkdtemp(buf.data()), nullptr) << std::strerror(errno);
