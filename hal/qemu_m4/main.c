@@ -16,8 +16,8 @@
  *
  * Measurement hooks:
  *  - every firmware epoch runs between ibb_qemu_epoch_begin() and one of ibb_qemu_epoch_end_imu(),
- *    _gnss() (a GNSS fix was applied in this epoch) or _flash() (the firmware programmed or erased
- *    flash in this epoch); tools/qemu/insn_count.c counts the instructions in between;
+ *    _gnss() (a GNSS fix was applied in this epoch), _flash() (the firmware programmed flash in this
+ *    epoch) or _erase() (it erased a page); tools/qemu/insn_count.c counts the instructions in between;
  *  - before each epoch (and before ibb_app_init) a window below the stack pointer is painted and
  *    afterwards scanned: the deepest word the firmware touched is its stack use.
  */
@@ -72,12 +72,14 @@ static struct {
     bool window_hit;
 } s_stack;
 
+#define ERASE_LOG 64u
 static struct {
     uint32_t program_calls, program_bytes, erase_calls, epochs;
+    uint64_t erase_t_us[ERASE_LOG]; /* device time of the first erases */
 } s_flash;
-static uint32_t s_flash_ops;
+static uint32_t s_flash_ops, s_erase_ops;
 static hal_flash_t s_flash_inner;
-static uint32_t s_kind_n[3];
+static uint32_t s_kind_n[4];
 
 /* ---- markers (distinct bodies so the linker's identical-code folding keeps them apart) ---- */
 volatile uint32_t g_ibb_qemu_mark;
@@ -86,10 +88,12 @@ __attribute__((noinline, used)) void ibb_qemu_epoch_begin(void);
 __attribute__((noinline, used)) void ibb_qemu_epoch_end_imu(void);
 __attribute__((noinline, used)) void ibb_qemu_epoch_end_gnss(void);
 __attribute__((noinline, used)) void ibb_qemu_epoch_end_flash(void);
+__attribute__((noinline, used)) void ibb_qemu_epoch_end_erase(void);
 void ibb_qemu_epoch_begin(void) { g_ibb_qemu_mark = 1u; }
 void ibb_qemu_epoch_end_imu(void) { g_ibb_qemu_mark = 2u; }
 void ibb_qemu_epoch_end_gnss(void) { g_ibb_qemu_mark = 3u; }
 void ibb_qemu_epoch_end_flash(void) { g_ibb_qemu_mark = 4u; }
+void ibb_qemu_epoch_end_erase(void) { g_ibb_qemu_mark = 5u; }
 
 /* ---- stack painting: inlined so that SP is the caller's own, fixed for its whole body ---- */
 static inline __attribute__((always_inline)) uint32_t current_sp(void)
@@ -131,8 +135,12 @@ static int flash_program(void *ctx, uint32_t off, const uint8_t *buf, size_t len
 
 static int flash_erase(void *ctx, uint32_t off)
 {
+    if (s_flash.erase_calls < ERASE_LOG) {
+        s_flash.erase_t_us[s_flash.erase_calls] = s_hb.now_us;
+    }
     s_flash.erase_calls++;
     s_flash_ops++;
+    s_erase_ops++;
     return s_flash_inner.erase_page(ctx, off);
 }
 
@@ -208,10 +216,15 @@ static __attribute__((noinline)) void run_epoch(void)
     const uint32_t sp = current_sp();
     const uint32_t fixes0 = s_app.stats.gnss_fixes;
     const uint32_t flash0 = s_flash_ops;
+    const uint32_t erase0 = s_erase_ops;
     paint_below(sp);
     ibb_qemu_epoch_begin();
     (void)ibb_app_epoch(&s_app);
-    if (s_flash_ops != flash0) {
+    if (s_erase_ops != erase0) {
+        ibb_qemu_epoch_end_erase();
+        s_kind_n[3]++;
+        s_flash.epochs++;
+    } else if (s_flash_ops != flash0) {
         ibb_qemu_epoch_end_flash();
         s_kind_n[2]++;
         s_flash.epochs++;
@@ -304,16 +317,21 @@ static int write_summary(const char *dir)
     fprintf(f, "  \"events\": %lu,\n  \"dropped_events\": %lu,\n  \"dropped_nav\": %lu,\n  \"diagnostics\": %lu,\n",
             (unsigned long)s_n_events, (unsigned long)s_ev_dropped, (unsigned long)s_nav_dropped,
             (unsigned long)s_diag_total);
-    fprintf(f, "  \"epoch_kinds\": {\"imu\": %lu, \"gnss\": %lu, \"flash\": %lu},\n", (unsigned long)s_kind_n[0],
-            (unsigned long)s_kind_n[1], (unsigned long)s_kind_n[2]);
+    fprintf(f, "  \"epoch_kinds\": {\"imu\": %lu, \"gnss\": %lu, \"flash\": %lu, \"erase\": %lu},\n",
+            (unsigned long)s_kind_n[0], (unsigned long)s_kind_n[1], (unsigned long)s_kind_n[2],
+            (unsigned long)s_kind_n[3]);
     fprintf(f, "  \"stack\": {\"epoch_peak_bytes\": %lu, \"init_peak_bytes\": %lu, \"window_bytes\": %lu, "
                "\"window_exceeded\": %s},\n",
             (unsigned long)s_stack.epoch_peak, (unsigned long)s_stack.init_peak, (unsigned long)STACK_WINDOW,
             s_stack.window_hit ? "true" : "false");
     fprintf(f, "  \"flash\": {\"program_calls\": %lu, \"program_bytes\": %lu, \"erase_calls\": %lu, "
-               "\"epochs_with_flash_ops\": %lu}\n}\n",
+               "\"epochs_with_flash_ops\": %lu, \"erase_t_s\": [",
             (unsigned long)s_flash.program_calls, (unsigned long)s_flash.program_bytes,
             (unsigned long)s_flash.erase_calls, (unsigned long)s_flash.epochs);
+    for (uint32_t i = 0; i < s_flash.erase_calls && i < ERASE_LOG; i++) {
+        fprintf(f, "%s%.3f", i ? ", " : "", (double)s_flash.erase_t_us[i] * 1e-6);
+    }
+    fputs("]}\n}\n", f);
     const int bad = ferror(f);
     return (fclose(f) != 0 || bad) ? -1 : 0;
 }

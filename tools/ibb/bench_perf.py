@@ -22,6 +22,7 @@ import bisect
 import csv
 import json
 import math
+import os
 import re
 import shutil
 import subprocess
@@ -40,8 +41,9 @@ STM32_ELF = STM32_BUILD / "ibb-firmware.elf"
 STM32_MAP = STM32_BUILD / "ibb-firmware.map"
 PLUGIN_DIR = ROOT / "build" / "qemu-plugin"
 PLUGIN = PLUGIN_DIR / "insn_count.so"
-MARKERS = ("ibb_qemu_epoch_begin", "ibb_qemu_epoch_end_imu", "ibb_qemu_epoch_end_gnss", "ibb_qemu_epoch_end_flash")
-KINDS = ("imu", "gnss", "flash")
+MARKERS = ("ibb_qemu_epoch_begin", "ibb_qemu_epoch_end_imu", "ibb_qemu_epoch_end_gnss", "ibb_qemu_epoch_end_flash",
+           "ibb_qemu_epoch_end_erase")
+KINDS = ("imu", "gnss", "flash", "erase")  # flash: programmed flash in the epoch; erase: erased a page
 HEAP_SYMBOLS = ("malloc", "free", "calloc", "realloc", "_sbrk", "_sbrk_r", "_malloc_r", "_free_r", "_calloc_r",
                 "_realloc_r")
 # STM32F303VC regions (hal/stm32f303/stm32f303.ld)
@@ -119,7 +121,7 @@ def qemu_command(log_path: Path, out_dir: Path, elf: Path = QEMU_ELF, plugin_out
             raise BenchError(f"{elf}: marker functions missing: {', '.join(missing)}")
         a = {m: f"{syms[m][0]:x}" for m in MARKERS}
         cmd += ["-plugin", f"{PLUGIN},begin={a[MARKERS[0]]},end_imu={a[MARKERS[1]]},end_gnss={a[MARKERS[2]]},"
-                f"end_flash={a[MARKERS[3]]},out={_sh_arg(plugin_out)}"]
+                f"end_flash={a[MARKERS[3]]},end_erase={a[MARKERS[4]]},out={_sh_arg(plugin_out)}"]
     return cmd
 
 
@@ -249,22 +251,37 @@ def parse_map(path: Path) -> list[dict]:
     return [s for s in secs if s["size"] > 0 and not s["src"].startswith("load address")]
 
 
+def output_sections(path: Path) -> dict:
+    """Output sections of a GNU ld map: name -> (address, size)."""
+    text = path.read_text(errors="replace")
+    start = text.find("Linker script and memory map")
+    end = text.find("Cross Reference Table")
+    out = {}
+    lines = text[start:end if end > 0 else len(text)].splitlines()
+    for i, line in enumerate(lines):
+        m = re.match(r"^(\.[\w.]+)\s+0x([0-9a-fA-F]+)\s+0x([0-9a-fA-F]+)", line)
+        if not m and re.match(r"^(\.[\w.]+)\s*$", line) and i + 1 < len(lines):
+            m2 = re.match(r"^\s+0x([0-9a-fA-F]+)\s+0x([0-9a-fA-F]+)", lines[i + 1])
+            if m2:
+                out[line.strip()] = (int(m2.group(1), 16), int(m2.group(2), 16))
+            continue
+        if m:
+            out[m.group(1)] = (int(m.group(2), 16), int(m.group(3), 16))
+    return out
+
+
 def memory_figures(elf: Path, map_path: Path) -> dict:
-    """Flash / SRAM / CCM use of ibb-firmware.elf per section (size -A) and per module (map)."""
-    r = run(["arm-none-eabi-size", "-A", "-d", elf])
+    """Flash / SRAM / CCM use of ibb-firmware.elf per section and per module, from its map file
+    (so that the figures exist, and show what overflows, even when the link failed)."""
     sections = {}
     flash = sram = ccm = data = 0
-    for line in r.stdout.splitlines():
-        m = re.match(r"^(\.[\w.]+)\s+(\d+)\s+(\d+)", line)
-        if not m:
-            continue
-        name, size, addr = m.group(1), int(m.group(2)), int(m.group(3))
+    for name, (addr, size) in output_sections(map_path).items():
         if size == 0 or name == ".init_array":
             continue
         if FLASH_RANGE[0] <= addr < FLASH_RANGE[1]:
             flash += size
             sections[name] = {"region": "flash", "bytes": size}
-        elif SRAM_RANGE[0] <= addr < SRAM_RANGE[1]:
+        elif SRAM_RANGE[0] <= addr < 0x20100000:  # past the 40 KB end too: an overflowing link
             sram += size
             sections[name] = {"region": "sram", "bytes": size}
             if name == ".data":
@@ -274,10 +291,9 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
             sections[name] = {"region": "ccm", "bytes": size}
     flash += data  # the initial values of .data are stored in flash
     per_mod: dict[str, dict] = {}
+    biggest: list = []
     for s in parse_map(map_path):
-        if s["out"] in (".ARM.attributes", ".comment", ".debug_info") or s["out"] is None:
-            continue
-        if s["out"].startswith((".debug", ".comment", ".ARM.attr")):
+        if s["out"] is None or s["out"].startswith((".debug", ".comment", ".ARM.attr")):
             continue
         mod = module_name(s["src"])
         d = per_mod.setdefault(mod, {"group": module_group(s["src"]), "text": 0, "rodata": 0, "data": 0, "bss": 0})
@@ -287,13 +303,19 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
             d["data"] += s["size"]
         elif s["out"] in (".bss", ".noinit", ".ram_vectors"):
             d["bss"] += s["size"]
+            biggest.append((s["size"], f"{mod}:{s['name'].replace('.bss.', '')}"))
     for d in per_mod.values():
         d["flash"] = d["text"] + d["rodata"] + d["data"]
         d["ram"] = d["data"] + d["bss"]
-    nm = run(["arm-none-eabi-nm", elf]).stdout
-    heap = sorted({s for s in HEAP_SYMBOLS if re.search(rf"^[0-9a-fA-F]+ [TtWw] {re.escape(s)}$", nm, re.M)})
+    if elf.exists():
+        nm = run(["arm-none-eabi-nm", elf]).stdout
+        heap = sorted({h for h in HEAP_SYMBOLS if re.search(rf"^[0-9a-fA-F]+ [TtWw] {re.escape(h)}$", nm, re.M)})
+    else:  # from the map: a linked allocator has its input sections in the memory map
+        names = {s["name"] for s in parse_map(map_path)}
+        heap = sorted({h for h in HEAP_SYMBOLS if f".text.{h}" in names})
     return {"flash_bytes": flash, "ram_static_bytes": sram, "ccm_bytes": ccm, "sections": sections,
-            "modules": per_mod, "heap_symbols": heap}
+            "modules": per_mod, "heap_symbols": heap,
+            "ram_biggest_objects": {n: sz for sz, n in sorted(biggest, reverse=True)[:8]}}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -323,6 +345,169 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int) -> tuple[di
         by_func[fn] = by_func.get(fn, 0) + ins
     norm = lambda d: {k: round(v / max(1, n_epochs), 1) for k, v in sorted(d.items(), key=lambda kv: -kv[1])}
     return norm(by_mod), norm(by_group), norm(by_func)
+
+
+# ------------------------------------------------------------------------------------------------
+# static stack bound: -fstack-usage frames + the call graph of the disassembly
+
+STACK_BUILD = ROOT / "build" / "perf-stack"
+FPU_EXC_FRAME = 108  # Cortex-M4F exception entry with FPU context: 26 words + 4 bytes alignment
+
+
+def ensure_stack_build() -> Path:
+    """ibb-firmware.elf again, compiled with -fstack-usage (CFLAGS at configure time; same code)."""
+    if not (STACK_BUILD / "build.ninja").exists():
+        log("configuring stm32f303 with -fstack-usage in build/perf-stack")
+        env = dict(os.environ, CFLAGS="-fstack-usage")
+        run(["cmake", "--preset", "stm32f303", "-B", STACK_BUILD], cwd=ROOT, env=env)
+    run(["cmake", "--build", STACK_BUILD, "-j", "2"], cwd=ROOT)
+    return STACK_BUILD / "ibb-firmware.elf"
+
+
+def _su_frames(build: Path) -> dict:
+    """function name -> (bytes, qualifier) from every .su file; static duplicates keep the largest."""
+    frames: dict = {}
+    for su in build.rglob("*.su"):
+        for line in su.read_text().splitlines():
+            p = line.split("\t")
+            if len(p) != 3:
+                continue
+            fn = p[0].rsplit(":", 1)[-1]
+            size = int(p[1])
+            if fn not in frames or size > frames[fn][0]:
+                frames[fn] = (size, p[2])
+    return frames
+
+
+_RX_FN = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
+_RX_INS = re.compile(r"^\s+([0-9a-f]+):\s+(\S+)\s*(.*)$")
+
+
+def _disassemble(elf: Path):
+    """function -> dict(prologue bytes, direct callees, indirect call count) from objdump -d."""
+    r = run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", elf])
+    funcs: dict = {}
+    cur = None
+    for line in r.stdout.splitlines():
+        m = _RX_FN.match(line)
+        if m:
+            cur = m.group(2)
+            funcs[cur] = {"addr": int(m.group(1), 16), "prologue": 0, "calls": set(), "indirect": 0, "n": 0,
+                          "open": True}
+            continue
+        m = _RX_INS.match(line)
+        if not m or cur is None:
+            continue
+        f = funcs[cur]
+        op, args = m.group(2), m.group(3)
+        f["n"] += 1
+        if f["open"] and f["n"] <= 8:  # the prologue: pushes and stack adjustments before any branch
+            if op in ("push", "push.w") or (op == "stmdb" and args.startswith("sp!")):
+                f["prologue"] += 4 * _reg_count(args)
+            elif op == "vpush":
+                f["prologue"] += 8 * _reg_count(args)
+            elif op in ("sub", "sub.w", "subw") and re.match(r"sp, (sp, )?#\d+", args):
+                f["prologue"] += int(re.search(r"#(\d+)", args).group(1))
+            elif op == "str.w" and re.match(r"lr, \[sp, #-(\d+)\]!", args):
+                f["prologue"] += int(re.search(r"#-(\d+)", args).group(1))
+            elif op.startswith("b"):
+                f["open"] = False
+        t = re.search(r"<([^>+]+)>$", args)
+        if op in ("bl", "blx") and t:
+            f["calls"].add(t.group(1))
+        elif op in ("blx",) and not t:
+            f["indirect"] += 1
+        elif op in ("b", "b.w", "b.n") and t and t.group(1) != cur:
+            f["calls"].add(t.group(1))  # tail call: counted as a call (conservative)
+    return funcs
+
+
+def _reg_count(args: str) -> int:
+    regs = args[args.find("{") + 1:args.find("}")]
+    n = 0
+    for part in regs.split(","):
+        part = part.strip()
+        m = re.match(r"[rd](\d+)-[rd](\d+)", part)
+        n += int(m.group(2)) - int(m.group(1)) + 1 if m else (1 if part else 0)
+    return n
+
+
+def _address_taken(elf: Path, funcs: dict) -> tuple[set, set]:
+    """Functions whose address (Thumb bit set) is stored as a word in .text/.rodata/.data: the
+    possible targets of indirect calls; and the ones in the vector table (exception entries)."""
+    by_word = {(f["addr"] | 1): name for name, f in funcs.items()}
+    taken, vectors = set(), set()
+    r = run(["arm-none-eabi-objdump", "-s", "-j", ".isr_vector", "-j", ".text", "-j", ".data", elf])
+    section = None
+    for line in r.stdout.splitlines():
+        if line.startswith("Contents of section"):
+            section = line.split()[-1].rstrip(":")
+            continue
+        p = line.split()
+        if len(p) < 2 or not re.fullmatch(r"[0-9a-f]+", p[0]):
+            continue
+        for g in p[1:5]:
+            if not re.fullmatch(r"[0-9a-f]{8}", g):
+                break
+            w = int.from_bytes(bytes.fromhex(g), "little")
+            if w in by_word:
+                (vectors if section == ".isr_vector" else taken).add(by_word[w])
+    return taken - vectors, vectors
+
+
+def static_stack(elf: Path, build: Path) -> dict:
+    """Worst-case stack by the call graph: each function's frame (.su, else its prologue) plus its
+    deepest callee; an indirect call may reach any address-taken function. Exception entries add
+    their own worst path and the FPU exception frame on top of the main path (one level of nesting)."""
+    su = _su_frames(build)
+    funcs = _disassemble(elf)
+    taken, vectors = _address_taken(elf, funcs)
+    frame = {n: (su[n][0] if n in su else f["prologue"]) for n, f in funcs.items()}
+    memo: dict = {}
+    notes = {"recursion": set(), "unknown": set(), "dynamic": sorted(n for n, v in su.items() if v[1] != "static")}
+
+    def depth(fn, stack, indirect=True):
+        """(bytes, path). Indirect calls reach the address-taken functions, whose own indirect calls
+        are not followed again (without types every pointer would reach every target)."""
+        key = (fn, indirect)
+        if key in memo:
+            return memo[key]
+        if fn in stack:
+            notes["recursion"].add(fn)
+            return 0, [fn + " (recursion)"]
+        f = funcs.get(fn)
+        if f is None:
+            notes["unknown"].add(fn)
+            return 0, [fn]
+        best, path = 0, []
+        for c in f["calls"]:
+            d, p = depth(c, stack | {fn}, indirect)
+            if d > best:
+                best, path = d, p
+        if f["indirect"] and indirect:
+            for c in taken:
+                d, p = depth(c, stack | {fn}, False)
+                if d > best:
+                    best, path = d, ["(indirect)"] + p
+        memo[key] = (frame[fn] + best, [fn] + path)
+        return memo[key]
+
+    res = {}
+    for root in ("ibb_app_epoch", "ibb_app_init", "main"):
+        if root in funcs:
+            d, p = depth(root, frozenset())
+            res[f"stack_static_{root}_bytes"] = d
+            if root == "main":
+                res["stack_static_main_path"] = p
+    isr = [(depth(v, frozenset())[0], v) for v in vectors if v != "Reset_Handler"]
+    isr_max = max(isr) if isr else (0, None)
+    res["stack_static_isr_max_bytes"] = isr_max[0] + FPU_EXC_FRAME
+    res["stack_static_isr_max_handler"] = isr_max[1]
+    res["stack_static_bound_bytes"] = res.get("stack_static_main_bytes", 0) + res["stack_static_isr_max_bytes"]
+    res["stack_static_indirect_targets"] = len(taken)
+    res["stack_static_recursion"] = sorted(notes["recursion"])
+    res["stack_static_dynamic_frames"] = notes["dynamic"]
+    return res
 
 
 # ------------------------------------------------------------------------------------------------
@@ -397,6 +582,43 @@ def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None
 
 # ------------------------------------------------------------------------------------------------
 
+def arm_run(lp: Path, tag: str, elf: Path) -> dict:
+    """One QEMU replay with instruction counting: summary, per-epoch kinds and counts, TB profile."""
+    od = BENCH_DIR / f"perf-arm-{tag}"
+    pl_out = BENCH_DIR / f"perf-arm-{tag}.insn.txt"
+    log(f"QEMU replay of {lp.name} with instruction counting")
+    summ = run_qemu(lp, od, elf, plugin_out=pl_out)
+    kinds, counts, tbs = read_plugin_output(pl_out)
+    if len(counts) != summ["epochs"]:
+        raise BenchError(f"plugin counted {len(counts)} epochs, the image ran {summ['epochs']}")
+    return {"dir": od, "summary": summ, "kinds": kinds, "counts": counts, "tbs": tbs}
+
+
+def kind_figures(run_: dict, prefix: str = "arm_insn") -> dict:
+    fig = {}
+    for i, k in enumerate(KINDS):
+        v = [c for kk, c in zip(run_["kinds"], run_["counts"]) if kk == i]
+        fig[f"{prefix}_{k}_epochs"] = len(v)
+        fig[f"{prefix}_{k}_epoch_mean"] = round(sum(v) / len(v), 1) if v else None
+        fig[f"{prefix}_{k}_epoch_p99"] = round(percentile(v, 99), 1) if v else None
+        fig[f"{prefix}_{k}_epoch_max"] = max(v) if v else None
+    return fig
+
+
+def erase_gaps(summary: dict, events_path: Path) -> float | None:
+    """Smallest time between a page erase and an event's measuring window [t_s, end_t_s] (s)."""
+    ev = json.loads(events_path.read_text())
+    er = summary["flash"]["erase_t_s"]
+    if not er or not ev:
+        return None
+    gaps = []
+    for t in er:
+        for e in ev:
+            lo, hi = e["t_s"], e["end_t_s"]
+            gaps.append(0.0 if lo <= t <= hi else min(abs(t - lo), abs(t - hi)))
+    return round(min(gaps), 3)
+
+
 def suite(seed: int, quick: bool) -> dict:
     """Instruction counts per epoch on the Cortex-M4F (QEMU), flash/RAM/stack, host speed, ARM vs host."""
     name = "demo" if quick else "harsh"
@@ -405,46 +627,36 @@ def suite(seed: int, quick: bool) -> dict:
     elf = ensure_qemu_image()
     ensure_plugin()
     log("building stm32f303 (map file, heap check)")
-    build_preset("stm32f303")
+    stm32_error = None
+    try:
+        build_preset("stm32f303")
+    except BenchError as e:  # e.g. a region overflow: the map file still says what is in it
+        stm32_error = str(e)
+        log(f"stm32f303 build failed; memory figures from its map file: {stm32_error[-200:]}")
 
     fig: dict = {"scenario": name, "seed": seed}
-    # 2. ARM run with the plugin
-    od_arm = BENCH_DIR / f"perf-arm-{name}-{seed}"
-    pl_out = od_arm.with_suffix(".insn.txt")
-    log(f"QEMU replay of {name} with instruction counting")
-    s_arm = run_qemu(lp, od_arm, elf, plugin_out=pl_out)
-    kinds, counts, tbs = read_plugin_output(pl_out)
-    if len(counts) != s_arm["epochs"]:
-        raise BenchError(f"plugin counted {len(counts)} epochs, the image ran {s_arm['epochs']}")
-    by_kind = {k: [c for kk, c in zip(kinds, counts) if kk == i] for i, k in enumerate(KINDS)}
+    # 2. ARM run of the bench log with the plugin
+    main_run = arm_run(lp, f"{name}-{seed}", elf)
+    counts, s_arm = main_run["counts"], main_run["summary"]
     fig["arm_epochs"] = len(counts)
     fig["arm_insn_per_epoch_mean"] = round(sum(counts) / len(counts), 1)
     fig["arm_insn_per_epoch_p99"] = round(percentile(counts, 99), 1)
     fig["arm_insn_per_epoch_max"] = max(counts)
-    for k in KINDS:
-        v = by_kind[k]
-        fig[f"arm_{k}_epochs"] = len(v)
-        fig[f"arm_insn_{k}_epoch_mean"] = round(sum(v) / len(v), 1) if v else None
-        fig[f"arm_insn_{k}_epoch_p99"] = round(percentile(v, 99), 1) if v else None
-        fig[f"arm_insn_{k}_epoch_max"] = max(v) if v else None
-    by_mod, by_group, by_func = profile_by_module(tbs, QEMU_MAP, elf, len(counts))
+    fig.update(kind_figures(main_run))
+    by_mod, by_group, by_func = profile_by_module(main_run["tbs"], QEMU_MAP, elf, len(counts))
     fig["arm_insn_hal_model_per_epoch_mean"] = by_group.get("hal_host_models", 0.0)
     fig["arm_insn_per_epoch_by_group"] = by_group
     fig["arm_insn_per_epoch_by_module"] = dict(list(by_mod.items())[:15])
     fig["arm_insn_per_epoch_top_functions"] = dict(list(by_func.items())[:15])
-    fig["stack_peak_bytes"] = max(s_arm["stack"]["epoch_peak_bytes"], s_arm["stack"]["init_peak_bytes"])
-    fig["stack_epoch_peak_bytes"] = s_arm["stack"]["epoch_peak_bytes"]
-    fig["stack_init_peak_bytes"] = s_arm["stack"]["init_peak_bytes"]
-    fig["stack_window_exceeded"] = s_arm["stack"]["window_exceeded"]
-    fig["flash_write_epochs"] = s_arm["flash"]["epochs_with_flash_ops"]
-    fig["flash_program_calls"] = s_arm["flash"]["program_calls"]
-    fig["flash_erase_calls"] = s_arm["flash"]["erase_calls"]
+    fig["stack_qemu_epoch_peak_bytes"] = s_arm["stack"]["epoch_peak_bytes"]
+    fig["stack_qemu_init_peak_bytes"] = s_arm["stack"]["init_peak_bytes"]
+    fig["stack_qemu_window_exceeded"] = s_arm["stack"]["window_exceeded"]
     fig["qemu_wall_s"] = round(s_arm["wall_s"], 1)
 
     # 3. same log on x86
     od_host = BENCH_DIR / f"perf-host-{name}-{seed}"
     bench.replay(lp, od_host)
-    cmp = compare_outputs(od_host, od_arm)
+    cmp = compare_outputs(od_host, main_run["dir"])
     fig["arm_host_max_pos_diff_m"] = cmp["max_pos_diff_m"]
     fig["arm_host_event_max_pos_diff_m"] = cmp["event_max_pos_diff_m"]
     fig["arm_host_track_rows"] = cmp["track_rows"]
@@ -452,8 +664,36 @@ def suite(seed: int, quick: bool) -> dict:
     fig["arm_host_events"] = cmp["events"]
     fig["arm_host_event_mismatches"] = cmp["event_mismatches"]
 
+    # event records: a log with collisions, so the record store programs and erases flash
+    rec_name = "demo" if quick else "crash-suite"
+    rec_run = main_run if rec_name == name else arm_run(bench.scenario(rec_name, seed), f"{rec_name}-{seed}", elf)
+    rs = rec_run["summary"]
+    fig["record_scenario"] = rec_name
+    fig["record_events"] = rs["events"]
+    fig.update(kind_figures(rec_run, "record_insn"))
+    fig["record_insn_per_epoch_max"] = max(rec_run["counts"])
+    fig["flash_program_calls"] = rs["flash"]["program_calls"]
+    fig["flash_program_bytes"] = rs["flash"]["program_bytes"]
+    fig["flash_erase_calls"] = rs["flash"]["erase_calls"]
+    fig["flash_erase_min_gap_to_event_s"] = erase_gaps(rs, rec_run["dir"] / "events.json")
+    fig["arm_insn_worst_epoch_max"] = max(fig["arm_insn_per_epoch_max"], fig["record_insn_per_epoch_max"])
+    if rec_run is not main_run:
+        od_h2 = BENCH_DIR / f"perf-host-{rec_name}-{seed}"
+        bench.replay(bench.scenario(rec_name, seed), od_h2)
+        c2 = compare_outputs(od_h2, rec_run["dir"])
+        fig["record_arm_host_max_pos_diff_m"] = c2["max_pos_diff_m"]
+        fig["record_arm_host_event_max_pos_diff_m"] = c2["event_max_pos_diff_m"]
+        fig["record_arm_host_events"] = c2["events"]
+        fig["record_arm_host_event_mismatches"] = c2["event_mismatches"]
+        fig["record_arm_host_state_mismatches"] = c2["state_mismatches"]
+        fig["arm_host_max_pos_diff_m"] = max(fig["arm_host_max_pos_diff_m"], c2["max_pos_diff_m"])
+
     # 4. memory of the product image
-    mem = memory_figures(STM32_ELF, STM32_MAP)
+    if not STM32_MAP.exists():
+        raise BenchError(f"{STM32_MAP} missing: {stm32_error}")
+    mem = memory_figures(STM32_ELF if stm32_error is None else Path("/nonexistent"), STM32_MAP)
+    fig["stm32_build_error"] = re.findall(r"region `\w+' overflowed by \d+ bytes", stm32_error or "") or stm32_error
+    fig["ram_biggest_objects"] = mem["ram_biggest_objects"]
     fig["flash_bytes"] = mem["flash_bytes"]
     fig["ram_static_bytes"] = mem["ram_static_bytes"]
     fig["ccm_stack_reserved_bytes"] = mem["ccm_bytes"]
@@ -464,6 +704,16 @@ def suite(seed: int, quick: bool) -> dict:
     fig["flash_by_module"] = {k: v["flash"] for k, v in mods[:15]}
     fig["ram_by_module"] = {k: v["ram"] for k, v in sorted(mem["modules"].items(), key=lambda kv: -kv[1]["ram"])[:10]
                             if v["ram"]}
+
+    # stack: the static bound of the product image (its own HAL, interrupts) and the painting
+    # measurement under QEMU (host models under the drivers); stack_peak_bytes is the larger
+    try:
+        st = static_stack(ensure_stack_build(), STACK_BUILD)
+    except BenchError as e:
+        st = {"stack_static_bound_bytes": None, "stack_static_error": str(e)[-300:]}
+    fig.update(st)
+    fig["stack_peak_bytes"] = max(v for v in (st["stack_static_bound_bytes"], fig["stack_qemu_epoch_peak_bytes"],
+                                              fig["stack_qemu_init_peak_bytes"]) if v is not None)
 
     # 5. host speed
     rep = bench.suite_replay(seed, quick)

@@ -2,7 +2,7 @@
  * insn_count: a QEMU TCG plugin that counts the guest instructions executed per firmware epoch.
  *
  * The QEMU image (hal/qemu_m4/main.c) calls ibb_qemu_epoch_begin() before ibb_app_epoch() and one
- * of ibb_qemu_epoch_end_imu/_gnss/_flash() after it. This plugin is given those functions'
+ * of ibb_qemu_epoch_end_imu/_gnss/_flash/_erase() after it. This plugin is given those functions'
  * addresses; every translation block (TB) that starts at one of them is a marker. The count of an
  * epoch is the number of instructions in the TBs executed after the begin marker's TB and before
  * the end marker's TB (the markers' own few instructions are not counted). Run QEMU with
@@ -11,9 +11,9 @@
  * Besides the per-epoch counts it keeps, for every TB, how often it ran inside an epoch: with the
  * symbol table this gives the cost per function and per module (tools/ibb/bench_perf.py).
  *
- * Arguments (QEMU 7.2: -plugin insn_count.so,begin=0x..,end_imu=0x..,end_gnss=0x..,end_flash=0x..,out=FILE):
+ * Arguments (QEMU 7.2: -plugin insn_count.so,begin=..,end_imu=..,end_gnss=..,end_flash=..,end_erase=..,out=FILE):
  * addresses in hex (a Thumb bit 0 is ignored). Output file, text:
- *     E <kind> <count>           one line per epoch in order; kind 0 imu, 1 gnss, 2 flash
+ *     E <kind> <count>           one line per epoch in order; kind 0 imu, 1 gnss, 2 flash program, 3 erase
  *     T <vaddr> <insns> <execs>  per translated block, executions inside epochs (execs > 0 only)
  * Counting instructions is not counting cycles: no flash wait states, no FPU or divider latency.
  * The count includes the host register models (hal/host) the drivers talk to, which stand in for
@@ -28,7 +28,7 @@
 
 QEMU_PLUGIN_EXPORT int qemu_plugin_version = IBB_QEMU_PLUGIN_VERSION;
 
-enum { MARK_NONE = -1, MARK_BEGIN = 3, KIND_IMU = 0, KIND_GNSS = 1, KIND_FLASH = 2 };
+enum { MARK_NONE = -1, KIND_IMU = 0, KIND_GNSS = 1, KIND_FLASH = 2, KIND_ERASE = 3, MARK_BEGIN = 4, N_MARKS = 5 };
 
 typedef struct tb_info {
     uint64_t vaddr;
@@ -43,7 +43,7 @@ typedef struct {
     uint64_t count;
 } epoch_t;
 
-static uint64_t s_addr[4];   /* indexed by KIND_* and MARK_BEGIN; 0 = not given */
+static uint64_t s_addr[N_MARKS]; /* indexed by KIND_* and MARK_BEGIN; 0 = not given */
 static char s_out[4096];
 static tb_info_t *s_tbs;
 static uint64_t s_total, s_start;
@@ -110,7 +110,7 @@ static void tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
     t->vaddr = qemu_plugin_tb_vaddr(tb);
     t->n_insns = (uint32_t)qemu_plugin_tb_n_insns(tb);
     t->mark = MARK_NONE;
-    for (int k = 0; k < 4; k++) {
+    for (int k = 0; k < N_MARKS; k++) {
         if (s_addr[k] != 0 && t->vaddr == s_addr[k]) {
             t->mark = k;
         }
@@ -161,10 +161,10 @@ static int parse_addr(const char *v, uint64_t *out)
 QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc, char **argv)
 {
     (void)info;
-    static const char *const k_keys[4] = {"end_imu=", "end_gnss=", "end_flash=", "begin="};
+    static const char *const k_keys[N_MARKS] = {"end_imu=", "end_gnss=", "end_flash=", "end_erase=", "begin="};
     for (int i = 0; i < argc; i++) {
         int done = 0;
-        for (int k = 0; k < 4 && !done; k++) {
+        for (int k = 0; k < N_MARKS && !done; k++) {
             size_t n = strlen(k_keys[k]);
             if (strncmp(argv[i], k_keys[k], n) == 0) {
                 if (parse_addr(argv[i] + n, &s_addr[k]) != 0) {
@@ -179,7 +179,7 @@ QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_
             done = 1;
         }
         if (!done) {
-            fprintf(stderr, "insn_count: unknown argument '%s' (begin=, end_imu=, end_gnss=, end_flash=, out=)\n",
+            fprintf(stderr, "insn_count: unknown argument '%s' (begin=, end_imu=, end_gnss=, end_flash=, end_erase=, out=)\n",
                     argv[i]);
             return -1;
         }
