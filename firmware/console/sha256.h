@@ -17,7 +17,7 @@ extern "C" {
 #define SHA256_DIGEST_LEN 32u
 #define SHA256_BLOCK_LEN 64u
 
-typedef struct sha256 {
+typedef struct sha256_ctx {
     uint32_t h[8];
     uint64_t total;                 /* bytes hashed so far */
     uint8_t block[SHA256_BLOCK_LEN];
@@ -29,7 +29,7 @@ void sha256_update(sha256_t *s, const uint8_t *data, size_t len);
 void sha256_final(sha256_t *s, uint8_t digest[SHA256_DIGEST_LEN]);
 void sha256(const uint8_t *data, size_t len, uint8_t digest[SHA256_DIGEST_LEN]);
 
-typedef struct hmac_sha256 {
+typedef struct hmac_sha256_ctx {
     sha256_t inner, outer;
 } hmac_sha256_t;
 
