@@ -152,8 +152,29 @@ int store_mount(store_t *s, const store_config_t *cfg)
             break;
         }
         if (kind == 3) {
+            /* A torn header of ours, or flash that was never erased. The writer resumes after a
+             * torn header at the next page start, so the journal goes on at the first later page
+             * that starts with a valid header; if none does, it ends at the next page. */
             s->corrupt++;
-            pos = pos - pos % page + page;
+            const uint32_t next = pos - pos % page + page;
+            uint32_t p = next;
+            bool found = false;
+            while (!found && p + STORE_HDR <= cfg->size) {
+                int k2 = 0;
+                uint32_t s2 = 0, l2 = 0, e2 = 0;
+                rc = probe(s, p, &k2, &s2, &l2, &e2);
+                if (rc != IBB_OK) {
+                    return rc;
+                }
+                found = k2 == 1 || k2 == 2;
+                if (!found) {
+                    p += page;
+                }
+            }
+            pos = found ? p : next;
+            if (!found) {
+                break;
+            }
             continue;
         }
         if (!any || seq > max_seq) {

@@ -14,8 +14,9 @@
  *
  * Mount (at boot, reads only): walks the entries from the region start. A valid header gives the
  * entry's extent (a torn entry is skipped); a corrupt header ends that page (the writer resumes at
- * the next page); the first all-0xFF header slot is the end of the journal. Every page from there
- * on that is not blank is marked for erase.
+ * the next page, so the walk goes on at the next page that starts with a valid header, or ends
+ * there); the first all-0xFF header slot is the end of the journal. Every page from there on that
+ * is not blank is marked for erase.
  *
  * Writing never stalls the epoch beyond one flash operation: store_step() does at most one
  * program of chunk_bytes (32 B = 16 half-words, ~1 ms on the F3) or one page erase per call.
