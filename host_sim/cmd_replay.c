@@ -5,12 +5,14 @@
 #include <unistd.h>
 
 #include "commands.h"
+#include "collision/detector.h"
 #include "replay.h"
 
 int cmd_replay(int argc, char **argv)
 {
     replay_options_t o = {0};
     o.track_hz = 10.0;
+    o.detector = -1;
     o.progress = isatty(STDERR_FILENO) != 0;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
@@ -27,6 +29,13 @@ int cmd_replay(int argc, char **argv)
             if (faults_parse(&o.faults, argv[++i]) != 0) {
                 return 2;
             }
+        } else if (strcmp(a, "--detector") == 0 && i + 1 < argc) {
+            detector_mode_t m;
+            if (detector_mode_parse(argv[++i], &m) != 0) {
+                fprintf(stderr, "ibb-sim: --detector: expected 'paper' or 'delta_v', got '%s'\n", argv[i]);
+                return 2;
+            }
+            o.detector = (int)m;
         } else if (strcmp(a, "--strict") == 0) {
             o.strict = true;
         } else if (strcmp(a, "--quiet") == 0) {

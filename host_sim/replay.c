@@ -16,6 +16,7 @@
 #include "app/app.h"
 #include "hal_host/host_board.h"
 #include "log/ibb_log.h"
+#include "record/msd.h"
 #include "replay_feed.h"
 #include "writers.h"
 
@@ -35,6 +36,8 @@ typedef struct sim {
     /* results */
     deltav_event_t *events;
     nav_output_t *events_nav;
+    long *events_seq;            /* journal sequence number of the event's record, -1 if none */
+    char (*events_msd)[2 * MSD_MAX_BYTES + 1]; /* eCall MSD of the record, hex ("" if none) */
     uint32_t n_events, dropped_events;
     track_pt_t *pts;
     size_t n_pts, cap_pts;
@@ -78,7 +81,56 @@ static void on_event(void *ctx, const deltav_event_t *ev, const nav_output_t *at
     }
     s->events[s->n_events] = *ev;
     s->events_nav[s->n_events] = *at_t0;
+    s->events_seq[s->n_events] = -1;
+    s->events_msd[s->n_events][0] = '\0';
     s->n_events++;
+}
+
+/* The finished record of an event (after store_append: seq is set when it was queued). */
+static void on_event_record(void *ctx, const ibb_record_t *rec)
+{
+    sim_t *s = ctx;
+    for (uint32_t k = s->n_events; k > 0; k--) {
+        const uint32_t i = k - 1u;
+        if (s->events[i].event_no != rec->event_no) {
+            continue;
+        }
+        s->events_seq[i] = (rec->flags & RECORD_F_LOCKED) != 0u ? (long)rec->seq : -1;
+        msd_vehicle_t v;
+        memset(&v, 0, sizeof(v));
+        memcpy(v.vin, "00000000000000000", 18); /* unknown VIN: a fleet operator configures it */
+        v.vehicle_type = 1;                      /* passenger vehicle class M1 */
+        v.passengers = -1;
+        msd_fields_t mf;
+        uint8_t msd[MSD_MAX_BYTES];
+        int n = -1;
+        if (msd_from_record(rec, &v, (uint8_t)(rec->event_no & 0xFFu), &mf) == IBB_OK) {
+            n = msd_encode(&mf, msd, sizeof(msd));
+        }
+        s->events_msd[i][0] = '\0';
+        for (int b = 0; b < n; b++) {
+            snprintf(&s->events_msd[i][2 * b], 3, "%02x", msd[b]);
+        }
+        return;
+    }
+}
+
+static const char *trigger_name(const deltav_event_t *ev)
+{
+    return detector_mode_str((detector_mode_t)ev->mode);
+}
+
+static double trigger_kmh(const sim_t *s, const deltav_event_t *ev)
+{
+    return ev->mode == DETECTOR_PAPER ? NAN : (double)s->app->deltav.cfg.trigger_kmh;
+}
+
+static void on_config(void *ctx, ibb_app_config_t *cfg)
+{
+    const sim_t *s = ctx;
+    if (s->opt->detector >= 0) {
+        cfg->detector.mode = (detector_mode_t)s->opt->detector;
+    }
 }
 
 static void on_diag(void *ctx, int err, const char *what)
@@ -129,7 +181,9 @@ static int write_events(sim_t *s)
     fputs("[", o.f);
     for (uint32_t i = 0; i < s->n_events; i++) {
         fputs(i ? ",\n" : "\n", o.f);
-        write_event_json(o.f, &s->events[i], &s->events_nav[i], "delta_v", "  ");
+        write_event_json_ex(o.f, &s->events[i], &s->events_nav[i], trigger_name(&s->events[i]),
+                            trigger_kmh(s, &s->events[i]), s->events_seq[i],
+                            s->events_msd[i][0] ? s->events_msd[i] : NULL, "  ");
     }
     fputs(s->n_events ? "\n]\n" : "]\n", o.f);
     return out_commit(&o);
@@ -158,7 +212,8 @@ static int write_geojson(sim_t *s)
         fprintf(f, ",\n{\"type\": \"Feature\", \"geometry\": {\"type\": \"Point\", \"coordinates\": [%.9f, %.9f, "
                    "%.2f]}, \"properties\":\n",
                 n->lon_deg, n->lat_deg, (double)n->h_m);
-        write_event_json(f, &s->events[i], n, "delta_v", "");
+        write_event_json_ex(f, &s->events[i], n, trigger_name(&s->events[i]), trigger_kmh(s, &s->events[i]),
+                            s->events_seq[i], s->events_msd[i][0] ? s->events_msd[i] : NULL, "");
         fputs("}", f);
     }
     fputs("\n]}\n", f);
@@ -205,6 +260,14 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
             (unsigned)a->gyro_stale);
     fprintf(f, "  \"clipped_accel_samples\": %u,\n  \"events\": %u,\n  \"dropped_events\": %u,\n",
             (unsigned)a->clipped_accel_samples, (unsigned)s->n_events, (unsigned)s->dropped_events);
+    {
+        store_status_t ss;
+        store_get_status(&s->app->store, &ss);
+        fprintf(f, "  \"records\": {\"stored\": %u, \"dropped\": %u, \"in_flash\": %u, \"store_full\": %s, "
+                   "\"flash_errors\": %u},\n",
+                (unsigned)a->records_stored, (unsigned)(a->records_dropped + ss.dropped_full),
+                (unsigned)ss.records, ss.full ? "true" : "false", (unsigned)ss.errors);
+    }
     fprintf(f, "  \"nav_state_epochs\": {\"NONE\": %.1f, \"GNSS\": %.1f, \"DR\": %.1f, \"DEGRADED\": %.1f},\n",
             s->state_s[0], s->state_s[1], s->state_s[2], s->state_s[3]);
     fputs("  \"faults\": [", f);
@@ -306,17 +369,24 @@ int replay_run(const replay_options_t *opt)
     s->faults = opt->faults;
     s->hb = &hb;
     s->app = &app;
-    const ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = s};
+    const ibb_app_sinks_t sinks = {.nav = on_nav, .event = on_event, .diag = on_diag, .ctx = s,
+                                   .record = on_event_record};
     replay_feed_init(&s->feed, &hb, &app, &sinks, opt->track_hz);
     s->feed.on_boot = faults_hook_boot;
     s->feed.on_epoch = faults_hook_epoch;
     s->feed.hook_ctx = &s->faults;
+    s->feed.on_config = on_config;
+    s->feed.config_ctx = s;
     s->file_size = size;
     s->events = calloc(MAX_EVENTS, sizeof(*s->events));
     s->events_nav = calloc(MAX_EVENTS, sizeof(*s->events_nav));
-    if (s->events == NULL || s->events_nav == NULL || out_open(&s->track, opt->out_dir, "track.csv") != 0) {
+    s->events_seq = calloc(MAX_EVENTS, sizeof(*s->events_seq));
+    s->events_msd = calloc(MAX_EVENTS, sizeof(*s->events_msd));
+    if (s->events == NULL || s->events_nav == NULL || s->events_seq == NULL || s->events_msd == NULL || out_open(&s->track, opt->out_dir, "track.csv") != 0) {
         free(s->events);
         free(s->events_nav);
+        free(s->events_seq);
+        free(s->events_msd);
         free(s);
         fclose(in);
         return 2;
@@ -400,6 +470,8 @@ int replay_run(const replay_options_t *opt)
     }
     free(s->events);
     free(s->events_nav);
+    free(s->events_seq);
+    free(s->events_msd);
     free(s->pts);
     free(s);
     return status;

@@ -15,6 +15,7 @@ typedef struct replay_options {
     bool quiet;           /* no human summary */
     bool progress;        /* progress on stderr (default: when stderr is a terminal) */
     sim_faults_t faults;  /* --fault SPEC (host_sim/faults.h) */
+    int detector;         /* --detector: -1 firmware default, else a detector_mode_t */
 } replay_options_t;
 
 /* Returns the process exit status (0, 1 or 2); errors are printed as one line on stderr. */

@@ -36,6 +36,9 @@ static int handle_header(replay_feed_t *f, const uint8_t *p, size_t len, const c
     f->cfg.nav_output_decim = (uint16_t)fmax(1.0, floor((double)f->cfg.epoch_hz / f->track_hz + 0.5));
     f->out_period_s = (double)f->cfg.nav_output_decim / (double)f->cfg.epoch_hz;
     f->cfg.gnss_configure = false; /* a replayed receiver cannot acknowledge UBX configuration */
+    if (f->on_config != NULL) {
+        f->on_config(f->config_ctx, &f->cfg);
+    }
     host_board_init(f->hb);
     if (f->on_boot != NULL) {
         f->on_boot(f->hook_ctx, f->hb);

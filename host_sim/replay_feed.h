@@ -38,6 +38,10 @@ typedef struct replay_feed {
     void (*on_boot)(void *ctx, host_board_t *hb);
     bool (*on_epoch)(void *ctx, host_board_t *hb, uint64_t t_us, uint64_t *clock_us);
     void *hook_ctx;
+    /* Optional: adjust the configuration built from the HEADER before ibb_app_init (ibb-sim's
+     * --detector). */
+    void (*on_config)(void *ctx, ibb_app_config_t *cfg);
+    void *config_ctx;
 } replay_feed_t;
 
 enum {

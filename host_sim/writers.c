@@ -162,6 +162,12 @@ static void json_pulse(FILE *f, const float *p)
 void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *n, const char *trigger,
                       const char *ind)
 {
+    write_event_json_ex(f, ev, n, trigger, NAN, -1, NULL, ind);
+}
+
+void write_event_json_ex(FILE *f, const deltav_event_t *ev, const nav_output_t *n, const char *trigger,
+                         double trigger_kmh, long record_seq, const char *msd_hex, const char *ind)
+{
     const bool pos = n->state != NAV_STATE_NONE;
     char utc[40];
     fprintf(f, "%s{\n", ind);
@@ -203,6 +209,22 @@ void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *n, 
     fprintf(f, ",\n%s  \"utc\": ", ind);
     if (nav_utc_iso(n, utc, sizeof(utc))) {
         json_string(f, utc);
+    } else {
+        fputs("null", f);
+    }
+    fprintf(f, ",\n%s  \"tier\": %u,\n%s  \"delta_v_vert_kmh\": ", ind, (unsigned)ev->tier, ind);
+    json_num(f, (double)ev->dv_vert_kmh, 2);
+    fprintf(f, ",\n%s  \"trigger_kmh\": ", ind);
+    json_num(f, trigger_kmh, 2);
+    fprintf(f, ",\n%s  \"record_seq\": ", ind);
+    if (record_seq >= 0) {
+        fprintf(f, "%ld", record_seq);
+    } else {
+        fputs("null", f);
+    }
+    fprintf(f, ",\n%s  \"msd_hex\": ", ind);
+    if (msd_hex != NULL) {
+        json_string(f, msd_hex);
     } else {
         fputs("null", f);
     }

@@ -26,6 +26,10 @@ void write_track_row(FILE *f, const nav_output_t *n);
 bool nav_utc_iso(const nav_output_t *n, char *buf, size_t cap);
 void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *at_t0, const char *trigger,
                       const char *indent);
+/* The same plus the keys that come from the stored record: its journal sequence number (< 0: not
+ * stored), the trigger threshold in km/h and the eCall MSD as hex (NULL: none). */
+void write_event_json_ex(FILE *f, const deltav_event_t *ev, const nav_output_t *at_t0, const char *trigger,
+                         double trigger_kmh, long record_seq, const char *msd_hex, const char *indent);
 void json_string(FILE *f, const char *s);
 void json_num(FILE *f, double v, int decimals); /* null when not finite */
 
