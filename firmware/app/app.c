@@ -369,7 +369,9 @@ int ibb_app_epoch(ibb_app_t *app)
     int ret = IBB_OK;
 
     if (app->started && now_us > app->last_epoch_us + period_us + period_us / 2u) {
-        app->stats.missed_epochs += (uint32_t)((now_us - app->last_epoch_us) / period_us) - 1u;
+        /* rounded: with the wake-up jitter of a real loop a gap of two periods is often a few us
+         * short, and truncating counted half of the single missed epochs as none */
+        app->stats.missed_epochs += (uint32_t)((now_us - app->last_epoch_us + period_us / 2u) / period_us) - 1u;
     }
     app->started = true;
     app->last_epoch_us = now_us;
