@@ -49,5 +49,6 @@ if(IBB_TARGET STREQUAL "linux")
   # hal/linux/bench/run.sh and docs/bringup.md.
   add_library(ibb_fakebus MODULE bench/fakebus.c)
   target_link_libraries(ibb_fakebus PRIVATE ${CMAKE_DL_LIBS})
+  target_include_directories(ibb_fakebus PRIVATE ${LIBGPIOD_INCLUDE_DIRS}) # declarations only, not linked
   set_target_properties(ibb_fakebus PROPERTIES PREFIX "lib" OUTPUT_NAME "ibb_fakebus" C_EXTENSIONS OFF)
 endif()

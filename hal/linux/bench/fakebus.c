@@ -12,6 +12,11 @@
  * Environment: IBB_FAKEBUS_NACK=1 NACKs every I2C transfer; IBB_FAKEBUS_GYRO_ID=0xNN serves that
  * gyro WHO_AM_I instead of 0xD4.
  *
+ * It also stands in for the libgpiod v1 calls hal/linux makes: one chip, "gpiochip0" (also "0" and
+ * "/dev/gpiochip0"), of 54 lines like a Raspberry Pi's, where lines 14 and 15 are held by another
+ * consumer (the UART) and answer EBUSY; inputs read 1. At exit it prints, for each output line that
+ * was written, the number of writes and the last level ("fakebus: line 23: 41 writes, last 0").
+ *
  * This checks the program's plumbing (options, timer loop, raw log, signals, error paths), not the
  * drivers against silicon: the register files are as simple as the drivers allow.
  */
@@ -19,12 +24,15 @@
 
 #include <dlfcn.h>
 #include <errno.h>
+#include <gpiod.h>
 #include <linux/i2c-dev.h>
 #include <linux/i2c.h>
 #include <linux/spi/spidev.h>
 #include <stdarg.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <sys/ioctl.h>
 
 #define NREG 128u
@@ -172,4 +180,127 @@ int ioctl(int fd, unsigned long req, ...)
         return -1;
     }
     return real(fd, req, arg);
+}
+
+/* ---- libgpiod v1 stand-in ---- */
+
+#define FAKE_LINES 54u
+
+struct gpiod_line {
+    unsigned int offset;
+    int requested, output, value;
+    unsigned long writes;
+};
+
+struct gpiod_chip {
+    struct gpiod_line lines[FAKE_LINES];
+};
+
+static struct gpiod_chip fake_chip;
+static int chip_open;
+
+static void report_lines(void)
+{
+    for (unsigned int i = 0; i < FAKE_LINES; i++) {
+        const struct gpiod_line *l = &fake_chip.lines[i];
+        if (l->writes > 0) {
+            fprintf(stderr, "fakebus: line %u: %lu writes, last %d\n", i, l->writes, l->value);
+        }
+    }
+}
+
+struct gpiod_chip *gpiod_chip_open_lookup(const char *descr)
+{
+    if (descr == NULL || (strcmp(descr, "gpiochip0") != 0 && strcmp(descr, "0") != 0 &&
+                          strcmp(descr, "/dev/gpiochip0") != 0)) {
+        errno = ENOENT;
+        return NULL;
+    }
+    if (chip_open) {
+        errno = EBUSY;
+        return NULL;
+    }
+    memset(&fake_chip, 0, sizeof fake_chip);
+    for (unsigned int i = 0; i < FAKE_LINES; i++) {
+        fake_chip.lines[i].offset = i;
+    }
+    chip_open = 1;
+    return &fake_chip;
+}
+
+void gpiod_chip_close(struct gpiod_chip *chip)
+{
+    if (chip == &fake_chip && chip_open) {
+        report_lines();
+        chip_open = 0;
+    }
+}
+
+unsigned int gpiod_chip_num_lines(struct gpiod_chip *chip)
+{
+    return chip == &fake_chip ? FAKE_LINES : 0u;
+}
+
+struct gpiod_line *gpiod_chip_get_line(struct gpiod_chip *chip, unsigned int offset)
+{
+    if (chip != &fake_chip || offset >= FAKE_LINES) {
+        errno = EINVAL;
+        return NULL;
+    }
+    return &fake_chip.lines[offset];
+}
+
+static int request(struct gpiod_line *line, int output, int value)
+{
+    if (line == NULL || line->requested) {
+        errno = EBUSY;
+        return -1;
+    }
+    if (line->offset == 14u || line->offset == 15u) {
+        errno = EBUSY; /* the UART's pins */
+        return -1;
+    }
+    line->requested = 1;
+    line->output = output;
+    line->value = value ? 1 : 0;
+    return 0;
+}
+
+int gpiod_line_request_input(struct gpiod_line *line, const char *consumer)
+{
+    (void)consumer;
+    return request(line, 0, 1);
+}
+
+int gpiod_line_request_output(struct gpiod_line *line, const char *consumer, int default_val)
+{
+    (void)consumer;
+    return request(line, 1, default_val);
+}
+
+int gpiod_line_get_value(struct gpiod_line *line)
+{
+    if (line == NULL || !line->requested) {
+        errno = EPERM;
+        return -1;
+    }
+    return line->value;
+}
+
+int gpiod_line_set_value(struct gpiod_line *line, int value)
+{
+    if (line == NULL || !line->requested || !line->output) {
+        errno = EPERM;
+        return -1;
+    }
+    line->value = value ? 1 : 0;
+    line->writes++;
+    return 0;
+}
+
+void gpiod_line_release(struct gpiod_line *line)
+{
+    if (line != NULL) {
+        line->requested = 0;
+    }
 }
