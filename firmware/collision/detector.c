@@ -121,7 +121,8 @@ int detector_update(detector_t *d, const detector_input_t *in, detector_status_t
                                        &step1_us);
 
     if (d->cfg.mode == DETECTOR_PAPER) {
-        st->t0_now = d->paper.step1_us == in->t_us; /* step1_us is set only when step 1 starts */
+        /* step1_us is set only when step 1 starts (armed, or confirmed on the same epoch) */
+        st->t0_now = d->paper.step1_us == in->t_us && (d->paper.armed_left > 0u || paper_hit == 1);
         if (paper_hit != 1) {
             return 0;
         }
