@@ -14,6 +14,7 @@ typedef struct sim_command {
 } sim_command_t;
 
 int cmd_replay(int argc, char **argv);
+int cmd_wavelet(int argc, char **argv);
 int cmd_calibrate(int argc, char **argv);
 int cmd_console(int argc, char **argv);
 int cmd_nmea(int argc, char **argv);
