@@ -45,6 +45,11 @@ EPOCH_HZ = 200
 KNOWN_GAPS = {
     "mag-id": "drivers/lsm303dlhc: a wrong magnetometer identity fails the whole part at init, "
               "so the accelerometer (the crash sensor) is lost with it",
+    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped (22 good fixes in 4 min) dead "
+                  "reckoning ran away: 9.1 km error at t=223 s growing ~240 m/s, while sigma_h said 584 m (DEGRADED)",
+    "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
+                       "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
+                       "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
     "mag-frozen": "no magnetometer stale counter (summary.json stale_samples has accel and gyro only); "
                   "the EKF does not use the magnetometer, so nothing else changes",
 }
