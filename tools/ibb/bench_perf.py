@@ -145,8 +145,11 @@ def run_qemu(log_path: Path, out_dir: Path, elf: Path = QEMU_ELF, plugin_out: Pa
 
 
 def read_plugin_output(path: Path):
-    """(kinds, counts, tbs): per-epoch kind indices and instruction counts, and (vaddr, insns, execs)."""
+    """(kinds, counts, tbs, worst): per-epoch kind indices and instruction counts; per translated
+    block (vaddr, insns, executions per kind [4], executions in the worst epoch of each kind [4]);
+    kind -> index of its most expensive epoch."""
     kinds, counts, tbs = [], [], []
+    worst = {}
     header = ""
     with open(path) as f:
         for line in f:
@@ -155,14 +158,17 @@ def read_plugin_output(path: Path):
                 kinds.append(int(k))
                 counts.append(int(c))
             elif line.startswith("T "):
-                _, a, n, e = line.split()
-                tbs.append((int(a, 16), int(n), int(e)))
+                p = line.split()
+                tbs.append((int(p[1], 16), int(p[2]), [int(x) for x in p[3:7]], [int(x) for x in p[7:11]]))
+            elif line.startswith("W "):
+                _, k, i = line.split()
+                worst[int(k)] = int(i)
             elif line.startswith("#"):
                 header = line
     m = re.search(r"unbalanced (\d+) oom (\d+)", header)
     if not m or m.group(1) != "0" or m.group(2) != "0":
         raise BenchError(f"{path}: plugin output is not clean ({header.strip()!r})")
-    return kinds, counts, tbs
+    return kinds, counts, tbs, worst
 
 
 def percentile(values, q: float) -> float:
@@ -321,8 +327,10 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
 # ------------------------------------------------------------------------------------------------
 # instruction profile
 
-def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int) -> tuple[dict, dict, dict]:
-    """Instructions inside epochs per module, per group and per function (means per epoch)."""
+def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int, pick=lambda tb: sum(tb[2])
+                      ) -> tuple[dict, dict, dict]:
+    """Instructions per module, per group and per function, divided by n_epochs; pick(tb) selects
+    the executions (default: all epochs; tb[2][k]: epochs of kind k; tb[3][k]: worst epoch of kind k)."""
     secs = sorted((s for s in parse_map(qemu_map) if s["out"] == ".text" and s["name"].startswith(".text")),
                   key=lambda s: s["addr"])
     starts = [s["addr"] for s in secs]
@@ -331,8 +339,11 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int) -> tuple[di
     by_mod: dict[str, float] = {}
     by_group: dict[str, float] = {}
     by_func: dict[str, float] = {}
-    for vaddr, n, execs in tbs:
-        ins = n * execs
+    for tb in tbs:
+        vaddr, n = tb[0], tb[1]
+        ins = n * pick(tb)
+        if ins == 0:
+            continue
         i = bisect.bisect_right(starts, vaddr) - 1
         if i >= 0 and vaddr < secs[i]["addr"] + secs[i]["size"]:
             mod, grp = module_name(secs[i]["src"]), module_group(secs[i]["src"])
@@ -588,10 +599,19 @@ def arm_run(lp: Path, tag: str, elf: Path) -> dict:
     pl_out = BENCH_DIR / f"perf-arm-{tag}.insn.txt"
     log(f"QEMU replay of {lp.name} with instruction counting")
     summ = run_qemu(lp, od, elf, plugin_out=pl_out)
-    kinds, counts, tbs = read_plugin_output(pl_out)
+    kinds, counts, tbs, worst = read_plugin_output(pl_out)
     if len(counts) != summ["epochs"]:
         raise BenchError(f"plugin counted {len(counts)} epochs, the image ran {summ['epochs']}")
-    return {"dir": od, "summary": summ, "kinds": kinds, "counts": counts, "tbs": tbs}
+    return {"dir": od, "summary": summ, "kinds": kinds, "counts": counts, "tbs": tbs, "worst": worst}
+
+
+def worst_epoch_modules(run_: dict, kind: str, elf: Path, top: int = 8) -> dict:
+    """Cost by module of the most expensive epoch of a kind."""
+    k = KINDS.index(kind)
+    if k not in run_["worst"]:
+        return {}
+    by_mod = profile_by_module(run_["tbs"], QEMU_MAP, elf, 1, pick=lambda tb: tb[3][k])[0]
+    return dict(list(by_mod.items())[:top])
 
 
 def kind_figures(run_: dict, prefix: str = "arm_insn") -> dict:
@@ -648,6 +668,7 @@ def suite(seed: int, quick: bool) -> dict:
     fig["arm_insn_per_epoch_by_group"] = by_group
     fig["arm_insn_per_epoch_by_module"] = dict(list(by_mod.items())[:15])
     fig["arm_insn_per_epoch_top_functions"] = dict(list(by_func.items())[:15])
+    fig["arm_gnss_worst_epoch_by_module"] = worst_epoch_modules(main_run, "gnss", elf)
     fig["stack_qemu_epoch_peak_bytes"] = s_arm["stack"]["epoch_peak_bytes"]
     fig["stack_qemu_init_peak_bytes"] = s_arm["stack"]["init_peak_bytes"]
     fig["stack_qemu_window_exceeded"] = s_arm["stack"]["window_exceeded"]
@@ -672,6 +693,8 @@ def suite(seed: int, quick: bool) -> dict:
     fig["record_events"] = rs["events"]
     fig.update(kind_figures(rec_run, "record_insn"))
     fig["record_insn_per_epoch_max"] = max(rec_run["counts"])
+    fig["record_flash_worst_epoch_by_module"] = worst_epoch_modules(rec_run, "flash", elf)
+    fig["record_erase_worst_epoch_by_module"] = worst_epoch_modules(rec_run, "erase", elf)
     fig["flash_program_calls"] = rs["flash"]["program_calls"]
     fig["flash_program_bytes"] = rs["flash"]["program_bytes"]
     fig["flash_erase_calls"] = rs["flash"]["erase_calls"]

@@ -8,13 +8,17 @@
  * the end marker's TB (the markers' own few instructions are not counted). Run QEMU with
  * -icount shift=0 so that execution is deterministic.
  *
- * Besides the per-epoch counts it keeps, for every TB, how often it ran inside an epoch: with the
- * symbol table this gives the cost per function and per module (tools/ibb/bench_perf.py).
+ * Besides the per-epoch counts it keeps, for every TB, how often it ran inside epochs of each kind,
+ * and inside the most expensive epoch of each kind: with the symbol table this gives the cost per
+ * function and per module (tools/ibb/bench_perf.py).
  *
  * Arguments (QEMU 7.2: -plugin insn_count.so,begin=..,end_imu=..,end_gnss=..,end_flash=..,end_erase=..,out=FILE):
  * addresses in hex (a Thumb bit 0 is ignored). Output file, text:
  *     E <kind> <count>           one line per epoch in order; kind 0 imu, 1 gnss, 2 flash program, 3 erase
- *     T <vaddr> <insns> <execs>  per translated block, executions inside epochs (execs > 0 only)
+ *     W <kind> <epoch index>     the most expensive epoch of each kind
+ *     T <vaddr> <insns> <e0> <e1> <e2> <e3> <w0> <w1> <w2> <w3>
+ *                                per translated block that ran in an epoch: executions in all epochs
+ *                                of kind 0..3, and in the most expensive epoch of kind 0..3
  * Counting instructions is not counting cycles: no flash wait states, no FPU or divider latency.
  * The count includes the host register models (hal/host) the drivers talk to, which stand in for
  * the bus peripherals; the bench reports their share separately.
@@ -30,12 +34,18 @@ QEMU_PLUGIN_EXPORT int qemu_plugin_version = IBB_QEMU_PLUGIN_VERSION;
 
 enum { MARK_NONE = -1, KIND_IMU = 0, KIND_GNSS = 1, KIND_FLASH = 2, KIND_ERASE = 3, MARK_BEGIN = 4, N_MARKS = 5 };
 
+#define N_KINDS 4
+
 typedef struct tb_info {
     uint64_t vaddr;
-    uint64_t execs;          /* executions inside epochs */
+    uint64_t execs[N_KINDS];     /* executions inside epochs of each kind */
+    uint64_t worst[N_KINDS];     /* executions inside the epoch worst_id[k] */
+    uint64_t worst_id[N_KINDS];  /* epoch index + 1 the worst[] value belongs to (0: none) */
+    uint64_t cur;                /* executions in the running epoch */
     uint32_t n_insns;
-    int mark;                /* MARK_NONE, MARK_BEGIN or the KIND_* of an end marker */
-    struct tb_info *next;
+    int mark;                    /* MARK_NONE, MARK_BEGIN or the KIND_* of an end marker */
+    struct tb_info *next;        /* all TBs */
+    struct tb_info *touched;     /* TBs run in the running epoch */
 } tb_info_t;
 
 typedef struct {
@@ -52,6 +62,31 @@ static epoch_t *s_epochs;
 static size_t s_n_epochs, s_cap_epochs;
 static unsigned long s_unbalanced;
 static int s_oom;
+static tb_info_t *s_touched;
+static uint64_t s_worst_count[N_KINDS], s_worst_epoch[N_KINDS]; /* epoch index + 1 */
+
+/* End of an epoch of `kind` that cost `count`: fold the running epoch's executions into the kind. */
+static void close_epoch(int kind, uint64_t count)
+{
+    const uint64_t id = (uint64_t)s_n_epochs; /* index + 1 of the epoch just pushed */
+    const int worst = count > s_worst_count[kind] || s_worst_epoch[kind] == 0;
+    if (worst) {
+        s_worst_count[kind] = count;
+        s_worst_epoch[kind] = id;
+    }
+    for (tb_info_t *t = s_touched; t != NULL;) {
+        tb_info_t *nx = t->touched;
+        t->execs[kind] += t->cur;
+        if (worst) {
+            t->worst[kind] = t->cur;
+            t->worst_id[kind] = id;
+        }
+        t->cur = 0;
+        t->touched = NULL;
+        t = nx;
+    }
+    s_touched = NULL;
+}
 
 static void push_epoch(uint8_t kind, uint64_t count)
 {
@@ -86,6 +121,7 @@ static void tb_exec(unsigned int vcpu, void *ud)
         }
         if (s_in_epoch) {
             push_epoch((uint8_t)t->mark, s_total - s_start);
+            close_epoch(t->mark, s_total - s_start);
             s_in_epoch = 0;
         } else {
             s_unbalanced++;
@@ -94,8 +130,9 @@ static void tb_exec(unsigned int vcpu, void *ud)
         return;
     }
     s_total += t->n_insns;
-    if (s_in_epoch) {
-        t->execs++;
+    if (s_in_epoch && t->cur++ == 0) {
+        t->touched = s_touched;
+        s_touched = t;
     }
 }
 
@@ -136,9 +173,22 @@ static void at_exit(qemu_plugin_id_t id, void *ud)
     for (size_t i = 0; i < s_n_epochs; i++) {
         fprintf(f, "E %u %" PRIu64 "\n", (unsigned)s_epochs[i].kind, s_epochs[i].count);
     }
+    for (int k = 0; k < N_KINDS; k++) {
+        if (s_worst_epoch[k] != 0) {
+            fprintf(f, "W %d %" PRIu64 "\n", k, s_worst_epoch[k] - 1u);
+        }
+    }
     for (const tb_info_t *t = s_tbs; t != NULL; t = t->next) {
-        if (t->execs) {
-            fprintf(f, "T %" PRIx64 " %u %" PRIu64 "\n", t->vaddr, t->n_insns, t->execs);
+        uint64_t any = 0, w[N_KINDS];
+        for (int k = 0; k < N_KINDS; k++) {
+            any |= t->execs[k];
+            w[k] = (s_worst_epoch[k] != 0 && t->worst_id[k] == s_worst_epoch[k]) ? t->worst[k] : 0;
+        }
+        if (any) {
+            fprintf(f, "T %" PRIx64 " %u %" PRIu64 " %" PRIu64 " %" PRIu64 " %" PRIu64 " %" PRIu64 " %" PRIu64
+                       " %" PRIu64 " %" PRIu64 "\n",
+                    t->vaddr, t->n_insns, t->execs[0], t->execs[1], t->execs[2], t->execs[3], w[0], w[1], w[2],
+                    w[3]);
         }
     }
     if (fclose(f) != 0) {
