@@ -71,7 +71,7 @@ typedef struct ibb_record {
 } ibb_record_t;
 
 /* Largest encoded size. */
-#define RECORD_MAX_BYTES (512u + RECORD_RAW_MAX * 14u)
+#define RECORD_MAX_BYTES (576u + RECORD_RAW_MAX * 14u) /* 570 B of fields + the raw window */
 
 /* Encode into out (cap bytes). Returns the length or IBB_ENOSPC / IBB_EINVAL. */
 int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap);
