@@ -6,7 +6,8 @@
  * The virtual clock advances in real time (times --speed). Without --log the register models hold
  * a unit at rest (1 g on -z, a constant magnetic field, no receiver); with --log the log's records
  * drive the models and the receiver UART as in `ibb-sim replay`, paced to the clock, and after the
- * log ends the last sample is held.
+ * log ends the last sample is held. With --pause the log starts only when the first command line
+ * arrives (the console answers meanwhile, the clock stands still).
  *
  * The console's board hooks: reboot re-initialises the application (RAM state is lost, the key
  * store is kept, as flash would be); the key store is in memory, pre-loaded by --key-file (a
@@ -40,6 +41,7 @@ typedef struct con_sim {
     /* options */
     const char *log_path;
     bool pty;
+    bool pause;                  /* --pause: the log waits for the first console command */
     double speed;
     uint32_t lockout_ms;
     /* I/O */
@@ -380,6 +382,19 @@ static void on_record(void *user, uint8_t type, const uint8_t *p, size_t len, ui
         return;
     }
     if (s->rec_imu == 0) {
+        if (s->pause) {
+            /* The console runs (without epochs: the clock stands still) until a command arrives,
+             * so a test or an operator can start e.g. `cal accel` before the first sample. */
+            fprintf(stderr, "ibb-sim: console: log paused until the first command\n");
+            while (!g_stop && !s->in_eof && s->app.console.lines == 0) {
+                console_poll(&s->app.console, r.t_us);
+                flush_tx(s);
+                struct pollfd pf = {s->fd_in, POLLIN, 0};
+                if (poll(&pf, 1, 5) > 0) {
+                    read_input(s);
+                }
+            }
+        }
         s->virt0_us = r.t_us;
         s->wall0 = mono_s();
     } else if (r.t_us < s->now_us) {
@@ -556,6 +571,8 @@ int cmd_console(int argc, char **argv)
         const char *a = argv[i];
         if (strcmp(a, "--pty") == 0) {
             s.pty = true;
+        } else if (strcmp(a, "--pause") == 0) {
+            s.pause = true;
         } else if (strcmp(a, "--log") == 0 && i + 1 < argc) {
             s.log_path = argv[++i];
         } else if (strcmp(a, "--key-file") == 0 && i + 1 < argc) {

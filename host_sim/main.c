@@ -14,7 +14,7 @@ static const sim_command_t k_commands[] = {
      cmd_replay},
     {"wavelet", "wavelet --wavelet haar|db2|db4|bior2.2 --levels L [--denoise hard|soft]", "lifting wavelet transform of numbers on stdin (pywt.wavedec order, periodization) or the de-noised signal", cmd_wavelet},
     {"calibrate", "calibrate LOG [--lat DEG] [--height M] [--json] | calibrate --poses FILE|- --gravity G [--json]", "multi-position accelerometer calibration of a static-cal log (static detection, Powell's dog leg)", cmd_calibrate},
-    {"console", "console [--pty] [--log LOG] [--speed X] [--key-file FILE] [--lockout-ms MS]",
+    {"console", "console [--pty] [--log LOG [--pause]] [--speed X] [--key-file FILE] [--lockout-ms MS]",
      "the serial console (docs/console.md) with the epoch loop running, on stdin/stdout or a pseudo-terminal",
      cmd_console},
     {"nmea", "nmea FILE",
