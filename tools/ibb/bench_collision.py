@@ -18,6 +18,7 @@ Figures per mode (`paper`, `delta_v`):
                                       whose truth delta-V reaches it. For `paper` (no delta-V
                                       threshold) it is measured from the pulse start.
   pos_err_open_m_max                  accident position error at time zero, collisions outside tunnels
+                                      (pos_err_open_gnss_m_max: of those, the navigator in GNSS state)
   pos_err_tunnel_m_max                collisions inside a tunnel (GNSS outage), with
                                       pos_err_tunnel_10s_m_max / _30s_ for those 5-20 s / 20-40 s in
 A detection matches a truth collision within 1 s (tools/ibb/eval.py).
@@ -137,6 +138,8 @@ def _score(log_path: Path, out_dir: Path, mode: str, acc: dict, role: str) -> No
                     acc["pos_tunnel_30"].append(err)
             else:
                 acc["pos_open"].append(err)
+                if m["nav_state"] == "GNSS":
+                    acc["pos_open_gnss"].append(err)
         if m["delta_v_error_kmh"] is not None:
             acc["dv_err"].append(m["delta_v_error_kmh"])
     if role == "nuisance":
@@ -170,7 +173,7 @@ def suite(seed: int, quick: bool) -> dict:
         acc = {k: 0 for k in ("truth_ge8", "truth_5_8", "truth_lt5", "hit_ge8", "hit_5_8", "hit_lt5",
                               "false_triggers", "false_triggers_collision")}
         acc["nuisance_hours"] = 0.0
-        for k in ("latency_ms", "pos_open", "pos_tunnel", "pos_tunnel_10", "pos_tunnel_30", "dv_err"):
+        for k in ("latency_ms", "pos_open", "pos_open_gnss", "pos_tunnel", "pos_tunnel_10", "pos_tunnel_30", "dv_err"):
             acc[k] = []
         for lp, role in logs:
             od = bench.BENCH_DIR / f"col-{lp.stem}-{mode}"
@@ -193,6 +196,7 @@ def suite(seed: int, quick: bool) -> dict:
             "latency_ms_min": round(min(acc["latency_ms"]), 1) if acc["latency_ms"] else None,
             "latency_reference": "pulse start" if mode == "paper" else "true delta-V crossing the trigger_kmh",
             "pos_err_open_m_max": _max(acc["pos_open"], 2),
+            "pos_err_open_gnss_m_max": _max(acc["pos_open_gnss"], 2),
             "pos_err_tunnel_m_max": _max(acc["pos_tunnel"], 2),
             "pos_err_tunnel_10s_m_max": _max(acc["pos_tunnel_10"], 2),
             "pos_err_tunnel_30s_m_max": _max(acc["pos_tunnel_30"], 2),
