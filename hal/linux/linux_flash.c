@@ -1,6 +1,5 @@
 /* File-backed (or RAM) emulation of the board's flash (see linux_flash.h). */
-#define _POSIX_C_SOURCE 200809L
-#define _DEFAULT_SOURCE /* flock() */
+#define _GNU_SOURCE /* flock(), sync_file_range() */
 
 #include "hal_linux/linux_flash.h"
 
@@ -93,6 +92,19 @@ static int sync_file(linux_flash_t *f)
     return 0;
 }
 
+/* After a program or erase of [off, off+len): wait for the disk, or only start the write-back. */
+static int sync_range(linux_flash_t *f, uint32_t off, size_t len)
+{
+    if (f->sync_each) {
+        return sync_file(f);
+    }
+    if (sync_file_range(f->fd, (off_t)off, (off_t)len, SYNC_FILE_RANGE_WRITE) != 0) {
+        f->sys_errno = errno;
+        return IBB_EIO;
+    }
+    return 0;
+}
+
 static void reset(linux_flash_t *f)
 {
     f->fd = -1;
@@ -101,6 +113,7 @@ static void reset(linux_flash_t *f)
     f->page_size = 0;
     f->sys_errno = 0;
     f->created = 0;
+    f->sync_each = 1;
 }
 
 int linux_flash_open(linux_flash_t *f, const char *path, uint32_t size, uint32_t page_size)
@@ -170,9 +183,15 @@ int linux_flash_open_ram(linux_flash_t *f, uint8_t *ram, uint32_t size, uint32_t
     return 0;
 }
 
+void linux_flash_set_sync(linux_flash_t *f, int each)
+{
+    f->sync_each = each ? 1 : 0;
+}
+
 void linux_flash_close(linux_flash_t *f)
 {
     if (f->fd >= 0) {
+        (void)fsync(f->fd);  /* whatever async write-back has not finished */
         (void)close(f->fd); /* also drops the flock */
     }
     reset(f);
@@ -234,7 +253,7 @@ int linux_flash_program(void *ctx, uint32_t offset, const uint8_t *buf, size_t l
         }
         done += n;
     }
-    return sync_file(f);
+    return sync_range(f, offset, len);
 }
 
 int linux_flash_erase_page(void *ctx, uint32_t offset)
@@ -249,7 +268,7 @@ int linux_flash_erase_page(void *ctx, uint32_t offset)
         return 0;
     }
     int rc = fill_erased(f, page, f->page_size);
-    return rc != 0 ? rc : sync_file(f);
+    return rc != 0 ? rc : sync_range(f, page, f->page_size);
 }
 
 void linux_flash_bind(linux_flash_t *f, hal_flash_t *hal)

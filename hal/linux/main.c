@@ -53,9 +53,12 @@ typedef struct options {
     uint32_t spi_hz;
     const char *gnss;
     uint32_t gnss_baud;
+    long gnss_switch_baud; /* -1: the firmware's default; 0: stay at gnss_baud */
+    bool gnss_config;
     const char *gpiochip;
     long line[HAL_LINE_COUNT]; /* -1: not wired */
     const char *store;
+    bool store_sync;
     const char *raw_log;
     const char *device_id;
     uint64_t epochs; /* 0: until a signal */
@@ -103,7 +106,11 @@ static void usage(FILE *f)
             "  --spi DEV            spidev of the L3GD20 (default /dev/spidev0.0)\n"
             "  --spi-hz HZ          SPI clock, 1..%u (default %u)\n"
             "  --gnss DEV           UART of the u-blox receiver (default /dev/ttyS0)\n"
-            "  --gnss-baud BAUD     9600 19200 38400 57600 115200 230400 460800 921600 (default 9600)\n"
+            "  --gnss-baud BAUD     rate the receiver talks at now: 9600 19200 38400 57600 115200 230400\n"
+            "                       460800 921600 (default 9600, the u-blox default)\n"
+            "  --gnss-switch-baud B rate to switch the receiver to at start-up (UBX CFG-PRT); 0 = stay\n"
+            "                       (default: the firmware's, 115200)\n"
+            "  --gnss-no-config     send the receiver no UBX configuration (rate, baud, messages)\n"
             "  --gpiochip CHIP      gpiochip for the --line-* options (default gpiochip0)\n"
             "  --line-accel-int1 N  line offset of the accelerometer INT1 (input)\n"
             "  --line-mag-drdy N    line offset of the magnetometer DRDY (input)\n"
@@ -111,6 +118,7 @@ static void usage(FILE *f)
             "  --line-led N         status LED (output; blinks at 1 Hz while running)\n"
             "  --line-led-event N   event LED (output; lit by the firmware on a collision)\n"
             "  --store FILE         flash emulation file (%u bytes, created if empty; default: RAM)\n"
+            "  --store-sync         fsync the store after every write (durable, but delays epochs)\n"
             "  --raw-log FILE       write the raw native log (docs/log-format.md)\n"
             "  --device-id TEXT     device id in the log header, up to 15 chars (default: host name)\n"
             "  --epochs N           stop after N epochs (default: run until SIGINT/SIGTERM)\n"
@@ -142,9 +150,9 @@ static int parse_u64(const char *opt, const char *text, uint64_t lo, uint64_t hi
 }
 
 enum {
-    OPT_I2C = 1000, OPT_SPI, OPT_SPI_HZ, OPT_GNSS, OPT_GNSS_BAUD, OPT_GPIOCHIP,
+    OPT_I2C = 1000, OPT_SPI, OPT_SPI_HZ, OPT_GNSS, OPT_GNSS_BAUD, OPT_GNSS_SWITCH, OPT_GNSS_NOCFG, OPT_GPIOCHIP,
     OPT_L_ACCEL, OPT_L_MAG, OPT_L_GYRO, OPT_L_LED, OPT_L_LED_EVENT,
-    OPT_STORE, OPT_RAW, OPT_DEVID, OPT_EPOCHS, OPT_RT, OPT_HELP
+    OPT_STORE, OPT_STORE_SYNC, OPT_RAW, OPT_DEVID, OPT_EPOCHS, OPT_RT, OPT_HELP
 };
 
 /* Returns 0 to run, 1 for --help, -1 on a bad command line (message printed). */
@@ -156,6 +164,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"spi-hz", required_argument, NULL, OPT_SPI_HZ},
         {"gnss", required_argument, NULL, OPT_GNSS},
         {"gnss-baud", required_argument, NULL, OPT_GNSS_BAUD},
+        {"gnss-switch-baud", required_argument, NULL, OPT_GNSS_SWITCH},
+        {"gnss-no-config", no_argument, NULL, OPT_GNSS_NOCFG},
         {"gpiochip", required_argument, NULL, OPT_GPIOCHIP},
         {"line-accel-int1", required_argument, NULL, OPT_L_ACCEL},
         {"line-mag-drdy", required_argument, NULL, OPT_L_MAG},
@@ -163,6 +173,7 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"line-led", required_argument, NULL, OPT_L_LED},
         {"line-led-event", required_argument, NULL, OPT_L_LED_EVENT},
         {"store", required_argument, NULL, OPT_STORE},
+        {"store-sync", no_argument, NULL, OPT_STORE_SYNC},
         {"raw-log", required_argument, NULL, OPT_RAW},
         {"device-id", required_argument, NULL, OPT_DEVID},
         {"epochs", required_argument, NULL, OPT_EPOCHS},
@@ -175,11 +186,14 @@ static int parse_options(int argc, char **argv, options_t *o)
     o->spi_hz = LINUX_SPI_DEFAULT_HZ;
     o->gnss = "/dev/ttyS0";
     o->gnss_baud = 9600;
+    o->gnss_switch_baud = -1;
+    o->gnss_config = true;
     o->gpiochip = "gpiochip0";
     for (int i = 0; i < HAL_LINE_COUNT; i++) {
         o->line[i] = -1;
     }
     o->store = NULL;
+    o->store_sync = false;
     o->raw_log = NULL;
     o->device_id = NULL;
     o->epochs = 0;
@@ -216,6 +230,18 @@ static int parse_options(int argc, char **argv, options_t *o)
             }
             o->gnss_baud = (uint32_t)v;
             break;
+        case OPT_GNSS_SWITCH:
+            if (parse_u64("gnss-switch-baud", optarg, 0, UINT32_MAX, &v) != 0) {
+                return -1;
+            }
+            if (v != 0 && !linux_uart_baud_supported((uint32_t)v)) {
+                fprintf(stderr, PROG ": --gnss-switch-baud: %s is not a supported rate (0 or 9600 19200 38400 "
+                                "57600 115200 230400 460800 921600)\n", optarg);
+                return -1;
+            }
+            o->gnss_switch_baud = (long)v;
+            break;
+        case OPT_GNSS_NOCFG: o->gnss_config = false; break;
         case OPT_GPIOCHIP: o->gpiochip = optarg; break;
         case OPT_L_ACCEL: line = HAL_LINE_ACCEL_INT1; name = "line-accel-int1"; break;
         case OPT_L_MAG: line = HAL_LINE_MAG_DRDY; name = "line-mag-drdy"; break;
@@ -223,6 +249,7 @@ static int parse_options(int argc, char **argv, options_t *o)
         case OPT_L_LED: line = HAL_LINE_LED_STATUS; name = "line-led"; break;
         case OPT_L_LED_EVENT: line = HAL_LINE_LED_EVENT; name = "line-led-event"; break;
         case OPT_STORE: o->store = optarg; break;
+        case OPT_STORE_SYNC: o->store_sync = true; break;
         case OPT_RAW: o->raw_log = optarg; break;
         case OPT_DEVID:
             if (strlen(optarg) == 0 || strlen(optarg) > 15) {
@@ -428,6 +455,9 @@ static int open_devices(const options_t *o)
             fprintf(stderr, PROG ": %s: cannot open store file: %s\n", o->store, strerror(g_flash.sys_errno));
             return -1;
         }
+        /* Default: start write-back at once without waiting for the disk (hal_linux/linux_flash.h:
+         * an fsync per 32-byte program costs 2 ms mean, 17 ms max, on a virtual disk). */
+        linux_flash_set_sync(&g_flash, o->store_sync ? 1 : 0);
     } else {
         (void)linux_flash_open_ram(&g_flash, g_flash_ram, LINUX_FLASH_DEFAULT_SIZE, LINUX_FLASH_DEFAULT_PAGE);
     }
@@ -581,6 +611,16 @@ int main(int argc, char **argv)
     }
     cfg.device_id[sizeof cfg.device_id - 1u] = '\0';
     cfg.stream_raw_log = (o.raw_log != NULL);
+    /* The receiver talks at --gnss-baud now; the start-up sequence switches it (and this UART) to
+     * --gnss-switch-baud once it acknowledged, and falls back to --gnss-baud if it never answers. */
+    cfg.gnss_configure = o.gnss_config;
+    cfg.gnss_cfg.baud_from = o.gnss_baud;
+    if (o.gnss_switch_baud >= 0) {
+        cfg.gnss_cfg.baud = (uint32_t)o.gnss_switch_baud;
+    }
+    if (cfg.gnss_cfg.baud == o.gnss_baud) {
+        cfg.gnss_cfg.baud = 0; /* already there: no CFG-PRT step */
+    }
 
     run_state_t rs;
     memset(&rs, 0, sizeof rs);
@@ -594,11 +634,11 @@ int main(int argc, char **argv)
         .raw_log = sink_raw_log, .nav = sink_nav, .event = sink_event, .diag = sink_diag, .ctx = &rs};
 
     fprintf(stderr,
-            PROG ": i2c %s, spi %s @ %" PRIu32 " Hz, gnss %s @ %" PRIu32 " baud, store %s%s, raw log %s, "
+            PROG ": i2c %s, spi %s @ %" PRIu32 " Hz, gnss %s @ %" PRIu32 " baud, store %s%s%s, raw log %s, "
                  "device %s, %u Hz\n",
             o.i2c, o.spi, o.spi_hz, o.gnss, o.gnss_baud, o.store != NULL ? o.store : "RAM",
-            g_flash.created ? " (created)" : "", o.raw_log != NULL ? o.raw_log : "off", cfg.device_id,
-            (unsigned)cfg.epoch_hz);
+            g_flash.created ? " (created)" : "", (o.store != NULL && o.store_sync) ? " (sync)" : "",
+            o.raw_log != NULL ? o.raw_log : "off", cfg.device_id, (unsigned)cfg.epoch_hz);
 
     int rc = ibb_app_init(&g_app, &g_board, &cfg, &sinks);
     if (rc != 0) {

@@ -433,6 +433,26 @@ TEST_F(FileFlash, ContentSurvivesReopen)
     EXPECT_EQ(0, std::memcmp(got, want, sizeof want));
 }
 
+TEST_F(FileFlash, AsyncModeKeepsTheSameSemanticsAndPersists)
+{
+    ASSERT_EQ(linux_flash_open(&f_, path_.c_str(), kSize, kPage), IBB_OK);
+    EXPECT_EQ(f_.sync_each, 1) << "durable mode is the default";
+    linux_flash_set_sync(&f_, 0);
+    const uint8_t a[4] = {0x0F, 0xF0, 0xAA, 0x55};
+    const uint8_t b[4] = {0xFF, 0x3C, 0x0F, 0xFF};
+    ASSERT_EQ(linux_flash_program(&f_, kPage * 3, a, 4), IBB_OK);
+    ASSERT_EQ(linux_flash_program(&f_, kPage * 3, b, 4), IBB_OK);
+    const uint8_t want[4] = {0x0F, 0x30, 0x0A, 0x55}; // a AND b, by hand
+    std::vector<uint8_t> raw = file_bytes();            // page cache: visible to other readers at once
+    EXPECT_EQ(0, std::memcmp(raw.data() + kPage * 3, want, 4));
+    ASSERT_EQ(linux_flash_erase_page(&f_, kPage * 2 + 7), IBB_OK); // the page before: untouched data
+    linux_flash_close(&f_);
+    ASSERT_EQ(linux_flash_open(&f_, path_.c_str(), kSize, kPage), IBB_OK);
+    uint8_t got[4];
+    ASSERT_EQ(linux_flash_read(&f_, kPage * 3, got, 4), IBB_OK);
+    EXPECT_EQ(0, std::memcmp(got, want, 4));
+}
+
 TEST_F(FileFlash, SecondOpenIsBusy)
 {
     ASSERT_EQ(linux_flash_open(&f_, path_.c_str(), kSize, kPage), IBB_OK);

@@ -1,8 +1,17 @@
 /*
  * Flash emulated by a file on a Linux board: a fixed-size file that erases to 0xFF in pages and
- * programs with NOR semantics (new = old AND data, in 16-bit half-words as on the STM32F3), each
- * program and erase followed by fsync() so a record that was reported written survives a power cut
- * the way it would in real flash.
+ * programs with NOR semantics (new = old AND data, in 16-bit half-words as on the STM32F3).
+ *
+ * Durability, two modes:
+ *  - sync each (the default after open): every program and erase ends with fsync(), so what was
+ *    reported written survives a power cut as in real flash. That costs a disk flush per call:
+ *    measured on an ext4 virtual disk, 1000 programs of 32 bytes 5 ms apart took 2.0 ms mean and
+ *    17 ms max each (0.13 ms / 4.3 ms in async mode), and the record store programs once per
+ *    epoch while it writes a record, so this mode makes the 5 ms epochs late;
+ *  - async (linux_flash_set_sync(f, 0)): the bytes go to the page cache and the kernel is asked to
+ *    start writing them back at once (sync_file_range SYNC_FILE_RANGE_WRITE, which does not wait);
+ *    the power-cut window is the device's write time instead of the page-cache expiry (30 s by
+ *    default). close() does a full fsync.
  *
  * A RAM variant (caller's buffer, same rules) serves runs without a store file.
  * Portable part of hal/linux: libc only.
@@ -28,6 +37,7 @@ typedef struct linux_flash {
     uint32_t page_size;
     int sys_errno;     /* errno of the last failing system call, for messages */
     int created;       /* 1 when open() created (and erased) the file */
+    int sync_each;     /* 1: fsync after every program/erase; 0: start write-back, do not wait */
 } linux_flash_t;
 
 /* Open or create path. A new (empty) file is filled with 0xFF to size bytes; an existing file must
@@ -37,6 +47,9 @@ typedef struct linux_flash {
 int linux_flash_open(linux_flash_t *f, const char *path, uint32_t size, uint32_t page_size);
 /* Use ram[size] as the flash (erased to 0xFF here). Same geometry rules. */
 int linux_flash_open_ram(linux_flash_t *f, uint8_t *ram, uint32_t size, uint32_t page_size);
+/* Choose the durability mode (see above). No effect on the RAM variant. */
+void linux_flash_set_sync(linux_flash_t *f, int each);
+/* fsync()s a file store, closes it. */
 void linux_flash_close(linux_flash_t *f);
 
 void linux_flash_bind(linux_flash_t *f, hal_flash_t *hal);
