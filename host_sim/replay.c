@@ -263,7 +263,7 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
     {
         store_status_t ss;
         store_get_status(&s->app->store, &ss);
-        fprintf(f, "  \"records\": {\"stored\": %u, \"dropped\": %u, \"in_flash\": %u, \"store_full\": %s, "
+        fprintf(f, "  \"event_records\": {\"stored\": %u, \"dropped\": %u, \"in_flash\": %u, \"store_full\": %s, "
                    "\"flash_errors\": %u},\n",
                 (unsigned)a->records_stored, (unsigned)(a->records_dropped + ss.dropped_full),
                 (unsigned)ss.records, ss.full ? "true" : "false", (unsigned)ss.errors);

@@ -72,7 +72,8 @@ def test_delta_v_mode_detects_the_impact_with_its_record_and_msd(drive, tmp_path
     assert ev["delta_v_kmh"] == pytest.approx(10.0, abs=1.0)
     assert ev["delta_v_lon_kmh"] < -5.0 and ev["delta_v_lat_kmh"] < -5.0  # front-right impact
     assert ev["record_seq"] == 1
-    assert summary["records"]["stored"] == 1 and summary["records"]["in_flash"] == 1
+    assert summary["event_records"]["stored"] == 1 and summary["event_records"]["in_flash"] == 1
+    assert summary["records"]["imu"] > 0
     m = msd.decode(bytes.fromhex(ev["msd_hex"]))
     s = m["msdStructure"]
     assert m["length"] <= 140
