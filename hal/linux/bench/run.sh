@@ -2,7 +2,8 @@
 # Run ibb-linux without hardware: the sensor buses answered by libibb_fakebus.so (LD_PRELOAD), the
 # receiver played from an NMEA capture on a pseudo-terminal by nmea_pty.py.
 #   hal/linux/bench/run.sh BUILD_DIR CAPTURE [ibb-linux options, e.g. --epochs 2000 --raw-log x.ibb]
-# BUILD_DIR is the linux preset's build directory (build/linux).
+# BUILD_DIR is the linux preset's build directory (build/linux). NMEA_PTY_ACK=1 makes the played
+# receiver acknowledge the UBX start-up frames (and report the line's baud changes on stderr).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 if [ "$#" -lt 2 ]; then
@@ -25,7 +26,9 @@ cleanup() {
 }
 trap cleanup EXIT
 : > "$tmp/bus"
-"$py" "$here/nmea_pty.py" --loops 0 "$capture" > "$tmp/pty" &
+ack=()
+[ "${NMEA_PTY_ACK:-0}" = 1 ] && ack=(--ack)
+"$py" "$here/nmea_pty.py" --loops 0 "${ack[@]}" "$capture" > "$tmp/pty" &
 feeder=$!
 for _ in $(seq 50); do [ -s "$tmp/pty" ] && break; sleep 0.1; done
 pts="$(head -n1 "$tmp/pty")"
