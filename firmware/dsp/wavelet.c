@@ -66,7 +66,7 @@ int wl_from_name(const char *name, wl_kind_t *out)
 
 const char *wl_name(wl_kind_t w)
 {
-    return (w >= 0 && w < WL_KIND_COUNT) ? k_defs[w].name : "?";
+    return ((unsigned)w < (unsigned)WL_KIND_COUNT) ? k_defs[w].name : "?";
 }
 
 int wl_check(size_t n, int levels)
@@ -114,7 +114,7 @@ static void scale(float *x, size_t h, size_t len, float ks, float kd)
 
 int wl_forward(wl_kind_t w, float *x, size_t n, int levels)
 {
-    if (x == NULL || w < 0 || w >= WL_KIND_COUNT || wl_check(n, levels) != IBB_OK) {
+    if (x == NULL || (unsigned)w >= (unsigned)WL_KIND_COUNT || wl_check(n, levels) != IBB_OK) {
         return IBB_EINVAL;
     }
     const wl_def_t *d = &k_defs[w];
@@ -131,7 +131,7 @@ int wl_forward(wl_kind_t w, float *x, size_t n, int levels)
 
 int wl_inverse(wl_kind_t w, float *x, size_t n, int levels)
 {
-    if (x == NULL || w < 0 || w >= WL_KIND_COUNT || wl_check(n, levels) != IBB_OK) {
+    if (x == NULL || (unsigned)w >= (unsigned)WL_KIND_COUNT || wl_check(n, levels) != IBB_OK) {
         return IBB_EINVAL;
     }
     const wl_def_t *d = &k_defs[w];

@@ -20,8 +20,8 @@ int wls_init(wls_t *s, const wls_config_t *cfg)
 {
     memset(s, 0, sizeof(*s));
     if (cfg == NULL || cfg->window < 2 || cfg->window > WLS_MAX_WINDOW || (cfg->window & (cfg->window - 1u)) != 0 ||
-        wl_check(cfg->window, cfg->levels) != IBB_OK || cfg->delay >= cfg->window || cfg->wavelet < 0 ||
-        cfg->wavelet >= WL_KIND_COUNT || (cfg->mode != WL_THRESH_HARD && cfg->mode != WL_THRESH_SOFT) ||
+        wl_check(cfg->window, cfg->levels) != IBB_OK || cfg->delay >= cfg->window ||
+        (unsigned)cfg->wavelet >= (unsigned)WL_KIND_COUNT || (cfg->mode != WL_THRESH_HARD && cfg->mode != WL_THRESH_SOFT) ||
         !(cfg->sigma >= 0.0f) || !isfinite(cfg->sigma)) {
         return IBB_EINVAL;
     }
