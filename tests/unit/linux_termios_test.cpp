@@ -196,6 +196,35 @@ TEST_F(Pty, WrittenBytesReachMasterUnchanged)
     EXPECT_EQ(hal_.write(hal_.ctx, sent.data(), 0), 0);
 }
 
+TEST_F(Pty, FullQueueAcceptsPartOrNothingAndNeverBlocks)
+{
+    // Nobody reads the master: the kernel's queue fills, and write() must report what it took
+    // (possibly 0) instead of waiting. What it took arrives in order.
+    std::vector<uint8_t> chunk(16384);
+    for (size_t i = 0; i < chunk.size(); i++) {
+        chunk[i] = static_cast<uint8_t>((i * 131u + 7u) & 0xFFu);
+    }
+    size_t accepted = 0;
+    int zero_writes = 0;
+    auto t0 = Clock::now();
+    for (int i = 0; i < 200 && zero_writes < 3; i++) {
+        const size_t off = accepted % chunk.size();
+        int n = hal_.write(hal_.ctx, chunk.data() + off, chunk.size() - off);
+        ASSERT_GE(n, 0);
+        accepted += static_cast<size_t>(n);
+        zero_writes += (n == 0);
+    }
+    auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count();
+    EXPECT_EQ(zero_writes, 3) << "the queue never filled after " << accepted << " bytes";
+    EXPECT_GT(accepted, 0u);
+    EXPECT_LT(ms, 1000);
+    std::vector<uint8_t> got = master_read_all(accepted);
+    ASSERT_EQ(got.size(), accepted);
+    for (size_t i = 0; i < got.size(); i++) {
+        ASSERT_EQ(got[i], chunk[i % chunk.size()]) << "byte " << i;
+    }
+}
+
 TEST_F(Pty, BaudSwitchAcceptsTheTableAndRejectsTheRest)
 {
     const struct {
