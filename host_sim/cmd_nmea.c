@@ -117,6 +117,16 @@ int cmd_nmea(int argc, char **argv)
         fprintf(stderr, "ibb-sim: %s: cannot open: %s\n", path, strerror(errno));
         return 2;
     }
+    /* a native log is not a receiver capture: its UART bytes would only be found between frames */
+    char magic[8];
+    const size_t nm = fread(magic, 1, sizeof(magic), f);
+    if (nm == sizeof(magic) && memcmp(magic, "IBBLOG\r\n", 8) == 0) {
+        fprintf(stderr, "ibb-sim: %s: offset 0: a native .ibb log, not a receiver capture (use ibb-sim replay)\n",
+                path);
+        fclose(f);
+        return 2;
+    }
+    rewind(f);
     static nmea_parser_t np;
     static ubx_parser_t up;
     nmea_parser_init(&np);
@@ -210,5 +220,11 @@ int cmd_nmea(int argc, char **argv)
         }
     }
     printf("}}}\n");
+    if (c.sentences == 0u && c.ubx_frames == 0u) {
+        /* the summary is still printed; the status says the input was not what was asked for */
+        fprintf(stderr, "ibb-sim: %s: %s\n", path,
+                c.bytes == 0u ? "empty file" : "no valid NMEA sentence or UBX frame (not a receiver capture?)");
+        return 1;
+    }
     return 0;
 }
