@@ -65,7 +65,7 @@ void nav_config_default(nav_config_t *c)
     c->noise.vrw = 0.005f;
     c->noise.arw = 1.0e-3f;
     c->noise.gyro_sf = 0.02f;
-    c->noise.bg_rw = 6.0e-5f;
+    c->noise.bg_rw = 2.0e-5f;
     c->noise.ba_rw = 1.0e-3f;
     c->still.tau_s = 0.25f;
     c->still.accel_std = 0.15f;
@@ -81,6 +81,7 @@ void nav_config_default(nav_config_t *c)
     c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
     c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
     c->pos_reject_reset = 10u;
+    c->vel_reject_reset = 5u;
     c->gnss_h_scale = 1.0f;
     c->gnss_v_scale = 1.0f;
     c->align_speed_mps = 3.0f;
@@ -524,6 +525,41 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
     }
 }
 
+/* Restart position (and velocity when the fix has one) from the receiver after persistent
+ * rejections; attitude and biases are kept, their uncertainty widened, all cross terms cleared. */
+static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const float sig[3], float tau,
+                       const float l[3])
+{
+    float (*P)[EKF_N] = n->ekf.P;
+    const bool vel = fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f;
+    if (vel) {
+        const float cr = fix->course_deg * NAV_DEG;
+        n->ins.v[0] = fix->speed_mps * cosf(cr);
+        n->ins.v[1] = fix->speed_mps * sinf(cr);
+        n->ins.v[2] = 0.0f;
+    }
+    for (int i = 0; i < 3; i++) {
+        n->ins.p[i] = z[i] + n->ins.v[i] * tau - l[i];
+    }
+    float d[EKF_N];
+    for (int i = 0; i < EKF_N; i++) {
+        d[i] = P[i][i];
+    }
+    memset(P, 0, sizeof(n->ekf.P));
+    for (int i = 0; i < 3; i++) {
+        d[EKF_IP + i] = sig[i] * sig[i];
+        d[EKF_IV + i] = vel ? 0.25f : d[EKF_IV + i] + 1.0f;
+        d[EKF_IA + i] += (2.0f * NAV_DEG) * (2.0f * NAV_DEG);
+    }
+    d[EKF_IA + 2] += (5.0f * NAV_DEG) * (5.0f * NAV_DEG);
+    for (int i = 0; i < EKF_N; i++) {
+        P[i][i] = d[i];
+    }
+    n->stats.pos_resets++;
+    n->pos_rejected_run = 0;
+    n->vel_rejected_run = 0;
+}
+
 /* Latency of this fix: mean latency plus the deviation of (arrival - UTC) from its slow average. */
 static float fix_latency(nav_t *n, const gnss_fix_t *fix)
 {
@@ -601,18 +637,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             n->stats.pos_gated++;
             n->stats.fixes_rejected++;
             if (++n->pos_rejected_run >= n->cfg.pos_reject_reset) {
-                /* the filter, not the receiver, is wrong: take the fix and forget the position */
-                float (*P)[EKF_N] = n->ekf.P;
-                for (int i = 0; i < 3; i++) {
-                    n->ins.p[i] = z[i] + n->ins.v[i] * tau - l[i];
-                    for (int j = 0; j < EKF_N; j++) {
-                        P[i][j] = 0.0f;
-                        P[j][i] = 0.0f;
-                    }
-                    P[i][i] = sig[i] * sig[i];
-                }
-                n->stats.pos_resets++;
-                n->pos_rejected_run = 0;
+                /* the filter, not the receiver, is wrong: restart position and velocity from the
+                 * receiver, keep attitude and biases with a wider attitude uncertainty */
+                soft_reset(n, fix, z, sig, tau, l);
                 rc = IBB_OK;
             }
         } else if (rc == IBB_OK) {
@@ -628,7 +655,7 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
                 }
             }
         }
-        if (fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f) {
+        if (fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f && n->aligned) {
             const float cr = fix->course_deg * NAV_DEG;
             const float zv[2] = {fix->speed_mps * cosf(cr), fix->speed_mps * sinf(cr)};
             float sv = 0.05f * sh;
@@ -637,6 +664,14 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             }
             if (ekf_fuse_gnss_vel(&n->ekf, &n->ins, zv, sv, n->acc_n, tau, n->cfg.chi2_vel, NULL) == IBB_ERANGE) {
                 n->stats.vel_gated++;
+                if (++n->vel_rejected_run >= n->cfg.vel_reject_reset) {
+                    float c2[9], l2[3];
+                    ins_quat_to_dcm(n->ins.q, c2);
+                    dcm_vec(c2, n->cfg.lever_b, l2);
+                    soft_reset(n, fix, z, sig, tau, l2);
+                }
+            } else {
+                n->vel_rejected_run = 0;
             }
         }
         if (!ekf_healthy(&n->ekf, &n->ins)) {
@@ -699,10 +734,14 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
         out->roll_deg = r / NAV_DEG;
         out->pitch_deg = p / NAV_DEG;
         out->yaw_deg = wrap_2pi(y) / NAV_DEG;
-        out->sigma_n_m = sqrtf(n->ekf.P[0][0]);
-        out->sigma_e_m = sqrtf(n->ekf.P[1][1]);
-        out->sigma_d_m = sqrtf(n->ekf.P[2][2]);
-        out->sigma_h_m = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
+        /* The filter takes the receiver's errors as white; their time-correlated part (tens of
+         * seconds) is not averaged away, so the reported sigma keeps the last fix's sigma as a floor. */
+        const float fh2 = 0.5f * n->fix_sigma_h * n->fix_sigma_h;
+        const float fv2 = n->fix_sigma_v * n->fix_sigma_v;
+        out->sigma_n_m = sqrtf(n->ekf.P[0][0] + fh2);
+        out->sigma_e_m = sqrtf(n->ekf.P[1][1] + fh2);
+        out->sigma_d_m = sqrtf(n->ekf.P[2][2] + fv2);
+        out->sigma_h_m = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1] + 2.0f * fh2);
         out->sigma_v_m = out->sigma_d_m;
         if (out->state == NAV_STATE_NONE) {
             out->state = NAV_STATE_DR; /* aligned without a fresh fix cannot be NONE */

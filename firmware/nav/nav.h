@@ -66,7 +66,8 @@ typedef struct nav_config {
     float chi2_pos, chi2_vel, chi2_nhc; /* gates (0 = off) */
     float gnss_h_scale, gnss_v_scale; /* receiver sigmas are multiplied by these: its errors are
                                        * time-correlated (tens of seconds), the filter takes them white */
-    uint16_t pos_reject_reset;  /* consecutive rejected fixes after which the position is reset */
+    uint16_t pos_reject_reset;  /* consecutive rejected fixes after which position/velocity are reset */
+    uint16_t vel_reject_reset;  /* likewise for rejected velocities */
     float align_speed_mps;     /* GNSS speed above which the course gives the heading */
     float rebase_m;            /* re-base the origin beyond this horizontal offset */
     uint8_t cov_decim;         /* covariance propagation every N epochs */
@@ -118,7 +119,7 @@ typedef struct nav {
     float latency_s;
     bool have_tod;
     double tod_offset_s;       /* EMA of (arrival time - UTC time of day) */
-    uint16_t pos_rejected_run;
+    uint16_t pos_rejected_run, vel_rejected_run;
     nav_state_t state;
     bool healthy;
     nav_stats_t stats;

@@ -263,17 +263,13 @@ def suite(seed: int, quick: bool) -> dict:
     fig["gnss_only_p95_m"] = s.get("gnss_only_p95_m")
     fig["ideal_within_2sigma_fraction"] = s.get("within_2sigma_fraction")
     # 2. harsh (the whole 27.4 km: generation and replay take seconds)
-    lp = bench.scenario("harsh", seed)
-    od = bench.BENCH_DIR / f"nav-harsh-{seed}"
-    replay(lp, od)
-    s = score(lp, od)
-    for k in ("horizontal_rms_m", "horizontal_p95_m", "open_sky_rms_m", "canyon_rms_m", "canyon_p95_m",
-              "gnss_only_rms_m", "gnss_only_canyon_rms_m", "gnss_only_canyon_p95_m", "within_2sigma_fraction"):
-        if k in s:
-            fig[f"harsh_{k}"] = s[k]
-    for i, o in enumerate(s["_outages"], 1):
-        fig[f"harsh_tunnel{i}_s"] = round(o["duration_s"], 1)
-        fig[f"harsh_tunnel{i}_max_m"] = round(float(np.nanmax(o["err"])), 3) if o["err"].size else None
+    try:
+        lp = bench.scenario("harsh", seed)
+    except bench.BenchError as e:   # the generator refuses some seeds (route longer than 27.4 km)
+        fig["harsh_error"] = str(e)[-160:]
+        lp = None
+    if lp is not None:
+        _harsh(fig, lp, seed)
     # 3. outages, calibrated and not
     lp = _scenario_file(seed)
     for prefix, path in (("", calibrated_copy(lp)), ("uncalibrated_", lp)):
@@ -284,3 +280,16 @@ def suite(seed: int, quick: bool) -> dict:
         fig[f"{prefix}outages_open_sky_rms_m"] = s["open_sky_rms_m"]
     fig["kf_gins_consumer_rms_of_max_m"] = {"10s": 4.8, "30s": 22.1, "60s": 88.9}
     return fig
+
+
+def _harsh(fig, lp, seed):
+    od = bench.BENCH_DIR / f"nav-harsh-{seed}"
+    replay(lp, od)
+    s = score(lp, od)
+    for k in ("horizontal_rms_m", "horizontal_p95_m", "open_sky_rms_m", "canyon_rms_m", "canyon_p95_m",
+              "gnss_only_rms_m", "gnss_only_canyon_rms_m", "gnss_only_canyon_p95_m", "within_2sigma_fraction"):
+        if k in s:
+            fig[f"harsh_{k}"] = s[k]
+    for i, o in enumerate(s["_outages"], 1):
+        fig[f"harsh_tunnel{i}_s"] = round(o["duration_s"], 1)
+        fig[f"harsh_tunnel{i}_max_m"] = round(float(np.nanmax(o["err"])), 3) if o["err"].size else None
