@@ -106,6 +106,9 @@ def _read_csv(path, required):
         rows.append((line_no, dict(zip(header, (f.strip() for f in fields)))))
     if header is None:
         raise InputError(path, "empty file (no header line)")
+    if not text.endswith(("\n", "\r")):
+        # every writer of these files ends each line: a last line without one was cut short
+        raise InputError(path, "no line end after the last line (truncated file?)", rows[-1][0] if rows else 1)
     return header, rows
 
 
@@ -168,6 +171,12 @@ def _fast_numeric_csv(path, required):
     """All-numeric CSV in one numpy conversion (an hour of 200 Hz truth is 720k rows); None when
     anything looks wrong, so the careful row-by-row reader can name the bad line."""
     try:
+        with open(path, "rb") as fb:
+            if fb.seek(0, os.SEEK_END) == 0:
+                return None
+            fb.seek(-1, os.SEEK_END)
+            if fb.read(1) not in (b"\n", b"\r"):
+                return None   # cut short: the careful reader names it
         with open(path, "r", encoding="utf-8", newline="") as f:
             first = f.readline()
             if '"' in first:
