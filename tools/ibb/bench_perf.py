@@ -366,10 +366,11 @@ FPU_EXC_FRAME = 108  # Cortex-M4F exception entry with FPU context: 26 words + 4
 
 
 def ensure_stack_build() -> Path:
-    """ibb-firmware.elf again, compiled with -fstack-usage (CFLAGS at configure time; same code)."""
+    """ibb-firmware.elf again, compiled with -fstack-usage (CFLAGS at configure time; same code).
+    Linked with --noinhibit-exec, so that an image whose RAM overflows can still be analysed."""
     if not (STACK_BUILD / "build.ninja").exists():
         log("configuring stm32f303 with -fstack-usage in build/perf-stack")
-        env = dict(os.environ, CFLAGS="-fstack-usage")
+        env = dict(os.environ, CFLAGS="-fstack-usage", LDFLAGS="-Wl,--noinhibit-exec")
         run(["cmake", "--preset", "stm32f303", "-B", STACK_BUILD], cwd=ROOT, env=env)
     run(["cmake", "--build", STACK_BUILD, "-j", "2"], cwd=ROOT)
     return STACK_BUILD / "ibb-firmware.elf"
@@ -466,13 +467,39 @@ def _address_taken(elf: Path, funcs: dict) -> tuple[set, set]:
     return taken - vectors, vectors
 
 
-def static_stack(elf: Path, build: Path) -> dict:
+def _family(mod: str) -> str:
+    """Modules whose function tables may call each other: console_*.c are one family."""
+    return "console" if mod.startswith("console") else mod
+
+
+def static_stack(elf: Path, build: Path, map_path: Path | None = None) -> dict:
     """Worst-case stack by the call graph: each function's frame (.su, else its prologue) plus its
-    deepest callee; an indirect call may reach any address-taken function. Exception entries add
-    their own worst path and the FPU exception frame on top of the main path (one level of nesting)."""
+    deepest callee. An indirect call may reach an address-taken function of the board (the HAL
+    bus/clock/flash functions and the application sinks, hal/stm32f303) or of its own module family
+    (tables inside a module, the console's command table); without types a pointer could otherwise
+    reach every target. Exception entries add their worst path and the FPU exception frame on top
+    of the main path (one level of nesting)."""
     su = _su_frames(build)
     funcs = _disassemble(elf)
-    taken, vectors = _address_taken(elf, funcs)
+    taken_all, vectors = _address_taken(elf, funcs)
+    mod_of: dict = {}
+    grp_of: dict = {}
+    if map_path is not None and map_path.exists():
+        secs = sorted((x for x in parse_map(map_path) if x["out"] == ".text"), key=lambda x: x["addr"])
+        starts = [x["addr"] for x in secs]
+        for fn, f in funcs.items():
+            i = bisect.bisect_right(starts, f["addr"]) - 1
+            if i >= 0 and f["addr"] < secs[i]["addr"] + secs[i]["size"]:
+                mod_of[fn] = module_name(secs[i]["src"])
+                grp_of[fn] = module_group(secs[i]["src"])
+
+    def targets(caller: str) -> set:
+        if not mod_of:
+            return taken_all
+        fam = _family(mod_of.get(caller, "?"))
+        return {t for t in taken_all if grp_of.get(t) == "board" or _family(mod_of.get(t, "")) == fam}
+
+    taken = taken_all
     frame = {n: (su[n][0] if n in su else f["prologue"]) for n, f in funcs.items()}
     memo: dict = {}
     notes = {"recursion": set(), "unknown": set(), "dynamic": sorted(n for n, v in su.items() if v[1] != "static")}
@@ -496,7 +523,7 @@ def static_stack(elf: Path, build: Path) -> dict:
             if d > best:
                 best, path = d, p
         if f["indirect"] and indirect:
-            for c in taken:
+            for c in targets(fn):
                 d, p = depth(c, stack | {fn}, False)
                 if d > best:
                     best, path = d, ["(indirect)"] + p
@@ -504,6 +531,20 @@ def static_stack(elf: Path, build: Path) -> dict:
         return memo[key]
 
     res = {}
+    # the epoch without the console (its commands run inside the epoch when a line arrives)
+    saved = {fn: set(f["calls"]) for fn, f in funcs.items()}
+    console_fns = {fn for fn in funcs if _family(mod_of.get(fn, "")) == "console"}
+    if console_fns and "ibb_app_epoch" in funcs:
+        for f in funcs.values():
+            f["calls"] -= console_fns
+        keep_targets = targets
+        targets = lambda caller: keep_targets(caller) - console_fns  # noqa: E731
+        res["stack_static_epoch_without_console_bytes"] = depth("ibb_app_epoch", frozenset())[0]
+        res["stack_static_epoch_without_console_path"] = depth("ibb_app_epoch", frozenset())[1]
+        targets = keep_targets
+        for fn, c in saved.items():
+            funcs[fn]["calls"] = c
+        memo.clear()
     for root in ("ibb_app_epoch", "ibb_app_init", "main"):
         if root in funcs:
             d, p = depth(root, frozenset())
@@ -714,7 +755,13 @@ def suite(seed: int, quick: bool) -> dict:
     # 4. memory of the product image
     if not STM32_MAP.exists():
         raise BenchError(f"{STM32_MAP} missing: {stm32_error}")
-    mem = memory_figures(STM32_ELF if stm32_error is None else Path("/nonexistent"), STM32_MAP)
+    stack_elf = None
+    if stm32_error is not None:
+        try:  # the same code linked regardless of the overflow, for the heap check by symbol
+            stack_elf = ensure_stack_build()
+        except BenchError:
+            stack_elf = Path("/nonexistent")
+    mem = memory_figures(STM32_ELF if stm32_error is None else stack_elf, STM32_MAP)
     fig["stm32_build_error"] = re.findall(r"region `\w+' overflowed by \d+ bytes", stm32_error or "") or stm32_error
     fig["ram_biggest_objects"] = mem["ram_biggest_objects"]
     fig["flash_bytes"] = mem["flash_bytes"]
@@ -731,7 +778,7 @@ def suite(seed: int, quick: bool) -> dict:
     # stack: the static bound of the product image (its own HAL, interrupts) and the painting
     # measurement under QEMU (host models under the drivers); stack_peak_bytes is the larger
     try:
-        st = static_stack(ensure_stack_build(), STACK_BUILD)
+        st = static_stack(ensure_stack_build(), STACK_BUILD, STACK_BUILD / "ibb-firmware.map")
     except BenchError as e:
         st = {"stack_static_bound_bytes": None, "stack_static_error": str(e)[-300:]}
     fig.update(st)
