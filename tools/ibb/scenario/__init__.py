@@ -63,6 +63,8 @@ def load_scenario(name=None, scenario_file=None, rng=None, minutes=None):
             raise ScenarioError(f"{scenario_file}: {e.strerror}") from None
         except json.JSONDecodeError as e:
             raise ScenarioError(f"{scenario_file}: bad JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+        except UnicodeDecodeError as e:
+            raise ScenarioError(f"{scenario_file}: not UTF-8 text (byte {e.start}): not a scenario file") from None
         try:
             return scenarios.validate(doc)
         except ScenarioError as e:
