@@ -11,6 +11,7 @@
 // reads a further record.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <cstring>
 #include <vector>
 
@@ -395,7 +396,9 @@ TEST(RecordStore, PowerCutAtEveryFlashOperationOfAWrite)
         EXPECT_GE(st.erases_in_write, 1u);
         EXPECT_EQ(n_ops, static_cast<long>(st.programs + st.erases));
     }
-    ASSERT_GT(n_ops, 80);  // header + ~86 chunks of 32 B + trailer + 2 erases
+    ASSERT_GT(n_ops, 80);  // header + ~84 chunks of 32 B + trailer + the erases
+    RecordProperty("flash_operations_of_the_write", static_cast<int>(n_ops));
+    std::printf("power-cut test: %ld flash operations in the write, %ld cuts\n", n_ops, 3 * n_ops);
 
     int checked = 0;
     for (long k = 0; k < n_ops; k++) {
