@@ -9,8 +9,8 @@
  * log ends the last sample is held. With --pause the log starts only when the first command line
  * arrives (the console answers meanwhile, the clock stands still).
  *
- * The console's board hooks: reboot re-initialises the application (RAM state is lost, the key
- * store is kept, as flash would be); the key store is in memory, pre-loaded by --key-file (a
+ * The console's board hooks: reboot re-initialises the application (RAM state is lost; the key
+ * store and the board's flash are kept); the key store is in memory, pre-loaded by --key-file (a
  * provisioned unit) or filled by `key provision`; challenges draw on /dev/urandom.
  */
 #define _XOPEN_SOURCE 700
@@ -278,7 +278,16 @@ static void on_diag(void *ctx, int err, const char *what)
 
 static void start_app(con_sim_t *s)
 {
+    /* A reboot keeps the flash (event records, calibration), as the chip would. */
+    static uint8_t flash_keep[HOST_FLASH_SIZE];
+    const bool keep = s->reboots > 0;
+    if (keep) {
+        memcpy(flash_keep, s->hb.flash, sizeof(flash_keep));
+    }
     host_board_init(&s->hb);
+    if (keep) {
+        memcpy(s->hb.flash, flash_keep, sizeof(flash_keep));
+    }
     s->hb.hal.console = (hal_uart_t){uart_read, uart_write, NULL, s};
     s->cfg.gnss_configure = false; /* the simulated receiver cannot acknowledge UBX frames */
     const ibb_app_sinks_t sinks = {.diag = on_diag, .ctx = s};

@@ -419,6 +419,7 @@ void console_poll(console_t *c, uint64_t now_us)
     c->now_us = now_us;
     c->jitter = (c->jitter << 5 | c->jitter >> 27) ^ (uint32_t)now_us;
     auth_tick(c);
+    console_cal_tick(c);
     if (c->app != NULL) {
         const ibb_app_t *app = c->app;
         if (c->rate_t0_us == 0u || now_us < c->rate_t0_us) {

@@ -5,10 +5,13 @@
  * fits and prints the parameters with their standard deviations and the residual before and after,
  * and `cal save` (authenticated) puts them in use.
  *
- * PARTIAL: `cal save` applies the parameters to the running configuration (they take effect at
- * once and go into the header of a raw log started afterwards) but does not persist them: there
- * is no calibration flash store in the firmware yet. `cal mag` is not offered: the session has no
- * magnetometer fit. Gyro scale factors and misalignments are not estimated (calib_session.h says
+ * `cal save` puts the parameters in the running configuration at once (a raw log started afterwards
+ * carries them in its header) and writes them to the calibration flash store (calib/calib_store.h),
+ * one flash operation per epoch; a power cut during the save leaves the previous record valid.
+ * Loading the stored record at boot is the application's start-up (not done by the console).
+ * A page erase stops the STM32F303's CPU for 20-40 ms, so the save costs a few missed epochs: it is
+ * an operator action with the unit on the bench, stated in docs/console.md.
+ * `cal mag` is not offered: the session has no magnetometer fit. Gyro scale factors and misalignments are not estimated (calib_session.h says
  * why); `cal gyro` saves the gyro bias only.
  */
 #include <math.h>
@@ -17,6 +20,7 @@
 #include "app/app.h"
 #include "calib/calib.h"
 #include "calib/calib_session.h"
+#include "calib/calib_store.h"
 #include "console/console_int.h"
 #include "hal/err.h"
 
@@ -30,6 +34,10 @@
 
 console_scratch_t g_console_scratch;
 console_t *g_console_cal_owner;
+
+/* The flash save in progress (it outlives the session, which is released at `cal save`). */
+static calib_store_save_t s_saver;
+static console_t *s_saver_owner;
 
 static void release(console_t *c)
 {
@@ -374,24 +382,73 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         return con_error(c, "cal save: nothing solved yet (cal solve)", NULL, NULL);
     }
     ibb_app_t *app = c->app;
+    if (s_saver_owner != NULL) {
+        return con_error(c, "cal save: a save is still being written; try again in a moment", NULL, NULL);
+    }
+    calib_record_t rec;
+    memset(&rec, 0, sizeof(rec));
+    rec.accel = app->cfg.cal_accel;
+    rec.gyro = app->cfg.cal_gyro;
+    rec.mag = app->cfg.cal_mag;
     if (c->cal_kind == 'a') {
         if (calib_check(&s_result.accel.cal) != IBB_OK) {
             return con_error(c, "cal save: the parameters fail the plausibility check; not applied", NULL, NULL);
         }
-        app->cfg.cal_accel = s_result.accel.cal;
+        rec.accel = s_result.accel.cal;
+        for (int j = 0; j < 9; j++) {
+            rec.accel_sigma[j] = (float)s_result.accel.sigma[j];
+        }
+        rec.rms_before = (float)s_result.accel.rms_before;
+        rec.rms_after = (float)s_result.accel.rms_after;
+        rec.flags |= CALIB_REC_ACCEL;
     } else {
-        app->cfg.cal_gyro.b[0] = s_result.gyro.b[0];
-        app->cfg.cal_gyro.b[1] = s_result.gyro.b[1];
-        app->cfg.cal_gyro.b[2] = s_result.gyro.b[2];
+        for (int k = 0; k < 3; k++) {
+            rec.gyro.b[k] = s_result.gyro.b[k];
+            rec.gyro_bias_sigma[k] = (float)s_result.gyro_bias_sigma[k];
+        }
+        rec.flags |= CALIB_REC_GYRO_BIAS;
     }
-    app->cfg.cal_id++;
+    rec.gravity = (float)s_result.gravity;
+    rec.poses = (uint16_t)s_result.accel.n;
+    rec.cal_id = app->cfg.cal_id + 1u;
+    app->cfg.cal_accel = rec.accel;
+    app->cfg.cal_gyro = rec.gyro;
+    app->cfg.cal_id = rec.cal_id;
     release(c);
     con_line_t l;
     cl_init(&l);
     cl_str(&l, "ok: calibration id ");
     cl_u32(&l, app->cfg.cal_id);
-    cl_str(&l, " in use (RAM only: not persisted, no calibration flash store in this firmware yet)");
+    const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
+    const int rc = f != NULL ? calib_store_save_begin(&s_saver, f, calib_store_default_offset(f), &rec) : IBB_EINVAL;
+    if (rc == IBB_OK) {
+        s_saver_owner = c;
+        cl_str(&l, " in use; writing it to flash");
+    } else {
+        cl_str(&l, " in use, NOT saved (this board has no calibration flash: ");
+        cl_str(&l, ibb_strerror(rc));
+        cl_char(&l, ')');
+    }
     return con_emit(c, &l);
+}
+
+void console_cal_tick(console_t *c)
+{
+    if (s_saver_owner != c) {
+        return;
+    }
+    const int rc = calib_store_save_step(&s_saver);
+    if (rc == 1) {
+        return;
+    }
+    s_saver_owner = NULL;
+    if (rc == 0) {
+        (void)con_puts(c, "cal: saved to flash (loaded at the next boot; the previous record stays as the fallback)");
+    } else {
+        (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(rc),
+                        "); the previous stored calibration stays valid");
+    }
+    c->prompt_due = true;
 }
 
 static bool show_more(console_t *c)
@@ -403,9 +460,41 @@ static bool show_more(console_t *c)
     if (i == 0u) {
         cl_str(&l, "calibration id ");
         cl_u32(&l, app->cfg.cal_id);
-        cl_str(&l, " (X = M SF^-1 (X~ - B); M in mrad)");
+        cl_str(&l, " in use (X = M SF^-1 (X~ - B); M in mrad)");
         (void)con_emit(c, &l);
         return false;
+    }
+    if (i == 4u) {
+        const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
+        calib_record_t rec;
+        int slot = -1;
+        uint32_t seq = 0;
+        const int rc = f != NULL ? calib_store_load(f, calib_store_default_offset(f), &rec, &slot, &seq) : IBB_EINVAL;
+        cl_str(&l, "flash: ");
+        if (rc == IBB_OK) {
+            cl_str(&l, "calibration id ");
+            cl_u32(&l, rec.cal_id);
+            cl_str(&l, " stored (slot ");
+            cl_u32(&l, (uint32_t)slot);
+            cl_str(&l, ", sequence ");
+            cl_u32(&l, seq);
+            cl_str(&l, ", ");
+            cl_u32(&l, rec.poses);
+            cl_str(&l, " orientations, residual ");
+            cl_fix(&l, rec.rms_after, 5);
+            cl_str(&l, " m/s^2)");
+        } else if (rc == IBB_ENOENT) {
+            cl_str(&l, "no stored calibration");
+        } else {
+            cl_str(&l, "cannot read the calibration store (");
+            cl_str(&l, ibb_strerror(rc));
+            cl_char(&l, ')');
+        }
+        if (s_saver_owner != NULL) {
+            cl_str(&l, "; a save is being written");
+        }
+        (void)con_emit(c, &l);
+        return true;
     }
     static const char *const names[3] = {"accel", "gyro ", "mag  "};
     const ibb_triad_cal_t *t[3] = {&app->cfg.cal_accel, &app->cfg.cal_gyro, &app->cfg.cal_mag};
@@ -428,7 +517,7 @@ static bool show_more(console_t *c)
         cl_fix(&l, p->b[k], 5);
     }
     (void)con_emit(c, &l);
-    return i >= 3u;
+    return false;
 }
 
 static int cmd_cal_show(console_t *c, int argc, char **argv)
@@ -465,9 +554,9 @@ static const console_cmd_t k_cal_cmds[] = {
     {"cal status", "", "progress of the session and the orientations still missing", false, 0, 0, cmd_cal_status},
     {"cal solve", "", "fit the parameters; prints them, their sigmas and the residual before/after", false, 0, 0,
      cmd_cal_solve},
-    {"cal save", "", "put the solved parameters in use", true, 0, 0, cmd_cal_save},
+    {"cal save", "", "put the solved parameters in use and store them in flash", true, 0, 0, cmd_cal_save},
     {"cal abort", "", "end the session without changing anything", false, 0, 0, cmd_cal_abort},
-    {"cal show", "", "the calibration in use", false, 0, 0, cmd_cal_show},
+    {"cal show", "", "the calibration in use and the one stored in flash", false, 0, 0, cmd_cal_show},
     {"cal reset", "", "back to the identity calibration", true, 0, 0, cmd_cal_reset},
 };
 

@@ -76,6 +76,8 @@ const console_param_t *console_param_find(const char *name);
 /* console_events.c, console_cal.c: their parts of the command table */
 const console_cmd_t *console_event_commands(size_t *n);
 const console_cmd_t *console_cal_commands(size_t *n);
+/* One step of a pending calibration flash save (console_poll, once per epoch). */
+void console_cal_tick(console_t *c);
 
 /* Large scratch shared by the calibration session and the record commands, which never run at the
  * same time (the record commands refuse while a session is open): a session is ~10 KB, a record and

@@ -313,9 +313,18 @@ def test_calibration_session_through_the_pty(sim_factory, tmp_path):
         assert abs(mm * 1e-3 - true_cal["M"][k]) < max(5 * sm * 1e-3, 3e-3), ("M" + ax, mm, true_cal["M"][k])
     rc, out, err = con(s.port, "--auth-key-file", kf, "--cmd", "cal save", "--cmd", "cal show", "--cmd", "status")
     assert rc == 0, (out, err)
-    assert out[1].startswith("ok: calibration id 1 in use")
+    assert out[1] == "ok: calibration id 1 in use; writing it to flash"
     shown = next(ln for ln in out if ln.strip().startswith("accel SF"))
     nums = [float(x) for x in re.findall(r"-?\d+\.\d+", shown)]
     saved = [params[k][0] for k in ("SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz")]
     assert nums == pytest.approx(saved, abs=2e-5)  # what is in use is what was solved
     assert "calibration: id 1  accel calibrated" in "\n".join(out)
+    text = "\n".join(out)
+    assert "cal: saved to flash" in text
+    assert re.search(r"flash: calibration id 1 stored \(slot \d, sequence \d+, \d+ orientations", text), text
+    # the stored record survives a reboot (the sim keeps its flash, as the chip does)
+    rc, out, _ = con(s.port, "--auth-key-file", kf, "--cmd", "reboot")
+    assert rc == 0
+    time.sleep(0.3)
+    rc, out, _ = con(s.port, "--cmd", "cal show")
+    assert any(ln.startswith("flash: calibration id 1 stored") for ln in out), out
