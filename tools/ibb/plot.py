@@ -8,6 +8,11 @@ errors.png  horizontal error against truth and the 2-sigma bound over time, GNSS
             viaducts blue. Without truth only 2 sigma.
 map.html    one HTML file with an inline SVG of the same east/north picture and a table of the
             events' lat/lon. It references nothing outside itself (no tile server, no script).
+events.png  only when the run has events and its summary.json names a readable log: for each event
+            (at most 6), around time zero, the acceleration norm with the pre-event mean removed
+            (the paper's 3.7 m/s^2 line), the curvature |z rate| / speed in deg/m (the paper's 15,
+            docs/collision.md) and the recorded cumulative delta-V 0-250 ms with the trigger
+            threshold: the paper's Figures 16-18 per event.
 """
 
 import argparse
@@ -246,6 +251,73 @@ def map_html(track, events, truth, truth_events, title="ibb replay"):
             % (html.escape(title), html.escape(title), legend, "\n".join(svg), table))
 
 
+EVENT_TRACE_MAX = 6
+
+
+def _event_log(run_dir):
+    """The replayed log named by summary.json, or None when there is none to read."""
+    import json
+    try:
+        with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as f:
+            path = json.load(f).get("log")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not isinstance(path, str) or not os.path.isfile(path):
+        return None
+    from ibb import log as ibb_log
+    try:
+        return ibb_log.read_log(path)
+    except (ibb_log.LogError, OSError):
+        return None
+
+
+def plot_event_traces(path, data, track, events):
+    """events.png: acceleration, curvature and delta-V around each event (see the module doc)."""
+    from ibb import sensors
+    plt = _pyplot()
+    evs = events[:EVENT_TRACE_MAX]
+    fig, axes = plt.subplots(3, len(evs), figsize=(4.2 * len(evs), 8.0), squeeze=False)
+    t = data.imu["t_us"].astype(float) * 1e-6
+    acc = data.imu["accel"].astype(float) * sensors.accel_mps2_per_count(data.header.accel_fs_g)
+    wz = np.degrees(data.imu["gyro"][:, 2].astype(float) * sensors.gyro_rads_per_count(data.header.gyro_fs_dps))
+    tt = np.asarray(track["t_s"], dtype=float)
+    sp = np.asarray(track["speed_mps"], dtype=float)
+    for k, ev in enumerate(evs):
+        t0 = float(ev["t_s"])
+        pre = (t >= t0 - 2.0) & (t < t0 - 0.5)
+        win = (t >= t0 - 1.0) & (t <= t0 + 3.0)
+        a = acc[win] - (acc[pre].mean(axis=0) if pre.any() else 0.0)
+        x = t[win] - t0
+        ok = np.isfinite(sp)
+        v = np.interp(t[win], tt[ok], sp[ok]) if ok.sum() >= 2 else np.full(win.sum(), np.nan)
+        curv = np.abs(wz[win]) / np.maximum(np.nan_to_num(v, nan=0.0), 0.5)
+        ax = axes[0][k]
+        ax.plot(x, np.linalg.norm(a, axis=1), lw=0.8)
+        ax.axhline(3.7, color="r", ls="--", lw=0.8)
+        ax.set_title("event %s: %s, %.1f km/h" % (ev.get("event_no"), ev.get("trigger"), ev.get("delta_v_kmh") or 0.0))
+        ax.set_ylabel("|a| - pre-event mean, m/s^2")
+        ax = axes[1][k]
+        ax.plot(x, curv, lw=0.8, color="#2ca02c")
+        ax.axhline(15.0, color="r", ls="--", lw=0.8)
+        ax.set_ylabel("|z rate| / speed, deg/m")
+        ax.set_xlabel("s after time zero")
+        ax = axes[2][k]
+        ms = np.arange(26) * 10.0
+        for key, lab in (("pulse_lon_kmh", "longitudinal"), ("pulse_lat_kmh", "lateral")):
+            vals = ev.get(key)
+            if isinstance(vals, list) and len(vals) == 26:
+                ax.plot(ms, [np.nan if q is None else q for q in vals], marker=".", lw=0.8, label=lab)
+        if ev.get("trigger_kmh") is not None:
+            for sgn in (1, -1):
+                ax.axhline(sgn * float(ev["trigger_kmh"]), color="r", ls="--", lw=0.8)
+        ax.set_xlabel("ms after time zero")
+        ax.set_ylabel("cumulative delta-V, km/h")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def make_plots(run_dir, out_dir, truth_path=None, events_truth_path=None):
     track_path, events_path = ev_mod.run_paths(run_dir)
     track = ev_mod.load_track(track_path)
@@ -264,6 +336,10 @@ def make_plots(run_dir, out_dir, truth_path=None, events_truth_path=None):
         plot_errors(paths[1], track, events, truth, truth_events)
         with open(paths[2], "w", encoding="utf-8") as f:
             f.write(map_html(track, events, truth, truth_events, title="ibb replay: %s" % run_dir))
+        data = _event_log(run_dir) if events else None
+        if data is not None and len(data.imu):
+            paths.append(os.path.join(out_dir, "events.png"))
+            plot_event_traces(paths[-1], data, track, events)
     except OSError as e:
         raise InputError(getattr(e, "filename", None) or out_dir, "cannot write: %s" % (e.strerror or e))
     return paths

@@ -98,3 +98,15 @@ def test_bad_detector_option_is_one_line_and_exit_2(drive, tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "--detector" in r.stderr
+
+
+def test_plot_draws_the_event_traces(drive, tmp_path):
+    out = tmp_path / "dv"
+    replay(drive, out, "--detector", "delta_v")
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "ibb-plot"), str(out), "--out-dir", str(tmp_path / "p")],
+                       capture_output=True, text=True, cwd=str(ROOT))
+    assert r.returncode == 0, r.stderr
+    names = [Path(p).name for p in r.stdout.split()]
+    assert names == ["track.png", "errors.png", "map.html", "events.png"]
+    with open(tmp_path / "p" / "events.png", "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
