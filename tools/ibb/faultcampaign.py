@@ -45,8 +45,14 @@ EPOCH_HZ = 200
 KNOWN_GAPS = {
     "mag-id": "drivers/lsm303dlhc: a wrong magnetometer identity fails the whole part at init, "
               "so the accelerometer (the crash sensor) is lost with it",
-    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped (22 good fixes in 4 min) dead "
-                  "reckoning ran away: 9.1 km error at t=223 s growing ~240 m/s, while sigma_h said 584 m (DEGRADED)",
+    "gyro-id": "firmware/nav: with the gyro refused at boot the navigator still claims GNSS state while far off "
+               "(max error in GNSS state 24.9 m in the quick run, 374.5 m on the whole crash-suite; 17.9 km in dead "
+               "reckoning): it has no rate-less mode",
+    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped a wrong fix is taken in GNSS state "
+                  "(245 m quick, 445 km whole crash-suite) and dead reckoning runs away (9.1 km at t=223 s of the "
+                  "quick run, growing ~240 m/s, while sigma_h said 584 m, DEGRADED)",
+    "drop-epochs": "firmware/collision/deltav.c integrates a fixed 1/epoch_hz per sample, so a missed epoch's share "
+                   "of the pulse is lost: delta-V low by up to 11.9 % (quick) / 12.7 % (crash-suite) with 5 % dropped",
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
@@ -180,6 +186,15 @@ def horiz_err(sc: Scenario, run: Run):
     return run.track["t_s"], e["horizontal_m"]
 
 
+def gnss_state_max_err(sc: Scenario, run: Run) -> float:
+    """Largest horizontal error on track rows where the navigator says GNSS (a false fix taken
+    shows here; dead reckoning drift in a tunnel does not)."""
+    t, e = horiz_err(sc, run)
+    g = np.array(run.track["state"]) == "GNSS"
+    v = e[g & np.isfinite(e)]
+    return float(v.max()) if v.size else math.nan
+
+
 def max_in(t, v, t0, t1):
     m = (t >= t0) & (t <= t1) & np.isfinite(v)
     return float(np.max(v[m])) if m.any() else math.nan
@@ -209,9 +224,27 @@ def match_events(base: list, ev: list, shift_after=None, tol=0.5):
     return matched, len(bt) - matched, len(ev) - matched, dv
 
 
-def ev_same(sc, run, dv_tol=1.0, **kw):
+def match_rel_dv(base, ev, shift_after=None, tol=0.5):
+    """Largest |delta-V change| relative to the fault-free event, over the matched events."""
+    worst = 0.0
+    for e in ev:
+        for b in base:
+            t = b["t_s"] + (shift_after[1] if shift_after and b["t_s"] >= shift_after[0] else 0.0)
+            if abs(t - e["t_s"]) <= tol and b["delta_v_kmh"]:
+                worst = max(worst, abs(e["delta_v_kmh"] / b["delta_v_kmh"] - 1.0))
+                break
+    return worst
+
+
+def ev_same(sc, run, dv_tol=1.0, dv_rel=None, **kw):
     m, miss, extra, dv = match_events(sc.base.events, run.events, **kw)
     ok = miss == 0 and extra == 0 and dv <= dv_tol
+    if dv_rel is not None:
+        r = match_rel_dv(sc.base.events, run.events, **kw)
+        ok = miss == 0 and extra == 0 and r <= dv_rel
+        return ok and run.track.get("bad_rows", 0) == 0, (
+            f"events {m}/{len(sc.base.events)} (missing {miss}, extra {extra}, largest delta-V change "
+            f"{100 * r:.1f} %, {dv:.2f} km/h)")
     bad = run.track.get("bad_rows", 0)
     return ok and bad == 0, (f"events {m}/{len(sc.base.events)} (missing {miss}, extra {extra}, |dDV| {dv:.2f} km/h)" +
                              (f"; {bad} track rows with an impossible position" if bad else ""))
@@ -292,15 +325,19 @@ def cases() -> List[Case]:
                 e_ok, e_txt = ev_same(sc, run)
             else:
                 e_ok, e_txt = len(run.events) == 0, f"{len(run.events)} events"
-            g, tot = gnss_rows(run, 0, sc.duration)
-            return (ident and e >= n - 1 and e_ok and g > 0.5 * gnss_rows(sc.base, 0, sc.duration)[0],
+            emax, bmax = gnss_state_max_err(sc, run), gnss_state_max_err(sc, sc.base)
+            pos = sum(s != "NONE" for s in run.track["state"])
+            pos_b = sum(s != "NONE" for s in sc.base.track["state"])
+            nav_ok = pos >= 0.95 * pos_b and (emax <= bmax + 10.0 or not math.isfinite(emax))
+            return (ident and e >= n - 1 and e_ok and nav_ok,
                     f"{key} errors {e}/{n} epochs, identity {'reported' if ident else 'NOT reported'}; {e_txt}; "
-                    f"{g} GNSS track rows")
+                    f"positions on {pos}/{pos_b} rows, max error in GNSS state {emax:.1f} m (fault-free {bmax:.1f} m)")
         return chk
 
     add(name="accel-id", scenario="crash",
         expected="accelerometer with a wrong WHO_AM_I at boot: refused and reported, counted on every epoch; "
-                 "no delta-V so no event can be detected (stated); GNSS track goes on",
+                 "no delta-V so no event can be detected (stated); positions go on (>= 95 % of the rows, "
+                 "error in GNSS state at most 10 m above the fault-free run's)",
         faults=lambda sc: ["accel-id=0x32"], check=all_epochs("accel", False))
     add(name="mag-id", scenario="crash",
         expected="magnetometer with a wrong identity: magnetometer refused and reported; the accelerometer of the "
@@ -312,7 +349,8 @@ def cases() -> List[Case]:
                             f"{run.summary['sensor_errors']['mag']}; {ok_txt[1]}"))(ev_same(sc, run)))
     add(name="gyro-id", scenario="crash",
         expected="gyro with a wrong identity (an L3GD20H): refused and reported, counted on every epoch; "
-                 "collisions still detected on the accelerometer, GNSS track goes on",
+                 "collisions still detected on the accelerometer, positions go on (>= 95 % of the rows, error in GNSS "
+                 "state at most 10 m above the fault-free run's)",
         faults=lambda sc: ["gyro-id=0xD7"], check=all_epochs("gyro", True))
 
     def frozen(key):
@@ -382,36 +420,34 @@ def cases() -> List[Case]:
 
     def no_false_fix(limit_m):
         def chk(sc, run, ctx):
-            t, e = horiz_err(sc, run)
-            tb, eb = horiz_err(sc, sc.base)
-            emax = float(np.nanmax(e)) if np.isfinite(e).any() else math.nan
-            bmax = float(np.nanmax(eb))
+            emax = gnss_state_max_err(sc, run)
+            bmax = gnss_state_max_err(sc, sc.base)
             rej = run.summary["gnss"]["rejected"]
             e_ok, e_txt = ev_same(sc, run)
             return (rej > 0 and emax <= bmax + limit_m and e_ok,
-                    f"{rej} sentences rejected, {run.summary['gnss']['fixes']} fixes; max error {emax:.1f} m "
+                    f"{rej} sentences rejected, {run.summary['gnss']['fixes']} fixes; max error in GNSS state {emax:.1f} m "
                     f"(fault-free {bmax:.1f} m); {e_txt}")
         return chk
 
     for name, spec, what in (("uart-noise", "uart-noise=20000", "2 % of received bytes with a flipped bit"),
                              ("uart-loss", "uart-loss=20000", "2 % of received bytes lost")):
         add(name=name, scenario="crash",
-            expected=f"{what}, whole drive: damaged sentences rejected by checksum, no false fix "
-                     "(max error at most 50 m above the fault-free run's: dead reckoning between good fixes), collisions recorded",
-            faults=lambda sc, s=spec: [s], check=no_false_fix(50.0))
+            expected=f"{what}, whole drive: damaged sentences rejected by checksum, no false fix taken "
+                     "(max error while in GNSS state at most 10 m above the fault-free run's), collisions recorded",
+            faults=lambda sc, s=spec: [s], check=no_false_fix(10.0))
 
     def dropped(sc, run, ctx):
         s = run.summary
         ok = (s["missed_epochs"] == s["dropped_epochs"] and s["epochs"] + s["dropped_epochs"] == sc.base.summary["epochs"]
               and s["dropped_epochs"] > 0)
-        e_ok, e_txt = ev_same(sc, run, dv_tol=2.0)
+        e_ok, e_txt = ev_same(sc, run, dv_rel=0.05)
         return ok and e_ok, (f"dropped {s['dropped_epochs']}, counted missed {s['missed_epochs']}, "
                              f"run {s['epochs']} + dropped = {s['epochs'] + s['dropped_epochs']} of "
                              f"{sc.base.summary['epochs']}; {e_txt}")
 
     add(name="drop-epochs", scenario="crash",
         expected="5 % of epochs never run (a stalled loop): each one counted as missed, the rest run, collisions recorded "
-                 "(delta-V within 2 km/h: the dropped epochs' accelerometer samples are lost)",
+                 "with delta-V within 5 % of the fault-free value (a missed epoch's share of the pulse bridged)",
         faults=lambda sc: ["drop-epochs=50"], check=dropped)
 
     def late(sc, run, ctx):
@@ -484,12 +520,12 @@ def cases() -> List[Case]:
     # ---- combinations ----
     def combo_nack_noise(sc, run, ctx):
         ok1, t1 = _bus_check(("accel", "mag"), ("gyro",), W)(sc, run, ctx)
-        ok2, t2 = no_false_fix(50.0)(sc, run, ctx)
+        ok2, t2 = no_false_fix(10.0)(sc, run, ctx)
         return ok1 and ok2, t1.split(";")[0] + "; " + t2
 
     add(name="i2c-nack + uart-noise", scenario="crash",
         expected="1 s I2C NACK with 0.5 % flipped receiver bytes: bus recovered after the window, damaged sentences rejected, "
-                 "no false fix (max error at most 50 m above the fault-free run's), collisions recorded",
+                 "no false fix taken (max error in GNSS state at most 10 m above the fault-free run's), collisions recorded",
         faults=lambda sc: [f"i2c-nack@{_w(sc, 'bus', W)[0]}:{_w(sc, 'bus', W)[1]}", "uart-noise=5000"],
         check=combo_nack_noise, ctx={"winf": lambda sc: _w(sc, "bus", W)})
 
@@ -513,14 +549,14 @@ def cases() -> List[Case]:
     def combo_clock(sc, run, ctx):
         s = run.summary
         T = ctx["T"]
-        e_ok, e_txt = ev_same(sc, run, shift_after=(T, 1.0), dv_tol=2.0)
+        e_ok, e_txt = ev_same(sc, run, shift_after=(T, 1.0), dv_rel=0.15)
         extra = s["missed_epochs"] - s["dropped_epochs"]
         return (abs(extra - 200) <= 2 and e_ok,
                 f"missed {s['missed_epochs']} = dropped {s['dropped_epochs']} + jump {extra}; {e_txt}")
 
     add(name="drop + late + clock-jump + uart-loss", scenario="crash",
         expected="2 % dropped, 1 ms late, +1 s clock jump and 0.5 % byte loss together: missed = dropped + the jump's "
-                 "200, collisions recorded",
+                 "200, collisions recorded (delta-V within 15 %: see drop-epochs)",
         faults=lambda sc: ["drop-epochs=20", "late-epochs=1000", f"clock-jump=1000000@{round(sc.duration * 0.45, 1)}",
                            "uart-loss=5000"],
         check=combo_clock, ctx={"Tf": lambda sc: round(sc.duration * 0.45, 1)})
