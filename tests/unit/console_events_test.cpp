@@ -1,0 +1,138 @@
+// Console record commands on the application's flash store: `events` lists what store_read gives,
+// `event N` finds records by their journal sequence number, `event export N` delivers
+// record_to_json's text intact across polls, and the record commands stay out of a calibration
+// session's way.
+#include <gtest/gtest.h>
+
+#include "console_harness.h"
+
+extern "C" {
+#include "record/record.h"
+#include "record/store.h"
+}
+
+namespace {
+
+void fill(ibb_record_t *r, int k)
+{
+    std::memset(r, 0, sizeof(*r));
+    r->event_no = (uint16_t)(k + 1);
+    r->crash_no = 1;
+    r->mode = 0;
+    r->nav_state = NAV_STATE_GNSS;
+    r->flags = RECORD_F_COMPLETE | RECORD_F_LOCKED;
+    r->t0_us = 10000000ull * (uint64_t)(k + 1);
+    r->trigger_us = r->t0_us + 40000;
+    r->end_us = r->t0_us + 120000;
+    r->lat_deg = 45.4946 + 0.001 * k;
+    r->lon_deg = -73.5627;
+    r->h_m = 20.0f;
+    r->sigma_h_m = 2.5f;
+    r->heading_deg = 60.0f;
+    r->speed_mps = 8.0f;
+    r->dv_lon_kmh = -11.5f - (float)k;
+    r->dv_lat_kmh = 0.5f;
+    r->max_dv_kmh = 11.6f + (float)k;
+    r->max_dv_ms = 90.0f;
+    r->since_prev_s = k == 0 ? -1.0f : 10.0f;
+    for (unsigned i = 0; i < RECORD_PULSE_N; i++) {
+        r->pulse_lon_kmh[i] = -0.45f * (float)i;
+        r->pulse_lat_kmh[i] = 0.02f * (float)i;
+    }
+    r->pre_n = RECORD_PRE_N;
+    for (unsigned i = 0; i < RECORD_PRE_N; i++) {
+        r->pre_speed_mps[i] = 8.0f;
+        r->pre_lat_e7[i] = 454946000;
+        r->pre_lon_e7[i] = -735627000;
+    }
+    r->accel_mps2_per_count = 0.0024f;
+    r->gyro_rads_per_count = 0.0003f;
+    r->raw_hz = 200;
+    r->raw_n = 20;
+    r->raw_pre = 5;
+    std::strcpy(r->fw_version, "ibb test");
+    r->cal_id = 7;
+}
+
+// Queue n records and run epochs until the store has written them.
+void store_records(ConsoleRig &r, int n)
+{
+    for (int k = 0; k < n; k++) {
+        ibb_record_t rec;
+        fill(&rec, k);
+        ASSERT_EQ(store_append(&r.app.store, &rec), IBB_OK);
+        for (int i = 0; i < 400 && store_count(&r.app.store) < (uint32_t)(k + 1); i++) r.epoch();
+    }
+    ASSERT_EQ(store_count(&r.app.store), (uint32_t)n);
+}
+
+}  // namespace
+
+TEST(ConsoleEvents, ListMatchesTheStore)
+{
+    auto r = make_rig();
+    ASSERT_TRUE(r->app.store_ok);
+    EXPECT_EQ(r->answer("events").rfind("0 records, ", 0), 0u);
+    store_records(*r, 3);
+    const std::string out = r->answer("events");
+    EXPECT_EQ(out.rfind("3 records, ", 0), 0u) << out;
+    static ibb_record_t rec;
+    static uint8_t buf[RECORD_MAX_BYTES];
+    for (uint32_t i = 0; i < 3; i++) {
+        ASSERT_EQ(store_read(&r->app.store, i, &rec, buf, sizeof(buf)), IBB_OK);
+        char sum[200];
+        ASSERT_GT(record_summary(&rec, sum, sizeof(sum)), 0);
+        EXPECT_NE(out.find(std::string("  ") + sum + "\r\n"), std::string::npos) << sum << "\n" << out;
+    }
+}
+
+TEST(ConsoleEvents, EventAndExportBySequenceNumber)
+{
+    auto r = make_rig();
+    store_records(*r, 2);
+    static ibb_record_t rec;
+    static uint8_t buf[RECORD_MAX_BYTES];
+    ASSERT_EQ(store_read(&r->app.store, 1, &rec, buf, sizeof(buf)), IBB_OK);
+    const std::string n = std::to_string(rec.seq);
+    const std::string ev = r->answer("event " + n);
+    char sum[200];
+    ASSERT_GT(record_summary(&rec, sum, sizeof(sum)), 0);
+    EXPECT_EQ(ev.rfind(std::string(sum) + "\r\n", 0), 0u) << ev;
+    EXPECT_NE(ev.find("delta-V lon -12.50 lat 0.50"), std::string::npos) << ev;
+    EXPECT_NE(ev.find("max 12.60 km/h at 90 ms"), std::string::npos) << ev;
+    EXPECT_NE(ev.find("complete, locked; firmware ibb test, calibration id 7"), std::string::npos) << ev;
+    // the JSON arrives whole, in one line, exactly as the record module writes it
+    static char json[8192];
+    const int len = record_to_json(&rec, json, sizeof(json));
+    ASSERT_GT(len, 0);
+    ASSERT_GT(len, 120) << "the JSON should need several pieces";
+    const std::string ex = r->answer("event export " + n);
+    EXPECT_EQ(ex, std::string(json, (size_t)len) + "\r\n");
+    // errors
+    EXPECT_EQ(r->answer("event 999"), "error: event: no record #999\r\n");
+    EXPECT_EQ(r->answer("event export x1"), "error: event export: N is the record number `events` lists, got x1\r\n");
+}
+
+TEST(ConsoleEvents, RefusedWhileACalibrationSessionIsOpen)
+{
+    auto r = make_rig();
+    store_records(*r, 1);
+    ASSERT_EQ(r->answer("cal accel 45 0").rfind("cal accel: site lat 45.0000 deg, h 0 m, as given", 0), 0u);
+    EXPECT_EQ(r->answer("events"), "error: events: a calibration session is open (cal save or cal abort first)\r\n");
+    EXPECT_EQ(r->answer("cal abort"), "ok: calibration session ended, nothing changed\r\n");
+    EXPECT_EQ(r->answer("events").rfind("1 record, ", 0), 0u);
+}
+
+TEST(ConsoleEvents, NoStoreIsSaid)
+{
+    auto r = std::make_unique<ConsoleRig>();
+    host_board_init(&r->hb);
+    r->hb.hal.console = hal_uart_t{ConsoleRig::u_read, ConsoleRig::u_write, nullptr, r.get()};
+    r->hb.hal.flash.erase_page = nullptr;  // a board without usable flash
+    ibb_app_config_default(&r->cfg);
+    r->cfg.gnss_configure = false;
+    (void)ibb_app_init(&r->app, &r->hb.hal, &r->cfg, nullptr);
+    r->epochs(2);
+    EXPECT_EQ(r->answer("events"), "error: events: no record store on this unit (flash not mounted)\r\n");
+    EXPECT_EQ(r->answer("event 1"), "error: events: no record store on this unit (flash not mounted)\r\n");
+}
