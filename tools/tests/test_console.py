@@ -328,3 +328,39 @@ def test_calibration_session_through_the_pty(sim_factory, tmp_path):
     time.sleep(0.3)
     rc, out, _ = con(s.port, "--cmd", "cal show")
     assert any(ln.startswith("flash: calibration id 1 stored") for ln in out), out
+
+
+def test_event_records_of_a_replayed_crash(sim_factory, tmp_path):
+    """A log with one frontal 12 km/h pulse at a known fix, replayed into the console: the stored
+    record is listed, printed and exported, and the export agrees with ibb-sim replay's events.json."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_sim_cli import write_drive  # the same drive test_sim_cli checks against the receiver
+    lp = write_drive(tmp_path / "crash.ibb", seconds=20, crash_at_s=10.0, crash_kmh=12.0)
+    r = subprocess.run([str(sim_path()), "replay", str(lp), "--out", str(tmp_path / "out"), "--no-progress",
+                        "--quiet"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    replayed = json.loads((tmp_path / "out" / "events.json").read_text())
+    assert len(replayed) == 1
+    s = sim_factory("--log", str(lp), "--speed", "20")
+    deadline = time.monotonic() + 300
+    while True:
+        assert time.monotonic() < deadline, "no record appeared"
+        time.sleep(0.5)
+        rc, out, _ = con(s.port, "--cmd", "events")
+        if out and out[0].startswith("1 record,"):
+            break
+    m = re.match(r"\s+#(\d+) event 1 crash 1 t0 ([0-9.]+) s dv ([0-9.]+) km/h (\S+) GNSS (\S+) (\S+) complete", out[1])
+    assert m, out
+    seq = m.group(1)
+    assert float(m.group(2)) == pytest.approx(replayed[0]["t_s"], abs=0.01)
+    rc, ev, _ = con(s.port, "--cmd", f"event {seq}")
+    assert rc == 0 and ev[0] == out[1].strip()
+    assert any(ln.strip().startswith("delta-V lon -1") for ln in ev), ev
+    rc, ex, _ = con(s.port, "--cmd", f"event export {seq}")
+    assert rc == 0 and len(ex) == 1
+    rec = json.loads(ex[0])
+    assert rec["lat_deg"] == pytest.approx(replayed[0]["lat_deg"], abs=1e-6)
+    assert rec["lon_deg"] == pytest.approx(replayed[0]["lon_deg"], abs=1e-6)
+    assert rc == 0
+    rc, out, _ = con(s.port, "--cmd", "event 12345")
+    assert rc == 1 and out == ["error: event: no record #12345"]
