@@ -161,3 +161,44 @@ TEST(ConsoleLine, OneCommandPerPoll)
     r->epochs(4);
     EXPECT_EQ(r->app.console.lines, 4u);
 }
+
+TEST(ConsoleLine, RandomBytesNeverBreakIt)
+{
+    // Line noise on the console port (a bad cable, a wrong baud rate): every byte value, random
+    // line lengths, command words mixed in. The console must keep the epochs running, answer with
+    // errors, and work normally afterwards (ASan/UBSan build: any overrun aborts the test).
+    auto r = make_rig();
+    uint32_t x = 12345u;
+    auto next = [&x]() {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        return x;
+    };
+    static const char *const words[] = {"help ", "params ", "set ", "get ", "cal ", "event ", "auth ", "key ",
+                                        "provision ", "stream ", "raw", "off", "trigger_kmh ", "1e38 ", "-0 ",
+                                        "99999999999999999999 ", "export "};
+    const uint32_t ep0 = r->app.stats.epochs;
+    for (int block = 0; block < 300; block++) {
+        std::string s;
+        const int n = (int)(next() % 200u);
+        for (int i = 0; i < n; i++) {
+            const uint32_t v = next();
+            if (v % 7u == 0u) s += words[(v >> 8) % (sizeof(words) / sizeof(words[0]))];
+            else if (v % 11u == 0u) s += '\r';
+            else s += (char)(v >> 16);
+        }
+        r->rx += s;
+        r->epochs(3);
+    }
+    r->rx += "\x03stream off\r";  // in case the noise started the raw stream
+    r->epochs(3000);
+    EXPECT_EQ(r->app.stats.epochs, ep0 + 300u * 3u + 3000u);
+    EXPECT_EQ(r->app.stats.missed_epochs, 0u);
+    EXPECT_GT(r->app.console.errors, 10u);
+    EXPECT_FALSE(r->app.console.authed);
+    EXPECT_FALSE(r->have_key) << "noise must not provision a key";  // a random 64-hex word is not plausible
+    r->rx.clear();
+    const std::string out = r->answer("params get track_hz");
+    EXPECT_NE(out.find("track_hz = "), std::string::npos) << out;
+}
