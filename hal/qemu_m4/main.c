@@ -9,6 +9,10 @@
  *     -semihosting-config enable=on,target=native,arg=ibb-qemu,arg=LOG,arg=OUTDIR[,arg=--track-hz,arg=HZ] \
  *     -kernel ibb-qemu.elf
  *
+ * --dirty-flash fills every flash page but the first with 0x00 before the firmware starts, as a
+ * device whose flash holds old data: the record store must then erase pages (in quiet epochs),
+ * which a fresh RAM flash never needs; the bench measures those erase epochs with it.
+ *
  * OUTDIR must exist (semihosting cannot create directories); paths must not contain spaces
  * (SYS_GET_CMDLINE joins the arguments with spaces). Writes OUTDIR/track.csv, events.json
  * (docs/outputs.md, same writers as ibb-sim) and summary.json (this bench's own counters).
@@ -66,6 +70,7 @@ static bool s_fatal;
 static uint64_t s_fatal_off;
 static const char *s_fatal_msg;
 static const char *s_log_path;
+static bool s_dirty_flash;
 
 static struct {
     uint32_t epoch_peak, init_peak;
@@ -148,6 +153,9 @@ static int flash_erase(void *ctx, uint32_t off)
 static void on_boot(void *ctx, host_board_t *hb)
 {
     (void)ctx;
+    if (s_dirty_flash) {
+        memset(&hb->flash[HOST_FLASH_PAGE], 0x00, HOST_FLASH_SIZE - HOST_FLASH_PAGE);
+    }
     s_flash_inner = hb->hal.flash;
     hb->hal.flash.program = flash_program;
     hb->hal.flash.erase_page = flash_erase;
@@ -338,7 +346,8 @@ static int write_summary(const char *dir)
 
 static int usage(void)
 {
-    fputs("usage: ibb-qemu LOG OUTDIR [--track-hz HZ]   (QEMU -semihosting-config arg=ibb-qemu,arg=LOG,...)\n",
+    fputs("usage: ibb-qemu LOG OUTDIR [--track-hz HZ] [--dirty-flash]   (QEMU -semihosting-config "
+          "arg=ibb-qemu,arg=LOG,...)\n",
           stderr);
     return 2;
 }
@@ -366,6 +375,8 @@ int main(void)
                 fprintf(stderr, "ibb-qemu: --track-hz: expected a rate in (0, 200], got '%s'\n", argv[i]);
                 return 2;
             }
+        } else if (strcmp(argv[i], "--dirty-flash") == 0) {
+            s_dirty_flash = true;
         } else if (argv[i][0] == '-') {
             fprintf(stderr, "ibb-qemu: unknown option '%s'\n", argv[i]);
             return usage();

@@ -108,8 +108,8 @@ def _sh_arg(path: Path | str) -> str:
 
 
 def qemu_command(log_path: Path, out_dir: Path, elf: Path = QEMU_ELF, plugin_out: Path | None = None,
-                 track_hz: float | None = None) -> list:
-    args = ["ibb-qemu", log_path, out_dir] + (["--track-hz", f"{track_hz:g}"] if track_hz else [])
+                 track_hz: float | None = None, extra=()) -> list:
+    args = ["ibb-qemu", log_path, out_dir] + (["--track-hz", f"{track_hz:g}"] if track_hz else []) + list(extra)
     cmd = [QEMU, "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none", "-serial", "none",
            "-icount", "shift=0",
            "-semihosting-config", "enable=on,target=native," + ",".join(f"arg={_sh_arg(a)}" for a in args),
@@ -126,12 +126,12 @@ def qemu_command(log_path: Path, out_dir: Path, elf: Path = QEMU_ELF, plugin_out
 
 
 def run_qemu(log_path: Path, out_dir: Path, elf: Path = QEMU_ELF, plugin_out: Path | None = None,
-             timeout: float = 3600) -> dict:
+             timeout: float = 3600, extra=()) -> dict:
     """Replay log_path with ibb-qemu.elf; returns its summary.json plus wall_s and the console text."""
     out_dir.mkdir(parents=True, exist_ok=True)
     for f in ("track.csv", "events.json", "summary.json"):
         (out_dir / f).unlink(missing_ok=True)
-    cmd = qemu_command(Path(log_path).resolve(), out_dir.resolve(), elf, plugin_out)
+    cmd = qemu_command(Path(log_path).resolve(), out_dir.resolve(), elf, plugin_out, extra=extra)
     t0 = time.monotonic()
     r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
     wall = time.monotonic() - t0
@@ -634,12 +634,12 @@ def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None
 
 # ------------------------------------------------------------------------------------------------
 
-def arm_run(lp: Path, tag: str, elf: Path) -> dict:
+def arm_run(lp: Path, tag: str, elf: Path, extra=()) -> dict:
     """One QEMU replay with instruction counting: summary, per-epoch kinds and counts, TB profile."""
     od = BENCH_DIR / f"perf-arm-{tag}"
     pl_out = BENCH_DIR / f"perf-arm-{tag}.insn.txt"
-    log(f"QEMU replay of {lp.name} with instruction counting")
-    summ = run_qemu(lp, od, elf, plugin_out=pl_out)
+    log(f"QEMU replay of {lp.name} with instruction counting {' '.join(extra)}")
+    summ = run_qemu(lp, od, elf, plugin_out=pl_out, extra=extra)
     kinds, counts, tbs, worst = read_plugin_output(pl_out)
     if len(counts) != summ["epochs"]:
         raise BenchError(f"plugin counted {len(counts)} epochs, the image ran {summ['epochs']}")
@@ -726,9 +726,10 @@ def suite(seed: int, quick: bool) -> dict:
     fig["arm_host_events"] = cmp["events"]
     fig["arm_host_event_mismatches"] = cmp["event_mismatches"]
 
-    # event records: a log with collisions, so the record store programs and erases flash
+    # event records: a log with collisions, so the record store programs flash; with --dirty-flash
+    # (old data in every page but the first) so that it must erase pages too
     rec_name = "demo" if quick else "crash-suite"
-    rec_run = main_run if rec_name == name else arm_run(bench.scenario(rec_name, seed), f"{rec_name}-{seed}", elf)
+    rec_run = arm_run(bench.scenario(rec_name, seed), f"{rec_name}-{seed}-dirty", elf, extra=("--dirty-flash",))
     rs = rec_run["summary"]
     fig["record_scenario"] = rec_name
     fig["record_events"] = rs["events"]
@@ -741,7 +742,7 @@ def suite(seed: int, quick: bool) -> dict:
     fig["flash_erase_calls"] = rs["flash"]["erase_calls"]
     fig["flash_erase_min_gap_to_event_s"] = erase_gaps(rs, rec_run["dir"] / "events.json")
     fig["arm_insn_worst_epoch_max"] = max(fig["arm_insn_per_epoch_max"], fig["record_insn_per_epoch_max"])
-    if rec_run is not main_run:
+    if rec_name != name:
         od_h2 = BENCH_DIR / f"perf-host-{rec_name}-{seed}"
         bench.replay(bench.scenario(rec_name, seed), od_h2)
         c2 = compare_outputs(od_h2, rec_run["dir"])
@@ -795,3 +796,59 @@ def suite(seed: int, quick: bool) -> dict:
         fig.update(cg)
         fig["callgrind_scenario"] = "demo"
     return fig
+
+
+# ------------------------------------------------------------------------------------------------
+# the budget table of docs/performance.md, from a `./tools/bench perf --json` output
+
+TARGETS = (  # key, target, unit, comparison
+    ("arm_insn_per_epoch_mean", 20000, "instructions", "<="),
+    ("arm_insn_per_epoch_p99", None, "instructions", ""),
+    ("arm_insn_per_epoch_max", 120000, "instructions", "<="),
+    ("arm_insn_gnss_epoch_max", 120000, "instructions", "<="),
+    ("record_insn_flash_epoch_max", 120000, "instructions", "<="),
+    ("record_insn_erase_epoch_max", 120000, "instructions", "<="),
+    ("flash_bytes", 96 * 1024, "B", "<="),
+    ("ram_static_bytes", 24 * 1024, "B", "<="),
+    ("stack_peak_bytes", 4096, "B", "<="),
+    ("heap_linked", False, "", "=="),
+    ("host_epochs_per_s", None, "epochs/s", ""),
+    ("host_realtime_factor", 5000, "x", ">="),
+    ("host_callgrind_insn_per_epoch", None, "x86 instructions", ""),
+    ("arm_host_max_pos_diff_m", 0.01, "m", "<="),
+)
+
+
+def _num(v) -> str:
+    if isinstance(v, float) and abs(v) < 1:
+        return f"{v:.3g}"
+    if isinstance(v, float):
+        return f"{v:,.1f}"
+    return f"{v:,}"
+
+
+def markdown_table(fig: dict) -> str:
+    rows = ["| key | measured | target | |", "|---|---|---|---|"]
+    for key, target, unit, op in TARGETS:
+        v = fig.get(key)
+        if v is None:
+            verdict = "not measured"
+        elif target is None:
+            verdict = ""
+        elif op == "<=":
+            verdict = "ok" if v <= target else f"MISSED by {_num(v - target)} {unit}"
+        elif op == ">=":
+            verdict = "ok" if v >= target else f"MISSED by {_num(target - v)} {unit}"
+        else:
+            verdict = "ok" if v == target else "MISSED"
+        vs = "-" if v is None else (str(v) if isinstance(v, bool) else _num(v))
+        ts = "" if target is None else (f"{op} {target:,}" if isinstance(target, int) and not isinstance(target, bool)
+                                        else f"{op} {target}")
+        rows.append(f"| `{key}` | {vs} {unit if not isinstance(v, bool) else ''} | {ts} | {verdict} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":  # .venv/bin/python tools/ibb/bench_perf.py PERF.json  -> the markdown table
+    import sys
+
+    print(markdown_table(json.loads(Path(sys.argv[1]).read_text())))
