@@ -191,7 +191,12 @@ def checks(f: dict) -> dict:
     if "events_chunks_replayed_alone" in f:
         c["events = the chunks replayed alone"] = f["events"] == f["events_chunks_replayed_alone"]
     if f.get("records"):
-        c["every event stored as a record"] = f["records"].get("stored") == f["events"] and f["records"].get("dropped") == 0
+        r = f["records"]
+        # the event region holds a few dozen records: every event is in flash, or (store full, the
+        # earlier records locked) counted as dropped; none disappears silently
+        c["every event in flash, or dropped and counted with the store full"] = (
+            r.get("in_flash", 0) + r.get("dropped", 0) == f["events"] and r.get("flash_errors", 0) == 0
+            and (r.get("dropped", 0) == 0 or bool(r.get("store_full"))))
     return c
 
 
