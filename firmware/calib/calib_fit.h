@@ -76,6 +76,7 @@ typedef struct calib_fit_work {
     const double (*v)[3];
     int n_poses;
     double ref2;
+    double poses[CALIB_MAX_POSES][3]; /* scratch for callers (calib_session_solve) */
 } calib_fit_work_t;
 
 /* The eq. 7 residuals and Jacobian at zeta (exposed for tests). r[n], J[n*9]. */

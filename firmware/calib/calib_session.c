@@ -353,6 +353,7 @@ const calib_pose_t *calib_session_pose(const calib_session_t *s, int i)
 int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
 {
     memset(r, 0, sizeof(*r));
+    calib_fit_work_t *work = &s->work;
     (void)calib_session_flush(s);
     r->gravity = s->gravity;
     calib_identity(&r->gyro);
@@ -381,11 +382,11 @@ int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
     }
     if (s->n_poses < s->cfg.min_orientations) {
         if (s->n_poses > 0) {
-            (void)calib_check_observability((const double(*)[3])s->vbuf, pose_vectors(s, s->vbuf, false), CALIB_DILUTION_LIMIT,
+            (void)calib_check_observability((const double(*)[3])work->poses, pose_vectors(s, work->poses, false), CALIB_DILUTION_LIMIT,
                                       &r->accel.obs);
         }
         return IBB_EAGAIN;
     }
-    const int n = pose_vectors(s, s->vbuf, false);
-    return calib_fit_triad((const double(*)[3])s->vbuf, n, s->gravity, NULL, &s->work, &r->accel);
+    const int n = pose_vectors(s, work->poses, false);
+    return calib_fit_triad((const double(*)[3])work->poses, n, s->gravity, NULL, work, &r->accel);
 }

@@ -28,8 +28,9 @@
  * imu_tk integrates the gyro between static orientations); they stay 1 and 0. See docs/calibration.md.
  *
  * Sums are double: 2000 samples of ~9.8 m/s^2 summed in float32 lose ~0.1 mg, the size of the
- * bias precision we are after. Everything is fixed-size; the struct is ~9 KB (the solver's
- * workspace included), meant to be allocated once (static) by the console.
+ * bias precision we are after. Everything is fixed-size: calib_session_t is 7.8 KB with the
+ * solver's workspace (x86 and Cortex-M4 alike), meant to be allocated once (static) by the
+ * console, which may share it with buffers idle during calibration.
  */
 #ifndef IBB_CALIB_SESSION_H
 #define IBB_CALIB_SESSION_H
@@ -125,8 +126,7 @@ typedef struct calib_session {
     int n_poses;
     uint32_t captured_mask;
     double gravity;
-    calib_fit_work_t work;
-    double vbuf[CALIB_MAX_POSES][3];
+    calib_fit_work_t work;  /* the solver's scratch */
 } calib_session_t;
 
 void calib_session_default_config(calib_session_config_t *cfg);

@@ -236,12 +236,12 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
         for (int j = 0; j < p; j++) {
             xnew[j] = x[j] + hdl[j];
         }
-        rc = fn(ctx, xnew, w->rn, w->Jn);
+        rc = fn(ctx, xnew, w->rn, NULL);
         res->evaluations++;
         if (rc != IBB_OK) {
             return rc;
         }
-        const bool finite = all_finite(w->rn, n) && all_finite(w->Jn, n * p);
+        const bool finite = all_finite(w->rn, n);
         const double Fnew = finite ? 0.5 * dot(w->rn, w->rn, n) : HUGE_VAL;
         mat_vec(w->J, n, p, hdl, jh);
         const double dL = -dot(hdl, g, p) - 0.5 * dot(jh, jh, n); /* L(0) - L(h_dl) */
@@ -257,8 +257,13 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
         const double rho = (dL > 0.0 && finite) ? dF / dL : -1.0;
         if (rho > 0.0) {
             memcpy(x, xnew, sizeof(double) * (size_t)p);
-            memcpy(w->r, w->rn, sizeof(double) * (size_t)n);
-            memcpy(w->J, w->Jn, sizeof(double) * (size_t)(n * p));
+            rc = fn(ctx, x, w->r, w->J); /* the accepted point: residuals and Jacobian */
+            if (rc != IBB_OK) {
+                return rc;
+            }
+            if (!all_finite(w->J, n * p)) {
+                return IBB_ERANGE;
+            }
             F = Fnew;
             mat_t_vec(w->J, n, p, w->r, g);
             if (norm_inf(w->r, n) <= opt->eps3) {

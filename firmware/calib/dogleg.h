@@ -37,8 +37,10 @@ extern "C" {
 #define DL_MAX_N 32
 #define DL_MAX_P 9
 
-/* Residuals r[n] and Jacobian J[n*p] (row-major, dr_i/dx_j at J[i*p+j]) at x.
- * Returns 0, or a negative IBB_E* (the solver stops and returns it). */
+/* Residuals r[n] and, unless J is NULL, the Jacobian J[n*p] (row-major, dr_i/dx_j at J[i*p+j])
+ * at x. Returns 0, or a negative IBB_E* (the solver stops and returns it). The trial point of
+ * each iteration is evaluated without J (the gain ratio needs only F); J is computed when the
+ * step is accepted, so one Jacobian buffer suffices. */
 typedef int (*dl_residual_fn)(void *ctx, const double *x, double *r, double *J);
 
 typedef struct dl_options {
@@ -69,7 +71,7 @@ typedef struct dl_result {
 
 typedef struct dl_work {
     double J[DL_MAX_N * DL_MAX_P], r[DL_MAX_N];
-    double Jn[DL_MAX_N * DL_MAX_P], rn[DL_MAX_N];
+    double rn[DL_MAX_N];
     double A[DL_MAX_P * DL_MAX_P];  /* J^T J, then its Cholesky factor */
 } dl_work_t;
 

@@ -22,6 +22,7 @@ int rosenbrock(void *, const double *x, double *r, double *J)
 {
     r[0] = 10.0 * (x[1] - x[0] * x[0]);
     r[1] = 1.0 - x[0];
+    if (!J) return 0;
     J[0] = -20.0 * x[0];
     J[1] = 10.0;
     J[2] = -1.0;
@@ -35,6 +36,7 @@ int inconsistent(void *, const double *x, double *r, double *J)
     r[0] = x[0] - 1.0;
     r[1] = x[1] - 2.0;
     r[2] = x[0] * x[1] - 2.5;
+    if (!J) return 0;
     J[0] = 1; J[1] = 0;
     J[2] = 0; J[3] = 1;
     J[4] = x[1]; J[5] = x[0];
