@@ -246,7 +246,7 @@ def ev_same(sc, run, dv_tol=1.0, dv_rel=None, **kw):
             f"events {m}/{len(sc.base.events)} (missing {miss}, extra {extra}, largest delta-V change "
             f"{100 * r:.1f} %, {dv:.2f} km/h)")
     bad = run.track.get("bad_rows", 0)
-    return ok and bad == 0, (f"events {m}/{len(sc.base.events)} (missing {miss}, extra {extra}, |dDV| {dv:.2f} km/h)" +
+    return ok and bad == 0, (f"events {m}/{len(sc.base.events)} (missing {miss}, extra {extra}, max dDV {dv:.2f} km/h)" +
                              (f"; {bad} track rows with an impossible position" if bad else ""))
 
 
@@ -620,9 +620,13 @@ SCENARIOS_FULL = {"crash": ("crash-suite", None), "harsh": ("harsh", 8.0)}
 def run_gtest_rows(case: Case, test_dir: Path):
     """Run every gtest binary under test_dir whose name contains ctx['binary'] with the case's filter."""
     d = test_dir / "tests"
+    try:
+        shown = d.relative_to(ROOT)
+    except ValueError:
+        shown = d
     bins = sorted(p for p in d.glob(f"*{case.ctx['binary']}*_test") if os.access(p, os.X_OK)) if d.is_dir() else []
     if not bins:
-        return "SKIP", f"no {case.ctx['binary']} test binary in {test_dir}/tests (build the host preset)"
+        return "SKIP", f"no {case.ctx['binary']} test binary in {shown} (build the host preset)"
     found, passed, names = 0, 0, []
     for b in bins:
         r = subprocess.run([str(b), f"--gtest_filter={case.gtest}", "--gtest_list_tests"], capture_output=True,
@@ -720,7 +724,8 @@ def print_table(rows, out=sys.stdout, markdown=False):
         print("| fault | expected | result |", file=out)
         print("|---|---|---|", file=out)
         for r in rows:
-            print(f"| {r['fault']} | {r['expected']} | **{r['result']}**: {r['measured']} |", file=out)
+            cells = [str(r[k]).replace("|", "\\|") for k in ("fault", "expected", "measured")]
+            print(f"| {cells[0]} | {cells[1]} | **{r['result']}**: {cells[2]} |", file=out)
         return
     w = max(len(r["fault"]) for r in rows)
     for r in rows:
