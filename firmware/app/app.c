@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "calib/calib.h"
+#include "calib/calib_store.h"
 #include "hal/err.h"
 
 #define APP_UART_CHUNK 256u
@@ -230,6 +231,28 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
     }
 }
 
+/* Boot: a configuration without a calibration (cal_id 0, e.g. the firmware defaults) takes the
+ * one stored in flash (calib/calib_store.h, written by the console's `cal save`), so samples are
+ * corrected with it and the native log header carries it. A log replay sets cal_id from its
+ * header, and the host board's flash starts blank. */
+static void load_stored_calibration(ibb_app_t *app)
+{
+    const hal_flash_t *f = &app->board->flash;
+    if (app->cfg.cal_id != 0u || f->read == NULL) {
+        return;
+    }
+    calib_record_t rec;
+    const int rc = calib_store_load(f, calib_store_default_offset(f), &rec, NULL, NULL);
+    if (rc == IBB_OK) {
+        app->cfg.cal_id = rec.cal_id;
+        app->cfg.cal_accel = rec.accel;
+        app->cfg.cal_gyro = rec.gyro;
+        app->cfg.cal_mag = rec.mag;
+    } else if (rc != IBB_ENOENT && rc != IBB_EINVAL) {
+        diag(app, rc, "calib: stored calibration unreadable; identity calibration in use");
+    }
+}
+
 int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
                  const ibb_app_sinks_t *sinks)
 {
@@ -239,6 +262,7 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     if (sinks != NULL) {
         app->sinks = *sinks;
     }
+    load_stored_calibration(app);
     console_init(&app->console, app, &board->console);
     if (cfg->epoch_hz == 0 || cfg->nav_output_decim == 0) {
         return IBB_EINVAL;
@@ -296,7 +320,7 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     for (size_t i = 0; fw[i] != '\0' && i < sizeof(rcfg.fw_version) - 1u; i++) {
         rcfg.fw_version[i] = fw[i];
     }
-    rcfg.cal_id = cfg->cal_id;
+    rcfg.cal_id = app->cfg.cal_id;
     rc = recorder_init(&app->recorder, &rcfg);
     if (rc != IBB_OK) {
         diag(app, rc, "record: bad recorder configuration");
