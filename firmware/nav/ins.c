@@ -3,6 +3,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 /* WGS-84 and the normal gravity field (NIMA TR8350.2). */
 #define INS_A 6378137.0f
@@ -201,14 +202,23 @@ void ins_mechanize(ins_state_t *s, const ins_earth_t *e, const float f_b[3], con
         }
     }
 
-    /* attitude: body increment on the right, n-frame rotation on the left */
-    float qb[4], qn[4], tmp[4], mwin[3];
-    ins_quat_from_rotvec(alpha, qb);
-    for (int i = 0; i < 3; i++) {
-        mwin[i] = -win_dt[i];
+    /* attitude: q(-w_in dt) * q * q(alpha) = q * q(alpha - C^T w_in dt) to second order. The n-frame
+     * rotation is moved into the body increment before it is applied: at 200 Hz the Earth-rate step
+     * (4e-7 rad) is below the float32 resolution of the quaternion, and two separately rounded
+     * opposite rotations would leave 1e-3 rad after a minute at rest. */
+    float qb[4], tmp[4], wb_n[3];
+    float ct[9];
+    for (int r = 0; r < 3; r++) {
+        for (int k = 0; k < 3; k++) {
+            ct[3 * r + k] = c[3 * k + r];
+        }
     }
-    ins_quat_from_rotvec(mwin, qn);
+    mat3_vec(ct, win_dt, wb_n);
+    for (int i = 0; i < 3; i++) {
+        alpha[i] -= wb_n[i];
+    }
+    ins_quat_from_rotvec(alpha, qb);
     ins_quat_mul(s->q, qb, tmp);
-    ins_quat_mul(qn, tmp, s->q);
+    memcpy(s->q, tmp, sizeof(tmp));
     ins_quat_normalize(s->q);
 }

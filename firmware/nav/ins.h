@@ -10,7 +10,8 @@
  *   dtheta_k = (w_k - b_g) dt,  dv_k = (f_k - b_a) dt
  *   coning   : alpha = dtheta_k + 1/12 dtheta_{k-1} x dtheta_k
  *   sculling : dv_b  = dv_k + 1/2 dtheta_k x dv_k + 1/12 (dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k)
- *   attitude : q <- q(-w_in^n dt) * q * q(alpha)          (w_in = w_ie + w_en)
+ *   attitude : q <- q(-w_in^n dt) * q * q(alpha)          (w_in = w_ie + w_en), applied as
+ *              q <- q * q(alpha - C_nb^T w_in^n dt) (same to second order, see ins.c)
  *   velocity : v <- v + C_nb dv_b - 1/2 (w_in dt) x (C_nb dv_b) + (g^n - (2 w_ie + w_en) x v) dt
  *   position : p <- p + (v_old + v_new) dt / 2
  * with WGS-84 radii, normal gravity (Somigliana plus the second-order height term) and the Earth
