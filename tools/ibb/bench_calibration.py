@@ -196,6 +196,57 @@ def scenario_figures(sim, log_path):
     return fig
 
 
+def pywt_denoise(x, name, levels, mode):
+    """The same VisuShrink recipe written with PyWavelets (the reference)."""
+    import pywt
+    c = pywt.wavedec(x, name, mode="periodization", level=levels)
+    sigma = np.median(np.abs(c[-1])) / 0.6745
+    thr = sigma * np.sqrt(2 * np.log(len(x)))
+    c = [c[0]] + [pywt.threshold(d, thr, mode=mode) for d in c[1:]]
+    return pywt.waverec(c, name, mode="periodization")
+
+
+def c_denoise(sim, x, name, levels, mode):
+    text = "".join(f"{v:.9g}\n" for v in x)
+    r = subprocess.run([str(sim), "wavelet", "--wavelet", name, "--levels", str(levels), "--denoise", mode],
+                       input=text, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"ibb-sim wavelet failed: {r.stderr.strip()}")
+    return np.array([float(v) for v in r.stdout.split()])
+
+
+def denoise_figures(sim, log_path, block=1024, levels=5):
+    """De-noising RMSE on the scenario's own IMU noise: the accelerometer z and gyro x samples of
+    the static-cal scenario's initial 30 s flat period (counts -> SI as the firmware does), cut in
+    1024-sample blocks; each block's noise (block minus its mean) is added to a known smooth
+    manoeuvre (0.3 Hz, 300 mg / 20 dps sine plus a step), de-noised by the C code and by pywt."""
+    from ibb import log as ibblog, sensors
+    data = ibblog.read_log(str(log_path))
+    h = data.header
+    acc = data.imu["accel"][:, 2].astype(float) * sensors.accel_mps2_per_count(h.accel_fs_g) / MG      # mg
+    gyr = data.imu["gyro"][:, 0].astype(float) * sensors.gyro_rads_per_count(h.gyro_fs_dps) * 180 / math.pi
+    n_static = int(28 * 200)  # inside the 30 s flat start (1 s stop + 30 s hold, minus margins)
+    t = np.arange(block) / 200.0
+    shape = np.sin(2 * np.pi * 0.3 * t) + 0.3 * np.tanh((t - 2.5) * 3)
+    out = {"block": block, "levels": levels, "source": "static-cal initial flat period"}
+    for chan, sig, amp, unit in (("accel_z", acc, 300.0, "mg"), ("gyro_x", gyr, 20.0, "dps")):
+        blocks = [sig[200 + k * block: 200 + (k + 1) * block] for k in range((n_static - 200) // block)]
+        noise = [b - b.mean() for b in blocks]
+        fig = {"unit": unit, "blocks": len(blocks), "noise_rms": round(float(np.sqrt(np.mean(np.square(noise)))), 4)}
+        for name in ("db4", "haar", "bior2.2"):
+            for mode in ("hard", "soft"):
+                rc, rp = [], []
+                for nb in noise:
+                    truth = amp * shape
+                    x = np.asarray(truth + nb, dtype=np.float32).astype(float)
+                    rc.append(np.sqrt(np.mean((c_denoise(sim, x, name, levels, mode) - truth) ** 2)))
+                    rp.append(np.sqrt(np.mean((pywt_denoise(x, name, levels, mode) - truth) ** 2)))
+                fig[f"{name}_{mode}_rmse_c"] = round(float(np.mean(rc)), 4)
+                fig[f"{name}_{mode}_rmse_pywt"] = round(float(np.mean(rp)), 4)
+        out[chan] = fig
+    return out
+
+
 def suite(seed: int, quick: bool) -> dict:
     """Accelerometer calibration: C dog leg vs scipy oracle vs Cramer-Rao, 12/18/24 orientations."""
     from ibb import bench
@@ -212,6 +263,7 @@ def suite(seed: int, quick: bool) -> dict:
                     "gravity_mps2": normal_gravity(math.radians(LAT_DEG), H_M)}
     lp = bench.scenario("static-cal", seed)
     res["static_cal_scenario"] = scenario_figures(sim, lp)
+    res["denoise"] = denoise_figures(sim, lp)
     return res
 
 
