@@ -355,6 +355,40 @@ TEST(RecordStore, NeverErasedRegionMountsAndResumesAtTheNextPage)
     EXPECT_EQ(st.capacity_left, kPages * kPage);
 }
 
+TEST(RecordStore, PowerCutDuringAnEraseAheadKeepsTheRecords)
+{
+    for (int mode = 0; mode < 3; mode++) {
+        SimFlash f;
+        for (uint32_t i = 2 * kPage; i < kPages * kPage; i++) f.mem[i] = static_cast<uint8_t>(i * 13u);
+        const store_config_t c = config(f);
+        store_t s;
+        ASSERT_EQ(store_mount(&s, &c), IBB_OK);
+        ibb_record_t r = make_record(1);
+        ASSERT_EQ(store_append(&s, &r), IBB_OK);
+        const std::vector<uint8_t> want = enc(r);
+        drain(&s, &f, false);
+        ASSERT_EQ(store_count(&s), 1u);
+        f.cut_at = f.ops;  // the next operation: the erase of page 2 ahead of the head
+        f.cut_mode = mode;
+        EXPECT_LT(store_step(&s, true), 0);
+        ASSERT_TRUE(f.dead);
+        f.dead = false;
+        f.cut_at = -1;
+        store_t m;
+        ASSERT_EQ(store_mount(&m, &c), IBB_OK);
+        ASSERT_EQ(store_count(&m), 1u) << "mode " << mode;
+        EXPECT_EQ(read_back(&m, 0), want);
+        for (uint32_t k = 2; k <= 4; k++) {
+            ibb_record_t q = make_record(k);
+            ASSERT_EQ(store_append(&m, &q), IBB_OK);
+            drain(&m, &f, false);
+        }
+        ASSERT_EQ(store_count(&m), 4u) << "mode " << mode;
+        EXPECT_EQ(read_back(&m, 0), want);
+        EXPECT_EQ(f.violations, 0u);
+    }
+}
+
 TEST(RecordStore, PowerCutAtEveryFlashOperationOfAWrite)
 {
     // Pages 3.. hold old data, so the record under test streams across page 2 into pages 3 and 4
