@@ -29,7 +29,11 @@ import subprocess
 import time
 from pathlib import Path
 
-from ibb import bench
+if __package__ in (None, ""):  # run as a script: python tools/ibb/bench_perf.py PERF.json
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from ibb import bench  # noqa: E402
 from ibb.bench import BENCH_DIR, ROOT, TOOLS, BenchError, log, run
 
 QEMU = "qemu-system-arm"
@@ -615,6 +619,23 @@ def compare_outputs(dir_a: Path, dir_b: Path) -> dict:
 # ------------------------------------------------------------------------------------------------
 # host figures
 
+def host_cpu_speed(sim: Path, log_path: Path, out_dir: Path, runs: int = 3) -> dict:
+    """Epochs per second of CPU time (user + system) of ibb-sim replaying log_path: best of `runs`."""
+    import resource
+
+    best = None
+    for _ in range(runs):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        run([sim, "replay", log_path, "--out", out_dir, "--quiet", "--no-progress"], cwd=ROOT)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+        best = cpu if best is None else min(best, cpu)
+    s = json.loads((out_dir / "summary.json").read_text())
+    return {"host_cpu_s": round(best, 3),
+            "host_epochs_per_s": round(s["epochs"] / best) if best > 0 else None,
+            "host_realtime_factor": round(s["duration_s"] / best, 1) if best > 0 else None}
+
+
 def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None:
     """x86 instructions per epoch inside ibb_app_epoch (callgrind --toggle-collect), or None without valgrind."""
     if shutil.which("valgrind") is None:
@@ -786,11 +807,14 @@ def suite(seed: int, quick: bool) -> dict:
     fig["stack_peak_bytes"] = max(v for v in (st["stack_static_bound_bytes"], fig["stack_qemu_epoch_peak_bytes"],
                                               fig["stack_qemu_init_peak_bytes"]) if v is not None)
 
-    # 5. host speed
+    # 5. host speed: wall clock (the replay suite, best of 3) and CPU time of the process (best of
+    # 3), which is what one core does even when other jobs share the machine
     rep = bench.suite_replay(seed, quick)
-    fig["host_epochs_per_s"] = rep["host_epochs_per_s"]
-    fig["host_realtime_factor"] = rep["host_realtime_factor"]
+    fig["host_wall_epochs_per_s"] = rep["host_epochs_per_s"]
+    fig["host_wall_realtime_factor"] = rep["host_realtime_factor"]
     fig["host_replay_scenario"] = rep["scenario"]
+    cpu = host_cpu_speed(sim, bench.scenario("harsh", seed, 10 if quick else None), BENCH_DIR / f"perf-cpu-{seed}")
+    fig.update(cpu)
     cg = callgrind_per_epoch(sim, bench.scenario("demo", seed), BENCH_DIR / f"perf-callgrind-{seed}")
     if cg:
         fig.update(cg)
