@@ -9,7 +9,8 @@ over 2 s at 200 Hz) and solved twice on identical numbers: by the C solver throu
 same residual) as the oracle. Figures: median / 95th percentile of the absolute parameter errors
 (the three axes of every seed pooled), their RMS next to the Cramer-Rao bound (the inverse Fisher
 information of the averaged readings at the true parameters), the solver's refusals (sets it
-found unobservable) and the largest C-vs-oracle relative difference. A `static-cal` scenario
+found unobservable) and the largest C-vs-oracle difference (relative, see rel_diff, and absolute
+per parameter group). A `static-cal` scenario
 (tools/ibb-scenario, with temperature drift and bias instability) is calibrated end to end by
 `ibb-sim calibrate LOG` and compared with its truth-sensor.json.
 """
@@ -119,8 +120,11 @@ def c_solve(sim, raw, g):
 
 
 def rel_diff(c, o):
-    """|c - o| / max(|o|, 1e-6) per parameter: relative, with a floor for values near zero."""
-    return np.abs(c - o) / np.maximum(np.abs(o), 1e-6)
+    """|c - o| / max(|o|, 1e-3) per parameter. Relative; the floor keeps parameters that happen to
+    be near zero (a misalignment of 2e-6 rad, a bias of 2 mm/s^2) from turning a 5e-11 absolute
+    difference, far below double-precision resolution of the flat cost there, into a large ratio:
+    below 1e-3 (1 mrad, 0.1 mg) the figure is the absolute difference over 1e-3."""
+    return np.abs(c - o) / np.maximum(np.abs(o), 1e-3)
 
 
 def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=200.0):
@@ -128,6 +132,7 @@ def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=20
     sigma = per_sample_mg * MG / math.sqrt(avg_s * rate_hz)
     err_s, err_m, err_b, crb_s, crb_m, crb_b = [], [], [], [], [], []
     max_rel, refused, iters = 0.0, 0, []
+    max_abs = np.zeros(3)  # scale ppm, misalignment arcmin, bias mg
     for k in range(seeds):
         rng = np.random.default_rng([seed0, n, k])
         zeta, raw_true, raw = draw_problem(rng, n, g, sigma)
@@ -137,6 +142,8 @@ def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=20
             continue
         zo = oracle(raw, g)
         max_rel = max(max_rel, float(np.max(rel_diff(zc, zo))))
+        d = np.abs(zc - zo)
+        max_abs = np.maximum(max_abs, [d[0:3].max() / 1e-6, d[3:6].max() / ARCMIN, d[6:9].max() / MG])
         e = np.abs(zc - zeta)
         err_s += list(e[0:3] / 1e-6)
         err_m += list(e[3:6] / ARCMIN)
@@ -166,6 +173,8 @@ def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=20
         "bias_mg_rms": rms(err_b), "crb_bias_mg_rms": round(float(np.sqrt(np.mean(crb_b))), 4) if crb_b else None,
         "iterations_median": float(np.median(iters)) if iters else None,
         "oracle_max_rel_diff": max_rel,
+        "oracle_max_abs_diff": {"scale_ppm": float(max_abs[0]), "misalign_arcmin": float(max_abs[1]),
+                                "bias_mg": float(max_abs[2])},
     }
 
 
@@ -257,6 +266,7 @@ def suite(seed: int, quick: bool) -> dict:
         bench.log(f"calibration: {n} orientations x {seeds} seeds")
         fig = monte_carlo(sim, n, seeds, seed0=seed)
         res["oracle_max_rel_diff"] = max(res["oracle_max_rel_diff"], fig.pop("oracle_max_rel_diff"))
+        fig["oracle_max_abs_diff"] = fig.pop("oracle_max_abs_diff")
         res["orientations"][str(n)] = fig
     res["setup"] = {"per_sample_mg": 2.2, "averaged_s": 2.0, "rate_hz": 200, "true_scale_pct": 3,
                     "true_misalign_deg": 1, "true_bias_mg": 60, "orientations": "uniform random",
