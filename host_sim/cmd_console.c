@@ -185,6 +185,7 @@ static void read_input(con_sim_t *s)
 static void pace_until(con_sim_t *s, uint64_t t_us)
 {
     const double due = s->wall0 + (double)(t_us - s->virt0_us) * 1e-6 / s->speed;
+    read_input(s); /* every epoch, also when the simulation runs behind the clock and never waits */
     for (;;) {
         flush_tx(s);
         const double left = due - mono_s();
