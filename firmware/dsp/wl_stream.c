@@ -12,7 +12,7 @@ void wls_default_config(wls_config_t *cfg)
     cfg->window = 64;
     cfg->levels = 3;
     cfg->mode = WL_THRESH_HARD;
-    cfg->delay = 32;
+    cfg->delay = 16;
     cfg->sigma = 0.0f;
 }
 

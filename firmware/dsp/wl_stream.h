@@ -7,8 +7,10 @@
  *
  * The trade-off is the delay: the transform is circular (periodization), so samples near the
  * window's ends are mixed with the other end; a sample in the middle of the window
- * (delay = window / 2) is de-noised best, the newest (delay 0) worst. At 200 Hz the defaults
- * (window 64, delay 32, db4, 3 levels, hard) put the output 160 ms behind the input. A causal
+ * (delay = window / 2) is de-noised best, the newest (delay 0) worst. Measured on the static-cal
+ * scenario's accelerometer noise (3.35 mg RMS, ./tools/bench calibration): RMSE 5.33 mg at delay
+ * 0 (worse than raw), 2.70 at 8, 1.39 at 16, 1.33 at 32. The defaults (window 64, delay 16, db4,
+ * 3 levels, hard) put the output 80 ms behind the input at 200 Hz. A causal
  * filter bank (algorithms.md section 1) would add (2^L - 1)(F - 1) samples: 245 ms for db4 with
  * L = 3. Neither is acceptable for a crash trigger: the collision stage must run on the
  * undelayed calibrated samples (docs/calibration.md says which stage uses which signal).
@@ -51,7 +53,7 @@ typedef struct wls {
     float last_sigma, last_thr;
 } wls_t;
 
-/* db4, window 64, 3 levels, hard, delay 32, MAD sigma. */
+/* db4, window 64, 3 levels, hard, delay 16, MAD sigma. */
 void wls_default_config(wls_config_t *cfg);
 /* IBB_EINVAL for a bad configuration. */
 int wls_init(wls_t *s, const wls_config_t *cfg);

@@ -210,7 +210,7 @@ TEST(Stream, ConfigurationAndConstantDelay)
     wls_config_t c;
     wls_default_config(&c);
     EXPECT_EQ(wls_init(&s, &c), 0);
-    EXPECT_FLOAT_EQ(wls_delay_s(&s, 200.0f), 0.16f);
+    EXPECT_FLOAT_EQ(wls_delay_s(&s, 200.0f), 0.08f);
     wls_config_t bad = c;
     bad.window = 48;
     EXPECT_EQ(wls_init(&s, &bad), IBB_EINVAL);
@@ -232,7 +232,7 @@ TEST(Stream, ConfigurationAndConstantDelay)
         const int rc = wls_push(&s, in[i], &out[i]);
         EXPECT_EQ(rc, i >= 63 ? 1 : 0) << i;
     }
-    for (int i = 40; i < 400; i++) EXPECT_NEAR(out[i], in[i - 32], 1e-4) << i;
+    for (int i = 20; i < 400; i++) EXPECT_NEAR(out[i], in[i - 16], 1e-4) << i;
     float o;
     EXPECT_EQ(wls_push(&s, NAN, &o), IBB_EINVAL);
 }

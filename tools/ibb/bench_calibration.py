@@ -252,7 +252,32 @@ def denoise_figures(sim, log_path, block=1024, levels=5):
                     rp.append(np.sqrt(np.mean((pywt_denoise(x, name, levels, mode) - truth) ** 2)))
                 fig[f"{name}_{mode}_rmse_c"] = round(float(np.mean(rc)), 4)
                 fig[f"{name}_{mode}_rmse_pywt"] = round(float(np.mean(rp)), 4)
+        # the streaming de-noiser (db4, window 64, 3 levels, hard) over one long stretch: RMSE of
+        # output(t) against truth(t - delay) for several delays
+        x = np.asarray(np.concatenate([amp * shape + nb for nb in noise]), dtype=np.float32).astype(float)
+        truth = np.concatenate([amp * shape] * len(noise))
+        for d in (0, 8, 16, 32):
+            text = "".join(f"{v:.9g}\n" for v in x)
+            r = subprocess.run([str(sim), "wavelet", "--wavelet", "db4", "--levels", "3", "--denoise", "hard",
+                                "--stream", "64", "--delay", str(d)], input=text, capture_output=True, text=True)
+            y = np.array([float(v) for v in r.stdout.split()])
+            fig[f"stream_db4_w64_delay{d}_rmse"] = round(float(np.sqrt(np.mean((y[64:] - truth[64 - d:len(truth) - d]) ** 2))), 4)
         out[chan] = fig
+    # coefficient agreement with pywt.wavedec (periodization), levels 1-6, float32 input
+    import pywt
+    rng = np.random.default_rng(0)
+    xw = np.asarray(rng.normal(0, 1, 1024), dtype=np.float32).astype(float)
+    agree = {}
+    for name in ("haar", "db2", "db4", "bior2.2"):
+        worst = 0.0
+        for lv in range(1, 7):
+            r = subprocess.run([str(sim), "wavelet", "--wavelet", name, "--levels", str(lv)],
+                               input="".join(f"{v:.9g}\n" for v in xw), capture_output=True, text=True)
+            got = np.concatenate([np.array([float(v) for v in ln.split()]) for ln in r.stdout.strip().splitlines()])
+            ref = np.concatenate(pywt.wavedec(xw, name, mode="periodization", level=lv))
+            worst = max(worst, float(np.max(np.abs(got - ref)) / np.max(np.abs(xw))))
+        agree[name] = worst
+    out["coefficients_max_err_vs_pywt_rel_to_signal_max"] = agree
     return out
 
 
