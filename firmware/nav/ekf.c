@@ -9,6 +9,9 @@
 #include "hal/err.h"
 
 #define EKF_P_MAX 1e12f
+#define EKF_V_MAX 200.0f  /* m/s */
+#define EKF_BG_MAX 0.5f   /* rad/s (29 deg/s) */
+#define EKF_BA_MAX 3.0f   /* m/s^2 */
 
 void ekf_init_diag(ekf_t *k, const float sigma[EKF_N])
 {
@@ -229,7 +232,9 @@ bool ekf_healthy(const ekf_t *k, const ins_state_t *s)
         }
     }
     for (int i = 0; i < 3; i++) {
-        if (!isfinite(s->p[i]) || !isfinite(s->v[i]) || !isfinite(s->bg[i]) || !isfinite(s->ba[i])) {
+        /* finite, and within what a car and a MEMS unit can do (a diverged filter is unhealthy) */
+        if (!(fabsf(s->v[i]) < EKF_V_MAX && fabsf(s->bg[i]) < EKF_BG_MAX && fabsf(s->ba[i]) < EKF_BA_MAX) ||
+            !isfinite(s->p[i])) {
             return false;
         }
     }

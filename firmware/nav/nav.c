@@ -195,11 +195,15 @@ static void track_gravity(nav_t *n, float dt_s, const float f[3])
             n->g_lp[i] = f[i];
         }
         n->g_init = true;
+        n->g_epochs = 0;
     } else if (!n->hold_gravity) {
         float k = dt_s / (NAV_GRAVITY_TAU_S + dt_s);
         for (int i = 0; i < 3; i++) {
             n->g_lp[i] += k * (f[i] - n->g_lp[i]);
         }
+    }
+    if (n->g_epochs < UINT32_MAX) {
+        n->g_epochs++;
     }
 }
 
@@ -220,6 +224,11 @@ static float speed_h(const float v[3])
 
 static void lose_alignment(nav_t *n)
 {
+    /* restart the gravity tracker and the standstill statistics too: whatever threw the filter
+     * off may have gone into them */
+    n->g_init = false;
+    n->g_epochs = 0;
+    nav_still_init(&n->still);
     n->aligned = false;
     n->tilt_ready = false;
     n->tilt_static = false;
@@ -270,7 +279,7 @@ static void align_epoch(nav_t *n, const float f[3], const float w[3], float dt, 
         for (int i = 0; i < 3; i++) {
             n->f_acc[i] = n->w_acc[i] = 0.0f;
         }
-        if (!n->tilt_ready && n->g_init && n->still.n * dt > 2.0f) {
+        if (!n->tilt_ready && n->g_init && (float)n->g_epochs * dt > 3.0f * NAV_GRAVITY_TAU_S) {
             /* re-alignment while driving: tilt from the low-passed specific force (coarse) */
             float roll, pitch;
             if (nav_align_tilt(n->g_lp, &roll, &pitch)) {
@@ -420,6 +429,11 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
     }
     n->last_update_us = t_us;
+    if (!(isfinite(f[0]) && isfinite(f[1]) && isfinite(f[2]) && isfinite(w[0]) && isfinite(w[1]) &&
+          isfinite(w[2]))) {
+        n->stats.bad_samples++; /* a corrupt sample is skipped, never integrated */
+        return;
+    }
     track_gravity(n, dt, f);
     if (dt <= 0.0f) {
         for (int i = 0; i < 3; i++) {

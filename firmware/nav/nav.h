@@ -78,6 +78,7 @@ typedef struct nav_stats {
     uint32_t fixes_used, fixes_rejected; /* position fixes fused / refused (range or gate) */
     uint32_t pos_gated, vel_gated, nhc_gated, zupt_gated; /* chi-square rejections */
     uint32_t zupts, nhcs, pos_resets, filter_resets, alignments;
+    uint32_t bad_samples;      /* non-finite IMU samples skipped */
 } nav_stats_t;
 
 typedef struct nav {
@@ -85,6 +86,7 @@ typedef struct nav {
     /* gravity tracker (before alignment): slow low-pass of the specific force */
     float g_lp[3];
     bool g_init;
+    uint32_t g_epochs;         /* epochs since the tracker (re)started */
     bool hold_gravity;         /* a collision pulse is being measured: no constraints, no re-alignment */
     float lin_acc[3];          /* last gravity-compensated acceleration, vehicle frame, m/s^2 */
     /* geodetic origin (double: float32 latitude has ~0.4 m steps) and the INS/EKF */

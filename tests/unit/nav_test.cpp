@@ -2,9 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstring>
 
 extern "C" {
+#include "hal/err.h"
 #include "nav/nav.h"
 }
 
@@ -191,3 +193,112 @@ TEST(Nav, TiltFromGravity)
 }
 
 }  // namespace
+
+namespace {
+
+// Straight drive north from 45 N at speed u(t): 1 Hz fixes exactly on the truth (no latency).
+struct NorthDrive {
+    nav_t n;
+    uint64_t t = 1000000;
+    double north_m = 0.0, u = 10.0;
+    double lat() const { return 45.0 + north_m / 111132.95; }
+    void epochs(int count, double accel, const float *rate = nullptr, const float *f_extra = nullptr)
+    {
+        for (int i = 0; i < count; i++) {
+            t += 5000;
+            const double u0 = u;
+            u = std::max(0.0, u + accel * 0.005);
+            north_m += 0.5 * (u0 + u) * 0.005;
+            const float a = u > 0.0 || accel > 0.0 ? static_cast<float>(accel) : 0.0f;
+            float f[3] = {a, 0.0f, -9.80665f};
+            if (f_extra != nullptr) {
+                for (int k = 0; k < 3; k++) {
+                    f[k] += f_extra[k];
+                }
+            }
+            nav_predict(&n, t, f, rate != nullptr ? rate : kNoRate);
+            if ((t / 5000) % 200 == 0) {
+                gnss_fix_t fx = fix_at(t, lat(), -73.0, static_cast<float>(u), 0.0f);
+                fx.course_valid = u > 0.1;
+                (void)nav_gnss_update(&n, &fx);
+            }
+        }
+    }
+};
+
+}  // namespace
+
+TEST(NavEkf, MultipathJumpIsGatedAndCounted)
+{
+    NorthDrive d;
+    align_at(&d.n, &d.t, 45.0, -73.0, 10.0f, 0.0f);
+    d.epochs(200 * 20, 0.0);
+    ASSERT_EQ(d.n.stats.pos_gated, 0u);
+    gnss_fix_t bad = fix_at(d.t, d.lat() + 150.0 / 111132.95, -73.0, 10.0f, 0.0f);
+    bad.course_valid = true;
+    EXPECT_EQ(nav_gnss_update(&d.n, &bad), IBB_ERANGE);
+    EXPECT_EQ(d.n.stats.pos_gated, 1u);
+    nav_output_t o;
+    nav_get_output(&d.n, d.t, &o);
+    EXPECT_NEAR((o.lat_deg - d.lat()) * 111132.95, 0.0, 1.0) << "the jump must not be absorbed";
+    // a receiver that stays 150 m off for longer than pos_reject_reset fixes is believed in the end
+    for (unsigned i = 0; i < d.n.cfg.pos_reject_reset; i++) {
+        d.t += 1000000;
+        bad = fix_at(d.t, d.lat() + 150.0 / 111132.95, -73.0, 10.0f, 0.0f);
+        (void)nav_gnss_update(&d.n, &bad);
+    }
+    EXPECT_EQ(d.n.stats.pos_resets, 1u);
+}
+
+TEST(NavEkf, CorruptSamplesAreSkippedAndADivergedFilterRealigns)
+{
+    NorthDrive d;
+    align_at(&d.n, &d.t, 45.0, -73.0, 10.0f, 0.0f);
+    d.epochs(200 * 5, 0.0);
+    const float nan_f[3] = {NAN, 0.0f, 0.0f};
+    d.epochs(1, 0.0, nullptr, nan_f);
+    EXPECT_EQ(d.n.stats.bad_samples, 1u);
+    EXPECT_TRUE(d.n.aligned && d.n.healthy);
+    // a finite but absurd sample (a saturated, mis-scaled bus read) throws the velocity to 5 km/s
+    const float huge_f[3] = {1.0e6f, 0.0f, 0.0f};
+    d.epochs(1, 0.0, nullptr, huge_f);
+    d.epochs(40, 0.0);  // the next aiding step runs the health check
+    nav_output_t o;
+    nav_get_output(&d.n, d.t, &o);
+    EXPECT_FALSE(o.healthy);
+    EXPECT_FALSE(o.aligned);
+    EXPECT_EQ(d.n.stats.filter_resets, 1u);
+    EXPECT_TRUE(std::isfinite(o.lat_deg) && std::isfinite(o.lon_deg) && std::isfinite(o.sigma_h_m));
+    // driving on: the tilt comes from the low-passed specific force (after 3 tracker time
+    // constants), the heading from the course
+    d.epochs(200 * 8, 0.0);
+    nav_get_output(&d.n, d.t, &o);
+    EXPECT_TRUE(o.aligned);
+    EXPECT_TRUE(o.healthy);
+    EXPECT_EQ(d.n.stats.alignments, 2u);
+    d.epochs(200 * 5, 0.0);
+    nav_get_output(&d.n, d.t, &o);
+    EXPECT_NEAR((o.lat_deg - d.lat()) * 111132.95, 0.0, 3.0);
+}
+
+TEST(NavEkf, StandstillReestimatesTheGyroBiasAndHoldsTheHeading)
+{
+    NorthDrive d;
+    align_at(&d.n, &d.t, 45.0, -73.0, 10.0f, 0.0f);
+    const float drift[3] = {0.0f, 0.0f, 0.003f};  // 0.17 deg/s of z bias the alignment did not see
+    d.epochs(200 * 10, 0.0, drift);
+    d.epochs(200 * 6, -2.0, drift);  // brake to a stop in 5 s
+    ASSERT_NEAR(d.u, 0.0, 1e-9);
+    const float err0 = std::fabs(d.n.ins.bg[2] - 0.003f);
+    d.epochs(200 * 30, 0.0, drift);
+    EXPECT_GT(d.n.stats.zupts, 200u);
+    const float err1 = std::fabs(d.n.ins.bg[2] - 0.003f);
+    EXPECT_LT(err1, 3e-4f);
+    EXPECT_LT(err1, 0.2f * err0) << "before the stop " << err0 << " rad/s";
+    nav_output_t o1, o2;
+    nav_get_output(&d.n, d.t, &o1);
+    d.epochs(200 * 10, 0.0, drift);
+    nav_get_output(&d.n, d.t, &o2);
+    EXPECT_NEAR(o2.yaw_deg, o1.yaw_deg, 0.1f) << "ZARU holds the heading at standstill";
+    EXPECT_LT(o2.speed_mps, 0.01f);
+}
