@@ -358,7 +358,7 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int, pick=lambda
         j = bisect.bisect_right(fstarts, vaddr) - 1
         fn = funcs[j][1] if j >= 0 else "?"
         by_func[fn] = by_func.get(fn, 0) + ins
-    norm = lambda d: {k: round(v / max(1, n_epochs), 1) for k, v in sorted(d.items(), key=lambda kv: -kv[1])}
+    norm = lambda d: {k: round(v / max(1, n_epochs)) for k, v in sorted(d.items(), key=lambda kv: -kv[1])}  # noqa
     return norm(by_mod), norm(by_group), norm(by_func)
 
 
@@ -633,7 +633,7 @@ def host_cpu_speed(sim: Path, log_path: Path, out_dir: Path, runs: int = 3) -> d
     s = json.loads((out_dir / "summary.json").read_text())
     return {"host_cpu_s": round(best, 3),
             "host_epochs_per_s": round(s["epochs"] / best) if best > 0 else None,
-            "host_realtime_factor": round(s["duration_s"] / best, 1) if best > 0 else None}
+            "host_realtime_factor": round(s["duration_s"] / best) if best > 0 else None}
 
 
 def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None:
@@ -649,7 +649,7 @@ def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None
         if line.startswith(("summary:", "totals:")):
             total = int(line.split()[1])
     epochs = json.loads((out_dir / "summary.json").read_text())["epochs"]
-    return {"host_callgrind_insn_per_epoch": round(total / epochs, 1) if total and epochs else None,
+    return {"host_callgrind_insn_per_epoch": round(total / epochs) if total and epochs else None,
             "callgrind_epochs": epochs}
 
 
@@ -681,8 +681,8 @@ def kind_figures(run_: dict, prefix: str = "arm_insn") -> dict:
     for i, k in enumerate(KINDS):
         v = [c for kk, c in zip(run_["kinds"], run_["counts"]) if kk == i]
         fig[f"{prefix}_{k}_epochs"] = len(v)
-        fig[f"{prefix}_{k}_epoch_mean"] = round(sum(v) / len(v), 1) if v else None
-        fig[f"{prefix}_{k}_epoch_p99"] = round(percentile(v, 99), 1) if v else None
+        fig[f"{prefix}_{k}_epoch_mean"] = round(sum(v) / len(v)) if v else None
+        fig[f"{prefix}_{k}_epoch_p99"] = round(percentile(v, 99)) if v else None
         fig[f"{prefix}_{k}_epoch_max"] = max(v) if v else None
     return fig
 
@@ -721,8 +721,8 @@ def suite(seed: int, quick: bool) -> dict:
     main_run = arm_run(lp, f"{name}-{seed}", elf)
     counts, s_arm = main_run["counts"], main_run["summary"]
     fig["arm_epochs"] = len(counts)
-    fig["arm_insn_per_epoch_mean"] = round(sum(counts) / len(counts), 1)
-    fig["arm_insn_per_epoch_p99"] = round(percentile(counts, 99), 1)
+    fig["arm_insn_per_epoch_mean"] = round(sum(counts) / len(counts))
+    fig["arm_insn_per_epoch_p99"] = round(percentile(counts, 99))
     fig["arm_insn_per_epoch_max"] = max(counts)
     fig.update(kind_figures(main_run))
     by_mod, by_group, by_func = profile_by_module(main_run["tbs"], QEMU_MAP, elf, len(counts))
@@ -819,6 +819,9 @@ def suite(seed: int, quick: bool) -> dict:
     if cg:
         fig.update(cg)
         fig["callgrind_scenario"] = "demo"
+    else:
+        fig["host_callgrind_insn_per_epoch"] = None
+        fig["host_callgrind_note"] = "valgrind not installed (apt install valgrind)"
     return fig
 
 
