@@ -6,8 +6,9 @@
  *   4. raw native-log frames (counts and UART bytes, before calibration),
  *   5. counts -> SI -> calibration -> mounting rotation into the vehicle frame,
  *   6. navigation predict / GNSS update,
- *   7. delta-V collision trigger on the gravity-compensated acceleration (no de-noising delay
- *      on this path: the trigger sees the calibrated samples of this epoch),
+ *   7. collision detector (delta-V or the paper's rule) on the gravity-compensated acceleration
+ *      (no de-noising delay on this path: it sees the calibrated samples of this epoch), event
+ *      record capture, and at most one flash operation of the record store (docs/collision.md),
  *   8. outputs.
  */
 #include "app/app.h"

@@ -3,7 +3,8 @@
  * ../shared/reference/algorithms.md section 4): an always-running window over the
  * gravity-compensated horizontal acceleration in the vehicle frame.
  *   time zero: cumulative delta-V exceeds t0_kmh within t0_window_ms;
- *   trigger:   |delta-V| (longitudinal or lateral) >= trigger_kmh within trigger_window_ms;
+ *   trigger:   |delta-V| (longitudinal or lateral, or with `resultant` the horizontal resultant)
+ *              >= trigger_kmh within trigger_window_ms;
  *   end:       resultant delta-V over t0_window_ms falls to <= end_kmh;
  *   multi-event: an event starting within multi_event_s of the previous one is numbered in the
  *   same crash.
