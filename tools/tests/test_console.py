@@ -311,6 +311,15 @@ def test_calibration_session_through_the_pty(sim_factory, tmp_path):
         assert abs(b - true_cal["B"][k]) < max(5 * sb, 0.03), ("B" + ax, b, true_cal["B"][k])
         mm, sm = params["M" + ax]
         assert abs(mm * 1e-3 - true_cal["M"][k]) < max(5 * sm * 1e-3, 3e-3), ("M" + ax, mm, true_cal["M"][k])
+    # the same session run directly on the log's counts (ibb-sim calibrate) finds the same parameters:
+    # the console fed the session exactly the samples the drivers read
+    r = subprocess.run([str(sim_path()), "calibrate", str(lp), "--lat", str(start["lat_deg"]), "--height",
+                        str(start["h_m"]), "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    direct = json.loads(r.stdout)["accel"]
+    for j, name in enumerate(direct["names"]):
+        scale = 1e3 if name.startswith("M") else 1.0  # the console prints misalignments in mrad
+        assert abs(params[name][0] / scale - direct["zeta"][j]) < 0.05 * direct["sigma"][j] + 2e-6, name
     rc, out, err = con(s.port, "--auth-key-file", kf, "--cmd", "cal save", "--cmd", "cal show", "--cmd", "status")
     assert rc == 0, (out, err)
     assert out[1] == "ok: calibration id 1 in use; writing it to flash"
