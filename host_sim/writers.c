@@ -83,7 +83,7 @@ void json_string(FILE *f, const char *s)
 void write_track_header(FILE *f)
 {
     fputs("t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg,speed_mps,sigma_h_m,sigma_v_m,"
-          "state\n",
+          "sigma_n_m,sigma_e_m,sigma_d_m,state\n",
           f);
 }
 
@@ -91,13 +91,14 @@ void write_track_row(FILE *f, const nav_output_t *n)
 {
     fprintf(f, "%.6f,", (double)n->t_us * 1e-6);
     if (n->state == NAV_STATE_NONE) {
-        fprintf(f, ",,,,,,%.3f,%.3f,,,,,%s\n", (double)n->roll_deg, (double)n->pitch_deg, nav_state_str(n->state));
+        fprintf(f, ",,,,,,%.3f,%.3f,,,,,,,,%s\n", (double)n->roll_deg, (double)n->pitch_deg, nav_state_str(n->state));
         return;
     }
-    fprintf(f, "%.9f,%.9f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%s\n", n->lat_deg, n->lon_deg,
-            (double)n->h_m, (double)n->vel_ned_mps[0], (double)n->vel_ned_mps[1], (double)n->vel_ned_mps[2],
-            (double)n->roll_deg, (double)n->pitch_deg, (double)n->yaw_deg, (double)n->speed_mps,
-            (double)n->sigma_h_m, (double)n->sigma_v_m, nav_state_str(n->state));
+    fprintf(f, "%.9f,%.9f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%s\n", n->lat_deg,
+            n->lon_deg, (double)n->h_m, (double)n->vel_ned_mps[0], (double)n->vel_ned_mps[1],
+            (double)n->vel_ned_mps[2], (double)n->roll_deg, (double)n->pitch_deg, (double)n->yaw_deg,
+            (double)n->speed_mps, (double)n->sigma_h_m, (double)n->sigma_v_m, (double)n->sigma_n_m,
+            (double)n->sigma_e_m, (double)n->sigma_d_m, nav_state_str(n->state));
 }
 
 /* Days from 1970-01-01 of a civil date (proleptic Gregorian), and back. */
