@@ -11,7 +11,7 @@ void dl_default_options(dl_options_t *o)
 {
     o->max_iter = 200;
     o->eps1 = 1e-12;
-    o->eps2 = 1e-12;
+    o->eps2 = 1e-10;
     o->eps3 = 1e-12;
     o->delta0 = 1.0;
 }

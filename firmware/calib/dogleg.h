@@ -75,7 +75,9 @@ typedef struct dl_work {
     double A[DL_MAX_P * DL_MAX_P];  /* J^T J, then its Cholesky factor */
 } dl_work_t;
 
-/* Defaults: kmax 200, eps1 1e-12, eps2 1e-12, eps3 1e-12, delta0 1. */
+/* Defaults: kmax 200, eps1 1e-12, eps2 1e-10, eps3 1e-12, delta0 1. eps2 sits above the
+ * rounding floor of the Gauss-Newton step (the normal equations square cond(J)): at 1e-12 a
+ * converged 26-orientation fit kept taking ~1e-11 steps for 40 more iterations. */
 void dl_default_options(dl_options_t *o);
 
 /* Minimise 1/2 ||f(x)||^2 from x (overwritten with the solution). n >= p, n <= DL_MAX_N,
