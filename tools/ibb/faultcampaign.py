@@ -45,17 +45,19 @@ EPOCH_HZ = 200
 KNOWN_GAPS = {
     "mag-id": "drivers/lsm303dlhc: a wrong magnetometer identity fails the whole part at init, "
               "so the accelerometer (the crash sensor) is lost with it",
-    "gyro-id": "firmware/nav: with the gyro refused at boot the navigator still claims GNSS state while far off "
-               "(max error in GNSS state 24.9 m in the quick run, 374.5 m on the whole crash-suite; 17.9 km in dead "
-               "reckoning): it has no rate-less mode",
+    "gyro-id": "firmware/nav: with the gyro refused at boot the navigator keeps integrating and claims GNSS state "
+               "while well off (no rate-less mode; at 9c60a48 18.7 m quick / 34.2 m whole crash-suite, at 2df483f "
+               "24.9 m / 374.5 m)",
     "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped a wrong fix is taken in GNSS state "
-                  "(245 m quick, 445 km whole crash-suite) and dead reckoning runs away (9.1 km at t=223 s of the "
-                  "quick run, growing ~240 m/s, while sigma_h said 584 m, DEGRADED)",
-    "drop-epochs": "firmware/collision/deltav.c integrates a fixed 1/epoch_hz per sample, so a missed epoch's share "
-                   "of the pulse is lost: delta-V low by up to 11.9 % (quick) / 12.7 % (crash-suite) with 5 % dropped",
+                  "(at 9c60a48 26.3 m quick / 128.5 m whole crash-suite; at 2df483f 245 m / 445 km, and dead "
+                  "reckoning ran away to 9.1 km while sigma_h said 584 m)",
+    "gnss-absurd-speed": "firmware/nav: a reported speed of 9999 kn is not refused outright: the track follows it "
+                         "for a while (at 9c60a48 13.3 m quick / 15.0 m whole crash-suite; 27.6 km at 864e7a2)",
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
+    "drop-epochs": "firmware/collision/deltav.c integrates a fixed 1/epoch_hz per sample, so a missed epoch's share "
+                   "of the pulse is lost: delta-V low by up to 11.9 % (quick) / 12.7 % (crash-suite) with 5 % dropped",
     "mag-frozen": "no magnetometer stale counter (summary.json stale_samples has accel and gyro only); "
                   "the EKF does not use the magnetometer, so nothing else changes",
 }
