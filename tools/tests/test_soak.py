@@ -64,7 +64,7 @@ def test_pose_rotation_keeps_distances_and_turns_headings():
 
 
 def test_one_hour_soak(tmp_path):
-    f = bench_soak.run_soak(1.0, 15.0, 1, tmp_path, sim_path())
+    f = bench_soak.run_soak(1.0, 15.0, 1, tmp_path, sim_path(), per_chunk=False)  # the bench also compares chunks alone
     assert f["hours"] >= 1.0
     failed = [k for k, ok in f["checks"].items() if not ok]
     assert not failed, f"{failed}: {f}"
