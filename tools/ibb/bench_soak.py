@@ -164,7 +164,8 @@ def run_soak(hours: float, chunk_min: float, seed: int, work: Path, sim: Path, p
         "sigma_h_max_m": tr["sigma_h_max_m"], "sigma_h_gnss_p99_m": tr["sigma_h_gnss_p99_m"],
         "horizontal_error_p95_m": nav["horizontal_m"]["p95"], "horizontal_error_max_m": nav["horizontal_m"]["max"],
         "truth_collisions": len(coll), "events": len(ev), "events_matched": len(det),
-        "records": s.get("records") if isinstance(s.get("records"), dict) and "stored" in s.get("records", {}) else None,
+        # the flash store's counts: "event_records" (older builds wrote them as a second "records")
+        "records": s.get("event_records") or (s.get("records") if "stored" in s.get("records", {}) else None),
         "replay_wall_s": round(wall, 1), "realtime_factor": round(s["duration_s"] / wall) if wall > 0 else None,
         "replay_peak_rss_mb": round(rss_kb / 1024.0, 1),
         "generate_s": round(fig["generate_s"], 1), "concat_s": round(fig["concat_s"], 1),
