@@ -253,6 +253,27 @@ TEST(PaperRule, BothStepsAreNeededWithinTheConfirmWindow)
     EXPECT_EQ(paper_update(&p, t, acc_hi, 1.0f, 1.0f, &s1), 0);
 }
 
+TEST(CollisionDetector, MultiEventCrashNumbering)
+{
+    // Three 10 km/h impacts: the second 2 s after the first (same crash), the third 7 s later.
+    auto p = pulse(10.0f, 0.1f, -1.0f, 0.0f);
+    std::vector<Sample> v = p;
+    v.resize(v.size() + 380, Sample{{0, 0, 0}});
+    v.insert(v.end(), p.begin(), p.end());
+    v.resize(v.size() + 1380, Sample{{0, 0, 0}});
+    v.insert(v.end(), p.begin(), p.end());
+    DetRun r = feed(v);
+    ASSERT_EQ(r.events.size(), 3u);
+    EXPECT_EQ(r.events[0].event_no, 1u);
+    EXPECT_EQ(r.events[2].event_no, 3u);
+    EXPECT_EQ(r.events[0].crash_no, 1u);
+    EXPECT_EQ(r.events[1].crash_no, 1u);
+    EXPECT_EQ(r.events[2].crash_no, 2u);
+    EXPECT_LT(r.events[0].since_prev_s, 0.0f);
+    EXPECT_NEAR(r.events[1].since_prev_s, 2.0f, 0.02f);  // 20 + 380 epochs
+    EXPECT_NEAR(r.events[2].since_prev_s, 7.0f, 0.02f);  // 20 + 1380 epochs
+}
+
 TEST(CollisionDetector, RejectsBadConfiguration)
 {
     detector_config_t c;
