@@ -59,7 +59,7 @@ void nav_config_default(nav_config_t *c)
 {
     memset(c, 0, sizeof(*c));
     c->gnss_latency_s = 0.30f;
-    c->adapt_latency = true;
+    c->adapt_latency = false; /* measured: the adaptation drifted to 0.6 s on ideal seed 4 */
     /* Table 1 densities (accel 220 ug/sqrt(Hz), gyro 0.03 dps/sqrt(Hz)) inflated for quantization,
      * sample-and-hold and the unmodelled scale factors; bias walks cover the temperature drift. */
     c->noise.vrw = 0.005f;
