@@ -167,9 +167,11 @@ def test_challenge_response_by_hand_matches_python_hmac(sim_factory, tmp_path):
             while not buf.endswith(b"\r\nibb> ") and time.monotonic() < t_end:
                 buf += ser.read(4096)
             return buf.decode().split("\r\n")[1:-1]
-        ser.write(b"\x03")
-        time.sleep(0.2)
-        ser.reset_input_buffer()
+        ser.write(b"\x03")  # a fresh prompt: wait for the answer to this Ctrl-C, not for a time
+        buf, t_end = b"", time.monotonic() + 10
+        while not buf.endswith(b"^C\r\nibb> ") and time.monotonic() < t_end:
+            buf += ser.read(4096)
+        assert buf.endswith(b"^C\r\nibb> "), buf
         ch = ask("auth")
         assert len(ch) == 1 and ch[0].startswith("auth challenge ")
         nonce = bytes.fromhex(ch[0].split()[2])
