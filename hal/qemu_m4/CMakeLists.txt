@@ -33,3 +33,16 @@ set_target_properties(ibb-qemu.elf PROPERTIES
   RUNTIME_OUTPUT_DIRECTORY ${IBB_QEMU_OUT}
   LINK_DEPENDS ${IBB_QEMU_LD}
 )
+
+# The ARM side of the libm comparison (tools/qemu/libm_cmp.c): newlib's float functions on the same
+# arguments as the host's glibc (tools/ibb/bench_perf.py).
+add_executable(ibb-qemu-libm.elf startup.c semihost.c syscalls.c ${PROJECT_SOURCE_DIR}/tools/qemu/libm_cmp.c)
+target_include_directories(ibb-qemu-libm.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ibb-qemu-libm.elf PRIVATE ibb_hal_common m)
+target_link_options(ibb-qemu-libm.elf PRIVATE -T${IBB_QEMU_LD} -nostartfiles)
+set_target_properties(ibb-qemu-libm.elf PROPERTIES
+  OUTPUT_NAME ibb-qemu-libm
+  SUFFIX .elf
+  RUNTIME_OUTPUT_DIRECTORY ${IBB_QEMU_OUT}
+  LINK_DEPENDS ${IBB_QEMU_LD}
+)

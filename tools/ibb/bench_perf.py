@@ -636,6 +636,29 @@ def host_cpu_speed(sim: Path, log_path: Path, out_dir: Path, runs: int = 3) -> d
             "host_realtime_factor": round(s["duration_s"] / best) if best > 0 else None}
 
 
+LIBM_FUNCS = ("sinf", "cosf", "atan2f", "expf", "logf", "sqrtf", "asinf")
+
+
+def libm_differences() -> dict:
+    """Fraction of 50,000 fixed arguments on which newlib (QEMU) and the host libm give a different
+    float for each function (tools/qemu/libm_cmp.c): the known source of ARM/host differences."""
+    host = PLUGIN_DIR / "libm_cmp"
+    arm = QEMU_BUILD / "ibb-qemu-libm.elf"
+    h = run([host]).stdout.split()
+    r = subprocess.run([QEMU, "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none", "-serial",
+                        "none", "-semihosting-config", "enable=on,target=native", "-kernel", str(arm)],
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise BenchError(f"{arm} exited {r.returncode}: {r.stderr.strip()[-200:]}")
+    a = r.stdout.split()
+    if len(a) != len(h) or not h:
+        raise BenchError(f"libm comparison: {len(h)} host values, {len(a)} ARM values")
+    n = len(LIBM_FUNCS)
+    rows = len(h) // n
+    return {f: round(sum(1 for i in range(rows) if h[i * n + k] != a[i * n + k]) / rows, 4)
+            for k, f in enumerate(LIBM_FUNCS)}
+
+
 def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None:
     """x86 instructions per epoch inside ibb_app_epoch (callgrind --toggle-collect), or None without valgrind."""
     if shutil.which("valgrind") is None:
@@ -746,6 +769,7 @@ def suite(seed: int, quick: bool) -> dict:
     fig["arm_host_state_mismatches"] = cmp["state_mismatches"]
     fig["arm_host_events"] = cmp["events"]
     fig["arm_host_event_mismatches"] = cmp["event_mismatches"]
+    fig["libm_newlib_vs_host_differ_fraction"] = libm_differences()
 
     # event records: a log with collisions, so the record store programs flash; with --dirty-flash
     # (old data in every page but the first) so that it must erase pages too
