@@ -111,6 +111,23 @@ static void print_params_json(const calib_fit_result_t *f)
            f->solver.sd_steps, f->solver.blend_steps);
 }
 
+/* a JSON string literal of s (quotes, backslashes and control characters escaped) */
+static void print_json_string(const char *s)
+{
+    putchar('"');
+    for (; *s != '\0'; s++) {
+        const unsigned char ch = (unsigned char)*s;
+        if (ch == '"' || ch == '\\') {
+            printf("\\%c", ch);
+        } else if (ch < 0x20u) {
+            printf("\\u%04x", ch);
+        } else {
+            putchar(ch);
+        }
+    }
+    putchar('"');
+}
+
 static void print_undetermined_json(uint16_t und)
 {
     printf("  \"undetermined\": [");
@@ -297,8 +314,9 @@ int cmd_calibrate(int argc, char **argv)
     int missing[CALIB_N_CANONICAL];
     const int nm = calib_session_missing(&s, missing, CALIB_N_CANONICAL);
     if (json) {
-        printf("{\n  \"ok\": %s,\n  \"log\": \"%s\",\n  \"imu_records\": %u, \"skipped\": %u,\n", rc == 0 ? "true" : "false",
-               log_path, (unsigned)c.imu, (unsigned)c.skipped);
+        printf("{\n  \"ok\": %s,\n  \"log\": ", rc == 0 ? "true" : "false");
+        print_json_string(log_path);
+        printf(",\n  \"imu_records\": %u, \"skipped\": %u,\n", (unsigned)c.imu, (unsigned)c.skipped);
         printf("  \"gravity_mps2\": %.17g,\n  \"threshold_mps2sq\": %.6g,\n  \"poses\": %d,\n", res.gravity,
                (double)p.threshold, p.poses);
         printf("  \"orientations\": [");

@@ -158,6 +158,10 @@ def test_a_short_session_names_what_is_missing(tmp_path):
     assert not set(res["missing"]) & captured
     assert len(res["missing"]) + len(captured) == 26
     assert res["undetermined"]  # with a handful of poses something is undetermined
+    odd = tmp_path / 'a "quoted" \\ name.ibb'
+    odd.write_bytes(out.read_bytes())
+    r2 = subprocess.run([str(sim_path()), "calibrate", str(odd), "--json"], capture_output=True, text=True)
+    assert json.loads(r2.stdout)["log"] == str(odd)  # the path is escaped in the JSON
     txt = subprocess.run([str(sim_path()), "calibrate", str(out), "--lat", "45.4946"], capture_output=True, text=True)
     assert "not solvable: too few orientations" in txt.stdout
     assert "missing orientations (most useful first):" in txt.stdout
