@@ -220,6 +220,43 @@ static int write_geojson(sim_t *s)
     return out_commit(&o);
 }
 
+/* track.kml (OGC KML 2.2) for map tools: the track as a LineString, one Placemark per event. */
+static int write_kml(sim_t *s)
+{
+    out_file_t o;
+    if (out_open(&o, s->opt->out_dir, "track.kml") != 0) {
+        return -1;
+    }
+    FILE *f = o.f;
+    fputs("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n"
+          "<name>Micro-iBB track</name>\n"
+          "<Style id=\"track\"><LineStyle><color>ffff7f00</color><width>3</width></LineStyle></Style>\n"
+          "<Placemark><name>track</name><styleUrl>#track</styleUrl><LineString><altitudeMode>clampToGround"
+          "</altitudeMode><coordinates>\n",
+          f);
+    for (size_t i = 0; i < s->n_pts; i++) {
+        fprintf(f, "%.9f,%.9f,%.2f\n", s->pts[i].lon, s->pts[i].lat, (double)s->pts[i].h);
+    }
+    fputs("</coordinates></LineString></Placemark>\n", f);
+    for (uint32_t i = 0; i < s->n_events; i++) {
+        const nav_output_t *n = &s->events_nav[i];
+        const deltav_event_t *e = &s->events[i];
+        if (n->state == NAV_STATE_NONE) {
+            continue;
+        }
+        char utc[40];
+        fprintf(f, "<Placemark><name>collision %u</name><description>t = %.3f s%s%s, delta-V %.1f km/h "
+                   "(longitudinal %.1f, lateral %.1f), position %s, 1-sigma %.1f m</description>"
+                   "<Point><coordinates>%.9f,%.9f,%.2f</coordinates></Point></Placemark>\n",
+                (unsigned)e->event_no, (double)e->t0_us * 1e-6, nav_utc_iso(n, utc, sizeof(utc)) ? ", UTC " : "",
+                nav_utc_iso(n, utc, sizeof(utc)) ? utc : "", (double)e->max_dv_kmh, (double)e->dv_lon_kmh,
+                (double)e->dv_lat_kmh, nav_state_str(n->state), (double)n->sigma_h_m, n->lon_deg, n->lat_deg,
+                (double)n->h_m);
+    }
+    fputs("</Document>\n</kml>\n", f);
+    return out_commit(&o);
+}
+
 static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
 {
     out_file_t o;
@@ -432,7 +469,7 @@ int replay_run(const replay_options_t *opt)
         status = 2;
     }
     if (status == 0) {
-        if (out_commit(&s->track) != 0 || write_events(s) != 0 || write_geojson(s) != 0 ||
+        if (out_commit(&s->track) != 0 || write_events(s) != 0 || write_geojson(s) != 0 || write_kml(s) != 0 ||
             write_summary(s, &reader.stats, wall) != 0) {
             status = 2;
         }
@@ -465,7 +502,7 @@ int replay_run(const replay_options_t *opt)
                     printf("no position\n");
                 }
             }
-            printf("outputs in %s: track.csv events.json track.geojson summary.json\n", opt->out_dir);
+            printf("outputs in %s: track.csv events.json track.geojson track.kml summary.json\n", opt->out_dir);
         }
     }
     free(s->events);

@@ -99,6 +99,15 @@ def test_crash_at_rest_is_detected_where_the_receiver_says(tmp_path):
     assert geo["type"] == "FeatureCollection"
     assert [f["geometry"]["type"] for f in geo["features"]] == ["LineString", "Point"]
     assert "replayed" in r.stdout and "collisions detected 1" in r.stdout
+    import xml.etree.ElementTree as ET
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    kml = ET.parse(tmp_path / "out" / "track.kml").getroot()
+    coords = kml.find(".//k:LineString/k:coordinates", ns).text.split()
+    assert len(coords) == 200
+    lon, lat, h = map(float, coords[0].split(","))
+    assert lat == pytest.approx(45 + 29.676 / 60, abs=1e-7) and lon == pytest.approx(-(73 + 33.762 / 60), abs=1e-7)
+    names = [p.find("k:name", ns).text for p in kml.iter("{http://www.opengis.net/kml/2.2}Placemark")]
+    assert names == ["track", "collision 1"]
 
 
 def test_no_gnss_still_replays_and_detects(tmp_path):
