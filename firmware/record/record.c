@@ -272,6 +272,11 @@ static void t_fix(tbuf_t *t, double v, int dec)
         scale *= 10;
     }
     const double sv = v * (double)scale;
+    if (fabs(sv) > 9.0e18) {
+        /* v fits but v * 10^dec does not fit an int64 (a damaged or forged record): no number to print */
+        t_str(t, "null");
+        return;
+    }
     const int64_t q = (int64_t)(sv < 0.0 ? sv - 0.5 : sv + 0.5);
     const uint64_t aq = q < 0 ? (uint64_t)(-q) : (uint64_t)q;
     if (q < 0) {
