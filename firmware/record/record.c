@@ -341,9 +341,14 @@ static void t_utc(tbuf_t *t, const ibb_record_t *r)
         t_str(t, "null");
         return;
     }
-    unsigned ms = (unsigned)((double)r->utc_sec * 1000.0 + 0.5);
-    if (ms > 60999u) {
-        ms = 60999u;
+    /* Clamped before the conversion: a NaN, negative or huge second (a damaged record) would make
+     * the float-to-unsigned conversion undefined. */
+    const double ms_d = (double)r->utc_sec * 1000.0 + 0.5;
+    unsigned ms = 60999u;
+    if (!(ms_d >= 0.0)) {
+        ms = 0u;
+    } else if (ms_d < 60999.0) {
+        ms = (unsigned)ms_d;
     }
     t_str(t, "\"");
     t_pad(t, r->utc_year, 4);
