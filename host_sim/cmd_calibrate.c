@@ -274,6 +274,9 @@ int cmd_calibrate(int argc, char **argv)
     }
     cfg.lat_rad = lat * D2R;
     cfg.h_m = h;
+    static calib_gyro_seg_t segs[CALIB_MAX_POSES];
+    cfg.gyro_segs = segs;
+    cfg.gyro_segs_max = CALIB_MAX_POSES;
     if (calib_session_init(&s, &cfg) != IBB_OK) {
         fprintf(stderr, "ibb-sim: calibrate: bad session configuration\n");
         return 2;
@@ -333,17 +336,34 @@ int cmd_calibrate(int argc, char **argv)
         printf("],\n");
         print_undetermined_json(res.accel.obs.undetermined);
         print_params_json(&res.accel);
-        printf("  \"gyro_bias_rads\": [%.9g, %.9g, %.9g],\n  \"gyro_bias_sigma_rads\": [%.3g, %.3g, %.3g]\n}\n",
+        printf("  \"gyro_bias_rads\": [%.9g, %.9g, %.9g],\n  \"gyro_bias_sigma_rads\": [%.3g, %.3g, %.3g],\n",
                (double)res.gyro.b[0], (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0],
                res.gyro_bias_sigma[1], res.gyro_bias_sigma[2]);
+        const gyro_fit_t *gr = &res.gyro_rot;
+        printf("  \"gyro_rot\": {\"ok\": %s, \"segments\": %d, \"sf\": [%.9g, %.9g, %.9g], \"m\": [%.9g, %.9g, %.9g],\n"
+               "    \"sigma\": [%.3g, %.3g, %.3g, %.3g, %.3g, %.3g], \"rms_before_rad\": %.6g, \"rms_after_rad\": %.6g}\n}\n",
+               gr->ok ? "true" : "false", gr->segments, 1.0 + gr->p[0], 1.0 + gr->p[1], 1.0 + gr->p[2], gr->p[3], gr->p[4],
+               gr->p[5], gr->sigma[0], gr->sigma[1], gr->sigma[2], gr->sigma[3], gr->sigma[4], gr->sigma[5], gr->rms_before,
+               gr->rms_after);
     } else {
         printf("%s: %u IMU records, %d static orientations (%d of the 26 canonical ones), g = %.6f m/s^2\n",
                log_path, (unsigned)c.imu, p.poses, p.canonical_captured, res.gravity);
         if (rc == 0) {
             print_params_text(&res.accel);
-            printf("gyroscope bias: %+.6f %+.6f %+.6f rad/s (+- %.1g %.1g %.1g); scale/misalignment not estimated\n",
-                   (double)res.gyro.b[0], (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0],
-                   res.gyro_bias_sigma[1], res.gyro_bias_sigma[2]);
+            printf("gyroscope bias: %+.6f %+.6f %+.6f rad/s (+- %.1g %.1g %.1g)\n", (double)res.gyro.b[0],
+                   (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0], res.gyro_bias_sigma[1],
+                   res.gyro_bias_sigma[2]);
+            const gyro_fit_t *gr = &res.gyro_rot;
+            if (gr->ok) {
+                printf("gyroscope from %d rotations: SF %.5f %.5f %.5f (+- %.1g %.1g %.1g), M %+.5f %+.5f %+.5f rad "
+                       "(+- %.1g %.1g %.1g); direction error RMS %.2f -> %.2f mrad\n",
+                       gr->segments, 1.0 + gr->p[0], 1.0 + gr->p[1], 1.0 + gr->p[2], gr->sigma[0], gr->sigma[1],
+                       gr->sigma[2], gr->p[3], gr->p[4], gr->p[5], gr->sigma[3], gr->sigma[4], gr->sigma[5],
+                       gr->rms_before * 1e3, gr->rms_after * 1e3);
+            } else {
+                printf("gyroscope scale/misalignment: not determined by the %d rotations (kept 1 and 0)\n",
+                       gr->segments);
+            }
         } else {
             printf("not solvable: %s\n", rc == IBB_EAGAIN ? "too few orientations" : "parameters undetermined");
             if (res.accel.obs.undetermined) {

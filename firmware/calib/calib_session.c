@@ -25,9 +25,12 @@ void calib_session_default_config(calib_session_config_t *cfg)
     cfg->threshold_k = 3.0f;
     cfg->min_static_s = 2.0f;
     cfg->classify_deg = 15.0f;
+    cfg->end_guard_s = 0.2f;
     cfg->lat_rad = 45.0 * DEG2RAD;
     cfg->h_m = 0.0;
     cfg->min_orientations = 12;
+    cfg->gyro_segs = NULL;
+    cfg->gyro_segs_max = 0;
 }
 
 static void restart_init(calib_session_t *s)
@@ -61,63 +64,74 @@ int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg)
     if (!(w >= 4.0f && w <= (float)CALIB_WIN_MAX)) {
         return IBB_EINVAL;
     }
+    const float gd = cfg->end_guard_s * cfg->rate_hz;
+    if (!(gd >= 0.0f && w + gd <= (float)(CALIB_RING - 1))) {
+        return IBB_EINVAL;
+    }
     s->cfg = *cfg;
     s->win = (uint16_t)lroundf(w);
+    s->guard = (uint16_t)lroundf(gd);
     s->init_n = (uint32_t)lroundf(cfg->init_static_s * cfg->rate_hz);
     s->min_n = (uint32_t)lroundf(cfg->min_static_s * cfg->rate_hz);
     if (s->init_n < s->win) {
         return IBB_EINVAL;
     }
     s->gravity = calib_normal_gravity(cfg->lat_rad, cfg->h_m);
+    gyro_rot_reset(&s->rot);
     restart_init(s);
     return IBB_OK;
 }
 
-/* sum of the three axes' variances over the ring (two passes, float: values of one window) */
+/* ring index of the j-th oldest sample */
+static int ring_at(const calib_session_t *s, int j)
+{
+    return (s->head + CALIB_RING - s->count + j) % CALIB_RING;
+}
+
+/* sum of the three axes' variances over the window (the newest win samples; two passes, float) */
 static float window_var(const calib_session_t *s)
 {
     float mean[3] = {0.0f, 0.0f, 0.0f};
-    for (int k = 0; k < s->count; k++) {
+    const int j0 = s->count - s->win;
+    for (int j = j0; j < s->count; j++) {
+        const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
             mean[a] += s->ring_a[k][a];
         }
     }
-    const float inv = 1.0f / (float)s->count;
+    const float inv = 1.0f / (float)s->win;
     for (int a = 0; a < 3; a++) {
         mean[a] *= inv;
     }
     float v = 0.0f;
-    for (int k = 0; k < s->count; k++) {
+    for (int j = j0; j < s->count; j++) {
+        const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
             const float d = s->ring_a[k][a] - mean[a];
             v += d * d;
         }
     }
-    return v / (float)(s->count - 1);
+    return v / (float)(s->win - 1);
 }
 
 /* |window mean gyro - g_ref|^2 */
 static float gyro_dev2(const calib_session_t *s)
 {
     float mean[3] = {0.0f, 0.0f, 0.0f};
-    for (int k = 0; k < s->count; k++) {
+    for (int j = s->count - s->win; j < s->count; j++) {
+        const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
             mean[a] += s->ring_g[k][a];
         }
     }
     float d2 = 0.0f;
     for (int a = 0; a < 3; a++) {
-        const float d = mean[a] / (float)s->count - s->g_ref[a];
+        const float d = mean[a] / (float)s->win - s->g_ref[a];
         d2 += d * d;
     }
     return d2;
 }
 
-/* ring index of the j-th oldest sample */
-static int ring_at(const calib_session_t *s, int j)
-{
-    return (s->head + CALIB_WIN_MAX - s->count + j) % CALIB_WIN_MAX;
-}
 
 static void run_add_ring(calib_session_t *s, int from, int to, double sign)
 {
@@ -166,6 +180,37 @@ static int finish_run(calib_session_t *s)
     return CALIB_EV_CAPTURED;
 }
 
+/* integrate ring sample j (0 = oldest) into the running rotation, bias-corrected */
+static void rot_ring(calib_session_t *s, int j)
+{
+    const int k = ring_at(s, j);
+    const float w[3] = {s->ring_g[k][0] - s->g_ref[0], s->ring_g[k][1] - s->g_ref[1], s->ring_g[k][2] - s->g_ref[2]};
+    gyro_rot_step(&s->rot, w, 1.0f / s->cfg.rate_hz);
+}
+
+/* a pose was just captured (index n_poses - 1): close the segment that led to it, start the next */
+static void rot_captured(calib_session_t *s)
+{
+    if (s->cfg.gyro_segs == NULL) {
+        return;
+    }
+    const int pose = s->n_poses - 1;
+    if (s->rot_active && s->n_segs < s->cfg.gyro_segs_max) {
+        calib_gyro_seg_t *g = &s->cfg.gyro_segs[s->n_segs++];
+        memcpy(g->R, s->rot.R, sizeof(g->R));
+        memcpy(g->G, s->rot.G, sizeof(g->G));
+        g->from = s->rot_from;
+        g->to = (int8_t)pose;
+        const float tr = s->rot.R[0] + s->rot.R[4] + s->rot.R[8];
+        float c = 0.5f * (tr - 1.0f);
+        c = c > 1.0f ? 1.0f : (c < -1.0f ? -1.0f : c);
+        g->angle = acosf(c);
+    }
+    gyro_rot_reset(&s->rot);
+    s->rot_active = true;
+    s->rot_from = (int8_t)pose;
+}
+
 int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3])
 {
     for (int a = 0; a < 3; a++) {
@@ -178,8 +223,8 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
     }
     memcpy(s->ring_a[s->head], acc, sizeof(float) * 3);
     memcpy(s->ring_g[s->head], gyro, sizeof(float) * 3);
-    s->head = (uint16_t)((s->head + 1) % CALIB_WIN_MAX);
-    if (s->count < s->win) {
+    s->head = (uint16_t)((s->head + 1) % CALIB_RING);
+    if (s->count < CALIB_RING) {
         s->count++;
     }
     if (s->count < s->win) {
@@ -192,8 +237,8 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
         /* the whole initial period is one static run (the operator holds the unit still) */
         if (!s->in_run) {
             s->in_run = true;
-            run_add_ring(s, 0, s->count, 1.0);
-            s->run_n = s->count;
+            run_add_ring(s, s->count - s->win, s->count, 1.0);
+            s->run_n = s->win;
         } else {
             run_add_ring(s, s->count - 1, s->count, 1.0);
             s->run_n++;
@@ -247,8 +292,8 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
     if (st) {
         if (!s->in_run) {
             s->in_run = true;
-            run_add_ring(s, 0, s->count, 1.0);
-            s->run_n = s->count;
+            run_add_ring(s, s->count - s->win, s->count, 1.0);
+            s->run_n = s->win;
             return CALIB_EV_STATIC;
         }
         run_add_ring(s, s->count - 1, s->count, 1.0);
@@ -256,10 +301,30 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
         return CALIB_EV_NONE;
     }
     if (s->in_run) {
-        /* motion began somewhere in this window: take its older samples out again */
-        run_add_ring(s, 0, s->count - 1, -1.0);
-        s->run_n -= (uint32_t)(s->count - 1);
-        return finish_run(s);
+        /* motion began somewhere in this window, or shortly before it: take the window's older
+         * samples and the end guard out again (never more than the run has) */
+        uint32_t drop = (uint32_t)(s->win - 1) + s->guard;
+        if (drop > s->run_n - 1u) {
+            drop = s->run_n - 1u;
+        }
+        if (drop > (uint32_t)(s->count - 1)) {
+            drop = (uint32_t)(s->count - 1);
+        }
+        run_add_ring(s, s->count - 1 - (int)drop, s->count - 1, -1.0);
+        s->run_n -= drop;
+        const int ev = finish_run(s);
+        if (ev == CALIB_EV_CAPTURED) {
+            rot_captured(s);
+        }
+        if (s->rot_active) { /* the rotation began in the dropped samples: integrate them first */
+            for (int j = s->count - 1 - (int)drop; j < s->count; j++) {
+                rot_ring(s, j);
+            }
+        }
+        return ev;
+    }
+    if (s->rot_active) {
+        rot_ring(s, s->count - 1);
     }
     return CALIB_EV_NONE;
 }
@@ -269,7 +334,12 @@ int calib_session_flush(calib_session_t *s)
     if (s->phase != CALIB_PHASE_CAPTURE || !s->in_run) {
         return CALIB_EV_NONE;
     }
-    return finish_run(s);
+    const int ev = finish_run(s);
+    if (ev == CALIB_EV_CAPTURED) {
+        rot_captured(s);
+        s->rot_active = false; /* nothing follows a flushed orientation */
+    }
+    return ev;
 }
 
 static bool pending_run(const calib_session_t *s)
@@ -388,5 +458,31 @@ int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
         return IBB_EAGAIN;
     }
     const int n = pose_vectors(s, work->poses, false);
-    return calib_fit_triad((const double(*)[3])work->poses, n, s->gravity, NULL, work, &r->accel);
+    const int rc = calib_fit_triad((const double(*)[3])work->poses, n, s->gravity, NULL, work, &r->accel);
+    if (rc != IBB_OK || s->cfg.gyro_segs == NULL) {
+        return rc;
+    }
+    /* gyro scale/misalignment against the calibrated gravity directions (work->poses reused) */
+    const double *z = r->accel.zeta;
+    for (int k = 0; k < n; k++) {
+        double d[3], f[3];
+        for (int a = 0; a < 3; a++) {
+            d[a] = (s->poses[k].acc[a] - z[6 + a]) / z[a];
+        }
+        f[0] = d[0] - z[5] * d[1] + z[4] * d[2];
+        f[1] = d[1] - z[3] * d[2];
+        f[2] = d[2];
+        const double nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+        for (int a = 0; a < 3; a++) {
+            work->poses[k][a] = f[a] / nf;
+        }
+    }
+    if (gyro_rot_fit(s->cfg.gyro_segs, s->n_segs, (const double(*)[3])work->poses, n, 10.0 * DEG2RAD,
+                     &r->gyro_rot) == IBB_OK) {
+        for (int a = 0; a < 3; a++) {
+            r->gyro.sf[a] = (float)(1.0 + r->gyro_rot.p[a]);
+            r->gyro.m[a] = (float)r->gyro_rot.p[3 + a];
+        }
+    }
+    return IBB_OK;
 }

@@ -24,8 +24,11 @@
  * Gyroscope: the bias is the mean rate over all static samples (its sigma from the spread of the
  * per-orientation means). The Earth rate (7.3e-5 rad/s, below the L3GD20's 0.03 dps/sqrt(Hz)
  * noise) is not modelled: it averages out over well-spread orientations and is left in
- * otherwise. Gyro scale factors and misalignments are NOT estimated (that needs known rotations:
- * imu_tk integrates the gyro between static orientations); they stay 1 and 0. See docs/calibration.md.
+ * otherwise. Gyro scale factors and misalignments: only when the caller gives a segment buffer
+ * (config.gyro_segs): the gyro is integrated over each motion between captured orientations
+ * (paused while the window is static; at the static -> moving transition the window's older
+ * samples are integrated first, since the motion began inside it) and gyro_rot.h fits them
+ * against the calibrated gravity directions. Otherwise they stay 1 and 0. See docs/calibration.md.
  *
  * Sums are double: 2000 samples of ~9.8 m/s^2 summed in float32 lose ~0.1 mg, the size of the
  * bias precision we are after. Everything is fixed-size: calib_session_t is 7.8 KB with the
@@ -39,12 +42,14 @@
 #include <stdint.h>
 
 #include "calib/calib_fit.h"
+#include "calib/gyro_rot.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
 #define CALIB_WIN_MAX 64
+#define CALIB_RING 96   /* window + end guard, samples */
 
 typedef struct calib_session_config {
     float rate_hz;          /* samples per second fed (the epoch rate, 200) */
@@ -53,8 +58,15 @@ typedef struct calib_session_config {
     float threshold_k;      /* static when window variance < k * initial variance */
     float min_static_s;     /* shortest run that counts as an orientation */
     float classify_deg;     /* max angle to a canonical orientation for it to count as captured */
+    float end_guard_s;      /* also dropped from the end of each static run (default 0.2 s): a turn
+                               starts slowly, before the window sees it; window + guard must fit
+                               in CALIB_RING samples */
     double lat_rad, h_m;    /* site, for the normal gravity reference */
     uint8_t min_orientations; /* solve refuses below this (default 12) */
+    /* Optional gyro scale/misalignment from the rotations between orientations (gyro_rot.h): the
+     * caller's buffer of gyro_segs_max segments (108 B each; NULL = bias only, the default). */
+    calib_gyro_seg_t *gyro_segs;
+    uint8_t gyro_segs_max;
 } calib_session_config_t;
 
 typedef enum calib_phase {
@@ -98,7 +110,8 @@ typedef struct calib_progress {
 
 typedef struct calib_session_result {
     calib_fit_result_t accel;
-    ibb_triad_cal_t gyro;   /* bias only: sf 1, m 0 */
+    ibb_triad_cal_t gyro;   /* bias; sf and m too when gyro_rot.ok (else 1 and 0) */
+    gyro_fit_t gyro_rot;    /* scale/misalignment fit (config.gyro_segs), ok false if not run */
     double gyro_bias_sigma[3];
     double gravity;         /* reference magnitude used, m/s^2 */
 } calib_session_result_t;
@@ -107,8 +120,9 @@ typedef struct calib_session {
     calib_session_config_t cfg;
     uint16_t win;           /* window, samples */
     uint32_t init_n, min_n; /* samples */
-    float ring_a[CALIB_WIN_MAX][3], ring_g[CALIB_WIN_MAX][3];
-    uint16_t head, count;
+    float ring_a[CALIB_RING][3], ring_g[CALIB_RING][3];
+    uint16_t head, count;   /* count: samples in the ring (window = the newest win of them) */
+    uint16_t guard;         /* end guard, samples */
     calib_phase_t phase;
     uint32_t init_seen;     /* samples since the initial period (re)started */
     double init_var_sum;
@@ -126,6 +140,10 @@ typedef struct calib_session {
     int n_poses;
     uint32_t captured_mask;
     double gravity;
+    gyro_rot_t rot;         /* rotation since the last captured orientation */
+    bool rot_active;
+    int8_t rot_from;
+    int n_segs;
     calib_fit_work_t work;  /* the solver's scratch */
 } calib_session_t;
 

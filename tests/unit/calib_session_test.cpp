@@ -67,7 +67,7 @@ class Stream {
                 if (ax.norm() < 1e-9) ax = a.unitOrthogonal();
                 const double ang = std::acos(std::max(-1.0, std::min(1.0, a.dot(b))));
                 const double dudt = 0.5 * M_PI * std::sin(M_PI * (k + 1.0) / n) / sec;
-                w = ax.normalized() * ang * dudt;
+                w = -ax.normalized() * ang * dudt;
             }
             float acc[3], gyr[3];
             for (int i = 0; i < 3; i++) {
@@ -161,6 +161,78 @@ TEST(CalibSession, CapturesAllOrientationsAndRecoversTheParameters)
     }
     EXPECT_EQ(calib_check(&r.accel.cal), 0);
     EXPECT_NEAR(r.gravity, 9.806667, 1e-5);
+}
+
+// Gyro scale factors and misalignments from the turns between orientations: a physically
+// consistent stream (slerp of the down direction, body rate -dtheta/dt (a x b) / |a x b|, gyro raw =
+// SF M^-1 w + b, the eq. 5 inverse), visiting the 26 orientations nearest-first (no antipodal jumps).
+TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
+{
+    static calib_session_t s;
+    static calib_gyro_seg_t segs[CALIB_MAX_POSES];
+    calib_session_config_t c = config();
+    c.gyro_segs = segs;
+    c.gyro_segs_max = CALIB_MAX_POSES;
+    ASSERT_EQ(calib_session_init(&s, &c), 0);
+    Truth t;
+    const double g = calib_normal_gravity(c.lat_rad, c.h_m);
+    const double gsf[3] = {0.983, 1.012, 0.995}, gm[3] = {-0.0073, 0.0050, 0.0030};
+    Eigen::Matrix3d GM;
+    GM << 1, -gm[2], gm[1], 0, 1, -gm[0], 0, 0, 1;
+    const Eigen::Matrix3d Ginv = GM.inverse();
+    std::mt19937 rng(21);
+    std::normal_distribution<double> na(0.0, 3.11e-3 * 9.80665), ng(0.0, 0.00722);
+    auto feed = [&](const Eigen::Vector3d &d, const Eigen::Vector3d &w) {
+        const Eigen::Vector3d raw = forward(t, -g * d);
+        Eigen::Vector3d gw = Ginv * w;
+        float acc[3], gyr[3];
+        for (int i = 0; i < 3; i++) {
+            acc[i] = (float)(raw[i] + na(rng));
+            gyr[i] = (float)(gsf[i] * gw[i] + t.gb[i] + ng(rng));
+        }
+        (void)calib_session_feed(&s, acc, gyr);
+    };
+    Eigen::Vector3d cur(0, 0, 1);
+    for (int k = 0; k < 6 * 200; k++) feed(cur, Eigen::Vector3d::Zero());
+    std::vector<int> todo;
+    for (int i = 0; i < CALIB_N_CANONICAL; i++)
+        if (i != 4) todo.push_back(i);
+    while (!todo.empty()) {
+        size_t best = 0;
+        for (size_t i = 1; i < todo.size(); i++)
+            if (down_of(todo[i]).dot(cur) > down_of(todo[best]).dot(cur)) best = i;
+        const Eigen::Vector3d nxt = down_of(todo[best]);
+        todo.erase(todo.begin() + (long)best);
+        const double ang = std::acos(std::max(-1.0, std::min(1.0, cur.dot(nxt))));
+        const Eigen::Vector3d axis = cur.cross(nxt).normalized();
+        const int n = 3 * 200;
+        for (int k = 0; k < n; k++) {
+            const double u = 0.5 - 0.5 * std::cos(M_PI * (k + 0.5) / n);
+            const double dudt = 0.5 * M_PI * std::sin(M_PI * (k + 0.5) / n) / 3.0;
+            const Eigen::Vector3d d = (std::sin((1 - u) * ang) * cur + std::sin(u * ang) * nxt) / std::sin(ang);
+            feed(d, -axis * ang * dudt);
+        }
+        cur = nxt;
+        for (int k = 0; k < 4 * 200; k++) feed(cur, Eigen::Vector3d::Zero());
+    }
+    static calib_session_result_t r;
+    ASSERT_EQ(calib_session_solve(&s, &r), 0);
+    ASSERT_TRUE(r.gyro_rot.ok);
+    EXPECT_EQ(r.gyro_rot.segments, 25);
+    for (int i = 0; i < 3; i++) {
+        EXPECT_NEAR(r.gyro.sf[i], gsf[i], std::max(4 * r.gyro_rot.sigma[i], 5e-4)) << i;
+        EXPECT_NEAR(r.gyro.m[i], gm[i], std::max(4 * r.gyro_rot.sigma[3 + i], 5e-4)) << i;
+        EXPECT_LT(r.gyro_rot.sigma[i], 2e-3);
+        // white noise 0.0072 rad/s over ~22000 static samples: sigma ~5e-5 (reported ~ the same)
+        EXPECT_NEAR(r.gyro.b[i], t.gb[i], 4 * r.gyro_bias_sigma[i] + 2e-5);
+        EXPECT_LT(r.gyro_bias_sigma[i], 1e-4);
+    }
+    EXPECT_LT(r.gyro_rot.rms_after, r.gyro_rot.rms_before / 3);
+    // without a segment buffer: bias only (the default)
+    static calib_session_t s2;
+    calib_session_config_t c2 = config();
+    ASSERT_EQ(calib_session_init(&s2, &c2), 0);
+    EXPECT_EQ(s2.cfg.gyro_segs, nullptr);
 }
 
 TEST(CalibSession, FacesOnlyAreRefusedWithTheMissingOrientations)

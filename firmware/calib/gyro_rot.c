@@ -1,0 +1,148 @@
+/* Gyro scale factors and misalignments from rotations between static orientations. See gyro_rot.h. */
+#include "calib/gyro_rot.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "calib/dogleg.h"
+#include "hal/err.h"
+
+void gyro_rot_reset(gyro_rot_t *g)
+{
+    memset(g, 0, sizeof(*g));
+    g->R[0] = g->R[4] = g->R[8] = 1.0f;
+}
+
+/* Rodrigues: exp([a]x) */
+static void expm(const float a[3], float E[9])
+{
+    const float th2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+    float s, c;
+    if (th2 < 1e-12f) {
+        s = 1.0f - th2 / 6.0f;
+        c = 0.5f - th2 / 24.0f;
+    } else {
+        const float th = sqrtf(th2);
+        s = sinf(th) / th;
+        c = (1.0f - cosf(th)) / th2;
+    }
+    const float K[9] = {0.0f, -a[2], a[1], a[2], 0.0f, -a[0], -a[1], a[0], 0.0f};
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            float k2 = 0.0f;
+            for (int m = 0; m < 3; m++) {
+                k2 += K[3 * i + m] * K[3 * m + j];
+            }
+            E[3 * i + j] = (i == j ? 1.0f : 0.0f) + s * K[3 * i + j] + c * k2;
+        }
+    }
+}
+
+void gyro_rot_step(gyro_rot_t *g, const float w[3], float dt)
+{
+    const float a[3] = {w[0] * dt, w[1] * dt, w[2] * dt};
+    float E[9], R[9];
+    expm(a, E);
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            R[3 * i + j] = g->R[3 * i] * E[j] + g->R[3 * i + 1] * E[3 + j] + g->R[3 * i + 2] * E[6 + j];
+        }
+    }
+    memcpy(g->R, R, sizeof(R));
+    /* A(a): E a = A p, p = [sx sy sz Mx My Mz] */
+    const float A[18] = {-a[0], 0.0f, 0.0f, 0.0f,  a[2], -a[1], /* row 0 */
+                         0.0f, -a[1], 0.0f, -a[2], 0.0f, 0.0f,  /* row 1 */
+                         0.0f, 0.0f, -a[2], 0.0f,  0.0f, 0.0f}; /* row 2 */
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 6; j++) {
+            g->G[6 * i + j] += R[3 * i] * A[j] + R[3 * i + 1] * A[6 + j] + R[3 * i + 2] * A[12 + j];
+        }
+    }
+}
+
+/* rows of one segment: M (3 x 6) and y (3) with M p = y; w = R' u_to */
+static void seg_rows(const calib_gyro_seg_t *s, const double uf[3], const double ut[3], double M[18], double y[3])
+{
+    double w[3];
+    for (int i = 0; i < 3; i++) {
+        w[i] = (double)s->R[3 * i] * ut[0] + (double)s->R[3 * i + 1] * ut[1] + (double)s->R[3 * i + 2] * ut[2];
+    }
+    const double W[9] = {0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0};
+    for (int i = 0; i < 3; i++) {
+        y[i] = w[i] - uf[i];
+        for (int j = 0; j < 6; j++) {
+            M[6 * i + j] = W[3 * i] * (double)s->G[j] + W[3 * i + 1] * (double)s->G[6 + j] +
+                           W[3 * i + 2] * (double)s->G[12 + j];
+        }
+    }
+}
+
+int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
+                 gyro_fit_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    double A[36] = {0}, b[6] = {0}, before = 0.0;
+    int used = 0;
+    for (int k = 0; k < n_segs; k++) {
+        const calib_gyro_seg_t *s = &segs[k];
+        if (s->from < 0 || s->to < 0 || s->from >= n || s->to >= n || (double)s->angle < min_angle) {
+            continue;
+        }
+        double M[18], y[3];
+        seg_rows(s, u[s->from], u[s->to], M, y);
+        for (int i = 0; i < 3; i++) {
+            before += y[i] * y[i];
+            for (int a = 0; a < 6; a++) {
+                b[a] += M[6 * i + a] * y[i];
+                for (int c = 0; c < 6; c++) {
+                    A[6 * a + c] += M[6 * i + a] * M[6 * i + c];
+                }
+            }
+        }
+        used++;
+    }
+    out->segments = used;
+    if (used > 0) {
+        out->rms_before = sqrt(before / (double)used);
+    }
+    if (used < 3) {
+        return IBB_ERANGE;
+    }
+    double L[36];
+    memcpy(L, A, sizeof(L));
+    if (dl_cholesky(L, 6) != IBB_OK) {
+        return IBB_ERANGE;
+    }
+    memcpy(out->p, b, sizeof(b));
+    dl_cholesky_solve(L, 6, out->p);
+    double after = 0.0;
+    for (int k = 0; k < n_segs; k++) {
+        const calib_gyro_seg_t *s = &segs[k];
+        if (s->from < 0 || s->to < 0 || s->from >= n || s->to >= n || (double)s->angle < min_angle) {
+            continue;
+        }
+        double M[18], y[3];
+        seg_rows(s, u[s->from], u[s->to], M, y);
+        for (int i = 0; i < 3; i++) {
+            double e = y[i];
+            for (int j = 0; j < 6; j++) {
+                e -= M[6 * i + j] * out->p[j];
+            }
+            after += e * e;
+        }
+    }
+    out->rms_after = sqrt(after / (double)used);
+    /* 2 independent rows per segment (the component along w is second order) */
+    const int dof = 2 * used - 6;
+    const double s2 = dof > 0 ? after / (double)dof : 0.0;
+    double inv[36];
+    dl_cholesky_inverse(L, 6, inv);
+    for (int j = 0; j < 6; j++) {
+        out->sigma[j] = sqrt(s2 * inv[6 * j + j]);
+        if (!(out->sigma[j] < 0.05)) { /* a parameter the rotations do not pin down */
+            return IBB_ERANGE;
+        }
+    }
+    out->ok = true;
+    return IBB_OK;
+}

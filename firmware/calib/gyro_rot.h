@@ -1,0 +1,62 @@
+/*
+ * Gyroscope scale factors and misalignments from the rotations between static orientations
+ * (imu_tk's idea, Tedaldi et al. 2014): the gyro, integrated over the motion from orientation k to
+ * k+1, must turn the (calibrated) gravity direction seen at k into the one seen at k+1.
+ *
+ * Linearised so that no samples need to be kept: with the calibrated rate w = (I + E) w' (w' the
+ * bias-corrected raw rate, E = M SF^-1 - I ~ [[-sx, -Mz, My], [0, -sy, -Mx], [0, 0, -sz]] to first
+ * order, SF = 1 + s), the segment's rotation is R ~ (I + [d]x) R' with R' the product of the raw
+ * increments and d = sum_i P_i E a_i = G p (P_i the raw rotation up to step i, a_i = w'_i dt,
+ * p = [sx sy sz Mx My Mz]). Each segment keeps R' (9 floats) and G (3 x 6): 108 bytes. With the
+ * gravity directions u_k, u_k+1: [w]x G p = w - u_k, w = R' u_k+1 (3 rows per segment); p from
+ * linear least squares, sigmas from the residual variance. The first-order error is about the
+ * square of the parameter errors (1 % scale over a 90 deg turn: ~1e-4 rad).
+ */
+#ifndef IBB_CALIB_GYRO_ROT_H
+#define IBB_CALIB_GYRO_ROT_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "log/ibb_log.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct calib_gyro_seg {
+    float R[9];      /* raw rotation end -> start frame (row-major) */
+    float G[18];     /* d = G p, 3 x 6 row-major */
+    int8_t from, to; /* pose indices */
+    float angle;     /* rotation angle, rad */
+} calib_gyro_seg_t;
+
+typedef struct gyro_rot {
+    float R[9];
+    float G[18];
+} gyro_rot_t;
+
+void gyro_rot_reset(gyro_rot_t *g);
+/* One bias-corrected raw rate sample (rad/s) over dt seconds. */
+void gyro_rot_step(gyro_rot_t *g, const float w[3], float dt);
+
+typedef struct gyro_fit {
+    bool ok;
+    double p[6];       /* sx sy sz Mx My Mz */
+    double sigma[6];
+    double rms_before; /* rad: |R' u_k+1 - u_k| with the raw gyro */
+    double rms_after;  /* rad: with the fitted parameters (first order) */
+    int segments;
+} gyro_fit_t;
+
+/* u[k]: unit gravity directions of the poses (calibrated accelerometer), n poses. Segments whose
+ * turn is below min_angle (rad) are skipped (they carry no scale information). Returns 0, or
+ * IBB_ERANGE when the rotations do not determine all six parameters (fewer than 3 usable
+ * segments, or no rotation about some axis). */
+int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
+                 gyro_fit_t *out);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
