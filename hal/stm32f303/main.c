@@ -174,8 +174,50 @@ static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *
         fmt_fix(&l, at_t0->speed_mps, 2u);
     }
     con_line(&l);
-    /* Persisting the record in the reserved flash pages is not done here yet: it needs the
-     * record format and an erase schedule outside events (see docs/flashing.md). */
+    /* The app itself persists the record in the reserved flash pages (firmware/record/store.c,
+     * one flash operation per epoch); this line is the live console notice. */
+}
+
+/* The reset cause for the console's `status`: RCC_CSR flags at boot (RM0316 7.4.10), plus "fault"
+ * when the fault handler left a record in .noinit SRAM before it reset the chip. */
+static char s_reset_cause[72];
+
+static void reset_cause_text(uint32_t csr, bool fault)
+{
+    static const struct { uint32_t bit; const char *name; } k_flags[] = {
+        {RCC_CSR_LPWRRSTF, "low-power"}, {RCC_CSR_WWDGRSTF, "window-watchdog"},
+        {RCC_CSR_IWDGRSTF, "watchdog"}, {RCC_CSR_SFTRSTF, "software"}, {RCC_CSR_PORRSTF, "power-on"},
+        {RCC_CSR_PINRSTF, "pin"}, {RCC_CSR_OBLRSTF, "option-bytes"},
+    };
+    size_t n = 0;
+    s_reset_cause[0] = '\0';
+    for (size_t i = 0; i < sizeof(k_flags) / sizeof(k_flags[0]); i++) {
+        if ((csr & k_flags[i].bit) == 0u) {
+            continue;
+        }
+        for (const char *c = n ? "+" : ""; *c && n < sizeof(s_reset_cause) - 1u; c++) {
+            s_reset_cause[n++] = *c;
+        }
+        for (const char *c = k_flags[i].name; *c && n < sizeof(s_reset_cause) - 1u; c++) {
+            s_reset_cause[n++] = *c;
+        }
+    }
+    /* A power-on reset also sets PINRSTF on this family: report it as power-on. */
+    if ((csr & RCC_CSR_PORRSTF) != 0u && (csr & ~(RCC_CSR_PORRSTF | RCC_CSR_PINRSTF) & 0xFE000000u) == 0u) {
+        strcpy(s_reset_cause, "power-on");
+        n = strlen(s_reset_cause);
+    }
+    const char *tail = fault ? (n ? " after a fault" : "fault") : (n ? "" : "unknown");
+    for (const char *c = tail; *c && n < sizeof(s_reset_cause) - 1u; c++) {
+        s_reset_cause[n++] = *c;
+    }
+    s_reset_cause[n] = '\0';
+}
+
+static void board_reboot(void *ctx)
+{
+    (void)ctx;
+    stm32_system_reset();
 }
 
 static void print_boot(const stm32_clocks_t *clk)
@@ -214,7 +256,9 @@ static void print_boot(const stm32_clocks_t *clk)
     con_line(&l);
 
     stm32_fault_record_t f;
-    if (stm32_fault_take(&f)) {
+    const bool had_fault = stm32_fault_take(&f);
+    reset_cause_text(stm32_reset_flags(), had_fault);
+    if (had_fault) {
         fmt_init(&l);
         fmt_str(&l, "F fault exc=");
         fmt_u32(&l, f.psr & 0x1FFu);
@@ -383,6 +427,10 @@ int main(void)
         note_error(rc);
     }
     s_con.last_err_epoch = 0;
+    /* What only the board gives the console. Not yet: a device-key slot in flash (so `auth` and
+     * `key provision` answer "not supported" on this board) and a hardware entropy source. */
+    const console_hooks_t hooks = {.reboot = board_reboot, .reset_cause = s_reset_cause};
+    console_set_hooks(&s_app.console, &hooks);
 
     stm32_iwdg_start(WATCHDOG_MS);
     uint32_t second = 0, last_retry_s = 0, accel_err_prev = 0, gyro_err_prev = 0;
