@@ -7,41 +7,7 @@
 
 /* ---- little-endian writer / reader ---- */
 
-typedef struct wbuf { uint8_t *p; size_t n, cap; bool over; } wbuf_t;
 typedef struct rbuf { const uint8_t *p; size_t n, len; bool under; } rbuf_t;
-
-static void w_bytes(wbuf_t *w, const void *src, size_t n)
-{
-    if (w->over || n > w->cap - w->n) {
-        w->over = true;
-        return;
-    }
-    memcpy(w->p + w->n, src, n);
-    w->n += n;
-}
-
-static void w_u(wbuf_t *w, uint64_t v, size_t n)
-{
-    uint8_t b[8];
-    for (size_t i = 0; i < n; i++) {
-        b[i] = (uint8_t)(v >> (8u * i));
-    }
-    w_bytes(w, b, n);
-}
-
-static void w_f32(wbuf_t *w, float f)
-{
-    uint32_t u;
-    memcpy(&u, &f, 4);
-    w_u(w, u, 4);
-}
-
-static void w_f64(wbuf_t *w, double f)
-{
-    uint64_t u;
-    memcpy(&u, &f, 8);
-    w_u(w, u, 8);
-}
 
 static uint64_t r_u(rbuf_t *r, size_t n)
 {
@@ -73,13 +39,6 @@ static double r_f64(rbuf_t *r)
     return f;
 }
 
-static void w_f32s(wbuf_t *w, const float *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        w_f32(w, v[i]);
-    }
-}
-
 static void r_f32s(rbuf_t *r, float *v, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
@@ -87,69 +46,159 @@ static void r_f32s(rbuf_t *r, float *v, size_t n)
     }
 }
 
+/* ---- encoder: direct little-endian stores after one length check ----
+ * record_encode runs inside a 200 Hz epoch (the store queues the record in the epoch the recorder
+ * finishes it), so it writes each field with shifts into 32-bit words instead of byte loops and a
+ * memcpy call per field (the byte-wise writer cost ~98,000 ARM instructions for a full record; see
+ * docs/performance.md). The byte format is unchanged. */
+
+static uint8_t *put_u8(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)v;
+    return p + 1;
+}
+
+static uint8_t *put_u16(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+    return p + 2;
+}
+
+static uint8_t *put_u32(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+    p[2] = (uint8_t)(v >> 16);
+    p[3] = (uint8_t)(v >> 24);
+    return p + 4;
+}
+
+static uint8_t *put_u64(uint8_t *p, uint64_t v)
+{
+    p = put_u32(p, (uint32_t)v);
+    return put_u32(p, (uint32_t)(v >> 32));
+}
+
+static uint8_t *put_f32(uint8_t *p, float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    return put_u32(p, u);
+}
+
+static uint8_t *put_f64(uint8_t *p, double f)
+{
+    uint64_t u;
+    memcpy(&u, &f, 8);
+    return put_u64(p, u);
+}
+
+static uint8_t *put_f32s(uint8_t *p, const float *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        p = put_f32(p, v[i]);
+    }
+    return p;
+}
+
+/* Bytes of everything but the raw window, in the order record_encode writes them. */
+#define RECORD_FIXED_BYTES                                                                           \
+    (6u * 1u + 2u * 2u + 4u + 3u * 8u + 2u + 4u * 1u + 4u + 2u * 8u + 10u * 4u + 4u +                \
+     2u * RECORD_PULSE_N * 4u + 3u * RECORD_PRE_N * 4u + 2u * RECORD_PRE_N * 4u + 2u * 4u + 16u + 4u + \
+     3u * 2u)
+#define RECORD_RAW_BYTES 14u
+
+_Static_assert(RECORD_FIXED_BYTES + RECORD_RAW_MAX * RECORD_RAW_BYTES <= RECORD_MAX_BYTES,
+               "RECORD_MAX_BYTES too small for the encoded record");
+
+static uint8_t *put_raw(uint8_t *p, const record_raw_t *raw, size_t n)
+{
+#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    /* record_raw_t is seven 16-bit fields without padding: on a little-endian core its memory
+     * image is the encoded form, so the window is one copy. */
+    _Static_assert(sizeof(record_raw_t) == RECORD_RAW_BYTES, "record_raw_t has padding");
+    memcpy(p, raw, n * RECORD_RAW_BYTES);
+    return p + n * RECORD_RAW_BYTES;
+#else
+    for (size_t i = 0; i < n; i++) {
+        for (size_t k = 0; k < 3; k++) {
+            p = put_u16(p, (uint16_t)raw[i].accel[k]);
+        }
+        for (size_t k = 0; k < 3; k++) {
+            p = put_u16(p, (uint16_t)raw[i].gyro[k]);
+        }
+        p = put_u16(p, raw[i].flags);
+    }
+    return p;
+#endif
+}
+
 int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap)
 {
     if (r->raw_n > RECORD_RAW_MAX || r->raw_pre > r->raw_n || r->pre_n > RECORD_PRE_N) {
         return IBB_EINVAL;
     }
-    wbuf_t w = {out, 0, cap, false};
-    w_u(&w, RECORD_FORMAT, 1);
-    w_u(&w, r->mode, 1);
-    w_u(&w, r->tier, 1);
-    w_u(&w, r->nav_state, 1);
-    w_u(&w, r->flags, 1);
-    w_u(&w, r->pre_n, 1);
-    w_u(&w, r->event_no, 2);
-    w_u(&w, r->crash_no, 2);
-    w_u(&w, r->seq, 4);
-    w_u(&w, r->t0_us, 8);
-    w_u(&w, r->trigger_us, 8);
-    w_u(&w, r->end_us, 8);
-    w_u(&w, r->utc_year, 2);
-    w_u(&w, r->utc_month, 1);
-    w_u(&w, r->utc_day, 1);
-    w_u(&w, r->utc_hour, 1);
-    w_u(&w, r->utc_min, 1);
-    w_f32(&w, r->utc_sec);
-    w_f64(&w, r->lat_deg);
-    w_f64(&w, r->lon_deg);
+    const size_t total = RECORD_FIXED_BYTES + (size_t)r->raw_n * RECORD_RAW_BYTES;
+    if (total > cap) {
+        return IBB_ENOSPC;
+    }
+    uint8_t *p = out;
+    p = put_u8(p, RECORD_FORMAT);
+    p = put_u8(p, r->mode);
+    p = put_u8(p, r->tier);
+    p = put_u8(p, r->nav_state);
+    p = put_u8(p, r->flags);
+    p = put_u8(p, r->pre_n);
+    p = put_u16(p, r->event_no);
+    p = put_u16(p, r->crash_no);
+    p = put_u32(p, r->seq);
+    p = put_u64(p, r->t0_us);
+    p = put_u64(p, r->trigger_us);
+    p = put_u64(p, r->end_us);
+    p = put_u16(p, r->utc_year);
+    p = put_u8(p, r->utc_month);
+    p = put_u8(p, r->utc_day);
+    p = put_u8(p, r->utc_hour);
+    p = put_u8(p, r->utc_min);
+    p = put_f32(p, r->utc_sec);
+    p = put_f64(p, r->lat_deg);
+    p = put_f64(p, r->lon_deg);
     const float misc[] = {r->h_m, r->sigma_h_m, r->heading_deg, r->speed_mps, r->dv_lon_kmh, r->dv_lat_kmh,
                           r->dv_vert_kmh, r->max_dv_kmh, r->max_dv_ms, r->since_prev_s};
-    w_f32s(&w, misc, sizeof(misc) / sizeof(misc[0]));
-    w_u(&w, r->clipped_samples, 4);
-    w_f32s(&w, r->pulse_lon_kmh, RECORD_PULSE_N);
-    w_f32s(&w, r->pulse_lat_kmh, RECORD_PULSE_N);
-    w_f32s(&w, r->pre_speed_mps, RECORD_PRE_N);
-    w_f32s(&w, r->pre_accel_mps2, RECORD_PRE_N);
-    w_f32s(&w, r->pre_yaw_rate_dps, RECORD_PRE_N);
+    p = put_f32s(p, misc, sizeof(misc) / sizeof(misc[0]));
+    p = put_u32(p, r->clipped_samples);
+    p = put_f32s(p, r->pulse_lon_kmh, RECORD_PULSE_N);
+    p = put_f32s(p, r->pulse_lat_kmh, RECORD_PULSE_N);
+    p = put_f32s(p, r->pre_speed_mps, RECORD_PRE_N);
+    p = put_f32s(p, r->pre_accel_mps2, RECORD_PRE_N);
+    p = put_f32s(p, r->pre_yaw_rate_dps, RECORD_PRE_N);
     for (size_t i = 0; i < RECORD_PRE_N; i++) {
-        w_u(&w, (uint32_t)r->pre_lat_e7[i], 4);
-        w_u(&w, (uint32_t)r->pre_lon_e7[i], 4);
+        p = put_u32(p, (uint32_t)r->pre_lat_e7[i]);
+        p = put_u32(p, (uint32_t)r->pre_lon_e7[i]);
     }
-    w_f32(&w, r->accel_mps2_per_count);
-    w_f32(&w, r->gyro_rads_per_count);
-    w_bytes(&w, r->fw_version, sizeof(r->fw_version));
-    w_u(&w, r->cal_id, 4);
-    w_u(&w, r->raw_hz, 2);
-    w_u(&w, r->raw_n, 2);
-    w_u(&w, r->raw_pre, 2);
-    for (size_t i = 0; i < r->raw_n; i++) {
-        for (size_t k = 0; k < 3; k++) {
-            w_u(&w, (uint16_t)r->raw[i].accel[k], 2);
-        }
-        for (size_t k = 0; k < 3; k++) {
-            w_u(&w, (uint16_t)r->raw[i].gyro[k], 2);
-        }
-        w_u(&w, r->raw[i].flags, 2);
-    }
-    return w.over ? IBB_ENOSPC : (int)w.n;
+    p = put_f32(p, r->accel_mps2_per_count);
+    p = put_f32(p, r->gyro_rads_per_count);
+    memcpy(p, r->fw_version, sizeof(r->fw_version));
+    p += sizeof(r->fw_version);
+    p = put_u32(p, r->cal_id);
+    p = put_u16(p, r->raw_hz);
+    p = put_u16(p, r->raw_n);
+    p = put_u16(p, r->raw_pre);
+    p = put_raw(p, r->raw, r->raw_n);
+    return (size_t)(p - out) == total ? (int)total : IBB_EINVAL;
 }
 
 int record_decode(const uint8_t *in, size_t len, ibb_record_t *r)
 {
-    rbuf_t b = {in, 0, len, false};
     memset(r, 0, sizeof(*r));
-    if (r_u(&b, 1) != RECORD_FORMAT) {
+    /* Format 2 is format 1 followed by the chain tag (record_mac.h), which is not decoded here. */
+    if (len > 32u && in[0] == RECORD_FORMAT_MAC) {
+        len -= 32u;
+    }
+    rbuf_t b = {in, 0, len, false};
+    const uint64_t fmt = r_u(&b, 1);
+    if (fmt != RECORD_FORMAT && fmt != RECORD_FORMAT_MAC) {
         return IBB_EBADMSG;
     }
     r->mode = (uint8_t)r_u(&b, 1);

@@ -18,7 +18,8 @@ void recorder_config_default(recorder_config_t *c)
 
 int recorder_init(recorder_t *r, const recorder_config_t *c)
 {
-    if (c->epoch_hz < 2u || (uint32_t)c->raw_pre + c->raw_post > RECORD_RAW_MAX || c->raw_pre == 0u) {
+    if (c->epoch_hz < 2u || (uint32_t)c->raw_pre + c->raw_post > RECORD_RAW_MAX || c->raw_pre == 0u ||
+        c->raw_pre > RECORDER_RAW_PRE_MAX) {
         return IBB_EINVAL;
     }
     memset(r, 0, sizeof(*r));
@@ -43,8 +44,8 @@ void recorder_epoch(recorder_t *r, const ibb_log_imu_t *imu, float lin_lon_mps2,
     memcpy(s.gyro, imu->gyro, sizeof(s.gyro));
     s.flags = imu->flags;
     r->raw[r->raw_head] = s;
-    r->raw_head = (uint16_t)((r->raw_head + 1u) % RECORD_RAW_MAX);
-    if (r->raw_filled < RECORD_RAW_MAX) {
+    r->raw_head = (uint16_t)((r->raw_head + 1u) % RECORDER_RAW_PRE_MAX);
+    if (r->raw_filled < RECORDER_RAW_PRE_MAX) {
         r->raw_filled++;
     }
     if (r->capturing && r->post_left > 0u) {
@@ -125,7 +126,7 @@ void recorder_t0(recorder_t *r, const nav_output_t *nav_at_t0)
     }
     const uint16_t n = r->raw_filled < r->cfg.raw_pre ? r->raw_filled : r->cfg.raw_pre;
     for (uint16_t i = 0; i < n; i++) {
-        rec->raw[i] = r->raw[(r->raw_head + RECORD_RAW_MAX - n + i) % RECORD_RAW_MAX];
+        rec->raw[i] = r->raw[(r->raw_head + RECORDER_RAW_PRE_MAX - n + i) % RECORDER_RAW_PRE_MAX];
     }
     rec->raw_n = n;
     rec->raw_pre = n;

@@ -23,9 +23,13 @@
 extern "C" {
 #endif
 
+/* The full-rate ring holds only what can precede time zero (the samples after it go straight into
+ * the record): 64 samples, 0.32 s at 200 Hz, 896 B instead of a ring of RECORD_RAW_MAX. */
+#define RECORDER_RAW_PRE_MAX 64u
+
 typedef struct recorder_config {
     uint16_t epoch_hz;          /* 200 */
-    uint16_t raw_pre;           /* raw samples up to time zero (50: 0.25 s) */
+    uint16_t raw_pre;           /* raw samples up to time zero (50: 0.25 s), at most RECORDER_RAW_PRE_MAX */
     uint16_t raw_post;          /* raw samples after time zero (100: 0.5 s); pre + post <= RECORD_RAW_MAX */
     float accel_mps2_per_count, gyro_rads_per_count;
     char fw_version[16];
@@ -42,7 +46,7 @@ typedef struct recorder {
     uint16_t decim, count;
     recorder_pre_t pre[RECORD_PRE_N];
     uint16_t pre_head, pre_filled;
-    record_raw_t raw[RECORD_RAW_MAX];
+    record_raw_t raw[RECORDER_RAW_PRE_MAX];
     uint16_t raw_head, raw_filled;
     ibb_record_t rec;
     bool capturing, have_event, ready;

@@ -242,7 +242,6 @@ int store_append(store_t *s, ibb_record_t *rec)
     s->next_seq++;
     s->q_len[slot] = (uint16_t)n;
     s->q_seq[slot] = rec->seq;
-    s->q_crc[slot] = ibb_crc32(0, s->q[slot], (size_t)n);
     s->q_n++;
     return IBB_OK;
 }
@@ -390,6 +389,7 @@ int store_step(store_t *s, bool allow_erase)
             return fail(s, rc);
         }
         s->state = STORE_PAYLOAD;
+        s->w_crc = 0;
         return 1;
     }
     if (s->state == STORE_PAYLOAD) {
@@ -416,6 +416,11 @@ int store_step(store_t *s, bool allow_erase)
         if (rc != IBB_OK) {
             return fail(s, rc);
         }
+        /* The CRC of the bytes just programmed (not of the 0xFF padding): spread over the payload's
+         * program steps instead of one pass over the whole record in the epoch it is queued. */
+        if (s->w_pos < len) {
+            s->w_crc = ibb_crc32(s->w_crc, pl + s->w_pos, (size_t)((len - s->w_pos) < n ? (len - s->w_pos) : n));
+        }
         s->w_pos += n;
         if (s->w_pos >= plen) {
             s->state = STORE_TRAILER;
@@ -429,7 +434,7 @@ int store_step(store_t *s, bool allow_erase)
         return rc < 0 ? fail(s, rc) : 1;
     }
     uint8_t t[STORE_TRL];
-    wr32(t, s->q_crc[s->q_head]);
+    wr32(t, s->w_crc);
     wr32(t + 4, STORE_COMMIT);
     rc = program(s, off, t, sizeof(t));
     if (rc != IBB_OK) {

@@ -88,11 +88,12 @@ typedef struct store {
     /* queue of encoded payloads */
     uint8_t q[STORE_QUEUE][RECORD_MAX_BYTES];
     uint16_t q_len[STORE_QUEUE];
-    uint32_t q_seq[STORE_QUEUE], q_crc[STORE_QUEUE];
+    uint32_t q_seq[STORE_QUEUE];
     uint8_t q_head, q_n, q_tries;
     /* writer */
     store_state_t state;
     uint32_t w_off, w_pos, w_ext;
+    uint32_t w_crc;             /* payload CRC-32 so far: computed chunk by chunk as it is programmed */
     uint32_t erase_next;
     uint32_t programs, erases, erases_in_write, errors;
     int last_err;
