@@ -278,7 +278,11 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
             if (gvar < 0.0) {
                 gvar = 0.0;
             }
-            const double k = (double)s->cfg.threshold_k;
+            /* (k + 1)^2 times the scatter of a window mean: with k = 3 a still unit crosses it
+             * with probability 2e-10 per window (chi-square, 3 dof, > 48), where k^2 (> 27,
+             * 6e-6) split about one 10 s hold per session; a turn slower than ~0.4 deg/s (L3GD20
+             * noise, 0.25 s window) still passes as static */
+            const double k = (double)s->cfg.threshold_k + 1.0;
             /* floor: a gyro quantised to one count would give zero variance */
             s->g_threshold = (float)(k * k * gvar / (double)s->win) + 1e-10f;
             s->phase = CALIB_PHASE_CAPTURE;

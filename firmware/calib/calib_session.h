@@ -15,8 +15,8 @@
  * variance measured over an initial still period (default 5 s, k = 3). The accelerometer alone
  * cannot see a slow turn (a 0.25 s window misses rotations below ~6 deg/s at 3 mg noise), which
  * would put rotation rate into the gyro bias, so a window is static only if also the gyro's
- * window mean stays within k^2 times its expected scatter (k^2 sigma_g^2 / W summed over the
- * axes, about 0.3 deg/s for the L3GD20) of the initial period's mean. A run of static windows
+ * window mean stays within (k+1)^2 times its expected scatter ((k+1)^2 sigma_g^2 / W summed over
+ * the axes, about 0.4 deg/s for the L3GD20) of the initial period's mean. A run of static windows
  * lasting at least min_static_s (default 2 s) becomes one orientation, averaged over exactly its
  * static samples (the window that saw motion start is taken out again). The initial period is
  * restarted when its window variances spread by more than 10x (the unit was moved).

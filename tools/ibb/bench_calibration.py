@@ -200,8 +200,17 @@ def scenario_figures(sim, log_path):
             "norm_rms_before_mg": round(out["accel"]["rms_before_mps2"] / MG, 3),
             "norm_rms_after_mg": round(out["accel"]["rms_after_mps2"] / MG, 3),
         })
-        gb = np.array(truth["sensors"]["gyro"]["calibration_eq5"]["B"])
+        gt = truth["sensors"]["gyro"]["calibration_eq5"]
+        gb = np.array(gt["B"])
         fig["gyro_bias_err_dps_max"] = round(float(np.max(np.abs(np.array(out["gyro_bias_rads"]) - gb))) * 180 / math.pi, 5)
+        gr = out["gyro_rot"]
+        fig["gyro_rot_ok"] = gr["ok"]
+        if gr["ok"]:
+            fig["gyro_scale_ppm_max"] = round(float(np.max(np.abs(np.array(gr["sf"]) - np.array(gt["SF"])))) / 1e-6, 1)
+            fig["gyro_misalign_arcmin_max"] = round(float(np.max(np.abs(np.array(gr["m"]) - np.array(gt["M"])))) / ARCMIN, 3)
+            fig["gyro_rotations"] = gr["segments"]
+            fig["gyro_direction_rms_mrad_before_after"] = [round(gr["rms_before_rad"] * 1e3, 3),
+                                                           round(gr["rms_after_rad"] * 1e3, 3)]
     return fig
 
 

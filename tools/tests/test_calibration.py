@@ -141,6 +141,13 @@ def test_static_cal_scenario_recovers_the_truth(static_cal):
     assert fig["bias_mg_max"] < 3
     assert fig["norm_rms_after_mg"] < fig["norm_rms_before_mg"] / 10
     assert fig["gyro_bias_err_dps_max"] < 0.05
+    # gyro scale/misalignment from the 25 turns (truth: SF errors of ~0.3-1.7 %, M ~0.5 deg)
+    assert fig["gyro_rot_ok"]
+    assert fig["gyro_rotations"] >= 24
+    assert fig["gyro_scale_ppm_max"] < 4000
+    assert fig["gyro_misalign_arcmin_max"] < 8
+    before, after = fig["gyro_direction_rms_mrad_before_after"]
+    assert after < before / 3
 
 
 def test_a_short_session_names_what_is_missing(tmp_path):
