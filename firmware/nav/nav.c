@@ -41,7 +41,8 @@
 #define NAV_STATIC_MIN_EPOCHS 100u /* 0.5 s of standstill before the tilt is taken */
 #define NAV_LATENCY_GAIN 0.05f
 #define NAV_STILL_GRAVITY_TOL 0.2f /* m/s^2 */
-#define NAV_ZUPT_CHI2 40.0f        /* a "standstill" whose velocity innovation is this large is motion */
+#define NAV_ZUPT_CHI2 40.0f
+#define NAV_SMOOTH_MIN_M 1.0f        /* a "standstill" whose velocity innovation is this large is motion */
 #define NAV_LATENCY_MAX_S 1.0f
 
 const char *nav_state_str(nav_state_t s)
@@ -86,6 +87,7 @@ void nav_config_default(nav_config_t *c)
     c->gnss_v_scale = 1.0f;
     c->align_speed_mps = 3.0f;
     c->rebase_m = 1000.0f;
+    c->output_tau_s = 2.0f;
     c->cov_decim = 2u;
     c->aid_decim = 20u;
 }
@@ -384,6 +386,7 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
     memset(n->acc_n, 0, sizeof(n->acc_n));
     n->aligned = true;
     n->healthy = true;
+    memset(n->out_offset, 0, sizeof(n->out_offset));
     n->pos_rejected_run = 0;
     n->stats.alignments++;
 }
@@ -518,6 +521,12 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
                 lose_alignment(n);
             }
         }
+        if (n->cfg.output_tau_s > 0.0f) {
+            const float kd = dt / (n->cfg.output_tau_s + dt);
+            for (int i = 0; i < 3; i++) {
+                n->out_offset[i] -= kd * n->out_offset[i];
+            }
+        }
         if (fabsf(n->ins.p[0]) > n->cfg.rebase_m || fabsf(n->ins.p[1]) > n->cfg.rebase_m) {
             rebase(n, n->ins.p);
         }
@@ -536,6 +545,23 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
             sh = n->fix_sigma_h + (sp + 1.0f) * fix_age_s(n, t_us);
         }
         n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
+    }
+}
+
+/* Output smoothing: a position correction larger than NAV_SMOOTH_MIN_M (the first fixes after an
+ * outage) is not shown as a jump: the output keeps an offset equal to minus the correction, which
+ * decays with output_tau_s. The filter state itself is corrected at once. */
+static void smooth_correction(nav_t *n, const float p_before[3])
+{
+    float d2 = 0.0f;
+    for (int i = 0; i < 2; i++) {
+        const float d = n->ins.p[i] - p_before[i];
+        d2 += d * d;
+    }
+    if (n->cfg.output_tau_s > 0.0f && d2 > NAV_SMOOTH_MIN_M * NAV_SMOOTH_MIN_M) {
+        for (int i = 0; i < 3; i++) {
+            n->out_offset[i] -= n->ins.p[i] - p_before[i];
+        }
     }
 }
 
@@ -570,6 +596,7 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
         P[i][i] = d[i];
     }
     n->stats.pos_resets++;
+    memset(n->out_offset, 0, sizeof(n->out_offset));
     n->pos_rejected_run = 0;
     n->vel_rejected_run = 0;
 }
@@ -646,7 +673,12 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         for (int i = 0; i < 3; i++) {
             y[i] = n->ins.p[i] + l[i] - n->ins.v[i] * tau - z[i];
         }
+        float p_before[3];
+        memcpy(p_before, n->ins.p, sizeof(p_before));
         rc = ekf_fuse_gnss_pos(&n->ekf, &n->ins, z, sig, n->cfg.lever_b, tau, n->cfg.chi2_pos, NULL);
+        if (rc == IBB_OK) {
+            smooth_correction(n, p_before);
+        }
         if (rc == IBB_ERANGE) {
             n->stats.pos_gated++;
             n->stats.fixes_rejected++;
@@ -734,8 +766,11 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
     out->healthy = n->healthy;
     if (n->aligned) {
         double lat, lon;
-        float h;
-        ned_to_geodetic(n, n->ins.p, &lat, &lon, &h);
+        float h, po[3];
+        for (int i = 0; i < 3; i++) {
+            po[i] = n->ins.p[i] + n->out_offset[i];
+        }
+        ned_to_geodetic(n, po, &lat, &lon, &h);
         out->lat_deg = lat * 180.0 / NAV_PI;
         out->lon_deg = lon * 180.0 / NAV_PI;
         out->h_m = h;
@@ -752,10 +787,13 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
          * seconds) is not averaged away, so the reported sigma keeps the last fix's sigma as a floor. */
         const float fh2 = 0.5f * n->fix_sigma_h * n->fix_sigma_h;
         const float fv2 = n->fix_sigma_v * n->fix_sigma_v;
-        out->sigma_n_m = sqrtf(n->ekf.P[0][0] + fh2);
-        out->sigma_e_m = sqrtf(n->ekf.P[1][1] + fh2);
-        out->sigma_d_m = sqrtf(n->ekf.P[2][2] + fv2);
-        out->sigma_h_m = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1] + 2.0f * fh2);
+        /* ... and the smoothing offset still shown */
+        const float on2 = n->out_offset[0] * n->out_offset[0], oe2 = n->out_offset[1] * n->out_offset[1];
+        const float od2 = n->out_offset[2] * n->out_offset[2];
+        out->sigma_n_m = sqrtf(n->ekf.P[0][0] + fh2 + on2);
+        out->sigma_e_m = sqrtf(n->ekf.P[1][1] + fh2 + oe2);
+        out->sigma_d_m = sqrtf(n->ekf.P[2][2] + fv2 + od2);
+        out->sigma_h_m = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1] + 2.0f * fh2 + on2 + oe2);
         out->sigma_v_m = out->sigma_d_m;
         if (out->state == NAV_STATE_NONE) {
             out->state = NAV_STATE_DR; /* aligned without a fresh fix cannot be NONE */

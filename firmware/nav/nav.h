@@ -70,6 +70,7 @@ typedef struct nav_config {
     uint16_t vel_reject_reset;  /* likewise for rejected velocities */
     float align_speed_mps;     /* GNSS speed above which the course gives the heading */
     float rebase_m;            /* re-base the origin beyond this horizontal offset */
+    float output_tau_s;        /* a correction > 1 m reaches the output over this time (0 = at once) */
     uint8_t cov_decim;         /* covariance propagation every N epochs */
     uint8_t aid_decim;         /* ZUPT / ZARU / NHC every N epochs */
 } nav_config_t;
@@ -110,6 +111,7 @@ typedef struct nav {
     uint8_t n_cov, n_aid;
     float w_aid[3];
     uint8_t n_aid_still;
+    float out_offset[3];       /* output smoothing offset, NED, m (decays with output_tau_s) */
     float acc_n[3];            /* low-passed NED acceleration (latency compensation of velocity) */
     float w_last[3];           /* last bias-compensated rate */
     /* GNSS */

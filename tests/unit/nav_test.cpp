@@ -201,6 +201,7 @@ struct NorthDrive {
     nav_t n;
     uint64_t t = 1000000;
     double north_m = 0.0, u = 10.0;
+    bool gnss = true;
     double lat() const { return 45.0 + north_m / 111132.95; }
     void epochs(int count, double accel, const float *rate = nullptr, const float *f_extra = nullptr)
     {
@@ -217,7 +218,7 @@ struct NorthDrive {
                 }
             }
             nav_predict(&n, t, f, rate != nullptr ? rate : kNoRate);
-            if ((t / 5000) % 200 == 0) {
+            if (gnss && (t / 5000) % 200 == 0) {
                 gnss_fix_t fx = fix_at(t, lat(), -73.0, static_cast<float>(u), 0.0f);
                 fx.course_valid = u > 0.1;
                 (void)nav_gnss_update(&n, &fx);
@@ -301,4 +302,31 @@ TEST(NavEkf, StandstillReestimatesTheGyroBiasAndHoldsTheHeading)
     nav_get_output(&d.n, d.t, &o2);
     EXPECT_NEAR(o2.yaw_deg, o1.yaw_deg, 0.1f) << "ZARU holds the heading at standstill";
     EXPECT_LT(o2.speed_mps, 0.01f);
+}
+
+TEST(NavEkf, ReacquisitionDoesNotJumpTheOutput)
+{
+    NorthDrive d;
+    align_at(&d.n, &d.t, 45.0, -73.0, 10.0f, 0.0f);
+    d.epochs(200 * 20, 0.0);
+    d.gnss = false;
+    const float bias[3] = {0.08f, 0.0f, 0.0f};  // an accelerometer error the filter has not seen
+    d.epochs(200 * 30, 0.0, nullptr, bias);
+    nav_output_t o;
+    nav_get_output(&d.n, d.t, &o);
+    const double err_dr = (o.lat_deg - d.lat()) * 111132.95;
+    ASSERT_GT(std::fabs(err_dr), 10.0) << "the outage must have built up an error";
+    d.gnss = true;
+    double prev = err_dr, max_step = 0.0;
+    for (int i = 0; i < 200 * 15; i++) {
+        d.epochs(1, 0.0, nullptr, bias);
+        if (i % 20 == 19) {  // the 10 Hz output
+            nav_get_output(&d.n, d.t, &o);
+            const double e = (o.lat_deg - d.lat()) * 111132.95;
+            max_step = std::max(max_step, std::fabs(e - prev));
+            prev = e;
+        }
+    }
+    EXPECT_LT(max_step, 0.2 * std::fabs(err_dr)) << "largest 0.1 s step of the output";
+    EXPECT_LT(std::fabs(prev), 2.0) << "converged 15 s after the fix came back";
 }
