@@ -31,7 +31,7 @@
  * against the calibrated gravity directions. Otherwise they stay 1 and 0. See docs/calibration.md.
  *
  * Sums are double: 2000 samples of ~9.8 m/s^2 summed in float32 lose ~0.1 mg, the size of the
- * bias precision we are after. Everything is fixed-size: calib_session_t is 7.8 KB with the
+ * bias precision we are after. Everything is fixed-size: calib_session_t is 8.7 KB with the
  * solver's workspace (x86 and Cortex-M4 alike), meant to be allocated once (static) by the
  * console, which may share it with buffers idle during calibration.
  */
@@ -64,7 +64,7 @@ typedef struct calib_session_config {
     double lat_rad, h_m;    /* site, for the normal gravity reference */
     uint8_t min_orientations; /* solve refuses below this (default 12) */
     /* Optional gyro scale/misalignment from the rotations between orientations (gyro_rot.h): the
-     * caller's buffer of gyro_segs_max segments (108 B each; NULL = bias only, the default). */
+     * caller's buffer of gyro_segs_max segments (116 B each; NULL = bias only, the default). */
     calib_gyro_seg_t *gyro_segs;
     uint8_t gyro_segs_max;
 } calib_session_config_t;
