@@ -106,7 +106,8 @@ void recorder_t0(recorder_t *r, const nav_output_t *nav_at_t0)
         return;
     }
     if (r->ready) {
-        return; /* not taken yet: the caller takes records every epoch, so this does not happen */
+        return; /* not taken yet (the store is still writing the previous record): this time zero
+                   is not recorded */
     }
     ibb_record_t *rec = &r->rec;
     memset(rec, 0, sizeof(*rec));

@@ -223,6 +223,11 @@ int store_mount(store_t *s, const store_config_t *cfg)
     return IBB_OK;
 }
 
+bool store_can_append(const store_t *s)
+{
+    return s->mounted && s->q_n < STORE_QUEUE;
+}
+
 int store_append(store_t *s, ibb_record_t *rec)
 {
     if (!s->mounted) {
@@ -235,7 +240,10 @@ int store_append(store_t *s, ibb_record_t *rec)
     const uint8_t slot = (uint8_t)((s->q_head + s->q_n) % STORE_QUEUE);
     rec->seq = s->next_seq;
     rec->flags |= RECORD_F_LOCKED;
-    const int n = record_encode(rec, s->q[slot], sizeof(s->q[slot]));
+    int n = record_encode(rec, s->q[slot], sizeof(s->q[slot]));
+    if (n >= 0) {
+        n = record_mac_reserve(&s->mac, s->q[slot], (size_t)n, sizeof(s->q[slot])); /* the chain tag */
+    }
     if (n < 0) {
         return n;
     }
@@ -388,6 +396,10 @@ int store_step(store_t *s, bool allow_erase)
         if (rc != IBB_OK) {
             return fail(s, rc);
         }
+        rc = record_mac_begin(&s->mac, s, pl, len); /* previous tag of the chain */
+        if (rc != IBB_OK) {
+            return fail(s, rc);
+        }
         s->state = STORE_PAYLOAD;
         s->w_crc = 0;
         return 1;
@@ -408,6 +420,7 @@ int store_step(store_t *s, bool allow_erase)
         if (n > sizeof(b)) {
             n = sizeof(b);
         }
+        record_mac_chunk(&s->mac, s->q[s->q_head], s->w_pos, n); /* HMAC of these bytes; the tag when reached */
         for (uint32_t i = 0; i < n; i++) {
             const uint32_t k = s->w_pos + i;
             src[i] = k < len ? pl[k] : 0xFFu;

@@ -33,6 +33,7 @@
 
 #include "hal/hal.h"
 #include "record/record.h"
+#include "record/record_mac.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -43,7 +44,10 @@ extern "C" {
 #define STORE_HDR 16u
 #define STORE_TRL 8u
 #define STORE_INDEX_MAX 64u
-#define STORE_QUEUE 2u
+/* One encoded record waiting or being written (2,816 B). A record finished while the previous one
+ * is still being written (~90 program steps, 0.45 s at 200 Hz, longer when pages must be erased)
+ * waits in the recorder instead: the caller takes it only when store_can_append() is true. */
+#define STORE_QUEUE 1u
 #define STORE_MAX_PAGES 256u
 #define STORE_ERASE_GUARD 0x45524153u /* "SARE": the erase-all token a console must pass */
 
@@ -97,10 +101,13 @@ typedef struct store {
     uint32_t erase_next;
     uint32_t programs, erases, erases_in_write, errors;
     int last_err;
+    record_mac_t mac;           /* the record chain (record_mac.h); keyed by the application */
 } store_t;
 
 /* Reads the region and rebuilds the index. IBB_EINVAL for a bad configuration or region. */
 int store_mount(store_t *s, const store_config_t *cfg);
+/* True when store_append() would accept a record now (mounted, queue not full). */
+bool store_can_append(const store_t *s);
 /* Queue a record: assigns rec->seq, encodes it. IBB_ENOSPC when the queue is full (counted),
  * IBB_EINVAL when not mounted. The record reaches flash through store_step(). */
 int store_append(store_t *s, ibb_record_t *rec);

@@ -176,6 +176,44 @@ TEST(Recorder, EarlyEventIsNotComplete)
     bad.raw_pre = 100;
     bad.raw_post = 100;
     EXPECT_EQ(recorder_init(&r, &bad), IBB_EINVAL);
+    bad.raw_pre = RECORDER_RAW_PRE_MAX + 1;  // more than the ring keeps, though pre + post would fit
+    bad.raw_post = 10;
+    EXPECT_EQ(recorder_init(&r, &bad), IBB_EINVAL);
+    bad.raw_pre = RECORDER_RAW_PRE_MAX;
+    EXPECT_EQ(recorder_init(&r, &bad), IBB_OK);
+}
+
+TEST(Recorder, FullPreWindowComesFromTheRingInOrder)
+{
+    // raw_pre = the ring's size, after the ring wrapped several times: the window must be the last
+    // RECORDER_RAW_PRE_MAX samples, oldest first, then the post samples.
+    recorder_config_t c;
+    recorder_config_default(&c);
+    c.raw_pre = RECORDER_RAW_PRE_MAX;
+    c.raw_post = 3;
+    recorder_t r;
+    ASSERT_EQ(recorder_init(&r, &c), IBB_OK);
+    nav_output_t nav{};
+    ibb_log_imu_t imu{};
+    int k = 0;
+    for (; k < 1000; k++) {
+        imu.gyro[1] = static_cast<int16_t>(k);
+        recorder_epoch(&r, &imu, 0, 0, &nav);
+    }
+    recorder_t0(&r, &nav);
+    for (int i = 0; i < 3; i++, k++) {
+        imu.gyro[1] = static_cast<int16_t>(k);
+        recorder_epoch(&r, &imu, 0, 0, &nav);
+    }
+    deltav_event_t ev{};
+    recorder_event(&r, &ev, &nav);
+    ibb_record_t *rec = recorder_take(&r);
+    ASSERT_NE(rec, nullptr);
+    ASSERT_EQ(rec->raw_n, RECORDER_RAW_PRE_MAX + 3u);
+    EXPECT_EQ(rec->raw_pre, RECORDER_RAW_PRE_MAX);
+    for (unsigned i = 0; i < rec->raw_n; i++) {
+        EXPECT_EQ(rec->raw[i].gyro[1], static_cast<int>(1000 - RECORDER_RAW_PRE_MAX + i)) << i;
+    }
 }
 
 TEST(Msd, HandDerivedVector)

@@ -241,6 +241,31 @@ TEST(RecordStore, AppendsReadsBackAndRemounts)
     EXPECT_EQ(st.torn, 1u);
 }
 
+TEST(RecordStore, OneRecordQueuedAtATime)
+{
+    SimFlash f;
+    store_t s;
+    const store_config_t c = config(f);
+    s = store_t{};
+    EXPECT_FALSE(store_can_append(&s)) << "not mounted";
+    ASSERT_EQ(store_mount(&s, &c), IBB_OK);
+    EXPECT_TRUE(store_can_append(&s));
+    ibb_record_t r1 = make_record(1), r2 = make_record(2);
+    ASSERT_EQ(store_append(&s, &r1), IBB_OK);
+    EXPECT_FALSE(store_can_append(&s)) << "the queued record is being written";
+    EXPECT_EQ(store_append(&s, &r2), IBB_ENOSPC);
+    store_status_t st;
+    store_get_status(&s, &st);
+    EXPECT_EQ(st.dropped_queue, 1u);
+    drain(&s, &f);
+    EXPECT_TRUE(store_can_append(&s));
+    ASSERT_EQ(store_append(&s, &r2), IBB_OK);
+    drain(&s, &f);
+    ASSERT_EQ(store_count(&s), 2u);
+    EXPECT_EQ(read_back(&s, 0), enc(r1));
+    EXPECT_EQ(read_back(&s, 1), enc(r2));
+}
+
 TEST(RecordStore, FullStoreIsReportedAndNothingIsOverwritten)
 {
     SimFlash f;
