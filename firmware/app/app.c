@@ -171,6 +171,22 @@ static void mount_store(ibb_app_t *app)
     app->store_ok = true;
 }
 
+/* The record chain (record/record_mac.h) is keyed with the device key once the board's key store
+ * has one (console `key provision`); until then records are stored untagged (format 1). Tried only
+ * when a record is about to be stored. */
+static void key_record_chain(ibb_app_t *app)
+{
+    const console_hooks_t *h = &app->console.hooks;
+    if (app->store.mac.keyed || h->key_load == NULL) {
+        return;
+    }
+    uint8_t key[CONSOLE_KEY_LEN];
+    if (h->key_load(h->ctx, key) == IBB_OK) {
+        record_mac_set_key(&app->store.mac, key);
+    }
+    secure_zero(key, sizeof(key));
+}
+
 /* Collision detection, event capture and the record store, once per epoch (after nav_predict). */
 static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t now_us, const float lin[3],
                             const float a_v[3], const float w_v[3])
@@ -204,8 +220,11 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
         }
         recorder_event(&app->recorder, &ev, &app->nav_at_t0);
     }
-    ibb_record_t *r = recorder_take(&app->recorder);
+    /* The store queues one record; a record finished while the previous one is still being
+     * written waits in the recorder (taken in a later epoch). */
+    ibb_record_t *r = (app->store_ok && !store_can_append(&app->store)) ? NULL : recorder_take(&app->recorder);
     if (r != NULL && app->store_ok) {
+        key_record_chain(app);
         const int rc = store_append(&app->store, r);
         if (rc == IBB_OK) {
             app->stats.records_stored++;
