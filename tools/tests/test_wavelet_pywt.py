@@ -45,7 +45,7 @@ def f32(x):
 
 @pytest.mark.parametrize("name", WAVELETS)
 def test_coefficients_equal_pywt_periodization(name):
-    rng = np.random.default_rng(abs(hash(name)) % 1000)
+    rng = np.random.default_rng(WAVELETS.index(name) + 1)  # fixed: str hashes vary per process
     for levels in range(1, 7):
         for n in (64 * 8, 64 * 3):  # 512 and a length that is not a power of two
             x = f32(rng.normal(0, 1, n) + 5 * np.sin(np.arange(n) / 9.0))
