@@ -29,6 +29,7 @@ extern "C" {
 #endif
 
 #define RECORD_FORMAT 1u
+#define RECORD_FORMAT_MAC 2u      /* format 1 fields, then the 32-byte chain tag (record/record_mac.h) */
 #define RECORD_PRE_N 11u        /* -5.0 .. 0 s at 2 Hz */
 #define RECORD_RAW_MAX 160u     /* raw IMU samples (0.8 s at 200 Hz) */
 #define RECORD_PULSE_N DELTAV_PULSE_LEN
@@ -70,8 +71,8 @@ typedef struct ibb_record {
     uint32_t cal_id;
 } ibb_record_t;
 
-/* Largest encoded size. */
-#define RECORD_MAX_BYTES (576u + RECORD_RAW_MAX * 14u) /* 570 B of fields + the raw window */
+/* Largest payload: 570 B of fields + the raw window + the chain tag of format 2 (record_mac.h). */
+#define RECORD_MAX_BYTES (576u + RECORD_RAW_MAX * 14u + 32u)
 
 /* Encode into out (cap bytes). Returns the length or IBB_ENOSPC / IBB_EINVAL. */
 int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap);
