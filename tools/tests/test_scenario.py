@@ -688,3 +688,14 @@ def test_scenario_file_runs(tmp_path):
     _, tr = truth_arrays(out + ".truth.csv")
     assert np.allclose(np.diff(tr["t_s"]), 0.1)
     assert tr["lat_deg"][0] == pytest.approx(45.5)
+
+
+@pytest.mark.parametrize("seed", [2, 4])
+def test_harsh_is_27_4_km_for_other_seeds_too(tmp_path, seed):
+    # The random stretches of the route are drawn per seed; the 27.4 km adjustment must absorb them
+    # (seed 4 draws 518 m too much before the adjustment).
+    out = tmp_path / "h.ibb"
+    r = subprocess.run([sys.executable, SCRIPT, "harsh", "--out", str(out),
+                        "--seed", str(seed), "--truth-hz", "10"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "27.40 km" in r.stderr + r.stdout

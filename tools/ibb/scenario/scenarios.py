@@ -291,7 +291,7 @@ def _harsh(rng, minutes):
     import copy
     probe = _harsh_route(copy.deepcopy(rng), 0.0)
     extra = HARSH_LENGTH_M - probe.distance_m()
-    if extra < 0:
+    if extra < -900.0:  # three adjusted stretches drawn in 350..550 m: keep at least 50 m of each
         raise ScenarioError(f"harsh: the fixed route is {probe.distance_m():.0f} m, over 27.4 km")
     p = _harsh_route(rng, extra)
     return p.segs, ("harsh: 27.4 km, Old Port urban canyon, highway tunnels and viaducts, open "
@@ -342,9 +342,10 @@ def _harsh_route(rng, extra_m):
             p.add("road", grade_pct=5.0, transition_s=5)
         if i == 7:
             p.add("road", grade_pct=0.0, transition_s=5)
-        p.add("cruise", distance_m=float(rng.uniform(350, 550)))
-        if i == 2:
-            p.add("cruise", distance_m=extra_m)
+        d = float(rng.uniform(350, 550))
+        if i in (2, 4, 6):
+            d += extra_m / 3.0  # the 27.4 km adjustment, shared; negative when the draws ran long
+        p.add("cruise", distance_m=d)
         if i % 2 == 0:
             p.add("stop", duration_s=float(rng.uniform(40, 90)))
         if i in (3, 7):
