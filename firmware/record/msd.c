@@ -83,7 +83,9 @@ int msd_from_record(const ibb_record_t *r, const msd_vehicle_t *v, uint8_t messa
     f->propulsion = v->propulsion;
     f->passengers = v->passengers;
     const bool pos = r->nav_state != 0u; /* NAV_STATE_NONE */
-    f->position_trusted = pos && isfinite(r->sigma_h_m) && 2.45f * r->sigma_h_m <= 150.0f;
+    /* sigma_h_m is the horizontal DRMS: 2 DRMS holds 95-98 % of a 2-D Gaussian error whatever its
+     * ellipticity, so "95 % within 150 m" (EN 15722) is 2 sigma_h <= 150 m. */
+    f->position_trusted = pos && isfinite(r->sigma_h_m) && 2.0f * r->sigma_h_m <= 150.0f;
     f->lat_mas = to_mas(r->lat_deg, pos);
     f->lon_mas = to_mas(r->lon_deg, pos);
     if (pos && isfinite(r->heading_deg)) {

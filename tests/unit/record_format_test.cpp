@@ -253,7 +253,7 @@ TEST(Msd, FromRecordPositionTrustDirectionAndRecentLocations)
     ASSERT_EQ(msd_from_record(&r, &v, 7, &f), IBB_OK);
     EXPECT_EQ(f.lat_mas, static_cast<int32_t>(std::lround(45.4946123 * 3600000.0)));
     EXPECT_EQ(f.lon_mas, static_cast<int32_t>(std::lround(-73.5627456 * 3600000.0)));
-    EXPECT_TRUE(f.position_trusted);           // 2.45 x 12.25 m = 30 m <= 150 m
+    EXPECT_TRUE(f.position_trusted);           // 2 DRMS = 2 x 12.25 m = 24.5 m <= 150 m
     EXPECT_EQ(f.direction, 31u);               // 61 deg / 2, rounded
     EXPECT_EQ(f.timestamp, 1715677625u);       // 2024-05-14T09:07:05Z
     ASSERT_TRUE(f.have_n1 && f.have_n2);
@@ -264,7 +264,10 @@ TEST(Msd, FromRecordPositionTrustDirectionAndRecentLocations)
     const int n = msd_encode(&f, out, sizeof(out));
     EXPECT_GT(n, 30);
     EXPECT_LE(n, 140);
-    r.sigma_h_m = 70.0f;                       // 95 % radius 171 m: not trusted
+    r.sigma_h_m = 74.0f;                       // 2 DRMS = 148 m: trusted
+    ASSERT_EQ(msd_from_record(&r, &v, 7, &f), IBB_OK);
+    EXPECT_TRUE(f.position_trusted);
+    r.sigma_h_m = 76.0f;                       // 2 DRMS = 152 m: not trusted
     ASSERT_EQ(msd_from_record(&r, &v, 7, &f), IBB_OK);
     EXPECT_FALSE(f.position_trusted);
     r.nav_state = NAV_STATE_NONE;

@@ -49,8 +49,10 @@ OUTAGE_KINDS = ("tunnel", "indoor")
 INTERVAL_KINDS = tuple("%s_%s" % (k, e) for k in ENV_KINDS for e in ("start", "end"))
 
 # Fraction of a 2-D circular Gaussian inside k sigma (Rayleigh CDF): 1 - exp(-k^2 / 2).
-EXPECTED_WITHIN_1SIGMA = 1.0 - math.exp(-0.5)   # 0.3935
-EXPECTED_WITHIN_2SIGMA = 1.0 - math.exp(-2.0)   # 0.8647
+# sigma_h_m is the horizontal DRMS (docs/outputs.md): for a circular 2-D Gaussian, P(r <= k DRMS) =
+# 1 - exp(-k^2).
+EXPECTED_WITHIN_1SIGMA = 1.0 - math.exp(-1.0)   # 0.6321
+EXPECTED_WITHIN_2SIGMA = 1.0 - math.exp(-4.0)   # 0.9817
 
 # UN Regulation 144 horizontal position accuracy at 95 %.
 R144_OPEN_SKY_LIMIT_M = 15.0

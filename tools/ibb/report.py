@@ -8,7 +8,7 @@ this module only derives words from them:
     a left-side impact and negative lateral a right-side impact. The smaller component is named too
     (oblique) when it is at least half the larger one (more than 26.6 deg off the axis);
   - whether the position can be trusted in the eCall sense (EN 15722: 95 % confident the vehicle is
-    within 150 m): for a 2-D Gaussian the 95 % radius is sqrt(-2 ln 0.05) = 2.448 sigma_h.
+    within 150 m): sigma_h_m is the DRMS, and 2 DRMS <= 150 m is taken as trusted.
 """
 
 import argparse
@@ -24,7 +24,10 @@ PROG = "ibb-report"
 # The impact side is worked out in eval.py (ibb-eval scores it against the truth direction).
 impact_direction = ev_mod.impact_direction
 ECALL_TRUST_RADIUS_M = 150.0
-R95_PER_SIGMA = math.sqrt(-2.0 * math.log(0.05))  # 2.4477
+# sigma_h_m is the horizontal DRMS (docs/outputs.md); 2 DRMS holds 95-98 % of a 2-D Gaussian error
+# whatever its ellipticity, so "95 % within 150 m" is taken as 2 sigma_h_m <= 150 m (the same rule as
+# the device's eCall MSD, firmware/record/msd.c).
+R95_PER_SIGMA = 2.0
 
 NAV_WORDS = {
     "GNSS": "GNSS",

@@ -210,8 +210,9 @@ def test_outage_consistency_and_r144(run):
     err = np.array(north)
     want = np.mean(err <= 4.05)
     assert nav["consistency"]["within_2sigma_fraction"] == pytest.approx(want, abs=1e-3)
-    assert nav["consistency"]["expected_2sigma_fraction"] == pytest.approx(0.8647, abs=1e-4)
-    assert nav["consistency"]["expected_1sigma_fraction"] == pytest.approx(0.3935, abs=1e-4)
+    # sigma_h_m is a DRMS: a circular 2-D Gaussian has 1 - exp(-k^2) within k DRMS
+    assert nav["consistency"]["expected_2sigma_fraction"] == pytest.approx(0.9817, abs=1e-4)
+    assert nav["consistency"]["expected_1sigma_fraction"] == pytest.approx(0.6321, abs=1e-4)
     r = nav["un_r144"]
     assert r["open_sky"]["p95_horizontal_m"] == pytest.approx(3.0, abs=1e-3)
     assert r["open_sky"]["pass"] is True

@@ -48,10 +48,10 @@ def test_impact_direction(lon, lat, words):
 
 
 def test_position_trust_threshold():
-    # 95 % radius of a 2-D Gaussian = sqrt(-2 ln 0.05) sigma = 2.4477 sigma; limit 150 m -> 61.28 m
-    assert report.R95_PER_SIGMA == pytest.approx(2.4477, abs=1e-4)
-    assert report.position_trusted(61.2) is True
-    assert report.position_trusted(61.4) is False
+    # sigma_h_m is the DRMS; trusted when 2 DRMS <= 150 m -> 75 m
+    assert report.R95_PER_SIGMA == 2.0
+    assert report.position_trusted(74.9) is True
+    assert report.position_trusted(75.1) is False
     assert report.position_trusted(None) is None
 
 
