@@ -35,9 +35,11 @@ set_target_properties(ibb-qemu.elf PROPERTIES
 )
 
 # The ARM side of the libm comparison (tools/qemu/libm_cmp.c): newlib's float functions on the same
-# arguments as the host's glibc (tools/ibb/bench_perf.py).
-add_executable(ibb-qemu-libm.elf startup.c semihost.c syscalls.c ${PROJECT_SOURCE_DIR}/tools/qemu/libm_cmp.c)
-target_include_directories(ibb-qemu-libm.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# arguments as the host's glibc (tools/ibb/bench_perf.py), and the project's firmware/util/ibb_math
+# (which must give the same bits on both).
+add_executable(ibb-qemu-libm.elf startup.c semihost.c syscalls.c ${PROJECT_SOURCE_DIR}/tools/qemu/libm_cmp.c
+  ${PROJECT_SOURCE_DIR}/firmware/util/ibb_math.c)
+target_include_directories(ibb-qemu-libm.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/firmware)
 target_link_libraries(ibb-qemu-libm.elf PRIVATE ibb_hal_common m)
 target_link_options(ibb-qemu-libm.elf PRIVATE -T${IBB_QEMU_LD} -nostartfiles)
 set_target_properties(ibb-qemu-libm.elf PROPERTIES

@@ -637,6 +637,8 @@ def host_cpu_speed(sim: Path, log_path: Path, out_dir: Path, runs: int = 3) -> d
 
 
 LIBM_FUNCS = ("sinf", "cosf", "atan2f", "expf", "logf", "sqrtf", "asinf")
+# firmware/util/ibb_math on the same arguments (libm_cmp.c's last columns): expected 0 everywhere.
+IBB_MATH_FUNCS = ("ibb_sinf", "ibb_cosf", "ibb_atan2f", "ibb_expf", "ibb_sin", "ibb_cos")
 
 
 def libm_differences() -> dict:
@@ -653,10 +655,13 @@ def libm_differences() -> dict:
     a = r.stdout.split()
     if len(a) != len(h) or not h:
         raise BenchError(f"libm comparison: {len(h)} host values, {len(a)} ARM values")
-    n = len(LIBM_FUNCS)
+    funcs = LIBM_FUNCS + IBB_MATH_FUNCS
+    n = len(funcs)
+    if len(h) % n:
+        raise BenchError(f"libm comparison: {len(h)} values, not a multiple of {n}")
     rows = len(h) // n
     return {f: round(sum(1 for i in range(rows) if h[i * n + k] != a[i * n + k]) / rows, 4)
-            for k, f in enumerate(LIBM_FUNCS)}
+            for k, f in enumerate(funcs)}
 
 
 def callgrind_per_epoch(sim: Path, log_path: Path, out_dir: Path) -> dict | None:

@@ -12,9 +12,9 @@ $(O)/insn_count.so: insn_count.c qemu_plugin_v1.h
 	@mkdir -p $(O)
 	$(CC) $(CFLAGS) $(PLUGIN_CFLAGS) -shared -o $@ insn_count.c
 
-$(O)/libm_cmp: libm_cmp.c
+$(O)/libm_cmp: libm_cmp.c ../../firmware/util/ibb_math.c ../../firmware/util/ibb_math.h
 	@mkdir -p $(O)
-	$(CC) -O2 -std=c11 -Wall -Wextra -Werror -ffp-contract=off -o $@ libm_cmp.c -lm
+	$(CC) -O2 -std=c11 -Wall -Wextra -Werror -ffp-contract=off -I../../firmware -o $@ libm_cmp.c ../../firmware/util/ibb_math.c -lm
 
 .PHONY: all clean
 clean:
