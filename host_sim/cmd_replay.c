@@ -36,6 +36,12 @@ int cmd_replay(int argc, char **argv)
                 return 2;
             }
             o.detector = (int)m;
+        } else if ((strcmp(a, "--key-file") == 0 || strcmp(a, "--store-dump") == 0) && i + 1 < argc) {
+            if (a[2] == 'k') {
+                o.key_file = argv[++i];
+            } else {
+                o.store_dump = argv[++i];
+            }
         } else if (strcmp(a, "--strict") == 0) {
             o.strict = true;
         } else if (strcmp(a, "--quiet") == 0) {

@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "app/app.h"
+#include "console/console.h"
 #include "hal_host/host_board.h"
 #include "log/ibb_log.h"
 #include "record/msd.h"
@@ -46,6 +47,8 @@ typedef struct sim {
     uint64_t file_size;
     uint64_t fed;
     double next_progress;
+    bool have_key;              /* --key-file */
+    uint8_t key[CONSOLE_KEY_LEN];
 } sim_t;
 
 static void on_nav(void *ctx, const nav_output_t *n)
@@ -164,12 +167,68 @@ static void on_record(void *user, uint8_t type, const uint8_t *p, size_t len, ui
     const int rc = replay_feed_record(&s->feed, type, p, len, &msg);
     if (rc < 0) {
         set_fatal(s, off, msg);
-    } else if (rc == REPLAY_FEED_HEADER && s->feed.init_rc != IBB_OK) {
+    } else if (rc == REPLAY_FEED_HEADER && s->have_key) {
+        record_mac_set_key(&s->app->store.mac, s->key); /* --key-file: records carry the chain tag */
+    }
+    if (rc == REPLAY_FEED_HEADER && s->feed.init_rc != IBB_OK) {
         fprintf(stderr, "ibb-sim: %s: firmware init reported %s; replaying with what works\n", s->opt->log_path,
                 ibb_strerror(s->feed.init_rc));
     } else if (rc == REPLAY_FEED_EPOCH) {
         (void)ibb_app_epoch(s->app);
     }
+}
+
+/* --key-file: the device key as 64 hex digits (as ibb-sim console --key-file). */
+static int read_key(sim_t *s, const char *path)
+{
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        fprintf(stderr, "ibb-sim: %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    char text[80] = {0};
+    const size_t n = fread(text, 1, sizeof(text) - 1u, f);
+    fclose(f);
+    size_t len = n;
+    while (len > 0u && (text[len - 1u] == '\n' || text[len - 1u] == '\r' || text[len - 1u] == ' ')) {
+        text[--len] = '\0';
+    }
+    if (len != 2u * CONSOLE_KEY_LEN || console_parse_hex(text, s->key, CONSOLE_KEY_LEN) != IBB_OK) {
+        fprintf(stderr, "ibb-sim: %s: expected the device key as 64 hex digits\n", path);
+        return -1;
+    }
+    s->have_key = true;
+    return 0;
+}
+
+/* --store-dump: finish the record being written, then the event-record region of the board's flash
+ * as it is (the journal of firmware/record/store.h), written to a temporary file and renamed. */
+static int write_store_dump(sim_t *s, const char *path)
+{
+    for (int k = 0; k < 100000 && store_step(&s->app->store, false) > 0; k++) {
+    }
+    if (!s->app->store_ok) {
+        fprintf(stderr, "ibb-sim: --store-dump: the firmware has no record store\n");
+        return -1;
+    }
+    char tmp[4096];
+    if (snprintf(tmp, sizeof(tmp), "%s.part", path) >= (int)sizeof(tmp)) {
+        fprintf(stderr, "ibb-sim: %s: path too long\n", path);
+        return -1;
+    }
+    FILE *f = fopen(tmp, "wb");
+    if (f == NULL) {
+        fprintf(stderr, "ibb-sim: %s: %s\n", tmp, strerror(errno));
+        return -1;
+    }
+    const store_config_t *c = &s->app->store.cfg;
+    const int ok = fwrite(s->hb->flash + c->offset, 1, c->size, f) == c->size;
+    if (fclose(f) != 0 || !ok || rename(tmp, path) != 0) {
+        fprintf(stderr, "ibb-sim: %s: cannot write the store dump: %s\n", path, strerror(errno));
+        (void)remove(tmp);
+        return -1;
+    }
+    return 0;
 }
 
 static int write_events(sim_t *s)
@@ -403,6 +462,11 @@ int replay_run(const replay_options_t *opt)
         return 2;
     }
     s->opt = opt;
+    if (opt->key_file != NULL && read_key(s, opt->key_file) != 0) {
+        free(s);
+        fclose(in);
+        return 2;
+    }
     s->faults = opt->faults;
     s->hb = &hb;
     s->app = &app;
@@ -470,7 +534,8 @@ int replay_run(const replay_options_t *opt)
     }
     if (status == 0) {
         if (out_commit(&s->track) != 0 || write_events(s) != 0 || write_geojson(s) != 0 || write_kml(s) != 0 ||
-            write_summary(s, &reader.stats, wall) != 0) {
+            write_summary(s, &reader.stats, wall) != 0 ||
+            (opt->store_dump != NULL && write_store_dump(s, opt->store_dump) != 0)) {
             status = 2;
         }
     }

@@ -16,6 +16,8 @@ typedef struct replay_options {
     bool progress;        /* progress on stderr (default: when stderr is a terminal) */
     sim_faults_t faults;  /* --fault SPEC (host_sim/faults.h) */
     int detector;         /* --detector: -1 firmware default, else a detector_mode_t */
+    const char *key_file;   /* --key-file: device key (64 hex digits) for the record chain */
+    const char *store_dump; /* --store-dump: write the event-record flash region here (tools/ibb-verify) */
 } replay_options_t;
 
 /* Returns the process exit status (0, 1 or 2); errors are printed as one line on stderr. */
