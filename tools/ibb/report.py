@@ -143,7 +143,7 @@ def verdict(r):
         how = "by GNSS" if r["nav_state"] == "GNSS" else "by dead reckoning"
         if r["sigma_h_m"] is not None:
             sg = r["sigma_h_m"]
-            s += "; located %s to %s m (1 sigma)" % (how, ("%.1f" if sg < 10.0 else "%.0f") % sg)
+            s += "; located %s to %s m (DRMS)" % (how, ("%.1f" if sg < 10.0 else "%.0f") % sg)
         else:
             s += "; located %s, accuracy unknown" % how
         if r["position_trusted"] is False:
@@ -172,7 +172,7 @@ def _rows(r):
         pos = "%s (%.9f, %.9f)" % (ll, r["lat_deg"], r["lon_deg"])
         if r["h_m"] is not None:
             pos += ", h %.1f m" % r["h_m"]
-        pos += ", 1-sigma horizontal %s m" % _fmt(r["sigma_h_m"])
+        pos += ", horizontal uncertainty %s m DRMS" % _fmt(r["sigma_h_m"])
         if r["position_trusted"] is not None:
             pos += " (%s)" % ("trusted: 95 %% within %.0f m" % ECALL_TRUST_RADIUS_M
                               if r["position_trusted"] else

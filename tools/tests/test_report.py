@@ -84,13 +84,13 @@ def test_text_report_numbers_come_from_events(tmp_path):
     assert "2026-03-01T10:11:12.345Z" in first
     assert "device t = 123.456 s" in first and "trigger +0.022 s" in first
     assert "48.137154 N, 11.575493 E" in first and "48.137154321" in first
-    assert "1-sigma horizontal 2.4 m" in first and "GNSS" in first
+    assert "horizontal uncertainty 2.4 m DRMS" in first and "GNSS" in first
     assert "87.6 deg (E)" in first and "52.3 km/h" in first
     assert "max 23.7 km/h at 85 ms" in first and "longitudinal -22.1 km/h" in first
     assert "lateral +4.3 km/h" in first
     assert "Impact:" in first and "frontal" in first
     assert "Verdict:" in first and "Frontal collision, delta-V 24 km/h, at 52 km/h" in first
-    assert "located by GNSS to 2.4 m (1 sigma)" in first
+    assert "located by GNSS to 2.4 m (DRMS)" in first
     assert "Previous event:       1.54 s before this one" in second
     assert "Previous event" not in first
     assert "dead reckoning (GNSS outage)" in second
