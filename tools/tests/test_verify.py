@@ -185,6 +185,8 @@ def test_bad_inputs_are_one_line_exit_2(dump, tmp_path):
     r = subprocess.run([sys.executable, str(VERIFY), "--key-file", str(key), str(tmp_path / "none.bin")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    rc, out, err = run_verify(tmp_path / "no-key.hex", img, tmp_path)
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
     badkey = tmp_path / "bad.hex"
     badkey.write_text("zz")
     rc, out, err = run_verify(badkey, img, tmp_path)
