@@ -216,6 +216,57 @@ TEST(Recorder, FullPreWindowComesFromTheRingInOrder)
     }
 }
 
+TEST(Recorder, AFinishedRecordWaitsIntactUntilTaken)
+{
+    // The application takes a record only when the store can queue it (one at a time): until
+    // then the finished record must not change, and a new time zero is not recorded.
+    recorder_config_t c;
+    recorder_config_default(&c);
+    c.raw_pre = 4;
+    c.raw_post = 2;
+    recorder_t r;
+    ASSERT_EQ(recorder_init(&r, &c), IBB_OK);
+    nav_output_t nav{};
+    ibb_log_imu_t imu{};
+    int k = 0;
+    auto epoch = [&]() {
+        imu.accel[1] = static_cast<int16_t>(k++);
+        recorder_epoch(&r, &imu, 0, 0, &nav);
+    };
+    for (int i = 0; i < 10; i++) epoch();
+    recorder_t0(&r, &nav);
+    deltav_event_t ev{};
+    ev.event_no = 1;
+    recorder_event(&r, &ev, &nav);
+    epoch();
+    epoch();  // post window complete: the record is finished
+    for (int i = 0; i < 50; i++) {  // not taken for 50 epochs; a second time zero and event arrive
+        epoch();
+        if (i == 10) {
+            recorder_t0(&r, &nav);
+            deltav_event_t ev2{};
+            ev2.event_no = 2;
+            recorder_event(&r, &ev2, &nav);
+        }
+    }
+    ibb_record_t *rec = recorder_take(&r);
+    ASSERT_NE(rec, nullptr);
+    EXPECT_EQ(rec->event_no, 1u);
+    ASSERT_EQ(rec->raw_n, 6u);
+    for (int i = 0; i < 6; i++) EXPECT_EQ(rec->raw[i].accel[1], 6 + i) << i;
+    EXPECT_EQ(recorder_take(&r), nullptr) << "the second event was not recorded";
+    // The next capture starts from the ring, which kept running.
+    recorder_t0(&r, &nav);
+    epoch();
+    epoch();
+    recorder_event(&r, &ev, &nav);
+    rec = recorder_take(&r);
+    ASSERT_NE(rec, nullptr);
+    ASSERT_EQ(rec->raw_n, 6u);
+    EXPECT_EQ(rec->raw[0].accel[1], k - 6);
+    EXPECT_EQ(rec->raw[5].accel[1], k - 1);
+}
+
 TEST(Msd, HandDerivedVector)
 {
     // Same vector as tools/tests/test_msd.py (the derivation is written out there).
