@@ -19,7 +19,8 @@ Figures per mode (`paper`, `delta_v`):
                                       threshold) it is measured from the pulse start.
   pos_err_open_m_max                  accident position error at time zero, collisions outside tunnels
                                       (pos_err_open_gnss_m_max: of those, the navigator in GNSS state)
-  pos_err_tunnel_m_max                collisions inside a tunnel (GNSS outage), with
+  pos_err_tunnel_m_max                collisions up to 40 s inside a tunnel (the issue's "after 10/30 s
+                                      in a tunnel"; pos_err_tunnel_any_m_max: at any depth), with
                                       pos_err_tunnel_10s_m_max / _30s_ for those 5-20 s / 20-40 s in
 A detection matches a truth collision within 1 s (tools/ibb/eval.py).
 
@@ -131,7 +132,9 @@ def _score(log_path: Path, out_dir: Path, mode: str, acc: dict, role: str) -> No
             inside = [iv for iv in tunnels if iv[0] <= c["t_s"] <= iv[1]]
             if inside:
                 since = c["t_s"] - inside[0][0]
-                acc["pos_tunnel"].append(err)
+                acc["pos_tunnel_any"].append(err)
+                if since < 40.0:
+                    acc["pos_tunnel"].append(err)  # the issue's "after 10/30 s in a tunnel" cases
                 if 5.0 <= since < 20.0:
                     acc["pos_tunnel_10"].append(err)
                 elif 20.0 <= since < 40.0:
@@ -173,7 +176,8 @@ def suite(seed: int, quick: bool) -> dict:
         acc = {k: 0 for k in ("truth_ge8", "truth_5_8", "truth_lt5", "hit_ge8", "hit_5_8", "hit_lt5",
                               "false_triggers", "false_triggers_collision")}
         acc["nuisance_hours"] = 0.0
-        for k in ("latency_ms", "pos_open", "pos_open_gnss", "pos_tunnel", "pos_tunnel_10", "pos_tunnel_30", "dv_err"):
+        for k in ("latency_ms", "pos_open", "pos_open_gnss", "pos_tunnel", "pos_tunnel_any", "pos_tunnel_10",
+                  "pos_tunnel_30", "dv_err"):
             acc[k] = []
         for lp, role in logs:
             od = bench.BENCH_DIR / f"col-{lp.stem}-{mode}"
@@ -198,6 +202,7 @@ def suite(seed: int, quick: bool) -> dict:
             "pos_err_open_m_max": _max(acc["pos_open"], 2),
             "pos_err_open_gnss_m_max": _max(acc["pos_open_gnss"], 2),
             "pos_err_tunnel_m_max": _max(acc["pos_tunnel"], 2),
+            "pos_err_tunnel_any_m_max": _max(acc["pos_tunnel_any"], 2),
             "pos_err_tunnel_10s_m_max": _max(acc["pos_tunnel_10"], 2),
             "pos_err_tunnel_30s_m_max": _max(acc["pos_tunnel_30"], 2),
             "delta_v_error_kmh_rms": round(math.sqrt(sum(x * x for x in dv) / len(dv)), 2) if dv else None,
