@@ -328,7 +328,10 @@ def test_calibration_session_through_the_pty(sim_factory, tmp_path):
     shown = next(ln for ln in out if ln.strip().startswith("accel SF"))
     nums = [float(x) for x in re.findall(r"-?\d+\.\d+", shown)]
     saved = [params[k][0] for k in ("SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz")]
-    assert nums == pytest.approx(saved, abs=2e-5)  # what is in use is what was solved
+    # What is in use is what was solved. Both lines print 4 decimals, but `cal solve` prints the solver's
+    # double and `cal show` the float32 kept in use: a value on a rounding boundary (Mz = -1.56085 mrad
+    # on this log) prints one unit apart in the last place, so compare to the printed resolution.
+    assert nums == pytest.approx(saved, abs=1.0001e-4)
     assert "calibration: id 1  accel calibrated" in "\n".join(out)
     text = "\n".join(out)
     assert "cal: saved to flash" in text
