@@ -43,6 +43,7 @@
 #define NAV_STILL_GRAVITY_TOL 0.2f /* m/s^2 */
 #define NAV_ZUPT_CHI2 40.0f
 #define NAV_SMOOTH_MIN_M 1.0f        /* a "standstill" whose velocity innovation is this large is motion */
+#define NAV_SMOOTH_STATE_M 5.0f /* output offset above which a fresh-fix output is still called DR */
 #define NAV_LATENCY_MAX_S 1.0f
 
 const char *nav_state_str(nav_state_t s)
@@ -797,6 +798,12 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
         out->sigma_v_m = out->sigma_d_m;
         if (out->state == NAV_STATE_NONE) {
             out->state = NAV_STATE_DR; /* aligned without a fresh fix cannot be NONE */
+        }
+        /* While the output still shows most of a dead-reckoning error that the filter has already
+         * corrected (the smoothing offset after an outage), the position shown is not the GNSS one:
+         * call it DR until the offset has decayed below NAV_SMOOTH_STATE_M. */
+        if (out->state == NAV_STATE_GNSS && on2 + oe2 > NAV_SMOOTH_STATE_M * NAV_SMOOTH_STATE_M) {
+            out->state = NAV_STATE_DR;
         }
     } else if (n->have_fix) {
         double lat, lon;

@@ -330,3 +330,35 @@ TEST(NavEkf, ReacquisitionDoesNotJumpTheOutput)
     EXPECT_LT(max_step, 0.2 * std::fabs(err_dr)) << "largest 0.1 s step of the output";
     EXPECT_LT(std::fabs(prev), 2.0) << "converged 15 s after the fix came back";
 }
+
+TEST(NavEkf, OutputIsNotCalledGnssWhileItStillShowsTheDeadReckoningError)
+{
+    // Same outage as above: while the smoothed output is still more than 5 m from where the filter
+    // already is, the row must say DR, and GNSS only once the shown position is the receiver's.
+    NorthDrive d;
+    align_at(&d.n, &d.t, 45.0, -73.0, 10.0f, 0.0f);
+    d.epochs(200 * 20, 0.0);
+    d.gnss = false;
+    const float bias[3] = {0.08f, 0.0f, 0.0f};
+    d.epochs(200 * 30, 0.0, nullptr, bias);
+    d.gnss = true;
+    int gnss_rows = 0, dr_rows_after_fix = 0;
+    double worst_gnss_err = 0.0;
+    for (int i = 0; i < 200 * 15; i++) {
+        d.epochs(1, 0.0, nullptr, bias);
+        if (i % 20 == 19) {
+            nav_output_t o;
+            nav_get_output(&d.n, d.t, &o);
+            const double e = std::fabs((o.lat_deg - d.lat()) * 111132.95);
+            if (o.state == NAV_STATE_GNSS) {
+                gnss_rows++;
+                worst_gnss_err = std::max(worst_gnss_err, e);
+            } else if (i > 200) {
+                dr_rows_after_fix++;
+            }
+        }
+    }
+    EXPECT_GT(dr_rows_after_fix, 0) << "the first rows after the fix still show the smoothed-out error";
+    EXPECT_GT(gnss_rows, 50) << "and GNSS comes back once it has decayed";
+    EXPECT_LT(worst_gnss_err, 5.5) << "no GNSS row further from the truth than the 5 m offset bound (+ fix noise)";
+}
