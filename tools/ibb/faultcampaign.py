@@ -46,18 +46,18 @@ KNOWN_GAPS = {
     "mag-id": "drivers/lsm303dlhc: a wrong magnetometer identity fails the whole part at init, "
               "so the accelerometer (the crash sensor) is lost with it",
     "gyro-id": "firmware/nav: with the gyro refused at boot the navigator keeps integrating and claims GNSS state "
-               "while well off (no rate-less mode; at 9c60a48 18.7 m quick / 34.2 m whole crash-suite, at 2df483f "
+               "while well off (no rate-less mode; at 89bbbcf 18.7 m quick / 34.2 m whole crash-suite, at 2225269 "
                "24.9 m / 374.5 m)",
     "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped a wrong fix is taken in GNSS state "
-                  "(at 9c60a48 26.3 m quick / 128.5 m whole crash-suite; at 2df483f 245 m / 445 km, and dead "
+                  "(at 89bbbcf 26.3 m quick / 128.5 m whole crash-suite; at 2225269 245 m / 445 km, and dead "
                   "reckoning ran away to 9.1 km while sigma_h said 584 m)",
     "uart-loss": "firmware/nav + drivers/ublox: with 2 % of the receiver's bytes lost a fix 10-20 m off is taken in "
-                 "GNSS state (17.4 m quick after 6b6b9e7; 171.8 m before it, when the state said GNSS while the output "
+                 "GNSS state (17.4 m quick after e247b4e; 171.8 m before it, when the state said GNSS while the output "
                  "still showed the smoothed-out dead-reckoning error). A lost byte cannot keep an XOR checksum valid; "
                  "suspected: fix grouping pairing a GGA with another second's time when sentences are lost, so the "
                  "latency compensation moves the position by speed x 1 s (not confirmed)",
     "gnss-absurd-speed": "firmware/nav: a reported speed of 9999 kn is not refused outright: the track follows it "
-                         "for a while (at 9c60a48 13.3 m quick / 15.0 m whole crash-suite; 27.6 km at 864e7a2)",
+                         "for a while (at 89bbbcf 13.3 m quick / 15.0 m whole crash-suite; 27.6 km at a13ea7d)",
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
