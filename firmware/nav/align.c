@@ -2,6 +2,8 @@
 #include "nav/align.h"
 
 #include <math.h>
+
+#include "util/ibb_math.h"
 #include <string.h>
 
 void nav_still_init(nav_still_t *d)
@@ -75,21 +77,21 @@ bool nav_align_tilt(const float f[3], float *roll, float *pitch)
     if (!(n > 0.5f * 9.80665f && n < 1.5f * 9.80665f)) {
         return false;
     }
-    *roll = atan2f(-f[1], -f[2]);
-    *pitch = atan2f(f[0], sqrtf(f[1] * f[1] + f[2] * f[2]));
+    *roll = ibb_atan2f(-f[1], -f[2]);
+    *pitch = ibb_atan2f(f[0], sqrtf(f[1] * f[1] + f[2] * f[2]));
     return true;
 }
 
 bool nav_align_mag_heading(const float m[3], float roll, float pitch, float *heading)
 {
-    const float cr = cosf(roll), sr = sinf(roll), cp = cosf(pitch), sp = sinf(pitch);
+    const float cr = ibb_cosf(roll), sr = ibb_sinf(roll), cp = ibb_cosf(pitch), sp = ibb_sinf(pitch);
     const float mx = m[0] * cp + m[1] * sr * sp + m[2] * cr * sp; /* eq. 16 */
     const float my = m[1] * cr - m[2] * sr;                       /* eq. 17 */
     const float tot = sqrtf(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]);
     if (!(sqrtf(mx * mx + my * my) > 0.01f * tot)) {
         return false;
     }
-    float h = atan2f(-my, mx); /* eq. 15 */
+    float h = ibb_atan2f(-my, mx); /* eq. 15 */
     if (h < 0.0f) {
         h += 6.28318531f;
     }

@@ -2,6 +2,8 @@
 #include "nav/ins.h"
 
 #include <math.h>
+
+#include "util/ibb_math.h"
 #include <stddef.h>
 #include <string.h>
 
@@ -15,7 +17,7 @@
 
 float ins_normal_gravity(float lat_rad, float h_m)
 {
-    const float s = sinf(lat_rad);
+    const float s = ibb_sinf(lat_rad);
     const float s2 = s * s;
     const float g0 = INS_GAMMA_E * (1.0f + INS_K_SOMIGLIANA * s2) / sqrtf(1.0f - INS_E2 * s2);
     return g0 * (1.0f - 2.0f / INS_A * (1.0f + INS_F + INS_M_RATIO - 2.0f * INS_F * s2) * h_m +
@@ -24,8 +26,8 @@ float ins_normal_gravity(float lat_rad, float h_m)
 
 void ins_earth_update(ins_earth_t *e, float lat_rad, float h_m, const float v[3])
 {
-    const float s = sinf(lat_rad);
-    const float c = cosf(lat_rad);
+    const float s = ibb_sinf(lat_rad);
+    const float c = ibb_cosf(lat_rad);
     const float w = sqrtf(1.0f - INS_E2 * s * s);
     e->lat_rad = lat_rad;
     e->h_m = h_m;
@@ -89,8 +91,8 @@ void ins_quat_from_rotvec(const float r[3], float q[4])
         k = 0.5f - a2 / 48.0f;
     } else {
         const float a = sqrtf(a2);
-        c = cosf(0.5f * a);
-        k = sinf(0.5f * a) / a;
+        c = ibb_cosf(0.5f * a);
+        k = ibb_sinf(0.5f * a) / a;
     }
     q[0] = c;
     q[1] = k * r[0];
@@ -117,16 +119,16 @@ void ins_quat_to_euler(const float q[4], float *roll, float *pitch, float *yaw)
     float c[9];
     ins_quat_to_dcm(q, c);
     /* paper eq. 10-12 */
-    *roll = atan2f(c[7], c[8]);
-    *pitch = atan2f(-c[6], sqrtf(c[7] * c[7] + c[8] * c[8]));
-    *yaw = atan2f(c[3], c[0]);
+    *roll = ibb_atan2f(c[7], c[8]);
+    *pitch = ibb_atan2f(-c[6], sqrtf(c[7] * c[7] + c[8] * c[8]));
+    *yaw = ibb_atan2f(c[3], c[0]);
 }
 
 void ins_quat_from_euler(float roll, float pitch, float yaw, float q[4])
 {
-    const float cr = cosf(0.5f * roll), sr = sinf(0.5f * roll);
-    const float cp = cosf(0.5f * pitch), sp = sinf(0.5f * pitch);
-    const float cy = cosf(0.5f * yaw), sy = sinf(0.5f * yaw);
+    const float cr = ibb_cosf(0.5f * roll), sr = ibb_sinf(0.5f * roll);
+    const float cp = ibb_cosf(0.5f * pitch), sp = ibb_sinf(0.5f * pitch);
+    const float cy = ibb_cosf(0.5f * yaw), sy = ibb_sinf(0.5f * yaw);
     q[0] = cr * cp * cy + sr * sp * sy;
     q[1] = sr * cp * cy - cr * sp * sy;
     q[2] = cr * sp * cy + sr * cp * sy;

@@ -25,6 +25,8 @@
 #include "nav/nav.h"
 
 #include <math.h>
+
+#include "util/ibb_math.h"
 #include <string.h>
 
 #include "hal/err.h"
@@ -122,7 +124,7 @@ void nav_init(nav_t *n)
 
 static void radii(double lat_rad, double *rm, double *rn)
 {
-    double s = sin(lat_rad);
+    double s = ibb_sin(lat_rad);
     double w = sqrt(1.0 - WGS84_E2 * s * s);
     *rn = WGS84_A / w;
     *rm = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
@@ -134,7 +136,7 @@ static void ned_to_geodetic(const nav_t *n, const float p[3], double *lat_rad, d
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
     *lat_rad = n->origin_lat_rad + (double)p[0] / (rm + h0);
-    *lon_rad = n->origin_lon_rad + (double)p[1] / ((rn + h0) * cos(n->origin_lat_rad));
+    *lon_rad = n->origin_lon_rad + (double)p[1] / ((rn + h0) * ibb_cos(n->origin_lat_rad));
     *h_m = n->origin_h_m - p[2];
 }
 
@@ -144,7 +146,7 @@ static void geodetic_to_ned(const nav_t *n, double lat, double lon, float h, flo
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
     p[0] = (float)((lat - n->origin_lat_rad) * (rm + h0));
-    p[1] = (float)((lon - n->origin_lon_rad) * (rn + h0) * cos(n->origin_lat_rad));
+    p[1] = (float)((lon - n->origin_lon_rad) * (rn + h0) * ibb_cos(n->origin_lat_rad));
     p[2] = n->origin_h_m - h;
 }
 
@@ -266,7 +268,7 @@ static void align_epoch(nav_t *n, const float f[3], const float w[3], float dt, 
                  * vertical part; the horizontal part, < 0.005 deg/s, is left to the ZARU) */
                 float c[9], wie[3] = {0.0f, 0.0f, 0.0f}, wb[3];
                 if (n->have_origin) {
-                    wie[2] = -INS_OMEGA_IE * sinf((float)n->origin_lat_rad);
+                    wie[2] = -INS_OMEGA_IE * ibb_sinf((float)n->origin_lat_rad);
                 }
                 ins_quat_to_dcm(n->tilt_q, c);
                 dcm_t_vec(c, wie, wb);
@@ -330,13 +332,13 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
     ins_quat_to_euler(n->tilt_q, &r0, &p0, &yaw_ins);
     const float course = fix->course_deg * NAV_DEG;
     const float dpsi = course - yaw_ins;
-    const float qz[4] = {cosf(0.5f * dpsi), 0.0f, 0.0f, sinf(0.5f * dpsi)};
+    const float qz[4] = {ibb_cosf(0.5f * dpsi), 0.0f, 0.0f, ibb_sinf(0.5f * dpsi)};
     ins_state_t *s = &n->ins;
     memset(s, 0, sizeof(*s));
     ins_quat_mul(qz, n->tilt_q, s->q);
     ins_quat_normalize(s->q);
-    s->v[0] = fix->speed_mps * cosf(course);
-    s->v[1] = fix->speed_mps * sinf(course);
+    s->v[0] = fix->speed_mps * ibb_cosf(course);
+    s->v[1] = fix->speed_mps * ibb_sinf(course);
     s->v[2] = 0.0f;
     float c[9], l[3];
     ins_quat_to_dcm(s->q, c);
@@ -575,8 +577,8 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
     const bool vel = fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f;
     if (vel) {
         const float cr = fix->course_deg * NAV_DEG;
-        n->ins.v[0] = fix->speed_mps * cosf(cr);
-        n->ins.v[1] = fix->speed_mps * sinf(cr);
+        n->ins.v[0] = fix->speed_mps * ibb_cosf(cr);
+        n->ins.v[1] = fix->speed_mps * ibb_sinf(cr);
         n->ins.v[2] = 0.0f;
     }
     for (int i = 0; i < 3; i++) {
@@ -704,7 +706,7 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         }
         if (fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f && n->aligned) {
             const float cr = fix->course_deg * NAV_DEG;
-            const float zv[2] = {fix->speed_mps * cosf(cr), fix->speed_mps * sinf(cr)};
+            const float zv[2] = {fix->speed_mps * ibb_cosf(cr), fix->speed_mps * ibb_sinf(cr)};
             float sv = 0.05f * sh;
             if (sv < 0.1f) {
                 sv = 0.1f;
@@ -815,8 +817,8 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
         const gnss_fix_t *f = &n->last_fix;
         const float sp = f->vel_valid ? f->speed_mps : 0.0f;
         const float cr = f->course_valid ? f->course_deg * NAV_DEG : 0.0f;
-        out->vel_ned_mps[0] = sp * cosf(cr);
-        out->vel_ned_mps[1] = sp * sinf(cr);
+        out->vel_ned_mps[0] = sp * ibb_cosf(cr);
+        out->vel_ned_mps[1] = sp * ibb_sinf(cr);
         out->speed_mps = sp;
         out->yaw_deg = f->course_valid ? wrap_2pi(cr) / NAV_DEG : 0.0f;
         const float grow = out->state == NAV_STATE_GNSS ? 0.0f : (sp + 1.0f) * fix_age_s(n, t_us);
