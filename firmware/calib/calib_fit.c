@@ -2,6 +2,8 @@
 #include "calib/calib_fit.h"
 
 #include <math.h>
+
+#include "util/ibb_math.h"
 #include <string.h>
 
 #include "calib/calib.h"
@@ -47,7 +49,7 @@ int calib_classify(const double f[3], double max_angle_rad)
         return -1;
     }
     int best = -1;
-    double best_c = cos(max_angle_rad);
+    double best_c = ibb_cos(max_angle_rad);
     for (int i = 0; i < CALIB_N_CANONICAL; i++) {
         double d[3];
         calib_canonical_down(i, d);

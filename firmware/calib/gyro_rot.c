@@ -2,6 +2,8 @@
 #include "calib/gyro_rot.h"
 
 #include <math.h>
+
+#include "util/ibb_math.h"
 #include <string.h>
 
 #include "calib/dogleg.h"
@@ -23,8 +25,8 @@ static void expm(const float a[3], float E[9])
         c = 0.5f - th2 / 24.0f;
     } else {
         const float th = sqrtf(th2);
-        s = sinf(th) / th;
-        c = (1.0f - cosf(th)) / th2;
+        s = ibb_sinf(th) / th;
+        c = (1.0f - ibb_cosf(th)) / th2;
     }
     const float K[9] = {0.0f, -a[2], a[1], a[2], 0.0f, -a[0], -a[1], a[0], 0.0f};
     for (int i = 0; i < 3; i++) {
