@@ -17,16 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
 from ibb import bench_calibration as bc  # noqa: E402
-
-
-def sim_path():
-    env = os.environ.get("IBB_SIM")
-    if env:
-        return Path(env)
-    for p in ("build/host/host_sim/ibb-sim", "build/host-release/host_sim/ibb-sim"):
-        if (ROOT / p).exists():
-            return ROOT / p
-    pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
+from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
 
 
 def calibrate_poses(raw, g, *extra):

@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
 from ibb import msd  # noqa: E402
 from ibb.scenario import run as scenario_run, write_outputs  # noqa: E402
+from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
 
 SCENARIO = {
     "name": "collision-sim-test",
@@ -28,16 +29,6 @@ SCENARIO = {
          "rest_s": 4},
     ],
 }
-
-
-def sim_path():
-    env = os.environ.get("IBB_SIM")
-    if env:
-        return Path(env)
-    for p in ("build/host/host_sim/ibb-sim", "build/host-release/host_sim/ibb-sim"):
-        if (ROOT / p).exists():
-            return ROOT / p
-    pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
 
 
 @pytest.fixture(scope="module")

@@ -20,19 +20,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
 from ibb import log, sensors  # noqa: E402
+from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
 
 CONSOLE = ROOT / "tools" / "ibb-console"
 KEY = bytes(range(0x20, 0x40))
-
-
-def sim_path():
-    env = os.environ.get("IBB_SIM")
-    if env:
-        return Path(env)
-    for p in ("build/host/host_sim/ibb-sim", "build/host-release/host_sim/ibb-sim"):
-        if (ROOT / p).exists():
-            return ROOT / p
-    pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
 
 
 class Sim:

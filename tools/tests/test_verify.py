@@ -22,6 +22,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
 from ibb.scenario import run as scenario_run, write_outputs  # noqa: E402
+from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
 
 VERIFY = ROOT / "tools" / "ibb-verify"
 _loader = importlib.machinery.SourceFileLoader("ibb_verify", str(VERIFY))
@@ -47,16 +48,6 @@ SCENARIO = {
          "rest_s": 8},
     ],
 }
-
-
-def sim_path():
-    env = os.environ.get("IBB_SIM")
-    if env:
-        return Path(env)
-    for p in ("build/host/host_sim/ibb-sim", "build/host-release/host_sim/ibb-sim"):
-        if (ROOT / p).exists():
-            return ROOT / p
-    pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
 
 
 @pytest.fixture(scope="module")

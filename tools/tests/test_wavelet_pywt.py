@@ -12,19 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import pywt
+from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
 
 ROOT = Path(__file__).resolve().parents[2]
 WAVELETS = ["haar", "db2", "db4", "bior2.2"]
-
-
-def sim_path():
-    env = os.environ.get("IBB_SIM")
-    if env:
-        return Path(env)
-    for p in ("build/host/host_sim/ibb-sim", "build/host-release/host_sim/ibb-sim"):
-        if (ROOT / p).exists():
-            return ROOT / p
-    pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
 
 
 def run(args, values, expect_rc=0):
