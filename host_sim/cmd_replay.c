@@ -12,6 +12,7 @@ int cmd_replay(int argc, char **argv)
 {
     replay_options_t o = {0};
     o.track_hz = 10.0;
+    o.nmea_hz = 1.0;
     o.detector = -1;
     o.progress = isatty(STDERR_FILENO) != 0;
     for (int i = 0; i < argc; i++) {
@@ -23,6 +24,16 @@ int cmd_replay(int argc, char **argv)
             o.track_hz = strtod(argv[++i], &end);
             if (*end != '\0' || !(o.track_hz > 0.0) || o.track_hz > 200.0) {
                 fprintf(stderr, "ibb-sim: --track-hz: expected a rate in (0, 200], got '%s'\n", argv[i]);
+                return 2;
+            }
+        } else if (strcmp(a, "--nmea") == 0) {
+            o.nmea = true;
+        } else if (strcmp(a, "--nmea-hz") == 0 && i + 1 < argc) {
+            char *end;
+            o.nmea = true;
+            o.nmea_hz = strtod(argv[++i], &end);
+            if (*end != '\0' || !(o.nmea_hz > 0.0) || o.nmea_hz > 200.0) {
+                fprintf(stderr, "ibb-sim: --nmea-hz: expected a rate in (0, 200], got '%s'\n", argv[i]);
                 return 2;
             }
         } else if (strcmp(a, "--fault") == 0 && i + 1 < argc) {
@@ -62,6 +73,11 @@ int cmd_replay(int argc, char **argv)
     }
     if (o.log_path == NULL || o.out_dir == NULL) {
         fprintf(stderr, "ibb-sim: replay: needs LOG and --out DIR (ibb-sim --help)\n");
+        return 2;
+    }
+    if (o.nmea && o.nmea_hz > o.track_hz) {
+        fprintf(stderr, "ibb-sim: --nmea-hz %g is above --track-hz %g: sentences come from the nav outputs\n",
+                o.nmea_hz, o.track_hz);
         return 2;
     }
     return replay_run(&o);

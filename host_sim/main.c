@@ -5,8 +5,9 @@
 #include "commands.h"
 
 static const sim_command_t k_commands[] = {
-    {"replay", "replay LOG --out DIR [--track-hz HZ] [--detector paper|delta_v] [--fault SPEC]... [--strict] [--quiet] [--progress|--no-progress] [--key-file FILE] [--store-dump FILE]",
-     "run the firmware against a native log; writes track.csv, events.json, track.geojson, summary.json.\n"
+    {"replay", "replay LOG --out DIR [--track-hz HZ] [--nmea [--nmea-hz HZ]] [--detector paper|delta_v] [--fault SPEC]... [--strict] [--quiet] [--progress|--no-progress] [--key-file FILE] [--store-dump FILE]",
+     "run the firmware against a native log; writes track.csv, events.json, track.geojson, track.kml,\n"
+     "      summary.json; --nmea also track.nmea (RMC, GGA, GST of the fused solution, default 1 Hz).\n"
      "      --fault NAME[=VALUE][@T0[:T1]] injects a fault on the host board (times in log seconds): i2c-nack,\n"
      "      i2c-stuck, spi-garbage, accel-id=0xNN, mag-id=0xNN, gyro-id=0xNN, accel-frozen, mag-frozen,\n"
      "      gyro-frozen, uart-silent, uart-noise=PPM, uart-loss=PPM, drop-epochs=PERMILLE, late-epochs=US,\n"

@@ -34,6 +34,9 @@ typedef struct sim {
     bool fatal;
     char fatal_msg[512];
     out_file_t track;
+    out_file_t nmea;             /* --nmea: track.nmea */
+    uint64_t nmea_period_us, nmea_next_us;
+    uint32_t nmea_epochs, nmea_errors;
     /* results */
     deltav_event_t *events;
     nav_output_t *events_nav;
@@ -55,6 +58,16 @@ static void on_nav(void *ctx, const nav_output_t *n)
 {
     sim_t *s = ctx;
     write_track_row(s->track.f, n);
+    if (s->nmea.f != NULL && n->t_us >= s->nmea_next_us) {
+        /* the first nav output at or after each multiple of 1/nmea_hz s of log time */
+        s->nmea_next_us = (n->t_us / s->nmea_period_us + 1u) * s->nmea_period_us;
+        const nav_t *nv = &s->app->nav;
+        if (write_nmea_epoch(s->nmea.f, n, nv->have_fix ? &nv->last_fix : NULL) == 0) {
+            s->nmea_epochs++;
+        } else {
+            s->nmea_errors++;
+        }
+    }
     if ((unsigned)n->state < 4u) {
         s->state_s[n->state] += s->feed.out_period_s;
     }
@@ -374,7 +387,14 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
         json_num(f, ft->t1_s, 3);
         fputs("}", f);
     }
-    fprintf(f, "],\n  \"dropped_epochs\": %u,\n  \"late_epochs\": %u,\n", (unsigned)s->faults.dropped,
+    fputs("],\n  \"nmea\": ", f);
+    if (s->opt->nmea) {
+        fprintf(f, "{\"hz\": %g, \"epochs\": %u, \"errors\": %u}", s->opt->nmea_hz, (unsigned)s->nmea_epochs,
+                (unsigned)s->nmea_errors);
+    } else {
+        fputs("null", f);
+    }
+    fprintf(f, ",\n  \"dropped_epochs\": %u,\n  \"late_epochs\": %u,\n", (unsigned)s->faults.dropped,
             (unsigned)s->faults.late);
     fprintf(f, "  \"wall_s\": %.3f,\n  \"realtime_factor\": ", wall_s);
     json_num(f, wall_s > 0 ? dur / wall_s : NAN, 1);
@@ -493,6 +513,22 @@ int replay_run(const replay_options_t *opt)
         return 2;
     }
     write_track_header(s->track.f);
+    if (opt->nmea) {
+        s->nmea_period_us = (uint64_t)llround(1e6 / opt->nmea_hz);
+        if (s->nmea_period_us == 0u) {
+            s->nmea_period_us = 1u;
+        }
+        if (out_open(&s->nmea, opt->out_dir, "track.nmea") != 0) {
+            out_abort(&s->track);
+            free(s->events);
+            free(s->events_nav);
+            free(s->events_seq);
+            free(s->events_msd);
+            free(s);
+            fclose(in);
+            return 2;
+        }
+    }
 
     const double t_start = mono_s();
     ibb_log_reader_init(&reader, IBB_LOG_FILE_HDR_LEN, on_record, s);
@@ -523,6 +559,7 @@ int replay_run(const replay_options_t *opt)
     if (read_err) {
         fprintf(stderr, "ibb-sim: %s: read error: %s\n", opt->log_path, strerror(errno));
         out_abort(&s->track);
+        out_abort(&s->nmea);
         status = 2;
     } else if (!s->fatal && !s->feed.have_header) {
         set_fatal(s, IBB_LOG_FILE_HDR_LEN, reader.stats.records == 0 ? "no valid record (no HEADER)" : "no HEADER");
@@ -530,10 +567,11 @@ int replay_run(const replay_options_t *opt)
     if (s->fatal) {
         fprintf(stderr, "%s\n", s->fatal_msg);
         out_abort(&s->track);
+        out_abort(&s->nmea);
         status = 2;
     }
     if (status == 0) {
-        if (out_commit(&s->track) != 0 || write_events(s) != 0 || write_geojson(s) != 0 || write_kml(s) != 0 ||
+        if (out_commit(&s->track) != 0 || (opt->nmea && out_commit(&s->nmea) != 0) || write_events(s) != 0 || write_geojson(s) != 0 || write_kml(s) != 0 ||
             write_summary(s, &reader.stats, wall) != 0 ||
             (opt->store_dump != NULL && write_store_dump(s, opt->store_dump) != 0)) {
             status = 2;
@@ -567,9 +605,15 @@ int replay_run(const replay_options_t *opt)
                     printf("no position\n");
                 }
             }
-            printf("outputs in %s: track.csv events.json track.geojson track.kml summary.json\n", opt->out_dir);
+            printf("outputs in %s: track.csv%s events.json track.geojson track.kml summary.json\n", opt->out_dir,
+                   opt->nmea ? " track.nmea" : "");
+            if (s->nmea_errors != 0u) {
+                printf("track.nmea: %u epoch(s) not encodable, left out (summary.json nmea.errors)\n",
+                       (unsigned)s->nmea_errors);
+            }
         }
     }
+    out_abort(&s->nmea); /* still open only when an earlier output failed */
     free(s->events);
     free(s->events_nav);
     free(s->events_seq);

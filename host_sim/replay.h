@@ -11,6 +11,8 @@ typedef struct replay_options {
     const char *log_path;
     const char *out_dir;
     double track_hz;      /* default 10 */
+    bool nmea;            /* --nmea: also write track.nmea */
+    double nmea_hz;       /* --nmea-hz: sentence epochs per second of log time (default 1, <= track_hz) */
     bool strict;          /* exit 1 when any record was bad */
     bool quiet;           /* no human summary */
     bool progress;        /* progress on stderr (default: when stderr is a terminal) */

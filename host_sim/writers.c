@@ -101,6 +101,83 @@ void write_track_row(FILE *f, const nav_output_t *n)
             (double)n->sigma_e_m, (double)n->sigma_d_m, nav_state_str(n->state));
 }
 
+/* Below this horizontal speed the course over ground is left empty: the direction of a velocity of
+ * a few cm/s is noise. */
+#define NMEA_COURSE_MIN_MPS 0.1
+
+void nmea_fix_from_nav(const nav_output_t *n, const gnss_fix_t *last_fix, nmea_emit_fix_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    switch (n->state) {
+    case NAV_STATE_GNSS: out->mode = NMEA_EMIT_GNSS; break;
+    case NAV_STATE_DR: out->mode = NMEA_EMIT_DR; break;
+    case NAV_STATE_DEGRADED: out->mode = NMEA_EMIT_DR_UNTRUSTED; break;
+    default: out->mode = NMEA_EMIT_NOFIX; break;
+    }
+    if (n->utc_valid && isfinite(n->utc_sec) && n->utc_sec >= 0.0f) {
+        /* the navigator's UTC is the last fix's time plus the time since it (seconds may pass 60) */
+        const double ms = (double)n->utc_hour * 3600000.0 + (double)n->utc_min * 60000.0 +
+                          floor((double)n->utc_sec * 1000.0 + 0.5);
+        if (ms < 4.0e9) {
+            out->time_valid = true;
+            out->tod_ms = (uint32_t)ms;
+            out->date_valid = true;
+            out->year = n->utc_year;
+            out->month = n->utc_month;
+            out->day = n->utc_day;
+        }
+    }
+    if (out->mode == NMEA_EMIT_NOFIX) {
+        return;
+    }
+    out->lat_deg = n->lat_deg;
+    out->lon_deg = n->lon_deg;
+    const bool sep = last_fix != NULL && last_fix->alt_valid;
+    out->geoid_valid = sep;
+    out->geoid_sep_m = sep ? (float)last_fix->geoid_sep_mm * 1e-3f : 0.0f;
+    out->alt_valid = true;
+    out->alt_msl_m = n->h_m - out->geoid_sep_m; /* h_m is ellipsoidal: alt_msl + geoid separation */
+    if (n->state == NAV_STATE_GNSS && last_fix != NULL) {
+        out->num_sv = last_fix->num_sv;
+        out->hdop_valid = last_fix->hdop_valid;
+        out->hdop = last_fix->hdop;
+    }
+    const double vn = (double)n->vel_ned_mps[0], ve = (double)n->vel_ned_mps[1];
+    const double sp = sqrt(vn * vn + ve * ve);
+    out->speed_valid = true;
+    out->speed_mps = (float)sp;
+    if (sp >= NMEA_COURSE_MIN_MPS) {
+        double c = atan2(ve, vn) * 180.0 / 3.14159265358979323846;
+        out->course_valid = true;
+        out->course_deg = (float)(c < 0.0 ? c + 360.0 : c);
+    }
+    out->sigma_valid = true;
+    out->sigma_n_m = n->sigma_n_m;
+    out->sigma_e_m = n->sigma_e_m;
+    out->sigma_d_m = n->sigma_d_m;
+}
+
+int write_nmea_epoch(FILE *f, const nav_output_t *n, const gnss_fix_t *last_fix)
+{
+    nmea_emit_fix_t e;
+    nmea_fix_from_nav(n, last_fix, &e);
+    char rmc[NMEA_EMIT_BUF_LEN], gga[NMEA_EMIT_BUF_LEN], gst[NMEA_EMIT_BUF_LEN];
+    int rc = nmea_emit_rmc(&e, rmc, sizeof(rmc));
+    if (rc >= 0) {
+        rc = nmea_emit_gga(&e, gga, sizeof(gga));
+    }
+    if (rc >= 0) {
+        rc = nmea_emit_gst(&e, gst, sizeof(gst));
+    }
+    if (rc < 0) {
+        return rc;
+    }
+    fputs(rmc, f);
+    fputs(gga, f);
+    fputs(gst, f);
+    return 0;
+}
+
 /* Days from 1970-01-01 of a civil date (proleptic Gregorian), and back. */
 static int64_t days_from_civil(int64_t y, unsigned m, unsigned d)
 {

@@ -6,6 +6,7 @@
 #include <stdio.h>
 
 #include "collision/deltav.h"
+#include "drivers/nmea_emit.h"
 #include "nav/nav.h"
 
 typedef struct out_file {
@@ -30,6 +31,11 @@ void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *at_
  * stored), the trigger threshold in km/h and the eCall MSD as hex (NULL: none). */
 void write_event_json_ex(FILE *f, const deltav_event_t *ev, const nav_output_t *at_t0, const char *trigger,
                          double trigger_kmh, long record_seq, const char *msd_hex, const char *indent);
+/* track.nmea (docs/outputs.md): the encoder's input for one nav output. last_fix (NULL: none yet)
+ * gives the geoid separation, and in GNSS state the satellites and HDOP. */
+void nmea_fix_from_nav(const nav_output_t *n, const gnss_fix_t *last_fix, nmea_emit_fix_t *out);
+/* RMC, GGA, GST of one nav output; returns 0 or the encoder's negative IBB_E* (nothing written). */
+int write_nmea_epoch(FILE *f, const nav_output_t *n, const gnss_fix_t *last_fix);
 void json_string(FILE *f, const char *s);
 void json_num(FILE *f, double v, int decimals); /* null when not finite */
 
