@@ -26,6 +26,8 @@ NUM_SV = 10                     # GGA satellites: not in the CSV, a fixed placeh
 HDOP = 1.0                      # GGA HDOP: not in the CSV, a fixed placeholder
 KNOTS_PER_MPS = 3600.0 / 1852.0
 COURSE_MIN_SPEED_MPS = 0.05     # below this the course field is left empty, as receivers do
+NAV_GNSS_LATENCY_S = 0.3        # the firmware's default receiver latency (firmware/nav/nav.c)
+MAX_GNSS_DELAY_S = 2.0
 
 IMU_REQUIRED = ("t_s", "ax_mps2", "ay_mps2", "az_mps2", "gx_rads", "gy_rads", "gz_rads")
 IMU_GROUPS = (("mx_uT", "my_uT", "mz_uT"),)
@@ -50,7 +52,11 @@ Each fix becomes NMEA sentences in one UART record at the fix time: RMC and GGA,
 velocities are given, GST when sigmas are given (sigma_h_m is taken as the 1-sigma of each of north
 and east). GGA altitude is h_m with geoid separation 0 (h_m written as if it were MSL).
 vd_mps is not carried by these sentences and is ignored. UTC: --utc-start is the UTC time at
-t_s = 0 (default {DEFAULT_UTC_START}).
+t_s = 0 (default {DEFAULT_UTC_START}). --gnss-delay-s S writes a fix's sentences S seconds after
+its t_s (their UTC stays that of t_s), as a receiver sends them after its fix epoch: the firmware
+assumes {NAV_GNSS_LATENCY_S:g} s (nav_config_t.gnss_latency_s), so a CSV whose t_s is the time of
+validity of each fix replays best with --gnss-delay-s {NAV_GNSS_LATENCY_S:g}. Default 0 (sentences
+at t_s); 0 to {MAX_GNSS_DELAY_S:g} s.
 
 Exit status 0 on success, 2 on bad input (no output file is left behind).
 """
@@ -288,8 +294,8 @@ def parse_utc(s):
     return t.astimezone(dt.timezone.utc)
 
 
-def gnss_uart(tab, utc0):
-    """[(t_us, bytes)] for every GNSS fix."""
+def gnss_uart(tab, utc0, delay_s=0.0):
+    """[(t_us, bytes)] for every GNSS fix: the sentences at t_s + delay_s, their UTC that of t_s."""
     lat, lon, h, t = tab["lat_deg"], tab["lon_deg"], tab["h_m"], tab["t_s"]
     for col, v, lim in (("lat_deg", lat, 90.0), ("lon_deg", lon, 180.0)):
         bad = np.nonzero(np.abs(v) > lim)[0]
@@ -313,7 +319,7 @@ def gnss_uart(tab, utc0):
             b = fix_sentences(utc, lat[i], lon[i], h[i], vel, sig)
         except OverflowError:
             raise InputError(f"{tab.name}:{tab.lines[i]}: column t_s: UTC out of range") from None
-        out.append((int(round(t[i] * 1e6)), b))
+        out.append((int(round((t[i] + delay_s) * 1e6)), b))
     return out
 
 
@@ -328,6 +334,9 @@ def build_parser():
     p.add_argument("--out", required=True, metavar="LOG", help="the .ibb file to write")
     p.add_argument("--utc-start", default=DEFAULT_UTC_START, metavar="ISO8601",
                    help=f"UTC at t_s = 0 (default {DEFAULT_UTC_START})")
+    p.add_argument("--gnss-delay-s", default="0", metavar="S",
+                   help=f"write each fix's sentences S s after its t_s (default 0; {NAV_GNSS_LATENCY_S:g} "
+                        "matches the firmware's assumed receiver latency)")
     p.add_argument("--accel-range", type=int, default=8, choices=sensors.ACCEL_FS_G, metavar="G",
                    help="accelerometer full scale in g: 2, 4, 8 or 16 (default 8)")
     p.add_argument("--gyro-range", type=int, default=500, choices=sensors.GYRO_FS_DPS, metavar="DPS",
@@ -335,8 +344,19 @@ def build_parser():
     return p
 
 
+def parse_delay(s):
+    try:
+        v = float(s)
+    except ValueError:
+        v = math.nan
+    if not (0.0 <= v <= MAX_GNSS_DELAY_S):
+        raise InputError(f"--gnss-delay-s: expected seconds in 0..{MAX_GNSS_DELAY_S:g}, got {s!r}")
+    return v
+
+
 def run(args):
     utc0 = parse_utc(args.utc_start)
+    delay_s = parse_delay(args.gnss_delay_s)
     imu = read_table(args.imu, IMU_REQUIRED, IMU_GROUPS)
     check_time(imu, MIN_RATE_HZ)
     gnss = None
@@ -349,12 +369,13 @@ def run(args):
                         gyro_fs_dps=args.gyro_range, mag_gain_code=1 if has_mag else 0, flags=flags)
     t_us, cols = resample_imu(imu)
     rec = imu_records(t_us, cols, header)
-    uart = gnss_uart(gnss, utc0) if gnss is not None else []
+    uart = gnss_uart(gnss, utc0, delay_s) if gnss is not None else []
     span = imu["t_s"][-1] - imu["t_s"][0]
     rate = (len(imu) - 1) / span
     note = (f"{VERSION}: imu={os.path.basename(args.imu)} ({len(imu)} samples, {rate:.1f} Hz mean), "
             f"resampled to 200 Hz by linear interpolation; "
-            + (f"gnss={os.path.basename(args.gnss)} ({len(gnss)} fixes); " if gnss is not None else "no gnss; ")
+            + (f"gnss={os.path.basename(args.gnss)} ({len(gnss)} fixes, sentences {delay_s:g} s after t_s); "
+               if gnss is not None else "no gnss; ")
             + f"utc at t_s=0: {utc0.strftime('%Y-%m-%dT%H:%M:%S.%fZ')}")
     try:
         with log.LogWriter(args.out, header) as w:

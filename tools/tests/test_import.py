@@ -304,3 +304,78 @@ def test_comments_and_blank_lines_are_skipped_and_counted(tmp_path):
     r = run_import(tmp_path, "--imu", "imu.csv", "--out", "out.ibb")
     assert r.returncode == 2
     assert r.stderr.strip() == "ibb-import: imu.csv:8: column ay_mps2: not a number 'q'"
+
+
+def test_gnss_delay_moves_the_records_not_the_utc(tmp_path):
+    write_imu_csv(tmp_path / "imu.csv", np.arange(0.0, 4.0, 0.01), mag=False)
+    (tmp_path / "gnss.csv").write_text("t_s,lat_deg,lon_deg,h_m\n1.0,10.0,20.0,30.0\n2.5,10.0,20.0,30.0\n")
+    r = run_import(tmp_path, "--imu", "imu.csv", "--gnss", "gnss.csv", "--out", "g.ibb", "--gnss-delay-s", "0.3")
+    assert r.returncode == 0, r.stderr
+    d = log.read_log(tmp_path / "g.ibb")
+    assert [t for t, _ in d.uart] == [1300000, 2800000]
+    assert [nmea_ok(b.decode().split("\r\n")[0])[1] for _, b in d.uart] == ["000001.00", "000002.50"]
+    for bad in ("-0.1", "2.5", "x", "nan"):
+        r = run_import(tmp_path, "--imu", "imu.csv", "--gnss", "gnss.csv", "--out", "h.ibb", "--gnss-delay-s", bad)
+        assert r.returncode == 2 and r.stderr.strip() == f"ibb-import: --gnss-delay-s: expected seconds in 0..2, " \
+                                                         f"got {bad!r}", r.stderr
+    assert not (tmp_path / "h.ibb").exists()
+
+
+# ---- end to end: generated IMU + GNSS CSV -> ibb-import -> ibb-sim replay -> ibb-eval ------------
+
+def _sim():
+    from test_sim_cli import sim_path  # the one ibb-sim locator; fails with a clear message if unbuilt
+    return sim_path()
+
+
+def test_imported_drive_replays_to_the_generators_truth(tmp_path):
+    """The `demo` scenario's sensor readings (SI, before quantization) and valid GNSS fixes written
+    as the two CSVs a foreign recording would give, imported, replayed and scored by ibb-eval
+    against the generator's truth; the scenario's own native log is replayed beside it as the
+    reference. Figures at seed 4: imported p95 6.1 m (native 5.9 m) with --gnss-delay-s 0.3;
+    12.4 m without the delay (the firmware then compensates a receiver latency the CSV does not have)."""
+    from ibb.scenario import run as scenario_run, write_outputs
+    res = scenario_run(name="demo", seed=4)
+    native = tmp_path / "native.ibb"
+    write_outputs(res, str(native))
+    rd = res.reads
+    assert np.allclose(np.diff(rd["t_s"]), 0.005)  # 200 Hz: the importer's resampling is the identity
+    imu = np.column_stack([rd["t_s"], rd["accel"], rd["gyro"], rd["mag"]])
+    np.savetxt(tmp_path / "imu.csv", imu, delimiter=",", comments="",
+               header=IMU_HDR + MAG_HDR, fmt=["%.6f"] + ["%.6f"] * 3 + ["%.8f"] * 3 + ["%.4f"] * 3)
+    fixes = [f for f in res.fixes if f.valid]
+    g = np.array([(f.t_s, f.lat_deg, f.lon_deg, f.h_m, f.vn, f.ve, f.vd,
+                   math.sqrt((f.sig_n ** 2 + f.sig_e ** 2) / 2), f.sig_d) for f in fixes])
+    np.savetxt(tmp_path / "gnss.csv", g, delimiter=",", comments="",
+               header="t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,sigma_h_m,sigma_v_m",
+               fmt=["%.3f", "%.9f", "%.9f", "%.3f", "%.3f", "%.3f", "%.3f", "%.3f", "%.3f"])
+    utc0 = res.info["gnss"]["utc_start"]
+    r = run_import(tmp_path, "--imu", "imu.csv", "--gnss", "gnss.csv", "--out", "imp.ibb", "--utc-start", utc0,
+                   "--gnss-delay-s", "0.3")
+    assert r.returncode == 0, r.stderr
+
+    def replay_and_eval(lp, name):
+        out = tmp_path / name
+        rr = subprocess.run([str(_sim()), "replay", str(lp), "--out", str(out), "--quiet", "--no-progress"],
+                            capture_output=True, text=True, timeout=300)
+        assert rr.returncode == 0, rr.stderr
+        ev = subprocess.run([sys.executable, os.path.join(TOOLS, "ibb-eval"), "--run", str(out), "--truth",
+                             f"{native}.truth.csv", "--events-truth", f"{native}.events.csv", "--json"],
+                            capture_output=True, text=True, timeout=120)
+        assert ev.returncode == 0, ev.stderr
+        import json
+        return json.loads(ev.stdout), json.loads((out / "summary.json").read_text())
+
+    imp, imp_sum = replay_and_eval(tmp_path / "imp.ibb", "imp")
+    nat, _ = replay_and_eval(native, "nat")
+    assert imp_sum["gnss"]["fixes"] == len(fixes) and imp_sum["gnss"]["rejected"] == 0
+    assert imp_sum["bad_records"] == 0
+    nav = imp["navigation"]
+    assert nav["epochs_compared"] > 1400 and nav["state_epochs"]["DR"] > 300  # the tunnel is dead-reckoned
+    h = nav["horizontal_m"]
+    assert h["p95"] < 8.0 and h["max"] < 15.0
+    assert h["p95"] < nat["navigation"]["horizontal_m"]["p95"] + 1.0
+    assert nav["by_state"]["DR"]["horizontal_m"]["p95"] < 10.0
+    det = imp["detection"]
+    assert (det["true_positives"], det["missed"], det["false_alarms"]) == (1, 0, 0)
+    assert det["matches"][0]["delta_v_error_kmh"] < 1.5
