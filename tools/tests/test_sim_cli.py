@@ -34,21 +34,37 @@ def nmea(body):
     return f"${body}*{c:02X}\r\n".encode()
 
 
+def write_imu_log(path, acc, uart=()):
+    """A native log of a vehicle that does not turn: accelerometer specific force acc (N x 3, m/s^2,
+    vehicle frame), zero rate, a constant magnetic field, 200 Hz from t = 0, and the UART records
+    [(t_us, bytes)] merged in by time."""
+    n = acc.shape[0]
+    t = np.arange(n, dtype=np.int64) * 5000
+    ac, _ = sensors.quantize_accel(acc, 8)
+    gy, _ = sensors.quantize_gyro(np.zeros((n, 3)), 500)
+    mg, _ = sensors.quantize_mag(np.tile([20.0, -5.0, 45.0], (n, 1)), 1)
+    flags = np.full(n, log.IMU_ACCEL_NEW | log.IMU_GYRO_NEW | log.IMU_MAG_NEW | log.IMU_TEMP_VALID, np.uint16)
+    with log.LogWriter(str(path), log.Header()) as w:
+        w.write_merged(dict(t_us=t, accel=ac, gyro=gy, mag=mg, temp=np.zeros(n, np.int16), flags=flags,
+                            seq=np.arange(n)), list(uart))
+    return path
+
+
+def at_rest(seconds):
+    """Specific force of a level vehicle at rest, 200 Hz."""
+    acc = np.zeros((int(round(seconds * 200)), 3))
+    acc[:, 2] = -9.80665
+    return acc
+
+
 def write_drive(path, seconds=20, crash_at_s=10.0, crash_kmh=12.0, fix=True):
     """A level vehicle at rest on a known spot, with one frontal half-sine pulse of crash_kmh."""
-    n = int(seconds * 200)
-    t = np.arange(n, dtype=np.int64) * 5000
-    acc = np.zeros((n, 3))
-    acc[:, 2] = -9.80665
+    acc = at_rest(seconds)
     dur = 0.1
     amp = crash_kmh / 3.6 * math.pi / (2 * dur)
     i0 = int(crash_at_s * 200)
     for i in range(int(dur * 200)):
         acc[i0 + i, 0] -= amp * math.sin(math.pi * (i + 0.5) / (dur * 200))
-    ac, aclip = sensors.quantize_accel(acc, 8)
-    gy, _ = sensors.quantize_gyro(np.zeros((n, 3)), 500)
-    mg, _ = sensors.quantize_mag(np.tile([20.0, -5.0, 45.0], (n, 1)), 1)
-    flags = np.full(n, log.IMU_ACCEL_NEW | log.IMU_GYRO_NEW | log.IMU_MAG_NEW | log.IMU_TEMP_VALID, np.uint16)
     uart = []
     for k in range(seconds):
         q = 1 if fix else 0
@@ -57,10 +73,7 @@ def write_drive(path, seconds=20, crash_at_s=10.0, crash_kmh=12.0, fix=True):
                      nmea(f"GPRMC,0900{k:02d}.00,{'A' if fix else 'V'},{pos},0.0,0.0,140524,,,A")))
         uart.append((k * 1_000_000 + 40_000,
                      nmea(f"GPGGA,0900{k:02d}.00,{pos},{q},09,0.9,50.0,M,-30.0,M,,")))
-    with log.LogWriter(str(path), log.Header()) as w:
-        w.write_merged(dict(t_us=t, accel=ac, gyro=gy, mag=mg, temp=np.zeros(n, np.int16), flags=flags,
-                            seq=np.arange(n)), uart)
-    return path
+    return write_imu_log(path, acc, uart)
 
 
 def replay(log_path, out_dir, *extra):
