@@ -5,43 +5,34 @@ record decoded by tools/ibb/msd.py against the event's own position, and bad opt
 Needs the host build (./tools/test builds it first); IBB_SIM overrides the binary.
 """
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from test_sim_cli import ROOT, collision_segments, replay_quiet, sim_path  # noqa: E402  (shared helpers)
+
 sys.path.insert(0, str(ROOT / "tools"))
 from ibb import msd  # noqa: E402
-from ibb.scenario import run as scenario_run, write_outputs  # noqa: E402
-from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
 
 SCENARIO = {
     "name": "collision-sim-test",
     "segments": [
         {"type": "stop", "duration_s": 15},
         {"type": "door_slam", "peak_g": 2.0, "side": "left", "hold_s": 3},
-        {"type": "accelerate", "to_kmh": 36},
-        {"type": "cruise", "duration_s": 8},
-        {"type": "collision", "delta_v_kmh": 10, "angle_deg": 45, "duration_ms": 100, "then": "stop",
-         "rest_s": 4},
+        *collision_segments(10, 45, to_kmh=36, cruise_s=8, rest_s=4),
     ],
 }
 
 
 @pytest.fixture(scope="module")
-def drive(tmp_path_factory):
-    d = tmp_path_factory.mktemp("col")
-    log = d / "drive.ibb"
-    write_outputs(scenario_run(scenario=SCENARIO, seed=3), str(log))
-    return log
+def drive(scenario_log):
+    return scenario_log(SCENARIO, seed=3)
 
 
 def replay(log, out, *extra):
-    r = subprocess.run([str(sim_path()), "replay", str(log), "--out", str(out), "--quiet", "--no-progress",
-                        *extra], capture_output=True, text=True)
+    r = replay_quiet(log, out, *extra)
     assert r.returncode == 0, r.stderr
     return json.loads((out / "events.json").read_text()), json.loads((out / "summary.json").read_text())
 

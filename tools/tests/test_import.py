@@ -323,11 +323,6 @@ def test_gnss_delay_moves_the_records_not_the_utc(tmp_path):
 
 # ---- end to end: generated IMU + GNSS CSV -> ibb-import -> ibb-sim replay -> ibb-eval ------------
 
-def _sim():
-    from test_sim_cli import sim_path  # the one ibb-sim locator; fails with a clear message if unbuilt
-    return sim_path()
-
-
 def test_imported_drive_replays_to_the_generators_truth(tmp_path):
     """The `demo` scenario's sensor readings (SI, before quantization) and valid GNSS fixes written
     as the two CSVs a foreign recording would give, imported, replayed and scored by ibb-eval
@@ -356,8 +351,8 @@ def test_imported_drive_replays_to_the_generators_truth(tmp_path):
 
     def replay_and_eval(lp, name):
         out = tmp_path / name
-        rr = subprocess.run([str(_sim()), "replay", str(lp), "--out", str(out), "--quiet", "--no-progress"],
-                            capture_output=True, text=True, timeout=300)
+        from test_sim_cli import replay_quiet  # the shared ibb-sim runner (fails clearly if unbuilt)
+        rr = replay_quiet(lp, out)
         assert rr.returncode == 0, rr.stderr
         ev = subprocess.run([sys.executable, os.path.join(TOOLS, "ibb-eval"), "--run", str(out), "--truth",
                              f"{native}.truth.csv", "--events-truth", f"{native}.events.csv", "--json"],

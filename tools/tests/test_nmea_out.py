@@ -20,7 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
 from ibb.scenario import run as scenario_run, write_outputs  # noqa: E402
-from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
+from test_sim_cli import replay_quiet as replay, sim_path  # noqa: E402  (shared helpers)
 
 KNOT_MPS = 1852.0 / 3600.0
 MIN_RES_DEG = 1e-5 / 60.0  # ddmm.mmmmm: 1e-5 arc-minute
@@ -93,11 +93,6 @@ def selected_rows(track_csv, hz):
                 rows.append(row)
                 nxt = (t_us // period_us + 1) * period_us
     return rows
-
-
-def replay(log, out, *extra):
-    return subprocess.run([str(sim_path()), "replay", str(log), "--out", str(out), "--quiet", "--no-progress",
-                           *extra], capture_output=True, text=True, timeout=300)
 
 
 @pytest.fixture(scope="module")

@@ -12,12 +12,11 @@ import csv
 import json
 import math
 import os
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from test_sim_cli import ROOT, at_rest, sim_path, write_imu_log
+from test_sim_cli import ROOT, at_rest, replay_quiet, write_imu_log
 
 SHARED_NMEA = Path(os.environ.get("IBB_SHARED_DIR", ROOT.parent / "shared")) / "data" / "nmea"
 LEAD_IN_S = 5.0   # IMU at rest before the capture's first byte (the navigator levels itself)
@@ -89,8 +88,7 @@ def replayed(request, tmp_path_factory):
     seconds = uart[-1][0] * 1e-6 + TAIL_S
     d = tmp_path_factory.mktemp(name.replace(".", "_"))
     lp = write_imu_log(d / "cap.ibb", at_rest(seconds), uart)
-    r = subprocess.run([str(sim_path()), "replay", str(lp), "--out", str(d / "out"), "--no-progress", "--quiet",
-                        "--nmea"], capture_output=True, text=True, timeout=600)
+    r = replay_quiet(lp, d / "out", "--nmea")
     return name, text, t0, d / "out", r
 
 

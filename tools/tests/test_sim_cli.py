@@ -76,6 +76,22 @@ def write_drive(path, seconds=20, crash_at_s=10.0, crash_kmh=12.0, fix=True):
     return write_imu_log(path, acc, uart)
 
 
+def collision_segments(delta_v_kmh, angle_deg, to_kmh=30, cruise_s=5, rest_s=8, duration_ms=100):
+    """Scenario segments (docs/scenarios.md): accelerate to to_kmh, cruise, one collision, stop."""
+    return [
+        {"type": "accelerate", "to_kmh": to_kmh},
+        {"type": "cruise", "duration_s": cruise_s},
+        {"type": "collision", "delta_v_kmh": delta_v_kmh, "angle_deg": angle_deg, "duration_ms": duration_ms,
+         "then": "stop", "rest_s": rest_s},
+    ]
+
+
+def replay_quiet(log_path, out_dir, *extra):
+    """ibb-sim replay ... --quiet --no-progress; returns the CompletedProcess."""
+    return subprocess.run([str(sim_path()), "replay", str(log_path), "--out", str(out_dir), "--quiet",
+                           "--no-progress", *extra], capture_output=True, text=True, timeout=600)
+
+
 def replay(log_path, out_dir, *extra):
     return subprocess.run([str(sim_path()), "replay", str(log_path), "--out", str(out_dir), "--no-progress", *extra],
                           capture_output=True, text=True, timeout=300)

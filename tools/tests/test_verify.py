@@ -10,19 +10,14 @@ import hashlib
 import hmac
 import importlib.machinery
 import importlib.util
-import os
 import struct
 import subprocess
 import sys
 import zlib
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
-from ibb.scenario import run as scenario_run, write_outputs  # noqa: E402
-from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
+from test_sim_cli import ROOT, collision_segments, replay_quiet  # noqa: E402  (shared helpers)
 
 VERIFY = ROOT / "tools" / "ibb-verify"
 _loader = importlib.machinery.SourceFileLoader("ibb_verify", str(VERIFY))
@@ -35,32 +30,21 @@ SCENARIO = {
     "name": "verify-test",
     "segments": [
         {"type": "stop", "duration_s": 12},
-        {"type": "accelerate", "to_kmh": 30},
-        {"type": "cruise", "duration_s": 5},
-        {"type": "collision", "delta_v_kmh": 12, "angle_deg": 0, "duration_ms": 100, "then": "stop", "rest_s": 8},
-        {"type": "accelerate", "to_kmh": 30},
-        {"type": "cruise", "duration_s": 5},
-        {"type": "collision", "delta_v_kmh": 14, "angle_deg": 180, "duration_ms": 100, "then": "stop",
-         "rest_s": 8},
-        {"type": "accelerate", "to_kmh": 30},
-        {"type": "cruise", "duration_s": 5},
-        {"type": "collision", "delta_v_kmh": 16, "angle_deg": 90, "duration_ms": 100, "then": "stop",
-         "rest_s": 8},
+        *collision_segments(12, 0),
+        *collision_segments(14, 180),
+        *collision_segments(16, 90),
     ],
 }
 
 
 @pytest.fixture(scope="module")
-def dump(tmp_path_factory):
-    d = tmp_path_factory.mktemp("verify")
-    log = d / "drive.ibb"
-    write_outputs(scenario_run(scenario=SCENARIO, seed=5), str(log))
+def dump(scenario_log):
+    log = scenario_log(SCENARIO, seed=5)
+    d = log.parent
     key = d / "key.hex"
     key.write_text(KEY_HEX + "\n")
-    out = d / "out"
     dmp = d / "store.bin"
-    r = subprocess.run([str(sim_path()), "replay", str(log), "--out", str(out), "--quiet", "--no-progress",
-                        "--key-file", str(key), "--store-dump", str(dmp)], capture_output=True, text=True)
+    r = replay_quiet(log, d / "out", "--key-file", str(key), "--store-dump", str(dmp))
     assert r.returncode == 0, r.stderr
     return key, dmp.read_bytes()
 
