@@ -60,10 +60,12 @@ def cut_inside_last_field(src, dst, after=3000):
                                          ("text.csv", "bad magic"), ("trunc_header.ibb", "HEADER")])
 def test_sim_replay_refuses(inputs, name, needle):
     out = inputs / f"out-{name}"
-    r = run([sim_path(), "replay", inputs / name, "--out", out, "--quiet", "--no-progress"])
+    r = run([sim_path(), "replay", inputs / name, "--out", out, "--quiet", "--no-progress", "--nmea"])
     assert r.returncode == 2
     one_line_error(r, needle)
-    assert not any((out / f).exists() for f in ("track.csv", "events.json", "summary.json", "track.geojson"))
+    assert not any((out / f).exists() for f in ("track.csv", "events.json", "summary.json", "track.geojson",
+                                                 "track.nmea"))
+    assert not out.exists() or not list(out.glob("*.part"))
 
 
 def test_sim_replay_truncated_log_is_replayed_and_says_so(inputs):
