@@ -280,6 +280,65 @@ TEST(NmeaEmit, RoundTripThroughTheParser)
     EXPECT_NEAR(s.gst_sigma_alt_m, 2.5, 1e-5);
 }
 
+// Many random fixes over the whole globe and every mode: each sentence is at most 82 characters,
+// the project's parser accepts it, and the position and time it reads are the input's to the
+// sentence's resolution.
+TEST(NmeaEmit, RandomFixesAlwaysParseBackToTheirValues)
+{
+    uint64_t state = 0x9E3779B97F4A7C15ull;
+    auto next = [&state]() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        return state;
+    };
+    auto uniform = [&next](double lo, double hi) { return lo + (hi - lo) * static_cast<double>(next() >> 11) * 0x1.0p-53; };
+    for (int i = 0; i < 20000; i++) {
+        nmea_emit_fix_t f = example_fix();
+        f.mode = static_cast<nmea_emit_mode_t>(next() % 4u);
+        f.lat_deg = uniform(-90.0, 90.0);
+        f.lon_deg = uniform(-180.0, 180.0);
+        f.tod_ms = static_cast<uint32_t>(next() % (3u * 86400000u));
+        f.alt_msl_m = static_cast<float>(uniform(-20000.0, 200000.0));
+        f.geoid_sep_m = static_cast<float>(uniform(-2000.0, 2000.0));
+        f.hdop = static_cast<float>(uniform(0.0, 200.0));
+        f.num_sv = static_cast<uint8_t>(next() % 256u);
+        f.speed_mps = static_cast<float>(uniform(0.0, 10000.0));
+        f.course_deg = static_cast<float>(uniform(-1000.0, 1000.0));
+        f.sigma_n_m = static_cast<float>(uniform(0.0, 2.0e5));
+        f.sigma_e_m = static_cast<float>(uniform(0.0, 100.0));
+        f.sigma_d_m = static_cast<float>(uniform(0.0, 100.0));
+        const bool pos = f.mode != NMEA_EMIT_NOFIX;
+        char buf[NMEA_EMIT_BUF_LEN];
+        int (*const fns[])(const nmea_emit_fix_t *, char *, size_t) = {nmea_emit_gga, nmea_emit_rmc, nmea_emit_gst};
+        for (auto fn : fns) {
+            const int n = fn(&f, buf, sizeof(buf));
+            ASSERT_GT(n, 0) << i;
+            ASSERT_LE(n, NMEA_EMIT_MAX_LEN) << buf;
+            std::string body(buf, static_cast<size_t>(n) - 2u);
+            nmea_sentence_t s;
+            ASSERT_EQ(nmea_parse(body.c_str(), &s), 1) << body;
+            ASSERT_TRUE(s.time.valid) << body;
+            const uint32_t cs = (f.tod_ms + 5u) / 10u % 8640000u;
+            EXPECT_EQ(((s.time.hour * 60u + s.time.min) * 60u + s.time.sec) * 100u + s.time.ms / 10u, cs) << body;
+            if (s.type == NMEA_GST) {
+                EXPECT_EQ(s.gst_valid, pos) << body;
+                continue;
+            }
+            ASSERT_EQ(s.pos_valid, pos) << body;
+            if (pos) {
+                EXPECT_NEAR(s.lat_e7 * 1e-7, f.lat_deg, 0.5e-5 / 60.0 + 0.5e-7 + 1e-12) << body;
+                EXPECT_NEAR(s.lon_e7 * 1e-7, f.lon_deg, 0.5e-5 / 60.0 + 0.5e-7 + 1e-12) << body;
+            }
+            if (s.type == NMEA_GGA) {
+                EXPECT_EQ(s.fix_quality, f.mode == NMEA_EMIT_GNSS ? 1 : pos ? 6 : 0) << body;
+            } else {
+                EXPECT_EQ(s.status_active, f.mode == NMEA_EMIT_GNSS || f.mode == NMEA_EMIT_DR) << body;
+            }
+        }
+    }
+}
+
 TEST(NmeaEmit, BadInputIsRefusedNotWritten)
 {
     char buf[NMEA_EMIT_BUF_LEN];
