@@ -137,10 +137,14 @@ void nmea_fix_from_nav(const nav_output_t *n, const gnss_fix_t *last_fix, nmea_e
     out->geoid_sep_m = sep ? (float)last_fix->geoid_sep_mm * 1e-3f : 0.0f;
     out->alt_valid = true;
     out->alt_msl_m = n->h_m - out->geoid_sep_m; /* h_m is ellipsoidal: alt_msl + geoid separation */
-    if (n->state == NAV_STATE_GNSS && last_fix != NULL) {
+    if (last_fix != NULL) {
+        /* the last fix's satellites in every state with a position: gpsd drops the position of a
+         * GGA that reports 0 satellites (gpsd 3.22: TPV mode 1), which would hide dead reckoning */
         out->num_sv = last_fix->num_sv;
-        out->hdop_valid = last_fix->hdop_valid;
-        out->hdop = last_fix->hdop;
+        if (n->state == NAV_STATE_GNSS) {
+            out->hdop_valid = last_fix->hdop_valid;
+            out->hdop = last_fix->hdop;
+        }
     }
     const double vn = (double)n->vel_ned_mps[0], ve = (double)n->vel_ned_mps[1];
     const double sp = sqrt(vn * vn + ve * ve);

@@ -32,7 +32,7 @@ void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *at_
 void write_event_json_ex(FILE *f, const deltav_event_t *ev, const nav_output_t *at_t0, const char *trigger,
                          double trigger_kmh, long record_seq, const char *msd_hex, const char *indent);
 /* track.nmea (docs/outputs.md): the encoder's input for one nav output. last_fix (NULL: none yet)
- * gives the geoid separation, and in GNSS state the satellites and HDOP. */
+ * gives the geoid separation and the satellites, and in GNSS state the HDOP. */
 void nmea_fix_from_nav(const nav_output_t *n, const gnss_fix_t *last_fix, nmea_emit_fix_t *out);
 /* RMC, GGA, GST of one nav output; returns 0 or the encoder's negative IBB_E* (nothing written). */
 int write_nmea_epoch(FILE *f, const nav_output_t *n, const gnss_fix_t *last_fix);

@@ -11,6 +11,7 @@ Needs the host build (./tools/test builds it first); IBB_SIM overrides the binar
 import csv
 import json
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -146,10 +147,9 @@ def test_every_sentence_matches_its_nav_output(demo):
         assert gst[2:6] == ["", "", "", ""]
         for field, key in ((gst[6], "sigma_n_m"), (gst[7], "sigma_e_m"), (gst[8], "sigma_d_m")):
             assert abs(float(field) - float(row[key])) <= 0.005 + 0.0005 + 1e-6
-        if state == "GNSS":
-            assert 4 <= int(gga[7]) <= 99 and gga[8] != ""
-        else:
-            assert gga[7] == "00" and gga[8] == ""
+        # satellites of the last fix in every state with a position (gpsd needs > 0), HDOP in GNSS
+        assert 4 <= int(gga[7]) <= 99
+        assert (gga[8] != "") is (state == "GNSS")
     # the demo drives through a tunnel: the file must show both the fix and dead reckoning
     assert {"GNSS", "DR"} <= states
 
@@ -231,3 +231,41 @@ def test_bad_rate_is_one_line_and_exit_2(demo, tmp_path, extra, needle):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0], r.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def test_gpsd_reads_the_dead_reckoned_track(demo):
+    """gpsd's own NMEA decoder (gpsdecode, Debian package gpsd-clients; skipped when it is not
+    installed) as the outside consumer the issue names: every epoch with a position becomes a 3D
+    TPV at the sentence's position, dead reckoning with gpsd's status 5 (DR), and GST gives the
+    sigmas."""
+    exe = shutil.which("gpsdecode")
+    if exe is None:
+        pytest.skip("gpsdecode (gpsd-clients) not installed")
+    _, out = demo
+    triples = epochs(out / "track.nmea")
+    r = subprocess.run([exe], stdin=open(out / "track.nmea", "rb"), capture_output=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    objs = [json.loads(ln) for ln in r.stdout.decode().splitlines()]
+    by_time = {}
+    for o in objs:
+        if o["class"] == "TPV" and "time" in o:
+            by_time[o["time"][11:19].replace(":", "") + "." + o["time"][20:22]] = o
+    checked = {"1": 0, "6": 0}
+    timed = [(rmc, gga, gst) for rmc, gga, gst in triples if gga[1] and gga[6] != "0"]
+    # gpsd reports a sentence cycle once it has seen where cycles end: the very first timed epoch
+    # can be absorbed into its start-up, no other may be missing
+    missing = [gga[1] for _, gga, _ in timed if gga[1] not in by_time]
+    assert missing in ([], [timed[0][1][1]]), missing
+    for rmc, gga, gst in timed:
+        tpv = by_time.get(gga[1])
+        if tpv is None:
+            continue
+        assert tpv["mode"] == 3, (gga, tpv)
+        assert tpv.get("status") == (5 if gga[6] == "6" else None), (gga, tpv)
+        assert tpv["lat"] == pytest.approx(angle(gga[2], gga[3], 2), abs=1e-9)
+        assert tpv["lon"] == pytest.approx(angle(gga[4], gga[5], 3), abs=1e-9)
+        assert tpv["altMSL"] == pytest.approx(float(gga[9]), abs=1e-6)
+        checked[gga[6]] += 1
+    assert checked["1"] > 50 and checked["6"] > 30, checked
+    gsts = [o for o in objs if o["class"] == "GST" and "lat" in o]
+    assert len(gsts) == sum(1 for _, _, g in triples if g[6])
