@@ -4,9 +4,10 @@
  * printf: every field is formatted as fixed point by hand, so the board needs no floating-point
  * printf. docs/outputs.md ("track.nmea") describes the fields exactly as written here.
  *
- * Talker "GN": the solution combines the receiver's fixes (GPS, or GPS + GLONASS on a u-blox 7) with
- * the inertial sensors, so it is not a GPS-only ("GP") solution; NMEA 0183 uses "GN" for a position
- * computed from more than one source, and gpsd, u-center and QGIS read "GN" sentences.
+ * Talker "GN" (combined GNSS), not "GP" (GPS only): the solution combines the receiver's fixes
+ * (GPS, or GPS + GLONASS on a u-blox 7, which then talks "GN" itself) with the inertial sensors, so
+ * it is not a GPS-only position; "GN" is the talker NMEA 0183 gives a position from more than one
+ * satellite system, and gpsd reads it (tools/tests/test_nmea_out.py).
  */
 #ifndef IBB_DRIVERS_NMEA_EMIT_H
 #define IBB_DRIVERS_NMEA_EMIT_H
