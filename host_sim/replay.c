@@ -571,8 +571,8 @@ int replay_run(const replay_options_t *opt)
         status = 2;
     }
     if (status == 0) {
-        if (out_commit(&s->track) != 0 || (opt->nmea && out_commit(&s->nmea) != 0) || write_events(s) != 0 || write_geojson(s) != 0 || write_kml(s) != 0 ||
-            write_summary(s, &reader.stats, wall) != 0 ||
+        if (out_commit(&s->track) != 0 || (opt->nmea && out_commit(&s->nmea) != 0) || write_events(s) != 0 ||
+            write_geojson(s) != 0 || write_kml(s) != 0 || write_summary(s, &reader.stats, wall) != 0 ||
             (opt->store_dump != NULL && write_store_dump(s, opt->store_dump) != 0)) {
             status = 2;
         }
