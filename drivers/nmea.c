@@ -11,7 +11,12 @@
  * Validation (nmea_parse): '*hh' required (NMEA_REJ_MISSING_CHECKSUM), XOR of the bytes between
  * '$' and '*' (NMEA_REJ_CHECKSUM), then the fields of the known types. A malformed field (bad
  * digits, minutes >= 60, a hemisphere that is not N/S/E/W, fewer fields than the type has) is
- * NMEA_REJ_BAD_FIELD; an EMPTY field is not an error, it only leaves its group not valid.
+ * NMEA_REJ_BAD_FIELD, and so is a value outside its plausible range (hour > 23, minute > 59,
+ * second > 60 (60: a leap second), latitude > 90, longitude > 180, a negative speed or one above
+ * 1000 kn, a course outside 0..360, a DOP that is <= 0 or above 99.99, GGA quality > 8, an altitude
+ * outside -1 km .. 50 km, a geoid separation beyond +-200 m, a negative or huge GST sigma): an XOR
+ * checksum lets two flips of the same bit through, so every accepted field is range-checked.
+ * An EMPTY field is not an error, it only leaves its group not valid.
  * Unknown sentence types and talkers are accepted with type NMEA_UNKNOWN.
  *
  * Angles: ddmm.mmmmm to 1e-7 degrees with integer arithmetic only (minutes scaled by 10^k for k
@@ -25,6 +30,16 @@
 
 #define MAX_FIELDS 24
 #define KNOT_MPS 0.514444444f /* 1852 m / 3600 s */
+
+/* Plausibility limits of decoded fields (a field outside them is NMEA_REJ_BAD_FIELD: the checksum
+ * is only an XOR, and two flips of the same bit in one sentence keep it valid). */
+#define SPEED_MAX_KN 1000.0f     /* above the receivers' 515 m/s (1001 kn) export limit: nothing real */
+#define DOP_MAX 99.99f           /* u-blox prints 99.99 for "no solution" */
+#define ALT_MIN_MM (-1000000)    /* -1000 m .. 50 000 m (the u-blox 7 operational altitude limit) */
+#define ALT_MAX_MM 50000000
+#define GEOID_SEP_MAX_MM 200000  /* the geoid lies within -107 .. +86 m of the ellipsoid */
+#define SIGMA_MAX_M 100000.0f    /* GST error estimates */
+#define FIX_QUALITY_MAX 8u       /* GGA: 0..8 (8 = simulation) */
 
 typedef struct field {
     const char *s;
@@ -208,6 +223,20 @@ static bool opt_float(field_t f, float *v, bool *valid)
     return true;
 }
 
+/* A dilution of precision: 0 < dop <= 99.99 (0 or negative is no DOP a receiver prints). */
+static bool opt_dop(field_t f, float *v, bool *valid)
+{
+    if (!opt_float(f, v, valid)) return false;
+    return !*valid || (*v > 0.0f && *v <= DOP_MAX);
+}
+
+/* A value that cannot be negative, up to max: a non-negative magnitude (speed, sigma). */
+static bool opt_range(field_t f, float *v, bool *valid, float min, float max)
+{
+    if (!opt_float(f, v, valid)) return false;
+    return !*valid || (*v >= min && *v <= max);
+}
+
 static bool opt_mm(field_t f, int32_t *mm, bool *valid)
 {
     int64_t v;
@@ -242,8 +271,11 @@ static bool decode_gga(const field_t *fl, int nf, nmea_sentence_t *o)
     if (lat_ok != lon_ok) return false;
     o->pos_valid = lat_ok;
     if (!opt_u8(fl[6], &o->fix_quality) || !opt_u8(fl[7], &o->num_sv)) return false;
-    if (!opt_float(fl[8], &o->hdop, &o->hdop_valid)) return false;
+    if (o->fix_quality > FIX_QUALITY_MAX) return false;
+    if (!opt_dop(fl[8], &o->hdop, &o->hdop_valid)) return false;
     if (!opt_mm(fl[9], &o->alt_msl_mm, &alt_ok) || !opt_mm(fl[11], &o->geoid_sep_mm, &sep_ok)) return false;
+    if (alt_ok && (o->alt_msl_mm < ALT_MIN_MM || o->alt_msl_mm > ALT_MAX_MM)) return false;
+    if (sep_ok && (o->geoid_sep_mm < -GEOID_SEP_MAX_MM || o->geoid_sep_mm > GEOID_SEP_MAX_MM)) return false;
     o->alt_valid = alt_ok;
     if (!o->pos_valid) o->lat_e7 = o->lon_e7 = 0;
     return true;
@@ -252,9 +284,9 @@ static bool decode_gga(const field_t *fl, int nf, nmea_sentence_t *o)
 static bool speed_course(field_t knots, field_t course, nmea_sentence_t *o)
 {
     float kn;
-    if (!opt_float(knots, &kn, &o->speed_valid)) return false;
+    if (!opt_range(knots, &kn, &o->speed_valid, 0.0f, SPEED_MAX_KN)) return false;
     if (o->speed_valid) o->speed_mps = kn * KNOT_MPS;
-    if (!opt_float(course, &o->course_deg, &o->course_valid)) return false;
+    if (!opt_range(course, &o->course_deg, &o->course_valid, 0.0f, 360.0f)) return false;
     return true;
 }
 
@@ -286,7 +318,8 @@ static bool decode_gsa(const field_t *fl, int nf, nmea_sentence_t *o)
         if (!opt_u8(fl[i], &sv)) return false;
     }
     bool pv, hv, vv;
-    if (!opt_float(fl[15], &o->pdop, &pv) || !opt_float(fl[16], &o->hdop, &hv) || !opt_float(fl[17], &o->vdop, &vv))
+    if (o->gsa_fix_type > 3u) return false;
+    if (!opt_dop(fl[15], &o->pdop, &pv) || !opt_dop(fl[16], &o->hdop, &hv) || !opt_dop(fl[17], &o->vdop, &vv))
         return false;
     o->hdop_valid = hv;
     o->dop_valid = pv && hv && vv;
@@ -299,14 +332,15 @@ static bool decode_gst(const field_t *fl, int nf, nmea_sentence_t *o)
     if (nf < 9) return false;
     bool rv, a, b, c;
     if (!parse_time(fl[1], &o->time)) return false;
-    if (!opt_float(fl[2], &o->gst_rms_m, &rv)) return false;
-    for (int i = 3; i < 6; i++) {
+    if (!opt_range(fl[2], &o->gst_rms_m, &rv, 0.0f, SIGMA_MAX_M)) return false;
+    for (int i = 3; i < 6; i++) { /* semi-major, semi-minor axis, orientation (0..360 deg) */
         float tmp;
         bool v;
-        if (!opt_float(fl[i], &tmp, &v)) return false;
+        if (!opt_range(fl[i], &tmp, &v, 0.0f, i == 5 ? 360.0f : SIGMA_MAX_M)) return false;
     }
-    if (!opt_float(fl[6], &o->gst_sigma_lat_m, &a) || !opt_float(fl[7], &o->gst_sigma_lon_m, &b) ||
-        !opt_float(fl[8], &o->gst_sigma_alt_m, &c))
+    if (!opt_range(fl[6], &o->gst_sigma_lat_m, &a, 0.0f, SIGMA_MAX_M) ||
+        !opt_range(fl[7], &o->gst_sigma_lon_m, &b, 0.0f, SIGMA_MAX_M) ||
+        !opt_range(fl[8], &o->gst_sigma_alt_m, &c, 0.0f, SIGMA_MAX_M))
         return false;
     o->gst_valid = a && b && c;
     return true;
@@ -320,7 +354,7 @@ static bool decode_vtg(const field_t *fl, int nf, nmea_sentence_t *o)
         if (!speed_course(fl[5], fl[1], o)) return false;
         if (!o->speed_valid && fl[7].n) { /* km/h only */
             float kmh;
-            if (!opt_float(fl[7], &kmh, &o->speed_valid)) return false;
+            if (!opt_range(fl[7], &kmh, &o->speed_valid, 0.0f, SPEED_MAX_KN * 1.852f)) return false;
             o->speed_mps = kmh / 3.6f;
         }
         return true;

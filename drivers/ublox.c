@@ -18,8 +18,21 @@
  *   (3) when a sentence of a NEW time arrives, or a second sentence of a type already in the epoch
  *       (receivers without time before their first fix): the open epoch is emitted as it is
  *       (counted in `incomplete`), and expect becomes what that epoch had.
+ *   (4) when the line has been quiet for UBLOX_QUIET_CLOSE_US (checked on every ublox_feed call,
+ *       bytes or not): the rest of the epoch was lost (counted in `incomplete`; expect is kept,
+ *       the receiver still sends those sentences).
  * An epoch without GGA is never emitted (counted in `dropped`). A GGA with quality 0 IS emitted
  * (fix_quality 0): the navigator learns the receiver is alive but has no fix.
+ * Lost sentences (a damaged line is rejected whole) must not mix epochs: every sentence with a
+ * time joins only the epoch of that time; VTG, which has no time, joins the open epoch only when
+ * the sentence just before it in the stream (nothing rejected in between) was one of that epoch,
+ * else it is an orphan: a VTG whose RMC was lost would otherwise give the previous epoch this
+ * epoch's speed. When the stream's order puts VTG before GGA (learned: RMC,VTG,GGA of u-blox), an
+ * orphan VTG immediately followed (nothing rejected in between) by the GGA of a new time is that
+ * GGA's epoch's, and joins it; any other orphan is counted and dropped. An epoch whose GGA and RMC positions disagree by more than
+ * UBLOX_POS_AGREE_E7, or whose RMC and VTG speeds disagree, is corrupt (a checksum that two flips
+ * of one bit kept valid): counted in `inconsistent`, not emitted.
+ * t_us is the device time at which the epoch's last sentence arrived.
  * For the RMC,VTG,GGA,GSA,GSV,GLL order of the captures the fix is emitted on the GGA; for the
  * GGA,RMC,GST order, on the RMC in the first epoch and on the GST after that.
  */
@@ -59,23 +72,61 @@ static bool epoch_complete(const ublox_t *dev)
     return (have & (UBLOX_S_RMC | UBLOX_S_GST)) != 0;
 }
 
-/* Close the open epoch. Returns 1 when a fix was written to *out. */
-static int close_epoch(ublox_t *dev, gnss_fix_t *out)
+/* Close the open epoch. Returns 1 when a fix was written to *out. A quiet-line close (quiet) does
+ * not teach `expect`: the missing sentences were lost, the receiver still sends them. */
+static int close_epoch_why(ublox_t *dev, gnss_fix_t *out, bool quiet)
 {
     if (!dev->have_pending) return 0;
     dev->have_pending = false;
+    dev->chain = false;
     const gnss_fix_t *f = &dev->pending;
     if (!(f->sentences & UBLOX_S_GGA)) { /* not a fix; and teaches nothing about the epoch */
         dev->dropped++;
         return 0;
     }
+    if (dev->pending_bad) {
+        dev->inconsistent++;
+        return 0;
+    }
     if (!epoch_complete(dev)) dev->incomplete++;
-    dev->expect = (uint8_t)(f->sentences & GATE_TYPES);
+    if (!quiet || !dev->expect) dev->expect = (uint8_t)(f->sentences & GATE_TYPES);
     dev->last_time = f->utc_time;
     dev->have_last = true;
     dev->fixes++;
     if (out) *out = *f;
     return 1;
+}
+
+static int close_epoch(ublox_t *dev, gnss_fix_t *out)
+{
+    return close_epoch_why(dev, out, false);
+}
+
+static int32_t abs_diff_e7(int32_t a, int32_t b)
+{
+    const int64_t d = (int64_t)a - (int64_t)b;
+    return d < 0 ? (d < -INT32_MAX ? INT32_MAX : (int32_t)-d) : (d > INT32_MAX ? INT32_MAX : (int32_t)d);
+}
+
+/* The cross-checks between the sentences of one epoch (see the rule above). */
+static void cross_check(ublox_t *dev, const nmea_sentence_t *s)
+{
+    const gnss_fix_t *f = &dev->pending;
+    if (s->type == NMEA_RMC && s->pos_valid) {
+        dev->rmc_pos_valid = true;
+        dev->rmc_lat_e7 = s->lat_e7;
+        dev->rmc_lon_e7 = s->lon_e7;
+    }
+    const bool gga_pos = (f->sentences & UBLOX_S_GGA) && f->pos_valid;
+    if (gga_pos && dev->rmc_pos_valid &&
+        (abs_diff_e7(f->lat_e7, dev->rmc_lat_e7) > UBLOX_POS_AGREE_E7 ||
+         abs_diff_e7(f->lon_e7, dev->rmc_lon_e7) > UBLOX_POS_AGREE_E7))
+        dev->pending_bad = true;
+    /* RMC and VTG print the same speed over ground in knots (3 decimals): 0.01 m/s apart at most */
+    if (s->type == NMEA_VTG && s->speed_valid && f->vel_valid) {
+        const float d = s->speed_mps - f->speed_mps;
+        if (d > 0.01f || d < -0.01f) dev->pending_bad = true;
+    }
 }
 
 static void merge(gnss_fix_t *f, const nmea_sentence_t *s)
@@ -123,16 +174,39 @@ static void merge(gnss_fix_t *f, const nmea_sentence_t *s)
     }
 }
 
+/* The stream broke between two sentences (a rejection, a sentence of no epoch, a UBX frame). */
+static void break_chain(ublox_t *dev)
+{
+    dev->chain = false;
+    if (dev->vtg_held) dev->orphans++;
+    dev->vtg_held = false;
+}
+
 /* One accepted sentence. Returns the number of fixes written to *out (0, 1; 2 overwrite). */
 static int on_sentence(ublox_t *dev, const nmea_sentence_t *s, uint64_t now_us, gnss_fix_t *out)
 {
     const uint8_t bit = type_bit(s->type);
     int got = 0;
-    if (!bit) return 0; /* GSA, GSV, TXT, unknown: nothing the fix carries */
+    if (!bit) { /* GSA, GSV, TXT, unknown: nothing the fix carries */
+        break_chain(dev);
+        return 0;
+    }
     const bool has_time = s->type != NMEA_VTG && s->time.valid;
 
-    if (s->type == NMEA_VTG) { /* no time field: belongs to the open epoch, if any */
-        if (!dev->have_pending || (dev->pending.sentences & bit)) return 0;
+    if (s->type == NMEA_VTG) { /* no time field: belongs to the epoch of the sentence just before it */
+        if (!dev->have_pending || (dev->pending.sentences & bit) || !dev->chain) {
+            break_chain(dev);
+            if (dev->vtg_before_gga && s->speed_valid) { /* may be the next GGA's: hold it */
+                dev->vtg_held = true;
+                dev->vtg_held_speed_mps = s->speed_mps;
+                dev->vtg_held_course_valid = s->course_valid;
+                dev->vtg_held_course_deg = s->course_deg;
+            } else {
+                dev->orphans++;
+            }
+            return 0;
+        }
+        dev->vtg_before_gga = !(dev->pending.sentences & UBLOX_S_GGA);
     } else {
         if (dev->have_pending) {
             const gnss_fix_t *p = &dev->pending;
@@ -143,14 +217,29 @@ static int on_sentence(ublox_t *dev, const nmea_sentence_t *s, uint64_t now_us, 
             if (has_time && dev->have_last && time_eq(&s->time, &dev->last_time)) {
                 /* late for an epoch already emitted: wait for this type from now on */
                 dev->expect = (uint8_t)(dev->expect | (bit & GATE_TYPES));
+                break_chain(dev);
                 return got;
             }
             memset(&dev->pending, 0, sizeof dev->pending);
             dev->pending.utc_time = s->time;
             dev->have_pending = true;
+            dev->pending_bad = false;
+            dev->rmc_pos_valid = false;
+            if (dev->vtg_held && s->type == NMEA_GGA) { /* the orphan VTG just before this GGA */
+                dev->pending.vel_valid = true;
+                dev->pending.speed_mps = dev->vtg_held_speed_mps;
+                dev->pending.course_valid = dev->vtg_held_course_valid;
+                dev->pending.course_deg = dev->vtg_held_course_valid ? dev->vtg_held_course_deg : 0.0f;
+                dev->pending.sentences = UBLOX_S_VTG;
+                dev->vtg_held = false;
+            }
         }
     }
+    break_chain(dev); /* a held VTG not taken by this sentence is dropped */
+    if (s->type == NMEA_VTG) cross_check(dev, s); /* before merge: compares with the RMC's speed */
     merge(&dev->pending, s);
+    if (s->type != NMEA_VTG) cross_check(dev, s);
+    dev->chain = true;
     dev->pending.sentences = (uint8_t)(dev->pending.sentences | bit);
     dev->pending.t_us = now_us;
     if (epoch_complete(dev)) got |= close_epoch(dev, out);
@@ -360,6 +449,12 @@ int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gn
 {
     int got = 0;
     if (!dev || (n && !bytes)) return IBB_EINVAL;
+    /* (4): a quiet line closes the open epoch (the rest of it was lost) */
+    if (now_us >= dev->last_rx_us && now_us - dev->last_rx_us >= UBLOX_QUIET_CLOSE_US) {
+        if (dev->have_pending) got |= close_epoch_why(dev, out, true);
+        if (dev->vtg_held) break_chain(dev);
+    }
+    if (n) dev->last_rx_us = now_us;
     for (size_t i = 0; i < n; i++) {
         const bool was_in_frame = ubx_in_frame(&dev->ubx);
         int u = ubx_feed(&dev->ubx, bytes[i]);
@@ -368,6 +463,7 @@ int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gn
             int r = nmea_feed(&dev->nmea, bytes[i], &s);
             if (r < 0) {
                 dev->rejected++;
+                break_chain(dev);
             } else if (r == 1) {
                 dev->sentences++;
                 got |= on_sentence(dev, &s, now_us, out);
@@ -377,6 +473,7 @@ int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gn
         if (!was_in_frame && ubx_in_frame(&dev->ubx) && dev->nmea.in_sentence) {
             nmea_parser_abort(&dev->nmea);
             dev->rejected++;
+            break_chain(dev);
         }
         if (u == UBX_FRAME) on_ubx_frame(dev, now_us);
         else if (u < 0) dev->ubx_errors++;
@@ -398,6 +495,6 @@ int ublox_poll(ublox_t *dev, uint64_t now_us, gnss_fix_t *out)
         total += (size_t)n;
         got |= ublox_feed(dev, buf, (size_t)n, now_us, out);
     }
-    if (total == 0) (void)cfg_tick(dev, now_us);
+    if (total == 0) got |= ublox_feed(dev, NULL, 0, now_us, out); /* quiet-line close, ACK timeouts */
     return got;
 }

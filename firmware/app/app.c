@@ -390,8 +390,12 @@ static void poll_gnss(ibb_app_t *app, uint64_t now_us)
         }
     }
     if (total == 0) {
-        gnss_fix_t none;
-        (void)ublox_feed(&app->gnss, NULL, 0, now_us, &none); /* start-up step timeouts */
+        /* start-up step timeouts, and an epoch whose last sentences were lost is closed once the
+         * line has been quiet (drivers/ublox.h UBLOX_QUIET_CLOSE_US) */
+        gnss_fix_t fix;
+        if (ublox_feed(&app->gnss, NULL, 0, now_us, &fix) == 1 && nav_gnss_update(&app->nav, &fix) == IBB_OK) {
+            app->stats.gnss_fixes++;
+        }
     }
     const int st = ublox_configure_status(&app->gnss);
     if (st != app->gnss_cfg_reported && st != IBB_EBUSY) {

@@ -498,3 +498,126 @@ TEST_P(NmeaCapture, AnySingleCharacterChangeIsRejected)
     EXPECT_GT(tried, 10000);
     EXPECT_EQ(accepted, 0);
 }
+
+// ------------------------------------------------ damaged-but-checksummed sentences ----
+// An XOR checksum lets two flips of the same bit through, so a sentence with a valid checksum
+// can still carry impossible values. Each case below is a real-looking sentence with ONE field out
+// of its range and a correct checksum: it must be refused as a malformed field and counted.
+
+namespace {
+
+const std::string kGgaBody = "GPGGA,090021.00,4529.67693,N,07333.76314,W,1,12,1.03,22.9,M,-32.0,M,,";
+const std::string kRmcBody = "GPRMC,090021.00,A,4529.67693,N,07333.76314,W,16.210,44.57,140524,,,A";
+
+std::string replace_field(const std::string &body, int index, const std::string &value)
+{
+    std::vector<std::string> f;
+    size_t start = 0;
+    for (;;) {
+        size_t c = body.find(',', start);
+        f.push_back(body.substr(start, c == std::string::npos ? std::string::npos : c - start));
+        if (c == std::string::npos) break;
+        start = c + 1;
+    }
+    f.at(static_cast<size_t>(index)) = value;
+    std::string out = f[0];
+    for (size_t i = 1; i < f.size(); i++) out += "," + f[i];
+    return out;
+}
+
+} // namespace
+
+TEST(NmeaPlausibility, TheUnchangedSentencesAreAccepted)
+{
+    nmea_sentence_t s;
+    ASSERT_EQ(parse(with_checksum(kGgaBody), &s), 1);
+    EXPECT_EQ(s.fix_quality, 1);
+    ASSERT_EQ(parse(with_checksum(kRmcBody), &s), 1);
+    EXPECT_NEAR(s.speed_mps, 16.210 * 1852.0 / 3600.0, 1e-4);
+    EXPECT_FLOAT_EQ(s.course_deg, 44.57f);
+}
+
+struct BadField {
+    const char *what;
+    bool rmc;      // field of the RMC (else of the GGA)
+    int index;     // field number after the address
+    const char *value;
+};
+
+class NmeaPlausibilityCase : public ::testing::TestWithParam<BadField> {};
+
+TEST_P(NmeaPlausibilityCase, IsRefusedAsAMalformedFieldAndCounted)
+{
+    const BadField &b = GetParam();
+    const std::string line = with_checksum(replace_field(b.rmc ? kRmcBody : kGgaBody, b.index, b.value));
+    nmea_sentence_t s;
+    EXPECT_EQ(parse(line, &s), -NMEA_REJ_BAD_FIELD) << b.what << ": " << line;
+    nmea_parser_t p;
+    nmea_parser_init(&p);
+    EXPECT_EQ(feed_all(&p, line + "\r\n"), std::vector<int>{ -NMEA_REJ_BAD_FIELD }) << b.what;
+    EXPECT_EQ(p.rejected, 1u);
+    EXPECT_EQ(p.accepted, 0u);
+    EXPECT_EQ(p.last_reject, NMEA_REJ_BAD_FIELD);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    OutOfRange, NmeaPlausibilityCase,
+    ::testing::Values(BadField{ "latitude 91 deg", false, 2, "9100.00000" },
+                      BadField{ "latitude 90 deg and a minute", false, 2, "9000.00001" },
+                      BadField{ "longitude 181 deg", false, 4, "18100.00000" },
+                      BadField{ "minutes of latitude 60", false, 2, "4560.00000" },
+                      BadField{ "hour 24", false, 1, "240021.00" },
+                      BadField{ "minute 60", false, 1, "096021.00" },
+                      BadField{ "second 61", false, 1, "090061.00" },
+                      BadField{ "negative HDOP", false, 8, "-1.03" },
+                      BadField{ "zero HDOP", false, 8, "0.00" },
+                      BadField{ "HDOP above 99.99", false, 8, "100.00" },
+                      BadField{ "GGA quality 9", false, 6, "9" },
+                      BadField{ "altitude 99 999.9 m", false, 9, "99999.9" },
+                      BadField{ "altitude -2000 m", false, 9, "-2000.0" },
+                      BadField{ "geoid separation 320 m", false, 11, "-320.0" },
+                      BadField{ "speed 9999 kn", true, 7, "9999.000" },
+                      BadField{ "negative speed", true, 7, "-16.210" },
+                      BadField{ "course 361 deg", true, 8, "361.00" },
+                      BadField{ "negative course", true, 8, "-4.57" },
+                      BadField{ "RMC hour 25", true, 1, "250021.00" },
+                      BadField{ "RMC longitude 200 deg", true, 5, "20000.00000" }));
+
+TEST(NmeaPlausibility, LimitsThemselvesAreAccepted)
+{
+    nmea_sentence_t s;
+    EXPECT_EQ(parse(with_checksum(replace_field(kGgaBody, 2, "9000.00000")), &s), 1);   // the pole
+    EXPECT_EQ(parse(with_checksum(replace_field(kGgaBody, 4, "18000.00000")), &s), 1);  // the antimeridian
+    EXPECT_EQ(parse(with_checksum(replace_field(kGgaBody, 8, "99.99")), &s), 1);        // u-blox "no DOP"
+    EXPECT_EQ(parse(with_checksum(replace_field(kGgaBody, 1, "235960.00")), &s), 1);    // a leap second
+    EXPECT_EQ(s.time.sec, 60);
+    EXPECT_EQ(parse(with_checksum(replace_field(kRmcBody, 7, "999.999")), &s), 1);      // below 1000 kn
+    EXPECT_EQ(parse(with_checksum(replace_field(kRmcBody, 8, "360.00")), &s), 1);
+}
+
+TEST(NmeaPlausibility, GsaAndGstRangesAndTheVtgKmhSpeed)
+{
+    nmea_sentence_t s;
+    EXPECT_EQ(parse(with_checksum("GPGSA,A,3,02,05,,,,,,,,,,,1.90,-1.03,1.60"), &s), -NMEA_REJ_BAD_FIELD);
+    EXPECT_EQ(parse(with_checksum("GPGSA,A,4,02,05,,,,,,,,,,,1.90,1.03,1.60"), &s), -NMEA_REJ_BAD_FIELD);
+    EXPECT_EQ(parse(with_checksum("GPGSA,A,3,02,05,,,,,,,,,,,1.90,1.03,1.60"), &s), 1);
+    EXPECT_EQ(parse(with_checksum("GPGST,090021.00,1.3,,,,-1.1,0.9,2.3"), &s), -NMEA_REJ_BAD_FIELD);
+    EXPECT_EQ(parse(with_checksum("GPGST,090021.00,1.3,,,400.0,1.1,0.9,2.3"), &s), -NMEA_REJ_BAD_FIELD);
+    EXPECT_EQ(parse(with_checksum("GPGST,090021.00,1.3,,,,1.1,0.9,2.3"), &s), 1);
+    EXPECT_EQ(parse(with_checksum("GPVTG,44.57,T,,M,,N,18520.0,K,A"), &s), -NMEA_REJ_BAD_FIELD);
+    EXPECT_EQ(parse(with_checksum("GPVTG,44.57,T,,M,,N,30.0,K,A"), &s), 1);
+    EXPECT_NEAR(s.speed_mps, 30.0 / 3.6, 1e-5);
+}
+
+TEST(NmeaPlausibility, DestroyedStarOrNoChecksumIsRefused)
+{
+    nmea_sentence_t s;
+    const std::string good = with_checksum(kGgaBody);
+    std::string star_gone = good;
+    star_gone[star_gone.size() - 3] = '+'; // '*' (0x2A) with bit 0 flipped is '+' (0x2B)
+    EXPECT_EQ(parse(star_gone, &s), -NMEA_REJ_MISSING_CHECKSUM);
+    EXPECT_EQ(parse("$" + kGgaBody, &s), -NMEA_REJ_MISSING_CHECKSUM);
+    std::string ck_digit_gone = good;
+    ck_digit_gone[ck_digit_gone.size() - 1] = '*';
+    EXPECT_LT(parse(ck_digit_gone, &s), 0);
+}

@@ -4,6 +4,7 @@
 // start-up configuration against the host board's virtual UART.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -677,4 +678,178 @@ TEST(UbloxRobustness, CaptureWithUbxFramesBetweenEverySentenceGivesTheSameFixes)
     EXPECT_EQ(a, count_lines_with(path, "$GPGGA"));
     EXPECT_EQ(mixed.rejected, 0u);
     EXPECT_GT(mixed.ubx_frames, 100u);
+}
+
+// ------------------------------------------- lost and damaged sentences (uart-loss/noise) ----
+// The sentences are those of the bench receiver (tools/ibb/sensors.py: u-blox 7 order RMC, VTG,
+// GGA, GSA, GST at 1 Hz, 9600 baud), each delivered at the device time its last byte arrives.
+
+namespace {
+
+struct Sent {
+    uint64_t t_us;
+    std::string line;
+};
+
+std::string rmc_at(const std::string &t, const std::string &kn, const std::string &lat = "4529.67693")
+{
+    return nmea("GPRMC," + t + ",A," + lat + ",N,07333.76314,W," + kn + ",44.57,140524,,,A");
+}
+std::string vtg_kn(const std::string &kn)
+{
+    return nmea("GPVTG,44.57,T,,M," + kn + ",N,,K,A");
+}
+std::string gga_at(const std::string &t, const std::string &lat = "4529.67693")
+{
+    return nmea("GPGGA," + t + "," + lat + ",N,07333.76314,W,1,12,1.03,22.9,M,-32.0,M,,");
+}
+std::string gst_at(const std::string &t)
+{
+    return nmea("GPGST," + t + ",1.3,,,,1.1,0.9,2.3");
+}
+const std::string kGsa = nmea("GPGSA,A,3,02,05,06,09,12,,,,,,,,1.90,1.03,1.60");
+
+// One receiver second starting at device time t0 (s), sentences spaced as at 9600 baud.
+std::vector<Sent> second(uint64_t t0_us, const std::string &t, const std::string &kn)
+{
+    return { { t0_us, rmc_at(t, kn) },          { t0_us + 35000, vtg_kn(kn) }, { t0_us + 115000, gga_at(t) },
+             { t0_us + 185000, kGsa },          { t0_us + 225000, gst_at(t) } };
+}
+
+struct Out {
+    uint64_t at_us;
+    gnss_fix_t fix;
+};
+
+// Feed the sentences (skipping the lost ones by index) and poll every 5 ms as the app does.
+std::vector<Out> run(ublox_t *dev, const std::vector<Sent> &s, const std::vector<size_t> &lost, uint64_t end_us)
+{
+    std::vector<Out> out;
+    size_t k = 0;
+    for (uint64_t t = 0; t <= end_us; t += 5000) {
+        bool fed = false;
+        while (k < s.size() && s[k].t_us <= t) {
+            if (std::find(lost.begin(), lost.end(), k) == lost.end()) {
+                gnss_fix_t f;
+                if (feed_str(dev, s[k].line, t, &f) == 1) out.push_back({ t, f });
+                fed = true;
+            }
+            k++;
+        }
+        if (!fed) {
+            gnss_fix_t f;
+            if (ublox_feed(dev, nullptr, 0, t, &f) == 1) out.push_back({ t, f });
+        }
+    }
+    return out;
+}
+
+std::vector<Sent> three_seconds()
+{
+    std::vector<Sent> s;
+    for (auto &x : second(0, "090020.00", "16.000")) s.push_back(x);
+    for (auto &x : second(1000000, "090021.00", "17.000")) s.push_back(x);
+    for (auto &x : second(2000000, "090022.00", "18.000")) s.push_back(x);
+    return s;
+}
+
+} // namespace
+
+TEST(UbloxLostSentences, CompleteEpochsAreTakenOnTheirLastSentence)
+{
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    std::vector<Out> o = run(&dev, three_seconds(), {}, 3000000);
+    ASSERT_EQ(o.size(), 3u);
+    EXPECT_EQ(o[1].fix.utc_time.sec, 21);
+    EXPECT_EQ(o[1].at_us, 1225000u); // on its GST
+    EXPECT_EQ(o[1].fix.t_us, 1225000u);
+    EXPECT_EQ(dev.incomplete, 0u);
+}
+
+TEST(UbloxLostSentences, AnEpochWhoseLastSentenceIsLostIsTakenWhenTheLineGoesQuiet)
+{
+    // GST of 09:00:21 lost. Before: the epoch waited for the RMC of 09:00:22, 1 s later, while its
+    // t_us still said 1.114 s, so the navigator's latency compensation moved it by speed x 1 s.
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    std::vector<Out> o = run(&dev, three_seconds(), { 9 }, 3000000);
+    ASSERT_EQ(o.size(), 3u);
+    EXPECT_EQ(o[1].fix.utc_time.sec, 21);
+    EXPECT_EQ(o[1].fix.t_us, 1115000u);                        // the GGA's arrival
+    EXPECT_EQ(o[1].at_us, 1185000u + UBLOX_QUIET_CLOSE_US);    // 120 ms after the GSA, the last byte
+    EXPECT_LT(o[1].at_us, 2000000u);                           // not at the next second
+    EXPECT_NEAR(o[1].fix.speed_mps, 17.0 * 0.514444, 1e-4);
+    EXPECT_FALSE(o[1].fix.gst_valid);
+    EXPECT_EQ(dev.incomplete, 1u);
+    EXPECT_EQ(o[2].fix.sentences, UBLOX_S_RMC | UBLOX_S_VTG | UBLOX_S_GGA | UBLOX_S_GST); // GST still awaited
+    EXPECT_EQ(o[2].at_us, 2225000u);
+}
+
+TEST(UbloxLostSentences, AVtgWhoseRmcWasLostNeverGivesItsSpeedToTheEpochBefore)
+{
+    // The confirmed uart-loss case (ibb-sim replay of crash-suite --seed 1 with uart-loss=20000:
+    // the fix of 09:00:34 carried 5.80 m/s, the speed of :35, instead of its own 3.82 m/s).
+    // Lost: RMC and GST of :21, RMC of :22. Before, the VTG of :21 was dropped (no open epoch),
+    // the GGA of :21 opened one that stayed open, and the VTG of :22 joined it: epoch :21 left 1 s
+    // late with the speed of :22. Now each VTG joins the GGA right after it, i.e. its own epoch.
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    std::vector<Out> o = run(&dev, three_seconds(), { 5, 9, 10 }, 3000000);
+    ASSERT_EQ(o.size(), 3u);
+    EXPECT_EQ(o[1].fix.utc_time.sec, 21);
+    ASSERT_TRUE(o[1].fix.vel_valid);
+    EXPECT_NEAR(o[1].fix.speed_mps, 17.0 * 0.514444, 1e-4); // its own VTG, not the 18 kn of :22
+    EXPECT_EQ(o[1].fix.sentences, UBLOX_S_VTG | UBLOX_S_GGA);
+    EXPECT_LT(o[1].at_us, 2000000u);
+    EXPECT_EQ(o[2].fix.utc_time.sec, 22);
+    ASSERT_TRUE(o[2].fix.vel_valid);
+    EXPECT_NEAR(o[2].fix.speed_mps, 18.0 * 0.514444, 1e-4);
+    EXPECT_EQ(o[2].fix.sentences, UBLOX_S_VTG | UBLOX_S_GGA | UBLOX_S_GST);
+}
+
+TEST(UbloxLostSentences, AnOrphanVtgFollowedByAnythingButItsGgaIsDropped)
+{
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    run(&dev, three_seconds(), {}, 995000);
+    gnss_fix_t f;
+    // the VTG of the next second, then its GGA is lost too (a rejected, damaged line), then the GSA
+    EXPECT_EQ(feed_str(&dev, vtg_kn("99.000"), 2000000, &f), 0);
+    std::string bad = gga_at("090021.00");
+    bad[20] ^= 1;
+    EXPECT_EQ(feed_str(&dev, bad, 2001000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, rmc_at("090022.00", "18.000"), 2002000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, vtg_kn("18.000"), 2003000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gga_at("090022.00"), 2004000, &f), 0);
+    ASSERT_EQ(feed_str(&dev, gst_at("090022.00"), 2005000, &f), 1);
+    EXPECT_NEAR(f.speed_mps, 18.0 * 0.514444, 1e-4);
+    EXPECT_GE(dev.orphans, 1u);
+}
+
+TEST(UbloxLostSentences, GgaAndRmcThatDisagreeAreNotEmitted)
+{
+    // Two flips of one bit keep an XOR checksum: a GGA latitude 45 deg 29' read as 44 deg 29'
+    // (111 km) with a valid checksum. Its RMC says otherwise: the epoch is refused and counted.
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    run(&dev, three_seconds(), {}, 995000);
+    gnss_fix_t f;
+    EXPECT_EQ(feed_str(&dev, rmc_at("090021.00", "17.000"), 1000000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, vtg_kn("17.000"), 1036000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gga_at("090021.00", "4429.67693"), 1114000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gst_at("090021.00"), 1225000, &f), 0);
+    EXPECT_EQ(dev.inconsistent, 1u);
+    // a speed that RMC and VTG disagree on is refused too
+    EXPECT_EQ(feed_str(&dev, rmc_at("090022.00", "18.000"), 2000000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, vtg_kn("81.000"), 2036000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gga_at("090022.00"), 2114000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gst_at("090022.00"), 2225000, &f), 0);
+    EXPECT_EQ(dev.inconsistent, 2u);
+    // and agreeing ones go through again
+    EXPECT_EQ(feed_str(&dev, rmc_at("090023.00", "18.000"), 3000000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, vtg_kn("18.000"), 3036000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gga_at("090023.00"), 3114000, &f), 0);
+    EXPECT_EQ(feed_str(&dev, gst_at("090023.00"), 3225000, &f), 1);
+    EXPECT_EQ(f.utc_time.sec, 23);
 }

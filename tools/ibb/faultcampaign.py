@@ -48,14 +48,12 @@ KNOWN_GAPS = {
     "gyro-id": "firmware/nav: with the gyro refused at boot the navigator keeps integrating and claims GNSS state "
                "while well off (no rate-less mode; at 89bbbcf 18.7 m quick / 34.2 m whole crash-suite, at 2225269 "
                "24.9 m / 374.5 m)",
-    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped a wrong fix is taken in GNSS state "
-                  "(at 89bbbcf 26.3 m quick / 128.5 m whole crash-suite; at 2225269 245 m / 445 km, and dead "
-                  "reckoning ran away to 9.1 km while sigma_h said 584 m)",
-    "uart-loss": "firmware/nav + drivers/ublox: with 2 % of the receiver's bytes lost a fix 10-20 m off is taken in "
-                 "GNSS state (17.4 m quick after e247b4e; 171.8 m before it, when the state said GNSS while the output "
-                 "still showed the smoothed-out dead-reckoning error). A lost byte cannot keep an XOR checksum valid; "
-                 "suspected: fix grouping pairing a GGA with another second's time when sentences are lost, so the "
-                 "latency compensation moves the position by speed x 1 s (not confirmed)",
+    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped (two flips of one bit keep the XOR "
+                  "checksum: about 2 % of sentences) the driver now refuses out-of-range fields and GGA/RMC or "
+                  "RMC/VTG disagreement, but a GGA-only epoch with a damaged digit still reaches the navigator (a fix "
+                  "111 km off at 09:02:25 of seed 1, rejected by nav); with few fixes the navigator's dead reckoning "
+                  "runs away and it claims GNSS while off (116.3 m quick at h/robust; 31.2 m before it, 128.5 m at "
+                  "89bbbcf whole crash-suite): nav side (gating and resets with sparse fixes)",
     "gnss-absurd-speed": "firmware/nav: a reported speed of 9999 kn is not refused outright: the track follows it "
                          "for a while (at 89bbbcf 13.3 m quick / 15.0 m whole crash-suite; 27.6 km at a13ea7d)",
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "

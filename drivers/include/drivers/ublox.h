@@ -16,6 +16,15 @@
 extern "C" {
 #endif
 
+/* The open epoch is closed once the line has been quiet this long (no byte): a receiver sends an
+ * epoch's sentences back to back (at 9600 baud the longest sentence takes 85 ms), so a quiet line
+ * means the rest of the epoch was lost; the fix is then taken at once instead of when the next
+ * second's first sentence comes (which made it 1 s older than its t_us said). */
+#define UBLOX_QUIET_CLOSE_US 120000u
+/* GGA and RMC of one epoch carry the same position: more than this apart (1e-7 deg, about 1.1 m
+ * of latitude) and one of them is corrupt: the epoch is not emitted. */
+#define UBLOX_POS_AGREE_E7 100
+
 /* One receiver epoch, assembled from GGA (+ RMC/VTG, GST, GSA of the same UTC time). */
 typedef struct gnss_fix {
     uint64_t t_us;            /* device clock when the epoch's last sentence arrived */
@@ -75,8 +84,19 @@ typedef struct ublox {
     uint8_t expect;           /* UBLOX_S_* set that completes an epoch, learned; 0 = not yet */
     bool have_last;
     nmea_time_t last_time;    /* UTC time of the last emitted fix */
-    uint32_t incomplete;      /* epochs emitted because a newer one started (not all expected seen) */
+    uint32_t incomplete;      /* epochs emitted before all expected sentences came (lost ones) */
     uint32_t dropped;         /* epochs without GGA, not emitted */
+    uint32_t inconsistent;    /* epochs whose GGA and RMC disagree (position or speed): not emitted */
+    uint32_t orphans;         /* VTG sentences not attached (their epoch's RMC was lost) */
+    uint64_t last_rx_us;      /* device time of the last byte fed (the quiet-line close) */
+    bool pending_bad;         /* the open epoch failed a cross-check */
+    bool chain;               /* the last sentence event was a sentence merged into the open epoch */
+    bool vtg_before_gga;      /* learned: VTG comes before GGA in an epoch (RMC,VTG,GGA order) */
+    bool vtg_held;            /* an orphan VTG waiting for the GGA right after it (see ublox.c) */
+    bool vtg_held_course_valid;
+    float vtg_held_speed_mps, vtg_held_course_deg;
+    bool rmc_pos_valid;       /* the open epoch's RMC position, for the GGA/RMC cross-check */
+    int32_t rmc_lat_e7, rmc_lon_e7;
     /* UBX side of the stream */
     ubx_parser_t ubx;
     uint32_t ubx_frames, ubx_errors;
