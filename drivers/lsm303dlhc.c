@@ -212,16 +212,6 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
     dev->accel_mps2_per_count = lsm303dlhc_accel_mps2_per_count(cfg->accel_fs);
     lsm303dlhc_mag_ut_per_count(cfg->mag_gain, dev->mag_ut_per_count);
 
-    uint8_t ida = 0, idm = 0;
-    int r = rd(dev, LSM303_ACCEL_ADDR, REG_WHO_AM_I, &ida, 1);
-    if (r == IBB_OK) r = rd(dev, LSM303_MAG_ADDR, REG_WHO_AM_I, &idm, 1);
-    if (id_read) {
-        id_read[0] = ida;
-        id_read[1] = idm;
-    }
-    if (r != IBB_OK) return r;
-    if (ida != WHO_AM_I_ACCEL || idm != WHO_AM_I_MAG) return IBB_ENODEV;
-
     const uint8_t ctrl1 = (uint8_t)(accel_odr | CTRL1_XYZ_EN); /* LPen = 0: normal or HR mode */
     const uint8_t ctrl4 = (uint8_t)(CTRL4_BDU | k_accel_fs[cfg->accel_fs].ctrl4 | (cfg->accel_hr ? CTRL4_HR : 0u));
     const uint8_t cra = (uint8_t)(mag_odr | (cfg->temp_enable ? CRA_TEMP_EN : 0u));
@@ -229,14 +219,30 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
     dev->ctrl4_a = ctrl4;
     dev->cra_m = cra;
     dev->crb_m = gain->crb;
-    if ((r = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL4_A, ctrl4)) != IBB_OK) return r;
-    if ((r = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL3_A, CTRL3_I1_DRDY1)) != IBB_OK) return r;
-    if ((r = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL1_A, ctrl1)) != IBB_OK) return r;
-    if ((r = wr_verify(dev, LSM303_MAG_ADDR, REG_CRA_M, cra)) != IBB_OK) return r;
-    if ((r = wr_verify(dev, LSM303_MAG_ADDR, REG_CRB_M, gain->crb)) != IBB_OK) return r;
-    if ((r = wr_verify(dev, LSM303_MAG_ADDR, REG_MR_M, MR_CONTINUOUS)) != IBB_OK) return r;
-    dev->ready = true;
-    return IBB_OK;
+    dev->accel_ready = dev->mag_ready = false;
+
+    /* The two parts answer at two I2C addresses: each is probed and configured on its own. */
+    uint8_t ida = 0, idm = 0;
+    int ra = rd(dev, LSM303_ACCEL_ADDR, REG_WHO_AM_I, &ida, 1);
+    if (ra == IBB_OK && ida != WHO_AM_I_ACCEL) ra = IBB_ENODEV;
+    if (ra == IBB_OK) ra = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL4_A, ctrl4);
+    if (ra == IBB_OK) ra = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL3_A, CTRL3_I1_DRDY1);
+    if (ra == IBB_OK) ra = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL1_A, ctrl1);
+    dev->accel_ready = ra == IBB_OK;
+
+    int rm = rd(dev, LSM303_MAG_ADDR, REG_WHO_AM_I, &idm, 1);
+    if (rm == IBB_OK && idm != WHO_AM_I_MAG) rm = IBB_ENODEV;
+    if (rm == IBB_OK) rm = wr_verify(dev, LSM303_MAG_ADDR, REG_CRA_M, cra);
+    if (rm == IBB_OK) rm = wr_verify(dev, LSM303_MAG_ADDR, REG_CRB_M, gain->crb);
+    if (rm == IBB_OK) rm = wr_verify(dev, LSM303_MAG_ADDR, REG_MR_M, MR_CONTINUOUS);
+    dev->mag_ready = rm == IBB_OK;
+
+    if (id_read) {
+        id_read[0] = ida;
+        id_read[1] = idm;
+    }
+    dev->ready = dev->accel_ready || dev->mag_ready;
+    return ra != IBB_OK ? ra : rm;
 }
 
 static int16_t le16(const uint8_t *p)
@@ -336,8 +342,10 @@ int lsm303dlhc_read(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
      * hide the others; the first error is returned and the failing parts are flagged. A stuck bus
      * is the exception: after it the remaining parts are not attempted in this epoch. */
     int first = IBB_OK;
-    int r = read_accel(dev, out);
-    if (r != IBB_OK) {
+    int r = dev->accel_ready ? read_accel(dev, out) : IBB_ENODEV;
+    if (!dev->accel_ready) {
+        out->flags |= LSM303_F_ACCEL_ERR; /* not configured at init: no bus traffic, not an error here */
+    } else if (r != IBB_OK) {
         out->flags = (uint8_t)((out->flags & ~(LSM303_F_ACCEL_NEW | LSM303_F_ACCEL_CLIP)) | LSM303_F_ACCEL_ERR);
         out->accel_raw[0] = out->accel_raw[1] = out->accel_raw[2] = 0;
         first = r;
@@ -346,14 +354,16 @@ int lsm303dlhc_read(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
             return r;
         }
     }
-    r = read_mag(dev, out);
-    if (r != IBB_OK) {
+    r = dev->mag_ready ? read_mag(dev, out) : IBB_ENODEV;
+    if (!dev->mag_ready) {
+        out->flags |= LSM303_F_MAG_ERR;
+    } else if (r != IBB_OK) {
         out->flags = (uint8_t)((out->flags & ~(LSM303_F_MAG_NEW | LSM303_F_MAG_CLIP)) | LSM303_F_MAG_ERR);
         out->mag_raw[0] = out->mag_raw[1] = out->mag_raw[2] = 0;
         if (first == IBB_OK) first = r;
         if (r == IBB_ETIMEDOUT) return first;
     }
-    if (dev->cfg->temp_enable) {
+    if (dev->cfg->temp_enable && dev->mag_ready) { /* the temperature sensor is the magnetometer's */
         r = read_temp(dev, out);
         if (r != IBB_OK && first == IBB_OK) first = r;
     }

@@ -303,17 +303,37 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     uint8_t ids[2] = {0, 0};
     int rc = lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids);
     if (rc != IBB_OK) {
-        diag(app, rc, rc == IBB_ENODEV ? "lsm303dlhc: identity mismatch (expected accel 0x33, mag 0x3C)"
-                                       : "lsm303dlhc: init failed");
+        /* the two parts are independent (drivers/lsm303dlhc.h): say which one is missing */
+        if (!app->lsm.accel_ready) {
+            app->stats.parts_missing |= IBB_APP_MISSING_ACCEL;
+            diag(app, rc, ids[0] != 0x33u ? "lsm303dlhc: accelerometer identity mismatch (expected 0x33): accelerometer "
+                                            "missing, no collision can be detected"
+                                          : "lsm303dlhc: accelerometer init failed: accelerometer missing");
+        }
+        if (!app->lsm.mag_ready) {
+            app->stats.parts_missing |= IBB_APP_MISSING_MAG;
+            diag(app, rc, ids[1] != 0x3Cu ? "lsm303dlhc: magnetometer identity mismatch (expected 0x3C): magnetometer "
+                                            "missing, the accelerometer is kept"
+                                          : "lsm303dlhc: magnetometer init failed: magnetometer missing");
+        }
         first_err = rc;
     }
     uint8_t gid = 0;
     rc = l3gd20_init(&app->gyro, &app->gyro_cfg, &gid);
     if (rc != IBB_OK) {
-        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4)" : "l3gd20: init failed");
+        app->stats.parts_missing |= IBB_APP_MISSING_GYRO;
+        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4): gyro missing, navigation without "
+                                         "it, collisions on the accelerometer alone"
+                                       : "l3gd20: init failed: gyro missing");
         if (first_err == IBB_OK) {
             first_err = rc;
         }
+    }
+    /* one magnetometer sample lasts epoch_hz / ODR epochs; one more is allowed for the phase */
+    {
+        const uint32_t odr_dhz = cfg->mag_odr_dhz != 0u ? cfg->mag_odr_dhz : 1u;
+        const uint32_t per = ((uint32_t)cfg->epoch_hz * 10u + odr_dhz - 1u) / odr_dhz;
+        app->mag_max_epochs = (uint16_t)(per + 1u > 0xFFFFu ? 0xFFFFu : per + 1u);
     }
     ublox_init(&app->gnss, &board->gnss);
     app->gnss_cfg_reported = IBB_ENOENT;
@@ -350,6 +370,38 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         mount_store(app);
     }
     return first_err;
+}
+
+/* The collision path's input: the navigator's gravity-compensated acceleration when it took this
+ * epoch's sample; with the gyro missing the navigator skips the sample, so the accelerometer alone
+ * is compensated with its own slow gravity estimate (a first-order low-pass, 2 s as the
+ * navigator's before alignment), frozen while a pulse is measured; with no accelerometer there
+ * is no acceleration to integrate (0: no event can be detected). */
+#define APP_GRAVITY_TAU_S 2.0f
+
+static void collision_input(ibb_app_t *app, bool accel_valid, bool gyro_valid, const float a_v[3], float lin[3])
+{
+    if (!accel_valid) {
+        lin[0] = lin[1] = lin[2] = 0.0f;
+        return;
+    }
+    const float dt_s = 1.0f / (float)app->cfg.epoch_hz;
+    if (!app->g_fb_init) {
+        memcpy(app->g_fb_mps2, a_v, sizeof(app->g_fb_mps2));
+        app->g_fb_init = true;
+    } else if (app->detector.dv->phase == DELTAV_IDLE) {
+        const float k = dt_s / (APP_GRAVITY_TAU_S + dt_s);
+        for (int i = 0; i < 3; i++) {
+            app->g_fb_mps2[i] += k * (a_v[i] - app->g_fb_mps2[i]);
+        }
+    }
+    if (gyro_valid) {
+        nav_linear_accel(&app->nav, lin);
+        return;
+    }
+    for (int i = 0; i < 3; i++) {
+        lin[i] = a_v[i] - app->g_fb_mps2[i];
+    }
 }
 
 static void rotate(const float c[9], const float in[3], float out[3])
@@ -462,6 +514,15 @@ int ibb_app_epoch(ibb_app_t *app)
         memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
         if (ls.flags & LSM303_F_MAG_NEW) {
             rec.flags |= IBB_IMU_MAG_NEW;
+            app->mag_epochs_since_new = 0;
+            app->mag_frozen = false;
+        } else if (++app->mag_epochs_since_new > app->mag_max_epochs) {
+            /* no new sample for longer than its ODR allows: a frozen magnetometer */
+            app->stats.mag_stale++;
+            if (!app->mag_frozen) {
+                app->mag_frozen = true;
+                diag(app, IBB_EIO, "lsm303dlhc: magnetometer frozen (no new sample within its output period)");
+            }
         }
         if (ls.flags & LSM303_F_MAG_CLIP) {
             rec.flags |= IBB_IMU_MAG_CLIP;
@@ -513,11 +574,35 @@ int ibb_app_epoch(ibb_app_t *app)
     rotate(app->cfg.mount_c_vb, a_cal, a_v);
     rotate(app->cfg.mount_c_vb, w_cal, w_v);
 
-    nav_predict(&app->nav, now_us, a_v, w_v);
+    /* A triad that failed or is missing this epoch goes to the navigator as NaN (never as zeros,
+     * which it would integrate as a real rate or force): nav skips the sample, and treats a lasting
+     * run of them as "no IMU" (firmware/nav). */
+    const bool accel_valid = (rec.flags & IBB_IMU_ACCEL_ERR) == 0u;
+    const bool gyro_valid = (rec.flags & IBB_IMU_GYRO_ERR) == 0u;
+    float a_nav[3], w_nav[3];
+    for (int i = 0; i < 3; i++) {
+        a_nav[i] = accel_valid ? a_v[i] : NAN;
+        w_nav[i] = gyro_valid ? w_v[i] : NAN;
+    }
+    if (!accel_valid) {
+        app->stats.accel_missing_epochs++;
+    }
+    if (!gyro_valid) {
+        app->stats.gyro_missing_epochs++;
+    }
+    nav_predict(&app->nav, now_us, a_nav, w_nav);
 
     float lin[3];
-    nav_linear_accel(&app->nav, lin);
-    collision_epoch(app, &rec, now_us, lin, a_v, w_v);
+    collision_input(app, accel_valid, gyro_valid, a_v, lin);
+    float w_det[3] = {w_v[0], w_v[1], w_v[2]};
+    if (!gyro_valid) {
+        w_det[0] = w_det[1] = w_det[2] = 0.0f; /* no rate: the paper rule's yaw test cannot fire */
+    }
+    float a_det[3] = {a_v[0], a_v[1], a_v[2]};
+    if (!accel_valid) {
+        a_det[0] = a_det[1] = a_det[2] = NAN; /* no specific force: no free-fall veto either */
+    }
+    collision_epoch(app, &rec, now_us, lin, a_det, w_det);
 
     if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
         nav_get_output(&app->nav, now_us, &app->last_nav);

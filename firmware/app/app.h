@@ -72,11 +72,18 @@ typedef struct ibb_app_stats {
     uint32_t missed_epochs;    /* epoch clock jumped by more than 1.5 periods */
     uint32_t accel_errors, gyro_errors, mag_errors, gnss_errors;
     uint32_t accel_stale, gyro_stale; /* epochs whose data did not update */
+    uint32_t mag_stale;        /* epochs beyond what the magnetometer's ODR allows without a new sample */
+    uint32_t accel_missing_epochs, gyro_missing_epochs; /* epochs run without that triad (NaN to nav) */
+    uint8_t parts_missing;     /* IBB_APP_MISSING_*: parts refused at init (identity or configuration) */
     uint32_t gnss_fixes;
     uint32_t events;
     uint32_t clipped_accel_samples;
     uint32_t records_stored, records_dropped; /* event records queued to / refused by the store */
 } ibb_app_stats_t;
+
+#define IBB_APP_MISSING_ACCEL 0x01u
+#define IBB_APP_MISSING_MAG 0x02u
+#define IBB_APP_MISSING_GYRO 0x04u
 
 typedef struct ibb_app {
     const hal_board_t *board;
@@ -99,6 +106,11 @@ typedef struct ibb_app {
     nav_output_t nav_at_t0;    /* snapshot at the candidate's time zero */
     ibb_app_stats_t stats;
     uint64_t last_epoch_us;
+    uint32_t mag_epochs_since_new; /* the frozen-magnetometer check */
+    uint16_t mag_max_epochs;       /* epochs one magnetometer sample may last at its ODR (+1) */
+    bool mag_frozen;               /* flagged while the magnetometer is stale beyond its ODR */
+    bool g_fb_init;                /* accelerometer-only gravity estimate for the collision path */
+    float g_fb_mps2[3];            /* (used when the gyro is missing: nav skips the sample then) */
     uint32_t seq;
     bool started;
     int gnss_cfg_reported;     /* last start-up status passed to diag */

@@ -369,13 +369,61 @@ TEST_F(Lsm303, WrongIdentityIsEnodevWithTheIdsRead)
     EXPECT_EQ(init(), IBB_ENODEV);
     EXPECT_EQ(ids[0], 0x32);
     EXPECT_EQ(ids[1], 0x3C);
-    EXPECT_FALSE(dev.ready);
+    EXPECT_FALSE(dev.accel_ready);
+    EXPECT_TRUE(dev.mag_ready);
     hb->faults.accel_whoami = 0;
     hb->faults.mag_whoami = 0x40;
     EXPECT_EQ(init(), IBB_ENODEV);
     EXPECT_EQ(ids[1], 0x40);
     hb->faults.mag_whoami = 0;
     EXPECT_EQ(init(), IBB_OK);
+    EXPECT_TRUE(dev.accel_ready && dev.mag_ready && dev.ready);
+}
+
+TEST_F(Lsm303, AWrongMagnetometerIdentityKeepsTheAccelerometer)
+{
+    // The accelerometer is the crash sensor: a magnetometer that is not ours must not cost it.
+    hb->faults.mag_whoami = 0x11;
+    EXPECT_EQ(init(), IBB_ENODEV);
+    EXPECT_TRUE(dev.ready);
+    EXPECT_TRUE(dev.accel_ready);
+    EXPECT_FALSE(dev.mag_ready);
+    // the accelerometer was configured as with a good magnetometer (register model, hal/host)
+    EXPECT_EQ(hb->lsm303.accel_regs[0x20], 0x67); // CTRL_REG1_A: 200 Hz, XYZ on
+    EXPECT_EQ(hb->lsm303.accel_regs[0x23], 0xA8); // CTRL_REG4_A: BDU, +-8 g, HR
+    // the magnetometer was left alone: still in its reset state (MR_REG_M 0x03, sleep)
+    EXPECT_EQ(hb->lsm303.mag_regs[0x02], 0x03);
+    set_accel_g(0, 0, 1);
+    set_mag(20, 0, 40);
+    lsm303dlhc_sample_t s;
+    EXPECT_EQ(lsm303dlhc_read(&dev, &s), IBB_OK); // a missing part is not an error of each read
+    EXPECT_TRUE(s.flags & LSM303_F_ACCEL_NEW);
+    EXPECT_FALSE(s.flags & LSM303_F_ACCEL_ERR);
+    EXPECT_EQ(s.accel_raw[2], 4000); // 1 g at 4 mg per 12-bit count, left-justified: 250 * 16
+    EXPECT_TRUE(s.flags & LSM303_F_MAG_ERR);
+    EXPECT_FALSE(s.flags & (LSM303_F_MAG_NEW | LSM303_F_TEMP_VALID));
+    EXPECT_EQ(s.mag_raw[0], 0);
+    EXPECT_EQ(s.mag_raw[2], 0);
+}
+
+TEST_F(Lsm303, AWrongAccelerometerIdentityKeepsTheMagnetometer)
+{
+    hb->faults.accel_whoami = 0x32;
+    EXPECT_EQ(init(), IBB_ENODEV);
+    EXPECT_TRUE(dev.ready);
+    EXPECT_FALSE(dev.accel_ready);
+    EXPECT_TRUE(dev.mag_ready);
+    EXPECT_EQ(hb->lsm303.mag_regs[0x02], 0x00); // MR_REG_M: continuous conversion
+    set_mag(11.0f, -22.0f, 33.0f);
+    lsm303dlhc_sample_t s;
+    EXPECT_EQ(lsm303dlhc_read(&dev, &s), IBB_OK);
+    EXPECT_TRUE(s.flags & LSM303_F_ACCEL_ERR);
+    EXPECT_FALSE(s.flags & LSM303_F_ACCEL_NEW);
+    EXPECT_TRUE(s.flags & LSM303_F_MAG_NEW);
+    // +-1.3 gauss: 1100 LSB/gauss on X/Y, 980 on Z; 1 gauss = 100 uT
+    EXPECT_EQ(s.mag_raw[0], 121);  // 11 uT * 11 = 121
+    EXPECT_EQ(s.mag_raw[1], -242);
+    EXPECT_NEAR(s.mag_raw[2], 323, 1); // 33 * 9.8 = 323.4
 }
 
 TEST_F(Lsm303, NackIsEioAndRecoversWhenTheBusAnswersAgain)

@@ -43,11 +43,6 @@ EPOCH_HZ = 200
 # name -> why it fails (found by this campaign; the owners were told). A KNOWN row that starts to
 # pass is reported as FAIL("known gap now passes") so the list is kept true.
 KNOWN_GAPS = {
-    "mag-id": "drivers/lsm303dlhc: a wrong magnetometer identity fails the whole part at init, "
-              "so the accelerometer (the crash sensor) is lost with it",
-    "gyro-id": "firmware/nav: with the gyro refused at boot the navigator keeps integrating and claims GNSS state "
-               "while well off (no rate-less mode; at 89bbbcf 18.7 m quick / 34.2 m whole crash-suite, at 2225269 "
-               "24.9 m / 374.5 m)",
     "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped (two flips of one bit keep the XOR "
                   "checksum: about 2 % of sentences) the driver now refuses out-of-range fields and GGA/RMC or "
                   "RMC/VTG disagreement, but a GGA-only epoch with a damaged digit still reaches the navigator (a fix "
@@ -61,8 +56,10 @@ KNOWN_GAPS = {
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
     "drop-epochs": "firmware/collision/deltav.c integrates a fixed 1/epoch_hz per sample, so a missed epoch's share "
                    "of the pulse is lost: delta-V low by up to 11.9 % (quick) / 12.7 % (crash-suite) with 5 % dropped",
-    "mag-frozen": "no magnetometer stale counter (summary.json stale_samples has accel and gyro only); "
-                  "the EKF does not use the magnetometer, so nothing else changes",
+    "mag-frozen": "firmware/app counts it now (ibb_app_stats_t.mag_stale: epochs beyond what the magnetometer's "
+                  "ODR allows without a new sample, flagged once through diag), but host_sim/replay.c does not yet "
+                  "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead); the "
+                  "EKF does not use the magnetometer, so nothing else changes",
 }
 
 

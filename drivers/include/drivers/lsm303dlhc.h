@@ -57,13 +57,18 @@ typedef struct lsm303dlhc {
     float accel_mps2_per_count; /* per count of the 16-bit register value */
     float mag_ut_per_count[3];
     uint32_t errors;
-    bool ready;
+    bool ready;                 /* at least one part (accelerometer or magnetometer) is configured */
+    bool accel_ready, mag_ready; /* each part on its own: one failed identity does not cost the other */
     /* as written by init: checked whenever a read finds no new data (chip reset or bus garbage) */
     uint8_t ctrl1_a, ctrl4_a, cra_m, crb_m;
 } lsm303dlhc_t;
 
-/* Probe both identities and configure. IBB_ENODEV names nothing by itself: the read identity
- * is left in *id_read (accel then mag), so callers can print expected vs read. */
+/* Probe both identities and configure each part that answers with its own identity. The two
+ * parts are independent: a wrong magnetometer identity leaves the accelerometer configured and
+ * ready (and vice versa); accel_ready / mag_ready say which. Returns 0 when both are up, else the
+ * first part's error (IBB_ENODEV for a wrong identity): the read identities are left in *id_read
+ * (accel then mag), so callers can print expected vs read. A part that is not ready reads as
+ * failed (LSM303_F_*_ERR) without touching the bus; the other is read normally. */
 int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t id_read[2]);
 /* Burst-read accelerometer, magnetometer and temperature. Returns 0 or the first bus error
  * (IBB_EIO NACK, IBB_ETIMEDOUT stuck bus: recover() is called once and the next read retries);
