@@ -20,6 +20,7 @@ void deltav_config_default(deltav_config_t *c, float epoch_hz)
     c->resultant = false;
     c->lookback_ms = 0.0f;
     c->baseline_tau_s = 0.0f;
+    c->max_gap_ms = 50.0f;
 }
 
 static uint16_t ms_to_epochs(float ms, float epoch_hz)
@@ -44,7 +45,7 @@ int deltav_init(deltav_t *d, const deltav_config_t *c)
     d->end_n = d->t0_n;
     d->look_n = c->lookback_ms > 0.0f ? ms_to_epochs(c->lookback_ms, c->epoch_hz) : d->t0_n;
     if (d->win_n > DELTAV_MAX_WINDOW || d->t0_n > d->win_n || d->look_n < d->t0_n || d->look_n >= DELTAV_MAX_WINDOW ||
-        !(c->baseline_tau_s >= 0.0f)) {
+        !(c->baseline_tau_s >= 0.0f) || !(c->max_gap_ms >= 0.0f)) {
         return IBB_EINVAL;
     }
     d->base_alpha = c->baseline_tau_s > 0.0f ? 1.0f / (c->baseline_tau_s * c->epoch_hz) : 0.0f;
@@ -165,11 +166,37 @@ void deltav_current(const deltav_t *d, float *lon_kmh, float *lat_kmh)
     *lat_kmh = active ? d->cum_lat : 0.0f;
 }
 
+/* Seconds this sample stands for: the real interval since the previous sample, or one nominal
+ * period for the first sample, a repeated/reversed timestamp, or an interval beyond max_gap_ms
+ * (*gap set: a stall or a clock jump is not integrated across). */
+static float sample_interval_s(deltav_t *d, uint64_t t_us, bool *gap)
+{
+    const float nominal_s = 1.0f / d->cfg.epoch_hz;
+    float dt_s = nominal_s;
+    *gap = false;
+    if (d->cfg.max_gap_ms > 0.0f && d->have_t && t_us > d->last_t_us) {
+        const uint64_t dt_us = t_us - d->last_t_us;
+        if ((float)dt_us > d->cfg.max_gap_ms * 1000.0f) {
+            *gap = true;
+            d->gaps_total++;
+        } else {
+            dt_s = (float)dt_us * 1e-6f;
+        }
+    }
+    d->have_t = true;
+    d->last_t_us = t_us;
+    return dt_s;
+}
+
 int deltav_update3(deltav_t *d, uint64_t t_us, const float a_mps2[3], bool clipped, bool *triggered_now,
                    deltav_event_t *out)
 {
-    const float k = MPS2_TO_KMH / d->cfg.epoch_hz;
+    bool gap;
+    const float k = MPS2_TO_KMH * sample_interval_s(d, t_us, &gap);
     *triggered_now = false;
+    if (gap && d->phase != DELTAV_IDLE && d->cur.gaps < UINT8_MAX) {
+        d->cur.gaps++;
+    }
 
     d->ring_lon[d->head] = finite_or_zero(a_mps2[0] * k);
     d->ring_lat[d->head] = finite_or_zero(a_mps2[1] * k);

@@ -8,7 +8,9 @@
  *   end:       resultant delta-V over t0_window_ms falls to <= end_kmh;
  *   multi-event: an event starting within multi_event_s of the previous one is numbered in the
  *   same crash.
- * Fixed-size ring buffer, float32, no heap. Input is in m/s^2 at the epoch rate.
+ * Fixed-size ring buffer, float32, no heap. Input is in m/s^2 at the epoch rate; each sample is
+ * integrated over its real interval from the timestamps (bounded by max_gap_ms), so a missed epoch
+ * does not lose its share of the pulse. Windows are counted in samples.
  */
 #ifndef IBB_DELTAV_H
 #define IBB_DELTAV_H
@@ -38,6 +40,11 @@ typedef struct deltav_config {
     float baseline_tau_s;       /* > 0: subtract the pre-event mean acceleration (EMA with this time
                                  * constant, frozen while armed) so steady braking or cornering is not
                                  * counted as impact delta-V; 0: off */
+    float max_gap_ms;           /* 50: each sample is integrated over the real interval since the
+                                 * previous one (a missed epoch's share is bridged by the next
+                                 * sample); an interval longer than this is not integrated across
+                                 * (the sample counts one nominal period) and is counted in the
+                                 * event's gaps; 0: a fixed 1/epoch_hz per sample (no timestamps) */
 } deltav_config_t;
 
 typedef struct deltav_event {
@@ -57,7 +64,8 @@ typedef struct deltav_event {
     float max_dv_vert_kmh;          /* its largest magnitude */
     uint8_t mode;                   /* detector_mode_t of the rule that produced it (detector.h) */
     uint8_t tier;                   /* 0: >= trigger_kmh, 1: low-speed tier (detector.h) */
-    uint8_t reserved[2];
+    uint8_t gaps;                   /* sample intervals > max_gap_ms inside the event (not bridged), saturating */
+    uint8_t reserved;
 } deltav_event_t;
 
 typedef enum { DELTAV_IDLE = 0, DELTAV_ARMED, DELTAV_TRIGGERED } deltav_phase_t;
@@ -81,6 +89,9 @@ typedef struct deltav {
     uint32_t crashes;
     uint64_t last_t0_us;
     bool have_prev;
+    bool have_t;
+    uint64_t last_t_us;              /* the previous sample's time (real-interval integration) */
+    uint32_t gaps_total;             /* intervals longer than max_gap_ms since init */
 } deltav_t;
 
 void deltav_config_default(deltav_config_t *c, float epoch_hz);

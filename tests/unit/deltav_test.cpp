@@ -2,6 +2,7 @@
 // A half-sine pulse a(t) = -A sin(pi t / T) on [0, T] changes the velocity by -2 A T / pi.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -181,3 +182,106 @@ TEST(DeltaV, RejectsBadConfig)
 }
 
 }  // namespace
+
+// ------------------------------------------------------ real sample intervals (drop-epochs) ----
+// A rectangular pulse of -50 m/s^2 for 100 ms (20 samples at 5 ms) is a delta-V of exactly
+// 50 * 0.1 = 5 m/s = 18 km/h. The samples come with their timestamps; some are missing.
+
+namespace {
+
+struct Timed {
+    uint64_t t_us;
+    float a_lon;
+};
+
+// 1 s of zeros, the pulse on [1.0 s, 1.1 s) at 5 ms, 1 s of zeros; `drop` says which pulse
+// samples (0..19) never arrive (the epoch did not run).
+std::vector<Timed> rect_pulse(const std::vector<int> &drop, uint64_t extra_gap_us = 0, int gap_at = -1)
+{
+    std::vector<Timed> s;
+    uint64_t t = 0;
+    for (int i = 0; i < 200; i++, t += 5000) s.push_back({ t, 0.0f });
+    for (int i = 0; i < 20; i++, t += 5000) {
+        if (i == gap_at) t += extra_gap_us;
+        if (std::find(drop.begin(), drop.end(), i) == drop.end()) s.push_back({ t, -50.0f });
+    }
+    for (int i = 0; i < 200; i++, t += 5000) s.push_back({ t, 0.0f });
+    return s;
+}
+
+std::vector<deltav_event_t> run_timed(const std::vector<Timed> &s, float max_gap_ms = 50.0f)
+{
+    deltav_config_t c;
+    deltav_config_default(&c, kHz);
+    c.max_gap_ms = max_gap_ms;
+    deltav_t d;
+    EXPECT_EQ(deltav_init(&d, &c), 0);
+    std::vector<deltav_event_t> ev;
+    for (const Timed &x : s) {
+        bool trig = false;
+        deltav_event_t e;
+        if (deltav_update(&d, x.t_us, x.a_lon, 0.0f, false, &trig, &e) == 1) ev.push_back(e);
+    }
+    return ev;
+}
+
+} // namespace
+
+TEST(DeltaVIntervals, EveryEpochPresentGivesTheExactDeltaV)
+{
+    std::vector<deltav_event_t> ev = run_timed(rect_pulse({}));
+    ASSERT_EQ(ev.size(), 1u);
+    EXPECT_NEAR(ev[0].dv_lon_kmh, -18.0f, 0.01f);
+    EXPECT_EQ(ev[0].gaps, 0u);
+}
+
+TEST(DeltaVIntervals, MissedEpochsAreBridgedByTheNextSample)
+{
+    // 4 of the 20 pulse samples missing (20 %): the sample after each missing one stands for 10 ms.
+    // The pulse's last sample (19) is present, so the whole 100 ms is covered: still 18 km/h.
+    std::vector<deltav_event_t> ev = run_timed(rect_pulse({ 2, 7, 11, 16 }));
+    ASSERT_EQ(ev.size(), 1u);
+    EXPECT_NEAR(ev[0].dv_lon_kmh, -18.0f, 0.01f);
+    EXPECT_EQ(ev[0].gaps, 0u);
+    // the old fixed 1/epoch_hz per sample (max_gap_ms 0) lost their share: 16 * 5 ms * 50 = 4 m/s
+    std::vector<deltav_event_t> fixed = run_timed(rect_pulse({ 2, 7, 11, 16 }), 0.0f);
+    ASSERT_EQ(fixed.size(), 1u);
+    EXPECT_NEAR(fixed[0].dv_lon_kmh, -14.4f, 0.01f);
+}
+
+TEST(DeltaVIntervals, AGapLongerThanTheBoundIsNotIntegratedAcrossAndIsFlagged)
+{
+    // a 60 ms stall before pulse sample 10 (a 65 ms interval > 50 ms): that sample counts one
+    // nominal 5 ms, the stall is not filled with its value: 20 samples * 5 ms * 50 = 18 km/h, 1 gap.
+    std::vector<deltav_event_t> ev = run_timed(rect_pulse({}, 60000, 10));
+    ASSERT_EQ(ev.size(), 1u);
+    EXPECT_NEAR(ev[0].dv_lon_kmh, -18.0f, 0.01f);
+    EXPECT_EQ(ev[0].gaps, 1u);
+    // a 40 ms stall (45 ms interval, inside the bound) is bridged: 19 * 5 ms + 45 ms = 140 ms of
+    // -50 m/s^2 = 7 m/s = 25.2 km/h (the next sample holds over the stall)
+    std::vector<deltav_event_t> in = run_timed(rect_pulse({}, 40000, 10));
+    ASSERT_EQ(in.size(), 1u);
+    EXPECT_NEAR(in[0].dv_lon_kmh, -25.2f, 0.01f);
+    EXPECT_EQ(in[0].gaps, 0u);
+}
+
+TEST(DeltaVIntervals, JitteredTimestampsIntegrateTheRealIntervals)
+{
+    // intervals alternating 4 ms and 6 ms over the pulse (a late epoch then an early one)
+    std::vector<Timed> s;
+    uint64_t t = 0;
+    for (int i = 0; i < 200; i++, t += 5000) s.push_back({ t, 0.0f });
+    t = s.back().t_us; // each pulse interval counts from the previous sample
+    double want = 0.0;
+    for (int i = 0; i < 20; i++) {
+        const uint64_t dt = (i % 2) ? 6000u : 4000u;
+        t += dt;
+        s.push_back({ t, -50.0f });
+        want += 50.0 * static_cast<double>(dt) * 1e-6 * 3.6;
+    }
+    for (int i = 0; i < 200; i++) s.push_back({ t += 5000, 0.0f });
+    std::vector<deltav_event_t> ev = run_timed(s);
+    ASSERT_EQ(ev.size(), 1u);
+    EXPECT_NEAR(ev[0].dv_lon_kmh, -want, 0.01); // 100 ms in all: 18 km/h
+    EXPECT_NEAR(want, 18.0, 1e-9);
+}

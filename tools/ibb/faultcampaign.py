@@ -54,8 +54,6 @@ KNOWN_GAPS = {
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
-    "drop-epochs": "firmware/collision/deltav.c integrates a fixed 1/epoch_hz per sample, so a missed epoch's share "
-                   "of the pulse is lost: delta-V low by up to 11.9 % (quick) / 12.7 % (crash-suite) with 5 % dropped",
     "mag-frozen": "firmware/app counts it now (ibb_app_stats_t.mag_stale: epochs beyond what the magnetometer's "
                   "ODR allows without a new sample, flagged once through diag), but host_sim/replay.c does not yet "
                   "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead); the "
