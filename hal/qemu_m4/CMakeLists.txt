@@ -48,3 +48,18 @@ set_target_properties(ibb-qemu-libm.elf PROPERTIES
   RUNTIME_OUTPUT_DIRECTORY ${IBB_QEMU_OUT}
   LINK_DEPENDS ${IBB_QEMU_LD}
 )
+
+# The watchdog test image (wdt_test.c): the application on the host models with QEMU's CMSDK APB
+# watchdog; its loop hangs on purpose after a crash pulse, so it exists in no other image. Run by
+# the fault campaign (tools/ibb/faultcampaign.py, rows "watchdog: ...").
+add_executable(ibb-qemu-wdt.elf startup.c semihost.c syscalls.c wdt_test.c)
+target_include_directories(ibb-qemu-wdt.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ibb-qemu-wdt.elf PRIVATE ibb_firmware ibb_hal_host ibb_drivers ibb_hal_common m)
+set_source_files_properties(wdt_test.c PROPERTIES COMPILE_OPTIONS "-Wno-double-promotion")
+target_link_options(ibb-qemu-wdt.elf PRIVATE -T${IBB_QEMU_LD} -nostartfiles)
+set_target_properties(ibb-qemu-wdt.elf PROPERTIES
+  OUTPUT_NAME ibb-qemu-wdt
+  SUFFIX .elf
+  RUNTIME_OUTPUT_DIRECTORY ${IBB_QEMU_OUT}
+  LINK_DEPENDS ${IBB_QEMU_LD}
+)

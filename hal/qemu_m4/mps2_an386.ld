@@ -65,6 +65,15 @@ SECTIONS
         __bss_end = .;
     } > RAM
 
+    /* Not zeroed at reset (startup.c clears .bss only) and not part of the image QEMU reloads on a
+     * system reset: what the watchdog test image keeps across its reset (wdt_test.c). */
+    .noinit (NOLOAD) :
+    {
+        . = ALIGN(4);
+        *(.noinit .noinit.*)
+        . = ALIGN(4);
+    } > RAM
+
     . = ALIGN(8);
     __heap_start = .;
     end = .;

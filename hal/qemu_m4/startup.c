@@ -33,11 +33,13 @@ typedef struct {
 } qemu_vector_table_t;
 
 static void fault_handler(void);
+/* An image may handle the NMI itself (the watchdog test, wdt_test.c); by default it is a fault. */
+void NMI_Handler(void) __attribute__((weak, alias("fault_handler")));
 
 __attribute__((section(".isr_vector"), used)) static const qemu_vector_table_t s_vectors = {
     .initial_sp = __stack_top,
     .handlers = {
-        Reset_Handler, fault_handler /* NMI */, fault_handler /* HardFault */, fault_handler /* MemManage */,
+        Reset_Handler, NMI_Handler, fault_handler /* HardFault */, fault_handler /* MemManage */,
         fault_handler /* BusFault */, fault_handler /* UsageFault */, 0, 0, 0, 0, fault_handler /* SVC */,
         fault_handler /* DebugMon */, 0, fault_handler /* PendSV */, fault_handler /* SysTick */,
     },

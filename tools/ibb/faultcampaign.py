@@ -49,11 +49,13 @@ KNOWN_GAPS = {
                   "111 km off at 09:02:25 of seed 1, rejected by nav); with few fixes the navigator's dead reckoning "
                   "runs away and it claims GNSS while off (116.3 m quick at h/robust; 31.2 m before it, 128.5 m at "
                   "89bbbcf whole crash-suite): nav side (gating and resets with sparse fixes)",
-    "gnss-absurd-speed": "firmware/nav: a reported speed of 9999 kn is not refused outright: the track follows it "
-                         "for a while (at 89bbbcf 13.3 m quick / 15.0 m whole crash-suite; 27.6 km at a13ea7d)",
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
+    "watchdog: reset mid-event": "firmware/record: an event exists only in RAM (recorder_t, store queue) from its time "
+                                 "zero until its record is committed (~0.7-1 s), so a watchdog reset in that span "
+                                 "loses it; keeping it needs the recorder state in RAM that survives a reset "
+                                 "(.noinit, checked at boot) or an early flash marker (docs/robustness.md)",
     "mag-frozen": "firmware/app counts it now (ibb_app_stats_t.mag_stale: epochs beyond what the magnetometer's "
                   "ODR allows without a new sample, flagged once through diag), but host_sim/replay.c does not yet "
                   "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead); the "
@@ -139,7 +141,8 @@ class Scenario:
 
 
 def generate(work: Path, sc: Scenario, seed: int) -> None:
-    sc.log = work / f"{sc.name}-s{seed}.ibb"
+    # the length is part of the name: a --quick log must not be reused by the whole campaign
+    sc.log = work / (f"{sc.name}-s{seed}" + (f"-m{sc.minutes:g}" if sc.minutes else "") + ".ibb")
     if not sc.log.exists() or not Path(f"{sc.log}.truth.csv").exists():
         cmd = [sys.executable, str(TOOLS / "ibb-scenario"), sc.gen, "--out", str(sc.log), "--seed", str(seed)]
         if sc.minutes:
@@ -275,6 +278,7 @@ class Case:
     check: Callable = None       # (sc, run, ctx) -> (ok, measured)
     quick: bool = True
     gtest: str = None            # gtest filter for the power-cut rows
+    qemu: str = None             # the watchdog rows: which line of the QEMU test image's report
     ctx: dict = field(default_factory=dict)
 
 
@@ -608,6 +612,16 @@ def cases() -> List[Case]:
         expected="power lost at every step of a calibration save: the previous or the new calibration loads, never "
                  "a mix (owner's test, firmware/calib)", gtest="*PowerCut*:*Powercut*:*power_cut*:*PowerLoss*",
         ctx={"binary": "calib"})
+
+    # ---- watchdog: the QEMU test image (hal/qemu_m4/wdt_test.c) ----
+    add(name="watchdog: hung loop (QEMU)", scenario=None,
+        expected="the application's loop hangs on purpose after a crash pulse (test-only image ibb-qemu-wdt under "
+                 "QEMU mps2-an386): the CMSDK watchdog's interrupt records the cause, its reset reboots the image, "
+                 "console status reports 'reset cause: watchdog', every event record committed before the hang is "
+                 "still in flash", qemu="reset")
+    add(name="watchdog: reset mid-event", scenario=None,
+        expected="the event being measured when the loop hung (triggered, record not committed yet) is recorded "
+                 "after the reset", qemu="event")
     return C
 
 
@@ -645,6 +659,50 @@ def run_gtest_rows(case: Case, test_dir: Path):
     return ("PASS" if passed == found else "FAIL"), f"{passed}/{found} power-cut test cases pass ({', '.join(names)})"
 
 
+# ---- the watchdog rows ---------------------------------------------------------------------------
+
+QEMU_CMD = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+            "-icount", "shift=0", "-semihosting-config", "enable=on,target=native", "-kernel"]
+_wdt_cache = {}
+
+
+def run_wdt_image(qemu_dir: Path):
+    """Run the watchdog test image once (cached): (returncode, output lines) or (None, why skipped)."""
+    if qemu_dir in _wdt_cache:
+        return _wdt_cache[qemu_dir]
+    elf = qemu_dir / "ibb-qemu-wdt.elf"
+    if shutil.which(QEMU_CMD[0]) is None:
+        res = (None, f"{QEMU_CMD[0]} not installed")
+    elif not elf.exists():
+        res = (None, f"no {elf.name} in {qemu_dir} (cmake --preset qemu-m4 && cmake --build --preset qemu-m4)")
+    else:
+        try:
+            r = subprocess.run(QEMU_CMD + [str(elf)], capture_output=True, text=True, timeout=120)
+            res = (r.returncode, [ln for ln in (r.stdout + r.stderr).splitlines() if ln.startswith("wdt:")])
+        except subprocess.TimeoutExpired:
+            res = (-1, ["wdt: timed out after 120 s (no reset?)"])
+    _wdt_cache[qemu_dir] = res
+    return res
+
+
+def wdt_row(case: Case, qemu_dir: Path):
+    rc, lines = run_wdt_image(qemu_dir)
+    if rc is None:
+        return "SKIP", lines
+    def line(key):
+        return next((ln[5:] for ln in lines if key in ln), None)
+    if case.qemu == "reset":
+        parts = [line("reset cause recorded"), line("status says") or line("status printed"),
+                 line("records in flash after the reset")]
+        txt = "; ".join(p for p in parts if p) or "no report (" + "; ".join(lines[-2:]) + ")"
+        return ("PASS" if rc == 0 else "FAIL"), f"exit {rc}: {txt}"
+    got = line("the event being measured")
+    trig = line("second event triggered")
+    if got is None:
+        return "FAIL", f"exit {rc}: no report of the event in progress"
+    return ("PASS" if got.endswith("KEPT") else "FAIL"), f"{trig}; after the reset: {got.split(': ')[-1]}"
+
+
 # ---- the campaign --------------------------------------------------------------------------------
 
 def flip_bytes(src: Path, dst: Path, n: int, seed: int) -> int:
@@ -657,7 +715,8 @@ def flip_bytes(src: Path, dst: Path, n: int, seed: int) -> int:
     return n
 
 
-def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, only=None) -> List[dict]:
+def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, only=None,
+                 qemu_dir: Path = ROOT / "build" / "qemu-m4") -> List[dict]:
     work.mkdir(parents=True, exist_ok=True)
     scen_spec = SCENARIOS_QUICK if quick else SCENARIOS_FULL
     chosen = [c for c in cases() if (c.quick or not quick) and (c.scenario is None or c.scenario in scen_spec)]
@@ -667,6 +726,17 @@ def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, 
     rows = []
     for c in chosen:
         t_start = time.monotonic()
+        if c.qemu:
+            status, measured = wdt_row(c, qemu_dir)
+            if c.name in KNOWN_GAPS and status != "SKIP":
+                if status == "FAIL":
+                    status, measured = "KNOWN", measured + f" [known: {KNOWN_GAPS[c.name]}]"
+                else:
+                    status, measured = "FAIL", measured + " [listed in KNOWN_GAPS but passes now: update the list]"
+            rows.append(dict(fault=c.name, expected=c.expected, result=status, measured=measured,
+                             command=" ".join(QEMU_CMD + [str(qemu_dir / "ibb-qemu-wdt.elf")])))
+            _log(f"{c.name}: {status}")
+            continue
         if c.scenario is None:
             status, measured = run_gtest_rows(c, test_dir)
             rows.append(dict(fault=c.name, expected=c.expected, result=status, measured=measured, command=
@@ -743,6 +813,8 @@ def main(argv=None) -> int:
     ap.add_argument("--test-dir", type=Path, default=ROOT / "build" / "host",
                     help="host test build with the power-cut tests (default build/host)")
     ap.add_argument("--work", type=Path, default=ROOT / "build" / "faults", help="scratch directory (default build/faults)")
+    ap.add_argument("--qemu-dir", type=Path, default=ROOT / "build" / "qemu-m4",
+                    help="qemu-m4 build with ibb-qemu-wdt.elf for the watchdog rows (default build/qemu-m4)")
     ap.add_argument("--only", nargs="*", help="run only the rows whose name contains one of these")
     ap.add_argument("--list", action="store_true", help="list the rows and exit")
     a = ap.parse_args(argv)
@@ -755,7 +827,7 @@ def main(argv=None) -> int:
         if not sim.exists():
             raise CampaignError(f"{sim}: no such ibb-sim binary")
         t0 = time.monotonic()
-        rows = run_campaign(a.quick, a.seed, a.work, sim, a.test_dir, a.only)
+        rows = run_campaign(a.quick, a.seed, a.work, sim, a.test_dir, a.only, a.qemu_dir)
     except CampaignError as e:
         print(f"ibb-faults: {e}", file=sys.stderr)
         return 2

@@ -110,7 +110,8 @@ def test_mutated_log_keeps_every_imu_record(tmp_path):
 
 def test_quick_campaign_every_row_passes(tmp_path):
     """Every row PASS, except the findings listed in KNOWN_GAPS (which must still fail: a fixed gap
-    shows up as FAIL until the list is updated) and a power-cut row whose owner's test is not built."""
+    shows up as FAIL until the list is updated), a power-cut row whose owner's test is not built and
+    the watchdog rows when the qemu-m4 image (or QEMU) is not there."""
     r = subprocess.run([sys.executable, str(ROOT / "tools" / "ibb-faults"), "--quick", "--json",
                         "--sim", str(sim_path()), "--work", str(tmp_path)],
                        capture_output=True, text=True, timeout=600)
@@ -119,7 +120,7 @@ def test_quick_campaign_every_row_passes(tmp_path):
     assert len(rows) >= 25
     bad = [f"{x['fault']}: {x['result']}: {x['measured']}" for x in rows
            if not (x["result"] == "PASS" or (x["result"] == "KNOWN" and x["fault"] in KNOWN_GAPS)
-                   or (x["result"] == "SKIP" and x["fault"].startswith("power cut")))]
+                   or (x["result"] == "SKIP" and x["fault"].startswith(("power cut", "watchdog"))))]
     assert not bad, "\n".join(bad)
     names = {x["fault"] for x in rows}
     for must in ("i2c-nack", "i2c-stuck", "spi-garbage", "gyro-id", "accel-frozen", "uart-silent", "uart-loss",
