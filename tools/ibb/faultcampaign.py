@@ -41,8 +41,19 @@ TOOLS = ROOT / "tools"
 EPOCH_HZ = 200
 
 # name -> why it fails (found by this campaign; the owners were told). A KNOWN row that starts to
-# pass is reported as FAIL("known gap now passes") so the list is kept true.
+# pass is reported as FAIL("known gap now passes") so the list is kept true. Rows named in
+# KNOWN_WHOLE_ONLY fail on the whole campaign only (the --quick cut passes them): there they are
+# ordinary rows.
+KNOWN_WHOLE_ONLY = {"accel-id", "gyro-id"}
 KNOWN_GAPS = {
+    "accel-id": "firmware/nav (whole crash-suite only): the app now passes NaN for the missing triad (zeros were "
+                "integrated as a real force); nav skips every such sample, so with no IMU at all its covariance "
+                "stops growing, fixes get gated and it claims GNSS while 523.4 m off (18.0 m with zeros at 89bbbcf). "
+                "The nav branch's GNSS-only mode for a persistently non-finite IMU is meant to fix it: should pass "
+                "after the merge",
+    "gyro-id": "firmware/nav (whole crash-suite only): as accel-id, with the gyro missing: 523.4 m in GNSS state "
+               "(34.2 m with zeros at 89bbbcf); collisions are all recorded (11/11, on the accelerometer alone). "
+               "Should pass after the nav branch's merge",
     "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped (two flips of one bit keep the XOR "
                   "checksum: about 2 % of sentences) the driver now refuses out-of-range fields and GGA/RMC or "
                   "RMC/VTG disagreement, but a GGA-only epoch with a damaged digit still reaches the navigator (a fix "
@@ -775,7 +786,7 @@ def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, 
             status = "PASS" if ok else "FAIL"
         except (CampaignError, logmutate.MutateError, ibbeval.InputError, KeyError, ValueError) as e:
             status, measured = "FAIL", f"could not run: {e}"
-        if c.name in KNOWN_GAPS:
+        if c.name in KNOWN_GAPS and not (quick and c.name in KNOWN_WHOLE_ONLY):
             if status == "FAIL":
                 status = "KNOWN"
                 measured += f" [known: {KNOWN_GAPS[c.name]}]"
