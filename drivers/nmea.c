@@ -14,7 +14,8 @@
  * NMEA_REJ_BAD_FIELD, and so is a value outside its plausible range (hour > 23, minute > 59,
  * second > 60 (60: a leap second), latitude > 90, longitude > 180, a negative speed or one above
  * 1000 kn, a course outside 0..360, a DOP that is <= 0 or above 99.99, GGA quality > 8, an altitude
- * outside -1 km .. 50 km, a geoid separation beyond +-200 m, a negative or huge GST sigma): an XOR
+ * outside -1 km .. 50 km, a geoid separation beyond +-200 m, a negative or huge GST sigma, VTG knots
+ * and km/h that disagree by more than their printing steps): an XOR
  * checksum lets two flips of the same bit through, so every accepted field is range-checked.
  * An EMPTY field is not an error, it only leaves its group not valid.
  * Unknown sentence types and talkers are accepted with type NMEA_UNKNOWN.
@@ -40,6 +41,7 @@
 #define GEOID_SEP_MAX_MM 200000  /* the geoid lies within -107 .. +86 m of the ellipsoid */
 #define SIGMA_MAX_M 100000.0f    /* GST error estimates */
 #define FIX_QUALITY_MAX 8u       /* GGA: 0..8 (8 = simulation) */
+#define VTG_AGREE_MPS 0.05f      /* VTG knots and km/h fields: 0.1 kn and 0.1 km/h printed steps */
 
 typedef struct field {
     const char *s;
@@ -352,10 +354,17 @@ static bool decode_vtg(const field_t *fl, int nf, nmea_sentence_t *o)
      * letters ($--VTG,course,course_mag,knots,kmh) is also accepted. */
     if (nf >= 9 && fl[2].n <= 1 && fl[4].n <= 1 && fl[6].n <= 1 && fl[8].n <= 1) {
         if (!speed_course(fl[5], fl[1], o)) return false;
-        if (!o->speed_valid && fl[7].n) { /* km/h only */
-            float kmh;
-            if (!opt_range(fl[7], &kmh, &o->speed_valid, 0.0f, SPEED_MAX_KN * 1.852f)) return false;
+        float kmh;
+        bool kmh_valid;
+        if (!opt_range(fl[7], &kmh, &kmh_valid, 0.0f, SPEED_MAX_KN * 1.852f)) return false;
+        if (!o->speed_valid && kmh_valid) { /* km/h only */
+            o->speed_valid = true;
             o->speed_mps = kmh / 3.6f;
+        } else if (o->speed_valid && kmh_valid) {
+            /* the same speed twice: they must agree (printing rounds each to its last decimal; a
+             * damaged digit that the checksum missed does not) */
+            const float d = kmh / 3.6f - o->speed_mps;
+            if (d > VTG_AGREE_MPS + 0.005f * o->speed_mps || d < -(VTG_AGREE_MPS + 0.005f * o->speed_mps)) return false;
         }
         return true;
     }

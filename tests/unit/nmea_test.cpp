@@ -609,6 +609,19 @@ TEST(NmeaPlausibility, GsaAndGstRangesAndTheVtgKmhSpeed)
     EXPECT_NEAR(s.speed_mps, 30.0 / 3.6, 1e-5);
 }
 
+TEST(NmeaPlausibility, VtgKnotsAndKmhMustAgree)
+{
+    nmea_sentence_t s;
+    // 16.210 kn = 30.021 km/h (the bench receiver prints both with 3 decimals)
+    ASSERT_EQ(parse(with_checksum("GPVTG,44.57,T,,M,16.210,N,30.021,K,A"), &s), 1);
+    EXPECT_NEAR(s.speed_mps, 16.210 * 1852.0 / 3600.0, 1e-4);
+    // a receiver with one decimal: 0.1 kn = 0.185 km/h printed 0.2
+    EXPECT_EQ(parse(with_checksum("GPVTG,,T,,M,0.1,N,0.2,K,A"), &s), 1);
+    // one digit of the knots damaged (16 -> 36 kn) but the checksum kept: the km/h say 16 kn
+    EXPECT_EQ(parse(with_checksum("GPVTG,44.57,T,,M,36.210,N,30.021,K,A"), &s), -NMEA_REJ_BAD_FIELD);
+    EXPECT_EQ(parse(with_checksum("GPVTG,44.57,T,,M,16.210,N,31.021,K,A"), &s), -NMEA_REJ_BAD_FIELD);
+}
+
 TEST(NmeaPlausibility, DestroyedStarOrNoChecksumIsRefused)
 {
     nmea_sentence_t s;
