@@ -19,6 +19,8 @@
  */
 #include "drivers/l3gd20.h"
 
+#include "drivers/st_mems.h"
+
 #include <stddef.h>
 
 #define ADDR_READ 0x80u
@@ -62,10 +64,7 @@ static const struct fs_row {
     [L3GD20_FS_2000DPS] = { 2000u, 0x20u, 70.0f },
 };
 
-static const struct odr_row {
-    uint16_t hz;
-    uint8_t dr;
-} k_odr[] = {
+static const st_rate_bits_t k_odr[] = {
     { 95u, 0x00u }, { 190u, 0x40u }, { 380u, 0x80u }, { 760u, 0xC0u },
 };
 
@@ -112,8 +111,9 @@ static int reg_read(l3gd20_t *dev, uint8_t reg, uint8_t *buf, size_t len)
     return IBB_OK;
 }
 
-static int reg_write_verify(l3gd20_t *dev, uint8_t reg, uint8_t val)
+static int reg_write_verify(void *ctx, uint8_t reg, uint8_t val)
 {
+    l3gd20_t *dev = ctx;
     const uint8_t tx[2] = { reg, val };
     uint8_t back = 0;
     int r = xfer(dev, tx, NULL, sizeof tx);
@@ -136,10 +136,9 @@ int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read)
     dev->ctrl4 = 0;
 
     const uint16_t odr = cfg->odr_hz ? cfg->odr_hz : L3GD20_DEFAULT_ODR;
-    uint8_t dr = 0xFFu;
-    for (size_t i = 0; i < N_ELEM(k_odr); i++)
-        if (k_odr[i].hz == odr) dr = k_odr[i].dr;
-    if (dr == 0xFFu || (unsigned)cfg->fs >= N_ELEM(k_fs)) return IBB_EINVAL;
+    uint8_t dr = 0;
+    if (st_rate_lookup(k_odr, N_ELEM(k_odr), odr, &dr) != IBB_OK || (unsigned)cfg->fs >= N_ELEM(k_fs))
+        return IBB_EINVAL;
     dev->rads_per_count = l3gd20_rads_per_count(cfg->fs);
 
     uint8_t id = 0;
@@ -150,20 +149,18 @@ int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read)
 
     dev->ctrl1 = (uint8_t)(dr | CTRL1_BW_50HZ | CTRL1_PD | CTRL1_XYZ_EN);
     dev->ctrl4 = (uint8_t)(CTRL4_BDU | k_fs[cfg->fs].ctrl4);
-    if ((r = reg_write_verify(dev, REG_CTRL4, dev->ctrl4)) != IBB_OK) return r;
-    if ((r = reg_write_verify(dev, REG_CTRL3, CTRL3_I2_DRDY)) != IBB_OK) return r;
-    /* bypass first: it empties a FIFO left filled from before a restart of the MCU */
-    if ((r = reg_write_verify(dev, REG_FIFO_CTRL, 0x00u)) != IBB_OK) return r;
-    if (cfg->use_fifo && (r = reg_write_verify(dev, REG_FIFO_CTRL, FIFO_CTRL_STREAM)) != IBB_OK) return r;
-    if ((r = reg_write_verify(dev, REG_CTRL5, cfg->use_fifo ? CTRL5_FIFO_EN : 0x00u)) != IBB_OK) return r;
-    if ((r = reg_write_verify(dev, REG_CTRL1, dev->ctrl1)) != IBB_OK) return r;
+    st_reg_val_t seq[6];
+    size_t n = 0;
+    seq[n++] = (st_reg_val_t){ REG_CTRL4, dev->ctrl4 };
+    seq[n++] = (st_reg_val_t){ REG_CTRL3, CTRL3_I2_DRDY };
+    seq[n++] = (st_reg_val_t){ REG_FIFO_CTRL, 0x00u }; /* bypass first: it empties a FIFO left filled
+                                                        * from before a restart of the MCU */
+    if (cfg->use_fifo) seq[n++] = (st_reg_val_t){ REG_FIFO_CTRL, FIFO_CTRL_STREAM };
+    seq[n++] = (st_reg_val_t){ REG_CTRL5, cfg->use_fifo ? CTRL5_FIFO_EN : 0x00u };
+    seq[n++] = (st_reg_val_t){ REG_CTRL1, dev->ctrl1 };
+    if ((r = st_configure(reg_write_verify, dev, seq, n)) != IBB_OK) return r;
     dev->ready = true;
     return IBB_OK;
-}
-
-static int16_t le16(const uint8_t *p)
-{
-    return (int16_t)(uint16_t)((unsigned)p[0] | ((unsigned)p[1] << 8));
 }
 
 static bool at_full_scale(int16_t v)
@@ -185,7 +182,7 @@ static int read_latest(l3gd20_t *dev, l3gd20_sample_t *out)
     }
     out->temp_raw = (int8_t)b[REG_OUT_TEMP - REG_CTRL1];
     for (int i = 0; i < 3; i++) {
-        out->gyro_raw[i] = le16(&b[REG_OUT_X_L - REG_CTRL1 + 2 * i]);
+        out->gyro_raw[i] = st_le16(&b[REG_OUT_X_L - REG_CTRL1 + 2 * i]);
         if (at_full_scale(out->gyro_raw[i])) out->flags |= L3GD20_F_CLIP;
     }
     if (b[REG_STATUS - REG_CTRL1] & STATUS_ZYXDA) out->flags |= L3GD20_F_NEW;
@@ -219,7 +216,7 @@ static int read_fifo(l3gd20_t *dev, l3gd20_sample_t *out)
     int32_t sum[3] = { 0, 0, 0 };
     for (unsigned k = 0; k < n; k++) {
         for (int i = 0; i < 3; i++) {
-            int16_t v = le16(&b[6u * k + 2u * (unsigned)i]);
+            int16_t v = st_le16(&b[6u * k + 2u * (unsigned)i]);
             if (at_full_scale(v)) out->flags |= L3GD20_F_CLIP;
             sum[i] += v;
         }

@@ -19,6 +19,8 @@
 
 #include <stddef.h>
 
+#include "drivers/st_mems.h"
+
 /* Register map */
 #define REG_WHO_AM_I 0x0Fu
 #define REG_CTRL1_A 0x20u
@@ -63,16 +65,13 @@ static const struct accel_fs_row {
 };
 
 /* Accelerometer ODR (normal / high-resolution mode): CTRL_REG1_A ODR[7:4]. */
-static const struct odr_row {
-    uint16_t rate;
-    uint8_t bits;
-} k_accel_odr[] = {
+static const st_rate_bits_t k_accel_odr[] = {
     { 1u, 0x10u }, { 10u, 0x20u }, { 25u, 0x30u }, { 50u, 0x40u },
     { 100u, 0x50u }, { 200u, 0x60u }, { 400u, 0x70u }, { 1344u, 0x90u },
 };
 
 /* Magnetometer ODR in 0.1 Hz: CRA_REG_M DO[4:2]. */
-static const struct odr_row k_mag_odr[] = {
+static const st_rate_bits_t k_mag_odr[] = {
     { 7u, 0x00u }, { 15u, 0x04u }, { 30u, 0x08u }, { 75u, 0x0Cu },
     { 150u, 0x10u }, { 300u, 0x14u }, { 750u, 0x18u }, { 2200u, 0x1Cu },
 };
@@ -100,17 +99,6 @@ static const struct mag_gain_row *mag_gain_row(lsm303_mag_gain_t gain)
     for (size_t i = 0; i < N_ELEM(k_mag_gain); i++)
         if (k_mag_gain[i].gain == gain) return &k_mag_gain[i];
     return NULL;
-}
-
-static int odr_bits(const struct odr_row *t, size_t n, uint16_t rate, uint8_t *bits)
-{
-    for (size_t i = 0; i < n; i++) {
-        if (t[i].rate == rate) {
-            *bits = t[i].bits;
-            return IBB_OK;
-        }
-    }
-    return IBB_EINVAL;
 }
 
 float lsm303dlhc_accel_mps2_per_count(lsm303_accel_fs_t fs)
@@ -181,14 +169,21 @@ static int wr(lsm303dlhc_t *dev, uint8_t addr, uint8_t reg, uint8_t val)
     return r < 0 ? bus_fail(dev, r) : IBB_OK;
 }
 
+/* One of the two parts (accelerometer or magnetometer): its I2C address on the device's bus. */
+typedef struct lsm_part {
+    lsm303dlhc_t *dev;
+    uint8_t addr;
+} lsm_part_t;
+
 /* Write one register and read it back: a configuration that did not stick is IBB_EIO. */
-static int wr_verify(lsm303dlhc_t *dev, uint8_t addr, uint8_t reg, uint8_t val)
+static int wr_verify(void *ctx, uint8_t reg, uint8_t val)
 {
+    const lsm_part_t *p = ctx;
     uint8_t back = 0;
-    int r = wr(dev, addr, reg, val);
-    if (r == IBB_OK) r = rd(dev, addr, reg, &back, 1);
+    int r = wr(p->dev, p->addr, reg, val);
+    if (r == IBB_OK) r = rd(p->dev, p->addr, reg, &back, 1);
     if (r == IBB_OK && back != val) {
-        dev->errors++;
+        p->dev->errors++;
         r = IBB_EIO;
     }
     return r;
@@ -206,8 +201,8 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
     uint8_t accel_odr, mag_odr;
     const struct mag_gain_row *gain = mag_gain_row(cfg->mag_gain);
     if ((unsigned)cfg->accel_fs >= N_ELEM(k_accel_fs) || !gain ||
-        odr_bits(k_accel_odr, N_ELEM(k_accel_odr), cfg->accel_odr_hz, &accel_odr) != IBB_OK ||
-        odr_bits(k_mag_odr, N_ELEM(k_mag_odr), cfg->mag_odr_dhz, &mag_odr) != IBB_OK)
+        st_rate_lookup(k_accel_odr, N_ELEM(k_accel_odr), cfg->accel_odr_hz, &accel_odr) != IBB_OK ||
+        st_rate_lookup(k_mag_odr, N_ELEM(k_mag_odr), cfg->mag_odr_dhz, &mag_odr) != IBB_OK)
         return IBB_EINVAL;
     dev->accel_mps2_per_count = lsm303dlhc_accel_mps2_per_count(cfg->accel_fs);
     lsm303dlhc_mag_ut_per_count(cfg->mag_gain, dev->mag_ut_per_count);
@@ -223,18 +218,17 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
 
     /* The two parts answer at two I2C addresses: each is probed and configured on its own. */
     uint8_t ida = 0, idm = 0;
+    lsm_part_t accel = { dev, LSM303_ACCEL_ADDR }, mag = { dev, LSM303_MAG_ADDR };
+    const st_reg_val_t accel_seq[] = { { REG_CTRL4_A, ctrl4 }, { REG_CTRL3_A, CTRL3_I1_DRDY1 }, { REG_CTRL1_A, ctrl1 } };
+    const st_reg_val_t mag_seq[] = { { REG_CRA_M, cra }, { REG_CRB_M, gain->crb }, { REG_MR_M, MR_CONTINUOUS } };
     int ra = rd(dev, LSM303_ACCEL_ADDR, REG_WHO_AM_I, &ida, 1);
     if (ra == IBB_OK && ida != WHO_AM_I_ACCEL) ra = IBB_ENODEV;
-    if (ra == IBB_OK) ra = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL4_A, ctrl4);
-    if (ra == IBB_OK) ra = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL3_A, CTRL3_I1_DRDY1);
-    if (ra == IBB_OK) ra = wr_verify(dev, LSM303_ACCEL_ADDR, REG_CTRL1_A, ctrl1);
+    if (ra == IBB_OK) ra = st_configure(wr_verify, &accel, accel_seq, N_ELEM(accel_seq));
     dev->accel_ready = ra == IBB_OK;
 
     int rm = rd(dev, LSM303_MAG_ADDR, REG_WHO_AM_I, &idm, 1);
     if (rm == IBB_OK && idm != WHO_AM_I_MAG) rm = IBB_ENODEV;
-    if (rm == IBB_OK) rm = wr_verify(dev, LSM303_MAG_ADDR, REG_CRA_M, cra);
-    if (rm == IBB_OK) rm = wr_verify(dev, LSM303_MAG_ADDR, REG_CRB_M, gain->crb);
-    if (rm == IBB_OK) rm = wr_verify(dev, LSM303_MAG_ADDR, REG_MR_M, MR_CONTINUOUS);
+    if (rm == IBB_OK) rm = st_configure(wr_verify, &mag, mag_seq, N_ELEM(mag_seq));
     dev->mag_ready = rm == IBB_OK;
 
     if (id_read) {
@@ -243,11 +237,6 @@ int lsm303dlhc_init(lsm303dlhc_t *dev, const lsm303dlhc_config_t *cfg, uint8_t i
     }
     dev->ready = dev->accel_ready || dev->mag_ready;
     return ra != IBB_OK ? ra : rm;
-}
-
-static int16_t le16(const uint8_t *p)
-{
-    return (int16_t)(uint16_t)((unsigned)p[0] | ((unsigned)p[1] << 8));
 }
 
 static int16_t be16(const uint8_t *p)
@@ -274,7 +263,7 @@ static int read_accel(lsm303dlhc_t *dev, lsm303dlhc_sample_t *out)
      * 12-bit value is 2044, so "at full scale" is >= 2048 - step. */
     const int32_t step = dev->cfg->accel_hr ? 1 : 4;
     for (int i = 0; i < 3; i++) {
-        out->accel_raw[i] = le16(&b[1 + 2 * i]);
+        out->accel_raw[i] = st_le16(&b[1 + 2 * i]);
         int32_t c12 = asr4(out->accel_raw[i]);
         if (c12 >= 2048 - step || c12 <= -2048) out->flags |= LSM303_F_ACCEL_CLIP;
     }
