@@ -69,7 +69,8 @@ KNOWN_GAPS = {
                                  "(.noinit, checked at boot) or an early flash marker (docs/robustness.md)",
     "mag-frozen": "firmware/app counts it now (ibb_app_stats_t.mag_stale: epochs beyond what the magnetometer's "
                   "ODR allows without a new sample, flagged once through diag), but host_sim/replay.c does not yet "
-                  "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead); the "
+                  "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead; with "
+                  "that one line, tried locally, the row gives mag stale 998 for a 1000-epoch window and passes); the "
                   "EKF does not use the magnetometer, so nothing else changes",
 }
 
