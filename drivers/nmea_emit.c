@@ -76,6 +76,14 @@ static bool finite_d(double v)
     return v == v && v - v == 0.0;
 }
 
+/* Clamps: the physical ranges drivers/nmea.c accepts (its plausibility limits), so a sentence this
+ * encoder writes is never one a checking reader refuses; the fields' widths are within them. */
+#define EMIT_DOP_MAX 9999             /* 99.99, hundredths (u-blox's "no solution"); at least 0.01 */
+#define EMIT_ALT_MIN_DM (-10000)      /* -1000.0 m .. 50 000.0 m, tenths */
+#define EMIT_ALT_MAX_DM 500000
+#define EMIT_GEOID_MAX_DM 2000        /* +-200.0 m, tenths */
+#define EMIT_SPEED_MAX_MKN 1000000    /* 1000.000 kn, thousandths */
+
 /* round(v * mul), half away from zero, clamped to [-lim, lim]. v must be finite. */
 static int32_t scale_f(float v, float mul, int32_t lim)
 {
@@ -297,18 +305,19 @@ int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap)
     put_u(&b, pos ? (f->num_sv > 99u ? 99u : f->num_sv) : 0u, 2u);
     put_c(&b, ',');
     if (pos && f->hdop_valid) {
-        put_fixed(&b, scale_f(f->hdop < 0.0f ? 0.0f : f->hdop, 100.0f, 9999), 2u);
+        const int32_t h = scale_f(f->hdop, 100.0f, EMIT_DOP_MAX);
+        put_fixed(&b, h < 1 ? 1 : h, 2u);
     }
     put_c(&b, ',');
     if (pos && f->alt_valid) {
-        int32_t a = scale_f(f->alt_msl_m, 10.0f, 999999);
-        put_fixed(&b, a < -99999 ? -99999 : a, 1u);
+        const int32_t a = scale_f(f->alt_msl_m, 10.0f, EMIT_ALT_MAX_DM);
+        put_fixed(&b, a < EMIT_ALT_MIN_DM ? EMIT_ALT_MIN_DM : a, 1u);
         put_s(&b, ",M,");
     } else {
         put_s(&b, ",,");
     }
     if (pos && f->geoid_valid) {
-        put_fixed(&b, scale_f(f->geoid_sep_m, 10.0f, 9999), 1u);
+        put_fixed(&b, scale_f(f->geoid_sep_m, 10.0f, EMIT_GEOID_MAX_DM), 1u);
         put_s(&b, ",M,,");
     } else {
         put_s(&b, ",,,");
@@ -341,7 +350,7 @@ int nmea_emit_rmc(const nmea_emit_fix_t *f, char *buf, size_t cap)
     put_c(&b, ',');
     if (pos && f->speed_valid) {
         /* knots = m/s * 3600 / 1852 */
-        put_fixed(&b, scale_f(f->speed_mps < 0.0f ? 0.0f : f->speed_mps, 1000.0f * 3600.0f / 1852.0f, 9999999), 3u);
+        put_fixed(&b, scale_f(f->speed_mps < 0.0f ? 0.0f : f->speed_mps, 1000.0f * 3600.0f / 1852.0f, EMIT_SPEED_MAX_MKN), 3u);
     }
     put_c(&b, ',');
     if (pos && f->course_valid) {

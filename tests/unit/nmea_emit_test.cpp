@@ -207,7 +207,7 @@ TEST(NmeaEmit, WidestFieldsStayWithin82CharactersAndParse)
     f.tod_ms = 86399990u - 1u;
     f.lat_deg = -(89.0 + 59.99999 / 60.0);
     f.lon_deg = -(179.0 + 59.99999 / 60.0);
-    f.alt_msl_m = -1.0e9f; // clamped to -9999.9
+    f.alt_msl_m = -1.0e9f; // clamped to -1000.0 (the parser's lower limit)
     f.geoid_sep_m = -1.0e9f;
     f.num_sv = 255;
     f.hdop = 1.0e9f;
@@ -227,10 +227,10 @@ TEST(NmeaEmit, WidestFieldsStayWithin82CharactersAndParse)
     }
     const std::string g = gga(f);
     EXPECT_EQ(g.substr(0, g.size() - 5),
-              "$GNGGA,235959.99,8959.99999,S,17959.99999,W,6,99,99.99,-9999.9,M,-999.9,M,,");
+              "$GNGGA,235959.99,8959.99999,S,17959.99999,W,6,99,99.99,-1000.0,M,-200.0,M,,");
     const std::string r = rmc(f);
     EXPECT_EQ(r.substr(0, r.size() - 5),
-              "$GNRMC,235959.99,V,8959.99999,S,17959.99999,W,9999.999,359.99,230394,,,E");
+              "$GNRMC,235959.99,V,8959.99999,S,17959.99999,W,1000.000,359.99,230394,,,E");
     const std::string t = gst(f);
     EXPECT_EQ(t.substr(0, t.size() - 5), "$GNGST,235959.99,,,,,99999.99,99999.99,99999.99");
 }

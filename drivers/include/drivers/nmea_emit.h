@@ -70,8 +70,9 @@ typedef struct nmea_emit_fix {
  * non-finite value in a field marked valid, a course beyond +-1e6 degrees, a latitude outside
  * [-90, 90], a longitude outside [-180, 180] or a date that is not a calendar date; IBB_ERANGE
  * when the time carries past NMEA_EMIT_MAX_CARRY_DAYS. Nothing usable is in buf after an error.
- * Values beyond a field's width are clamped: altitude to [-9999.9, 99999.9] m, geoid separation to
- * [-999.9, 999.9] m, HDOP to 99.99, satellites to 99, speed to 9999.999 kn, sigmas to 99999.99 m. */
+ * Values are clamped to the plausibility limits of drivers/nmea.c (so no checking reader refuses
+ * them): altitude to [-1000.0, 50000.0] m, geoid separation to [-200.0, 200.0] m, HDOP to
+ * [0.01, 99.99], satellites to 99, speed to 1000.000 kn, sigmas to 99999.99 m. */
 int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap);
 int nmea_emit_rmc(const nmea_emit_fix_t *f, char *buf, size_t cap);
 int nmea_emit_gst(const nmea_emit_fix_t *f, char *buf, size_t cap);
