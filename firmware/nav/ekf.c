@@ -365,31 +365,39 @@ int ekf_fuse_zaru(ekf_t *k, ins_state_t *s, const float w_meas_b[3], const float
     return fuse(k, s, rows, y, r, 3, 0.0f, NULL);
 }
 
-int ekf_fuse_nhc(ekf_t *k, ins_state_t *s, float sigma_lat, float sigma_vert, float chi2_max, float *chi2_out)
+int ekf_fuse_nhc(ekf_t *k, ins_state_t *s, const float r_vb[9], float sigma_lat, float sigma_vert, float chi2_max,
+                 float *chi2_out)
 {
-    float c[9], vx[9];
+    static const float eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    const float *r = r_vb != NULL ? r_vb : eye;
+    float c[9], vx[9], hv[3][3], ha[3][3], vb[3];
     ins_quat_to_dcm(s->q, c);
     skew(s->v, vx);
-    ekf_row_t rows[2];
-    float y[2], r[2];
-    for (int t = 0; t < 2; t++) {
-        const int b = t + 1; /* body axis y, z: row b of C^T = column b of C */
-        row_set(&rows[t]);
-        float vb = 0.0f;
+    for (int b = 0; b < 3; b++) { /* body rows: C^T row b (velocity), -(C^T [v x]) row b (attitude) */
+        vb[b] = 0.0f;
         for (int j = 0; j < 3; j++) {
-            const float ct = c[3 * j + b];
-            row_put(&rows[t], EKF_IV + j, ct);
-            vb += ct * s->v[j];
-        }
-        for (int j = 0; j < 3; j++) { /* -(C^T [v x]) row b */
+            hv[b][j] = c[3 * j + b];
+            vb[b] += c[3 * j + b] * s->v[j];
             float acc = 0.0f;
             for (int m = 0; m < 3; m++) {
                 acc += c[3 * m + b] * vx[3 * m + j];
             }
-            row_put(&rows[t], EKF_IA + j, -acc);
+            ha[b][j] = -acc;
         }
-        y[t] = vb;
-        r[t] = t == 0 ? sigma_lat * sigma_lat : sigma_vert * sigma_vert;
     }
-    return fuse(k, s, rows, y, r, 2, chi2_max, chi2_out);
+    ekf_row_t rows[2];
+    float y[2], rr[2];
+    for (int t = 0; t < 2; t++) {
+        const float *rv = &r[3 * (t + 1)]; /* vehicle axis y, z = row t+1 of R_vb times the body rows */
+        row_set(&rows[t]);
+        for (int j = 0; j < 3; j++) {
+            row_put(&rows[t], EKF_IV + j, rv[0] * hv[0][j] + rv[1] * hv[1][j] + rv[2] * hv[2][j]);
+        }
+        for (int j = 0; j < 3; j++) {
+            row_put(&rows[t], EKF_IA + j, rv[0] * ha[0][j] + rv[1] * ha[1][j] + rv[2] * ha[2][j]);
+        }
+        y[t] = rv[0] * vb[0] + rv[1] * vb[1] + rv[2] * vb[2];
+        rr[t] = t == 0 ? sigma_lat * sigma_lat : sigma_vert * sigma_vert;
+    }
+    return fuse(k, s, rows, y, rr, 2, chi2_max, chi2_out);
 }

@@ -97,8 +97,11 @@ int ekf_fuse_zupt(ekf_t *k, ins_state_t *s, float sigma, float chi2_max);
 /* Zero angular rate (standstill): w_meas_b the mean raw rate, w_true_b the rate the standing vehicle
  * has (Earth rate in body). Re-estimates the gyro bias. */
 int ekf_fuse_zaru(ekf_t *k, ins_state_t *s, const float w_meas_b[3], const float w_true_b[3], float sigma);
-/* Non-holonomic constraint: body-frame lateral (y) and vertical (z) velocity are zero. */
-int ekf_fuse_nhc(ekf_t *k, ins_state_t *s, float sigma_lat, float sigma_vert, float chi2_max, float *chi2_out);
+/* Non-holonomic constraint: the vehicle's lateral (y) and vertical (z) velocity are zero. The vehicle
+ * frame is R_vb times the body (filter) frame: r_vb (row-major) is the residual mounting rotation
+ * the header's mount_c_vb did not remove (nav.c estimates it); NULL = identity. */
+int ekf_fuse_nhc(ekf_t *k, ins_state_t *s, const float r_vb[9], float sigma_lat, float sigma_vert, float chi2_max,
+                 float *chi2_out);
 
 #ifdef __cplusplus
 }

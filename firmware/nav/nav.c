@@ -47,6 +47,12 @@
 #define NAV_SMOOTH_MIN_M 1.0f        /* a "standstill" whose velocity innovation is this large is motion */
 #define NAV_SMOOTH_STATE_M 5.0f /* output offset above which a fresh-fix output is still called DR */
 #define NAV_LATENCY_MAX_S 1.0f
+#define NAV_REACH_MARGIN_M 500.0f   /* beyond max_speed x dt + this from the last accepted fix: unreachable */
+#define NAV_MAX_ACCEL_MPS2 8.0f     /* a car's acceleration bound for the GNSS-only consistency gate */
+#define NAV_RUN_GAP_S 3.0f          /* rejected fixes further apart than this do not form a run */
+#define NAV_MOUNT_MIN_SPEED_MPS 5.0f
+#define NAV_MOUNT_MAX_RATE_RADS 0.05f
+#define NAV_MOUNT_MAX_RAD 0.1745f   /* 10 deg: a residual beyond that is an installation error to report */
 
 const char *nav_state_str(nav_state_t s)
 {
@@ -91,6 +97,9 @@ void nav_config_default(nav_config_t *c)
     c->align_speed_mps = 3.0f;
     c->rebase_m = 1000.0f;
     c->output_tau_s = 2.0f;
+    c->estimate_mount = true;
+    c->mount_tau_s = 30.0f;
+    c->max_speed_mps = 100.0f;
     c->cov_decim = 2u;
     c->aid_decim = 20u;
 }
@@ -130,13 +139,25 @@ static void radii(double lat_rad, double *rm, double *rn)
     *rm = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
 }
 
+/* Longitude difference or value wrapped to [-pi, pi). */
+static double wrap_pi(double a)
+{
+    while (a >= NAV_PI) {
+        a -= 2.0 * NAV_PI;
+    }
+    while (a < -NAV_PI) {
+        a += 2.0 * NAV_PI;
+    }
+    return a;
+}
+
 static void ned_to_geodetic(const nav_t *n, const float p[3], double *lat_rad, double *lon_rad, float *h_m)
 {
     double rm, rn;
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
     *lat_rad = n->origin_lat_rad + (double)p[0] / (rm + h0);
-    *lon_rad = n->origin_lon_rad + (double)p[1] / ((rn + h0) * ibb_cos(n->origin_lat_rad));
+    *lon_rad = wrap_pi(n->origin_lon_rad + (double)p[1] / ((rn + h0) * ibb_cos(n->origin_lat_rad)));
     *h_m = n->origin_h_m - p[2];
 }
 
@@ -146,7 +167,7 @@ static void geodetic_to_ned(const nav_t *n, double lat, double lon, float h, flo
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
     p[0] = (float)((lat - n->origin_lat_rad) * (rm + h0));
-    p[1] = (float)((lon - n->origin_lon_rad) * (rn + h0) * ibb_cos(n->origin_lat_rad));
+    p[1] = (float)(wrap_pi(lon - n->origin_lon_rad) * (rn + h0) * ibb_cos(n->origin_lat_rad));
     p[2] = n->origin_h_m - h;
 }
 
@@ -163,6 +184,7 @@ static void rebase(nav_t *n, const float p[3])
     for (int i = 0; i < 3; i++) {
         n->ins.p[i] -= d[i];
         n->fix_ned[i] -= d[i];
+        n->rej_ned[i] -= d[i];
     }
 }
 
@@ -396,7 +418,50 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
 
 /* ---- the epoch -------------------------------------------------------------------------------- */
 
-static void aid(nav_t *n, bool still)
+/* R = C_vb_true C_vb_header^T from the residual mounting pitch and yaw (ZYX, roll 0), row-major. */
+static void mount_dcm(const nav_t *n, float r[9])
+{
+    float q[4];
+    ins_quat_from_euler(0.0f, n->mount_pitch_rad, n->mount_yaw_rad, q);
+    ins_quat_to_dcm(q, r);
+}
+
+/* Residual mounting: while driving straight at speed under a fresh fix, the vehicle-frame velocity
+ * (R C^T v, after the NHC update) should point along x. What is left (y/x, z/x) is the part of the
+ * mounting error the attitude did not absorb; it is fed back slowly (mount_tau_s of such driving), so
+ * the estimate converges where the constraint and the GNSS velocity agree. */
+static void mount_update(nav_t *n, const float r[9], float dt_aid)
+{
+    const gnss_fix_t *f = &n->last_fix;
+    if (!n->cfg.estimate_mount || !(n->cfg.mount_tau_s > 0.0f) || !fix_fresh(n, n->last_update_us) ||
+        !f->vel_valid || f->speed_mps < NAV_MOUNT_MIN_SPEED_MPS || fabsf(n->w_last[2]) > NAV_MOUNT_MAX_RATE_RADS) {
+        return;
+    }
+    float c[9], vb[3], vv[3];
+    ins_quat_to_dcm(n->ins.q, c);
+    dcm_t_vec(c, n->ins.v, vb);
+    dcm_vec(r, vb, vv);
+    if (!(vv[0] > NAV_MOUNT_MIN_SPEED_MPS)) {
+        return;
+    }
+    const float k = dt_aid / (n->cfg.mount_tau_s + dt_aid);
+    n->mount_yaw_rad -= k * vv[1] / vv[0];
+    n->mount_pitch_rad += k * vv[2] / vv[0];
+    if (n->mount_yaw_rad > NAV_MOUNT_MAX_RAD) {
+        n->mount_yaw_rad = NAV_MOUNT_MAX_RAD;
+    } else if (n->mount_yaw_rad < -NAV_MOUNT_MAX_RAD) {
+        n->mount_yaw_rad = -NAV_MOUNT_MAX_RAD;
+    }
+    if (n->mount_pitch_rad > NAV_MOUNT_MAX_RAD) {
+        n->mount_pitch_rad = NAV_MOUNT_MAX_RAD;
+    } else if (n->mount_pitch_rad < -NAV_MOUNT_MAX_RAD) {
+        n->mount_pitch_rad = -NAV_MOUNT_MAX_RAD;
+    }
+    n->mount_s += dt_aid;
+    n->stats.mount_updates++;
+}
+
+static void aid(nav_t *n, bool still, float dt_aid)
 {
     if (n->hold_gravity) {
         return; /* a collision pulse: the car may slide, do not constrain it */
@@ -416,12 +481,33 @@ static void aid(nav_t *n, bool still)
         (void)ekf_fuse_zaru(&n->ekf, &n->ins, wm, wb, n->cfg.zaru_sigma_rads);
         n->stats.zupts++;
     } else if (!still) {
-        if (ekf_fuse_nhc(&n->ekf, &n->ins, n->cfg.nhc_sigma_lat_mps, n->cfg.nhc_sigma_vert_mps, n->cfg.chi2_nhc,
+        float r[9];
+        mount_dcm(n, r);
+        if (ekf_fuse_nhc(&n->ekf, &n->ins, r, n->cfg.nhc_sigma_lat_mps, n->cfg.nhc_sigma_vert_mps, n->cfg.chi2_nhc,
                          NULL) == IBB_ERANGE) {
             n->stats.nhc_gated++;
         } else {
             n->stats.nhcs++;
+            mount_update(n, r, dt_aid);
         }
+    }
+}
+
+static void update_state(nav_t *n, uint64_t t_us)
+{
+    if (!n->have_fix) {
+        n->state = NAV_STATE_NONE;
+    } else if (fix_fresh(n, t_us)) {
+        n->state = NAV_STATE_GNSS;
+    } else {
+        float sh;
+        if (n->aligned) {
+            sh = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
+        } else {
+            const float sp = n->last_fix.vel_valid ? n->last_fix.speed_mps : 0.0f;
+            sh = n->fix_sigma_h + (sp + 1.0f) * fix_age_s(n, t_us);
+        }
+        n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
     }
 }
 
@@ -437,9 +523,23 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
     n->last_update_us = t_us;
     if (!(isfinite(f[0]) && isfinite(f[1]) && isfinite(f[2]) && isfinite(w[0]) && isfinite(w[1]) &&
           isfinite(w[2]))) {
-        n->stats.bad_samples++; /* a corrupt sample is skipped, never integrated */
+        n->stats.bad_samples++; /* a corrupt or missing sample is skipped, never integrated */
+        if (n->imu_bad_run < UINT16_MAX) {
+            n->imu_bad_run++;
+        }
+        if (!n->imu_lost && n->imu_bad_run > NAV_IMU_LOST_EPOCHS) {
+            /* the IMU is gone (a missing or failed triad): stop dead reckoning on nothing. The output
+             * falls back to the receiver alone (GNSS while a fresh accepted fix exists, DR with a
+             * growing sigma otherwise); the INS re-aligns once valid samples come back. */
+            n->imu_lost = true;
+            n->stats.imu_lost++;
+            lose_alignment(n);
+        }
+        update_state(n, t_us);
         return;
     }
+    n->imu_bad_run = 0;
+    n->imu_lost = false;
     track_gravity(n, dt, f);
     if (dt <= 0.0f) {
         for (int i = 0; i < 3; i++) {
@@ -513,7 +613,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
         if (++n->n_aid >= n->cfg.aid_decim) {
             n->n_aid = 0;
-            aid(n, still);
+            aid(n, still, (float)n->cfg.aid_decim * dt);
             if (still) {
                 n->n_aid_still = 0;
                 memset(n->w_aid, 0, sizeof(n->w_aid));
@@ -535,20 +635,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
     }
 
-    if (!n->have_fix) {
-        n->state = NAV_STATE_NONE;
-    } else if (fix_fresh(n, t_us)) {
-        n->state = NAV_STATE_GNSS;
-    } else {
-        float sh;
-        if (n->aligned) {
-            sh = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
-        } else {
-            const float sp = n->last_fix.vel_valid ? n->last_fix.speed_mps : 0.0f;
-            sh = n->fix_sigma_h + (sp + 1.0f) * fix_age_s(n, t_us);
-        }
-        n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
-    }
+    update_state(n, t_us);
 }
 
 /* Output smoothing: a position correction larger than NAV_SMOOTH_MIN_M (the first fixes after an
@@ -638,6 +725,96 @@ static float fix_latency(nav_t *n, const gnss_fix_t *fix)
     return tau;
 }
 
+/* Horizontal velocity of a fix (N, E), false when it has none. */
+static bool fix_vel_ne(const gnss_fix_t *fix, float v[2])
+{
+    if (!fix->vel_valid || !fix->course_valid) {
+        return false;
+    }
+    const float cr = fix->course_deg * NAV_DEG;
+    v[0] = fix->speed_mps * ibb_cosf(cr);
+    v[1] = fix->speed_mps * ibb_sinf(cr);
+    return true;
+}
+
+/* Does a displacement d (N, E, m) over dt seconds agree with the reported motion of the fix (its
+ * velocity, else its speed)? margin_m absorbs the receiver noise and dt the acceleration. */
+static bool motion_agrees(const gnss_fix_t *fix, const float d[2], float dt, float margin_m)
+{
+    if (!(dt > 0.0f) || dt > NAV_RUN_GAP_S) {
+        return false;
+    }
+    const float tol = margin_m + 0.5f * NAV_MAX_ACCEL_MPS2 * dt * dt;
+    float v[2];
+    if (fix_vel_ne(fix, v)) {
+        const float en = d[0] - v[0] * dt, ee = d[1] - v[1] * dt;
+        return en * en + ee * ee <= tol * tol;
+    }
+    const float dist = sqrtf(d[0] * d[0] + d[1] * d[1]);
+    const float sp = fix->vel_valid ? fix->speed_mps : 0.0f;
+    return fabsf(dist - sp * dt) <= tol + (fix->vel_valid ? 0.0f : NAV_MAX_ACCEL_MPS2 * dt * dt * 4.0f);
+}
+
+/* A rejected fix: does it continue a run of rejected fixes that agree with each other at the
+ * reported speed? (Only such a run may restart the position from the receiver: intermittent
+ * corrupted fixes or a frozen far position never do.) Updates the run reference. */
+static bool rejected_run_continues(nav_t *n, const gnss_fix_t *fix, const float z[3], float sh)
+{
+    bool ok = false;
+    if (n->rej_us != 0u && fix->t_us > n->rej_us) {
+        const float dt = (float)(fix->t_us - n->rej_us) * 1e-6f;
+        const float d[2] = {z[0] - n->rej_ned[0], z[1] - n->rej_ned[1]};
+        ok = motion_agrees(fix, d, dt, 5.0f + 2.0f * sh);
+    }
+    memcpy(n->rej_ned, z, sizeof(n->rej_ned));
+    n->rej_us = fix->t_us;
+    return ok;
+}
+
+/* A fix is reachable from the last accepted one at max_speed_mps (plus NAV_REACH_MARGIN_M). */
+static bool fix_reachable(const nav_t *n, const gnss_fix_t *fix, double lat, double lon)
+{
+    if (!n->have_fix) {
+        return true;
+    }
+    double lat0, lon0;
+    float h0;
+    ned_to_geodetic(n, n->fix_ned, &lat0, &lon0, &h0);
+    double rm, rn;
+    radii(lat0, &rm, &rn);
+    const double dn = (lat - lat0) * rm, de = wrap_pi(lon - lon0) * rn * ibb_cos(lat0);
+    const double dt = fix->t_us > n->last_fix_us ? (double)(fix->t_us - n->last_fix_us) * 1e-6 : 0.0;
+    const double reach = (double)n->cfg.max_speed_mps * dt + (double)NAV_REACH_MARGIN_M;
+    return dn * dn + de * de <= reach * reach;
+}
+
+/* An unreachable fix: counts towards a run of mutually consistent unreachable fixes (in geodetic
+ * coordinates: they may be anywhere on the Earth); returns true when the run is long enough to be
+ * believed (the receiver, not the navigator, is right: e.g. a first fix that was wrong). */
+static bool far_run_believed(nav_t *n, const gnss_fix_t *fix, double lat, double lon, float sh)
+{
+    bool ok = false;
+    if (n->far_run > 0u && fix->t_us > n->far_us) {
+        double rm, rn;
+        radii(n->far_lat_rad, &rm, &rn);
+        const float d[2] = {(float)((lat - n->far_lat_rad) * rm),
+                            (float)(wrap_pi(lon - n->far_lon_rad) * rn * ibb_cos(n->far_lat_rad))};
+        ok = motion_agrees(fix, d, (float)(fix->t_us - n->far_us) * 1e-6f, 5.0f + 2.0f * sh);
+    }
+    n->far_run = ok ? (uint16_t)(n->far_run + 1u) : 1u;
+    n->far_lat_rad = lat;
+    n->far_lon_rad = lon;
+    n->far_us = fix->t_us;
+    return n->far_run >= n->cfg.pos_reject_reset;
+}
+
+static int refuse(nav_t *n, int rc)
+{
+    n->stats.fixes_rejected++;
+    n->fixes_rejected = n->stats.fixes_rejected;
+    return rc;
+}
+
 int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
 {
     if (fix->fix_quality == 0) {
@@ -646,23 +823,49 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     if (fix->lat_e7 > 900000000 || fix->lat_e7 < -900000000 || fix->lon_e7 > 1800000000 ||
         fix->lon_e7 < -1800000000 || fix->alt_msl_mm > 20000000 || fix->alt_msl_mm < -1000000 ||
         (fix->lat_e7 == 0 && fix->lon_e7 == 0)) {
-        n->stats.fixes_rejected++;
-        n->fixes_rejected = n->stats.fixes_rejected;
-        return IBB_EINVAL;
+        return refuse(n, IBB_EINVAL);
+    }
+    if (fix->vel_valid && !(fix->speed_mps >= 0.0f && fix->speed_mps <= n->cfg.max_speed_mps)) {
+        n->stats.speed_rejected++; /* 9999 kn is a broken receiver or a corrupted sentence, not a car */
+        return refuse(n, IBB_EINVAL);
+    }
+    if (fix->course_valid && !isfinite(fix->course_deg)) {
+        return refuse(n, IBB_EINVAL);
     }
     const double lat = (double)fix->lat_e7 * 1e-7 * NAV_PI / 180.0;
     const double lon = (double)fix->lon_e7 * 1e-7 * NAV_PI / 180.0;
     const float h = (float)(fix->alt_msl_mm + fix->geoid_sep_mm) * 1e-3f;
+    float sig[3];
+    fix_sigmas(fix, sig);
+    const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
+    if (!fix_reachable(n, fix, lat, lon)) {
+        if (!far_run_believed(n, fix, lat, lon, sh)) {
+            n->stats.jump_rejected++;
+            return refuse(n, IBB_ERANGE);
+        }
+        /* a long consistent run far away: start over there (origin, alignment) */
+        n->stats.far_resets++;
+        n->far_run = 0;
+        n->have_origin = false;
+        n->have_fix = false;
+        n->rej_us = 0;
+        n->pos_rejected_run = 0;
+        n->vel_rejected_run = 0;
+        memset(n->out_offset, 0, sizeof(n->out_offset));
+        if (n->aligned) {
+            lose_alignment(n);
+        }
+    } else {
+        n->far_run = 0;
+    }
     if (!n->have_origin) {
         n->origin_lat_rad = lat;
         n->origin_lon_rad = lon;
         n->origin_h_m = h;
         n->have_origin = true;
     }
-    float z[3], sig[3];
+    float z[3];
     geodetic_to_ned(n, lat, lon, h, z);
-    fix_sigmas(fix, sig);
-    const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
     sig[0] *= n->cfg.gnss_h_scale;
     sig[1] *= n->cfg.gnss_h_scale;
     sig[2] *= n->cfg.gnss_v_scale;
@@ -685,7 +888,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         if (rc == IBB_ERANGE) {
             n->stats.pos_gated++;
             n->stats.fixes_rejected++;
-            if (++n->pos_rejected_run >= n->cfg.pos_reject_reset) {
+            /* only rejected fixes that agree with each other at the reported speed build the run */
+            n->pos_rejected_run = rejected_run_continues(n, fix, z, sh) ? (uint16_t)(n->pos_rejected_run + 1u) : 1u;
+            if (n->pos_rejected_run >= n->cfg.pos_reject_reset) {
                 /* the filter, not the receiver, is wrong: restart position and velocity from the
                  * receiver, keep attitude and biases with a wider attitude uncertainty */
                 soft_reset(n, fix, z, sig, tau, l);
@@ -693,6 +898,7 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             }
         } else if (rc == IBB_OK) {
             n->pos_rejected_run = 0;
+            n->rej_us = 0;
             const float sp = speed_h(n->ins.v);
             if (n->cfg.adapt_latency && sp > 5.0f) {
                 const float along = (y[0] * n->ins.v[0] + y[1] * n->ins.v[1]) / sp;
@@ -704,16 +910,21 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
                 }
             }
         }
-        if (fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f && n->aligned) {
-            const float cr = fix->course_deg * NAV_DEG;
-            const float zv[2] = {fix->speed_mps * ibb_cosf(cr), fix->speed_mps * ibb_sinf(cr)};
+        float zv[2];
+        if (fix_vel_ne(fix, zv) && fix->speed_mps > 1.0f && n->aligned) {
             float sv = 0.05f * sh;
             if (sv < 0.1f) {
                 sv = 0.1f;
             }
             if (ekf_fuse_gnss_vel(&n->ekf, &n->ins, zv, sv, n->acc_n, tau, n->cfg.chi2_vel, NULL) == IBB_ERANGE) {
                 n->stats.vel_gated++;
-                if (++n->vel_rejected_run >= n->cfg.vel_reject_reset) {
+                /* a run of rejected velocities that agree with each other (within 2 m/s) */
+                const float dvn = zv[0] - n->rej_v[0], dve = zv[1] - n->rej_v[1];
+                const bool same = n->vel_rejected_run > 0u && dvn * dvn + dve * dve <= 4.0f;
+                n->vel_rejected_run = same ? (uint16_t)(n->vel_rejected_run + 1u) : 1u;
+                n->rej_v[0] = zv[0];
+                n->rej_v[1] = zv[1];
+                if (n->vel_rejected_run >= n->cfg.vel_reject_reset) {
                     float c2[9], l2[3];
                     ins_quat_to_dcm(n->ins.q, c2);
                     dcm_vec(c2, n->cfg.lever_b, l2);
@@ -728,9 +939,31 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             n->stats.filter_resets++;
             lose_alignment(n);
         }
-    } else if (n->tilt_ready && fix->vel_valid && fix->course_valid && fix->speed_mps >= n->cfg.align_speed_mps &&
-               fabsf(n->w_last[2]) < 0.1f && !n->hold_gravity) {
-        align_heading(n, fix, z, sig, tau);
+    } else {
+        /* no INS (not yet aligned, or the IMU is lost): the receiver alone, but a fix must agree
+         * with the last accepted one at the reported motion, or be part of a consistent run */
+        if (n->have_fix) {
+            const float dt = fix->t_us > n->last_fix_us ? (float)(fix->t_us - n->last_fix_us) * 1e-6f : 0.0f;
+            const float d[2] = {z[0] - n->fix_ned[0], z[1] - n->fix_ned[1]};
+            const float margin = 10.0f + 3.0f * (sh + n->fix_sigma_h);
+            /* beyond the run gap the last fix says little: only reachability (checked above) */
+            const bool agrees = dt > NAV_RUN_GAP_S || motion_agrees(&n->last_fix, d, dt, margin) ||
+                                motion_agrees(fix, d, dt, margin);
+            if (!agrees) {
+                n->stats.pos_gated++;
+                n->pos_rejected_run = rejected_run_continues(n, fix, z, sh) ? (uint16_t)(n->pos_rejected_run + 1u) : 1u;
+                if (n->pos_rejected_run < n->cfg.pos_reject_reset) {
+                    return refuse(n, IBB_ERANGE);
+                }
+                n->stats.pos_resets++;
+            }
+        }
+        n->pos_rejected_run = 0;
+        n->rej_us = 0;
+        if (n->tilt_ready && fix->vel_valid && fix->course_valid && fix->speed_mps >= n->cfg.align_speed_mps &&
+            fabsf(n->w_last[2]) < 0.1f && !n->hold_gravity && !n->imu_lost) {
+            align_heading(n, fix, z, sig, tau);
+        }
     }
     if (rc != IBB_OK) {
         return rc;
@@ -767,6 +1000,10 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
     out->state = n->have_fix ? n->state : NAV_STATE_NONE;
     out->aligned = n->aligned;
     out->healthy = n->healthy;
+    out->imu_ok = !n->imu_lost;
+    out->mount_pitch_deg = n->mount_pitch_rad / NAV_DEG;
+    out->mount_yaw_deg = n->mount_yaw_rad / NAV_DEG;
+    out->mount_s = n->mount_s;
     if (n->aligned) {
         double lat, lon;
         float h, po[3];

@@ -52,6 +52,10 @@ typedef struct nav_output {
     float sigma_n_m, sigma_e_m, sigma_d_m; /* 1-sigma position, NED */
     bool aligned;              /* INS aligned and the EKF running */
     bool healthy;              /* covariance and state finite (false: re-aligning after a reset) */
+    bool imu_ok;               /* false: no valid IMU sample for more than NAV_IMU_LOST_EPOCHS: GNSS-only mode */
+    /* residual IMU-to-vehicle mounting the header's mount_c_vb did not remove (estimated online):
+     * ZYX Euler pitch and yaw of R = C_vb_true * C_vb_header^T, and the seconds of driving it is from */
+    float mount_pitch_deg, mount_yaw_deg, mount_s;
 } nav_output_t;
 
 /* Tuning and installation (const after nav_init_config; defaults in nav_config_default). */
@@ -71,6 +75,9 @@ typedef struct nav_config {
     float align_speed_mps;     /* GNSS speed above which the course gives the heading */
     float rebase_m;            /* re-base the origin beyond this horizontal offset */
     float output_tau_s;        /* a correction > 1 m reaches the output over this time (0 = at once) */
+    bool estimate_mount;       /* estimate the residual mounting pitch and yaw and apply it to the NHC */
+    float mount_tau_s;         /* time constant of that estimate, in seconds of qualifying driving */
+    float max_speed_mps;       /* a fix reporting a faster speed is refused outright */
     uint8_t cov_decim;         /* covariance propagation every N epochs */
     uint8_t aid_decim;         /* ZUPT / ZARU / NHC every N epochs */
 } nav_config_t;
@@ -80,7 +87,15 @@ typedef struct nav_stats {
     uint32_t pos_gated, vel_gated, nhc_gated, zupt_gated; /* chi-square rejections */
     uint32_t zupts, nhcs, pos_resets, filter_resets, alignments;
     uint32_t bad_samples;      /* non-finite IMU samples skipped */
+    uint32_t imu_lost;         /* times the IMU was declared lost (GNSS-only mode entered) */
+    uint32_t speed_rejected;   /* fixes refused for an impossible speed (> max_speed_mps) */
+    uint32_t jump_rejected;    /* fixes refused as unreachable from the last accepted fix */
+    uint32_t far_resets;       /* an unreachable position believed after a consistent run of fixes */
+    uint32_t mount_updates;    /* NHC epochs that refined the mounting estimate */
 } nav_stats_t;
+
+/* Valid IMU samples missing for more than this many epochs: the IMU is lost (GNSS-only mode). */
+#define NAV_IMU_LOST_EPOCHS 20u
 
 typedef struct nav {
     nav_config_t cfg;
@@ -124,6 +139,17 @@ typedef struct nav {
     bool have_tod;
     double tod_offset_s;       /* EMA of (arrival time - UTC time of day) */
     uint16_t pos_rejected_run, vel_rejected_run;
+    /* consistency of rejected fixes: the previous rejected fix (position, time, velocity) */
+    float rej_ned[3], rej_v[2];
+    uint64_t rej_us;
+    /* fixes unreachable from the last accepted one: a run of mutually consistent ones (geodetic) */
+    double far_lat_rad, far_lon_rad;
+    uint64_t far_us;
+    uint16_t far_run;
+    uint16_t imu_bad_run;      /* consecutive epochs without a valid IMU sample */
+    bool imu_lost;
+    /* residual mounting estimate (see nav_output_t) */
+    float mount_pitch_rad, mount_yaw_rad, mount_s;
     nav_state_t state;
     bool healthy;
     nav_stats_t stats;

@@ -156,7 +156,7 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
                 r.zupt(0.02);
                 r.zaru(wm, Vector3d::Zero(), 0.003);
             } else if (!standing) {
-                ASSERT_EQ(ekf_fuse_nhc(&k, &s, 0.1f, 0.1f, 0.0f, nullptr), IBB_OK);
+                ASSERT_EQ(ekf_fuse_nhc(&k, &s, nullptr, 0.1f, 0.1f, 0.0f, nullptr), IBB_OK);
                 r.nhc(0.1, 0.1, 0.0);
             }
             w_still.setZero();

@@ -65,14 +65,15 @@ TEST(Nav, FixIsReproducedToTheMillimetre)
 TEST(Nav, SecondFixTenKmAwayKeepsMillimetres)
 {
     // float32 offsets from a double origin: 10 km away the position still resolves to < 5 mm.
+    // (200 s later: 10 km in one second is unreachable and refused, see UnreachableFix...)
     nav_t n;
     nav_init(&n);
     gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 0, 0);
     ASSERT_EQ(nav_gnss_update(&n, &f), 0);
-    f = fix_at(2000000, 45.09, -73.0000001, 0, 0);
+    f = fix_at(201000000, 45.09, -73.0000001, 0, 0);
     ASSERT_EQ(nav_gnss_update(&n, &f), 0);
     nav_output_t o;
-    nav_get_output(&n, 2000000, &o);
+    nav_get_output(&n, 201000000, &o);
     EXPECT_NEAR(o.lat_deg, 45.09, 5e-8);
     EXPECT_NEAR(o.lon_deg, -73.0000001, 5e-8);
 }
