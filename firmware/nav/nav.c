@@ -50,6 +50,8 @@
 #define NAV_REACH_MARGIN_M 500.0f   /* beyond max_speed x dt + this from the last accepted fix: unreachable */
 #define NAV_MAX_ACCEL_MPS2 8.0f     /* a car's acceleration bound for the GNSS-only consistency gate */
 #define NAV_RUN_GAP_S 3.0f          /* rejected fixes further apart than this do not form a run */
+#define NAV_RUN_MARGIN_M 3.0f       /* consecutive fixes of a run agree with their reported motion within */
+#define NAV_RUN_ACCEL_MPS2 4.0f     /* this plus the fix sigma plus a/2 dt^2 */
 #define NAV_MOUNT_MIN_SPEED_MPS 5.0f
 #define NAV_MOUNT_MAX_RATE_RADS 0.05f
 #define NAV_MOUNT_MAX_RAD 0.1745f   /* 10 deg: a residual beyond that is an installation error to report */
@@ -84,9 +86,9 @@ void nav_config_default(nav_config_t *c)
     c->still.accel_drift = 0.08f;
     c->still.gyro_drift = 0.01f;
     c->zupt_sigma_mps = 0.02f;
-    c->zaru_sigma_rads = 0.003f;
+    c->zaru_sigma_rads = 0.0016f; /* the noise of a 20-sample mean: 0.41 dps per sample / sqrt(20) */
     c->nhc_sigma_lat_mps = 0.1f;
-    c->nhc_sigma_vert_mps = 0.1f;
+    c->nhc_sigma_vert_mps = 0.5f; /* loose: see docs/navigation.md "What limits the long outages" */
     c->chi2_pos = 16.27f; /* chi-square 3 dof, 0.999 */
     c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
     c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
@@ -98,7 +100,7 @@ void nav_config_default(nav_config_t *c)
     c->rebase_m = 1000.0f;
     c->output_tau_s = 2.0f;
     c->estimate_mount = true;
-    c->mount_tau_s = 30.0f;
+    c->mount_tau_s = 300.0f;
     c->max_speed_mps = 100.0f;
     c->cov_decim = 2u;
     c->aid_decim = 20u;
@@ -408,6 +410,7 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
     n->n_cov = 0;
     n->n_aid = 0;
     n->n_aid_still = 0;
+    memset(n->la_sum, 0, sizeof(n->la_sum));
     memset(n->acc_n, 0, sizeof(n->acc_n));
     n->aligned = true;
     n->healthy = true;
@@ -419,46 +422,65 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
 /* ---- the epoch -------------------------------------------------------------------------------- */
 
 /* R = C_vb_true C_vb_header^T from the residual mounting pitch and yaw (ZYX, roll 0), row-major. */
+#define NAV_MOUNT_PITCH_MIN_RAD 0.0087f /* 0.5 deg: a smaller pitch estimate is not applied (see below) */
 static void mount_dcm(const nav_t *n, float r[9])
 {
+    /* The pitch estimate carries a bias of 0.1-0.2 deg on the bench with the true mounting (the body's
+     * suspension pitch lags the acceleration); applied to the vertical NHC, such an offset tilts the
+     * dead-reckoned pitch in a tunnel and cost more along-track error than it removed (60 s outage
+     * max 80 against 65 m, seed 1). So pitch is applied only beyond NAV_MOUNT_PITCH_MIN_RAD. */
+    const float pitch = fabsf(n->mount_pitch_rad) >= NAV_MOUNT_PITCH_MIN_RAD ? n->mount_pitch_rad : 0.0f;
     float q[4];
-    ins_quat_from_euler(0.0f, n->mount_pitch_rad, n->mount_yaw_rad, q);
+    ins_quat_from_euler(0.0f, pitch, n->mount_yaw_rad, q);
     ins_quat_to_dcm(q, r);
 }
 
-/* Residual mounting: while driving straight at speed under a fresh fix, the vehicle-frame velocity
- * (R C^T v, after the NHC update) should point along x. What is left (y/x, z/x) is the part of the
- * mounting error the attitude did not absorb; it is fed back slowly (mount_tau_s of such driving), so
- * the estimate converges where the constraint and the GNSS velocity agree. */
-static void mount_update(nav_t *n, const float r[9], float dt_aid)
+/* Residual mounting. Driving straight, the vehicle accelerates along its own x axis only, so the
+ * gravity-compensated acceleration in the filter frame is a_f = R^T (a, 0, 0) = a (cos(psi) cos(theta),
+ * -sin(psi), cos(psi) sin(theta)) for R = Rz(psi) Ry(theta): the slopes of a_f,y and a_f,z against
+ * a_f,x over accelerations and brakings give -psi and theta. Fitted with an intercept, so a constant
+ * tilt error or accelerometer bias (g times the roll error in a_f,y) does not enter; sums forgotten
+ * with mount_tau_s of qualifying driving. Used (and reported) once the accelerations spread enough. */
+#define NAV_MOUNT_MIN_SPREAD 0.25f /* (m/s^2)^2: variance of a_f,x over the fitted samples */
+#define NAV_MOUNT_MIN_S 20.0f      /* seconds of qualifying driving */
+static void mount_update(nav_t *n, const float la[3], float dt_aid)
 {
     const gnss_fix_t *f = &n->last_fix;
     if (!n->cfg.estimate_mount || !(n->cfg.mount_tau_s > 0.0f) || !fix_fresh(n, n->last_update_us) ||
-        !f->vel_valid || f->speed_mps < NAV_MOUNT_MIN_SPEED_MPS || fabsf(n->w_last[2]) > NAV_MOUNT_MAX_RATE_RADS) {
+        !f->vel_valid || f->speed_mps < NAV_MOUNT_MIN_SPEED_MPS || fabsf(n->w_last[2]) > NAV_MOUNT_MAX_RATE_RADS ||
+        !isfinite(la[0] + la[1] + la[2])) {
         return;
     }
-    float c[9], vb[3], vv[3];
-    ins_quat_to_dcm(n->ins.q, c);
-    dcm_t_vec(c, n->ins.v, vb);
-    dcm_vec(r, vb, vv);
-    if (!(vv[0] > NAV_MOUNT_MIN_SPEED_MPS)) {
-        return;
-    }
-    const float k = dt_aid / (n->cfg.mount_tau_s + dt_aid);
-    n->mount_yaw_rad -= k * vv[1] / vv[0];
-    n->mount_pitch_rad += k * vv[2] / vv[0];
-    if (n->mount_yaw_rad > NAV_MOUNT_MAX_RAD) {
-        n->mount_yaw_rad = NAV_MOUNT_MAX_RAD;
-    } else if (n->mount_yaw_rad < -NAV_MOUNT_MAX_RAD) {
-        n->mount_yaw_rad = -NAV_MOUNT_MAX_RAD;
-    }
-    if (n->mount_pitch_rad > NAV_MOUNT_MAX_RAD) {
-        n->mount_pitch_rad = NAV_MOUNT_MAX_RAD;
-    } else if (n->mount_pitch_rad < -NAV_MOUNT_MAX_RAD) {
-        n->mount_pitch_rad = -NAV_MOUNT_MAX_RAD;
+    float *m = n->mreg;
+    const float keep = 1.0f - dt_aid / (n->cfg.mount_tau_s + dt_aid);
+    const float x = la[0], x2 = x * x;
+    const float add[10] = {1.0f, x, x2, x2 * x, x2 * x2, la[1], x * la[1], la[2], x * la[2], x2 * la[2]};
+    for (int i = 0; i < 10; i++) {
+        m[i] = keep * m[i] + add[i];
     }
     n->mount_s += dt_aid;
     n->stats.mount_updates++;
+    const float d = m[0] * m[2] - m[1] * m[1];
+    if (n->mount_s < NAV_MOUNT_MIN_S || !(d > NAV_MOUNT_MIN_SPREAD * m[0] * m[0])) {
+        return;
+    }
+    /* lateral: a_y = c - psi a (straight line: nothing else is proportional to a) */
+    float yaw = -atanf((m[0] * m[6] - m[1] * m[5]) / d);
+    /* vertical: a_z = c + theta a + kappa a^2: the body pitches on its suspension in proportion to
+     * the acceleration (nose down braking), which adds a term in a^2 that a straight line would
+     * turn into a pitch bias (0.24 deg on the bench before it was fitted). Normal equations, Cramer. */
+    const float s0 = m[0], s1 = m[1], s2 = m[2], s3 = m[3], s4 = m[4], z0 = m[7], z1 = m[8], z2 = m[9];
+    const float det = s0 * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2);
+    if (!(fabsf(det) > 1e-12f * s0 * s0 * s0)) {
+        return;
+    }
+    const float det1 = s0 * (z1 * s4 - s3 * z2) - z0 * (s1 * s4 - s3 * s2) + s2 * (s1 * z2 - z1 * s2);
+    float pitch = atanf(det1 / det);
+    if (!isfinite(yaw) || !isfinite(pitch)) {
+        return;
+    }
+    n->mount_yaw_rad = fmaxf(-NAV_MOUNT_MAX_RAD, fminf(NAV_MOUNT_MAX_RAD, yaw));
+    n->mount_pitch_rad = fmaxf(-NAV_MOUNT_MAX_RAD, fminf(NAV_MOUNT_MAX_RAD, pitch));
 }
 
 static void aid(nav_t *n, bool still, float dt_aid)
@@ -488,7 +510,11 @@ static void aid(nav_t *n, bool still, float dt_aid)
             n->stats.nhc_gated++;
         } else {
             n->stats.nhcs++;
-            mount_update(n, r, dt_aid);
+        }
+        {
+            const float la[3] = {n->la_sum[0] / (float)n->cfg.aid_decim, n->la_sum[1] / (float)n->cfg.aid_decim,
+                                 n->la_sum[2] / (float)n->cfg.aid_decim};
+            mount_update(n, la, dt_aid);
         }
     }
 }
@@ -585,6 +611,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         const float k = dt / (0.2f + dt);
         for (int i = 0; i < 3; i++) {
             n->lin_acc[i] = f[i] - n->ins.ba[i] + gb[i];
+            n->la_sum[i] += n->lin_acc[i];
             n->w_last[i] = wb[i];
             n->fn_acc[i] += fn[i] * dt;
             n->acc_n[i] += k * (fn[i] + n->earth.g[i] - n->acc_n[i]);
@@ -614,6 +641,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         if (++n->n_aid >= n->cfg.aid_decim) {
             n->n_aid = 0;
             aid(n, still, (float)n->cfg.aid_decim * dt);
+            memset(n->la_sum, 0, sizeof(n->la_sum));
             if (still) {
                 n->n_aid_still = 0;
                 memset(n->w_aid, 0, sizeof(n->w_aid));
@@ -739,12 +767,12 @@ static bool fix_vel_ne(const gnss_fix_t *fix, float v[2])
 
 /* Does a displacement d (N, E, m) over dt seconds agree with the reported motion of the fix (its
  * velocity, else its speed)? margin_m absorbs the receiver noise and dt the acceleration. */
-static bool motion_agrees(const gnss_fix_t *fix, const float d[2], float dt, float margin_m)
+static bool motion_agrees(const gnss_fix_t *fix, const float d[2], float dt, float margin_m, float accel_mps2)
 {
     if (!(dt > 0.0f) || dt > NAV_RUN_GAP_S) {
         return false;
     }
-    const float tol = margin_m + 0.5f * NAV_MAX_ACCEL_MPS2 * dt * dt;
+    const float tol = margin_m + 0.5f * accel_mps2 * dt * dt;
     float v[2];
     if (fix_vel_ne(fix, v)) {
         const float en = d[0] - v[0] * dt, ee = d[1] - v[1] * dt;
@@ -752,7 +780,7 @@ static bool motion_agrees(const gnss_fix_t *fix, const float d[2], float dt, flo
     }
     const float dist = sqrtf(d[0] * d[0] + d[1] * d[1]);
     const float sp = fix->vel_valid ? fix->speed_mps : 0.0f;
-    return fabsf(dist - sp * dt) <= tol + (fix->vel_valid ? 0.0f : NAV_MAX_ACCEL_MPS2 * dt * dt * 4.0f);
+    return fabsf(dist - sp * dt) <= tol + (fix->vel_valid ? 0.0f : 4.0f * NAV_MAX_ACCEL_MPS2 * dt * dt);
 }
 
 /* A rejected fix: does it continue a run of rejected fixes that agree with each other at the
@@ -764,7 +792,7 @@ static bool rejected_run_continues(nav_t *n, const gnss_fix_t *fix, const float 
     if (n->rej_us != 0u && fix->t_us > n->rej_us) {
         const float dt = (float)(fix->t_us - n->rej_us) * 1e-6f;
         const float d[2] = {z[0] - n->rej_ned[0], z[1] - n->rej_ned[1]};
-        ok = motion_agrees(fix, d, dt, 5.0f + 2.0f * sh);
+        ok = motion_agrees(fix, d, dt, NAV_RUN_MARGIN_M + sh, NAV_RUN_ACCEL_MPS2);
     }
     memcpy(n->rej_ned, z, sizeof(n->rej_ned));
     n->rej_us = fix->t_us;
@@ -788,9 +816,9 @@ static bool fix_reachable(const nav_t *n, const gnss_fix_t *fix, double lat, dou
     return dn * dn + de * de <= reach * reach;
 }
 
-/* An unreachable fix: counts towards a run of mutually consistent unreachable fixes (in geodetic
- * coordinates: they may be anywhere on the Earth); returns true when the run is long enough to be
- * believed (the receiver, not the navigator, is right: e.g. a first fix that was wrong). */
+/* An unreachable fix (no INS): counts towards a run of mutually consistent unreachable fixes (in
+ * geodetic coordinates: they may be anywhere on the Earth); returns true when the run is long enough
+ * to be believed (the receiver, not the navigator, is right: e.g. a first fix that was wrong). */
 static bool far_run_believed(nav_t *n, const gnss_fix_t *fix, double lat, double lon, float sh)
 {
     bool ok = false;
@@ -799,7 +827,7 @@ static bool far_run_believed(nav_t *n, const gnss_fix_t *fix, double lat, double
         radii(n->far_lat_rad, &rm, &rn);
         const float d[2] = {(float)((lat - n->far_lat_rad) * rm),
                             (float)(wrap_pi(lon - n->far_lon_rad) * rn * ibb_cos(n->far_lat_rad))};
-        ok = motion_agrees(fix, d, (float)(fix->t_us - n->far_us) * 1e-6f, 5.0f + 2.0f * sh);
+        ok = motion_agrees(fix, d, (float)(fix->t_us - n->far_us) * 1e-6f, NAV_RUN_MARGIN_M + sh, NAV_RUN_ACCEL_MPS2);
     }
     n->far_run = ok ? (uint16_t)(n->far_run + 1u) : 1u;
     n->far_lat_rad = lat;
@@ -839,7 +867,10 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     fix_sigmas(fix, sig);
     const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
     if (!fix_reachable(n, fix, lat, lon)) {
-        if (!far_run_believed(n, fix, lat, lon, sh)) {
+        /* While aligned, the INS has followed every accepted fix: a position it cannot reach is the
+         * receiver's error, always. Without the INS (before alignment, IMU lost) a consistent run
+         * of such fixes means the earlier fix was the wrong one. */
+        if (n->aligned || !far_run_believed(n, fix, lat, lon, sh)) {
             n->stats.jump_rejected++;
             return refuse(n, IBB_ERANGE);
         }
@@ -947,8 +978,8 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             const float d[2] = {z[0] - n->fix_ned[0], z[1] - n->fix_ned[1]};
             const float margin = 10.0f + 3.0f * (sh + n->fix_sigma_h);
             /* beyond the run gap the last fix says little: only reachability (checked above) */
-            const bool agrees = dt > NAV_RUN_GAP_S || motion_agrees(&n->last_fix, d, dt, margin) ||
-                                motion_agrees(fix, d, dt, margin);
+            const bool agrees = dt > NAV_RUN_GAP_S || motion_agrees(&n->last_fix, d, dt, margin, NAV_MAX_ACCEL_MPS2) ||
+                                motion_agrees(fix, d, dt, margin, NAV_MAX_ACCEL_MPS2);
             if (!agrees) {
                 n->stats.pos_gated++;
                 n->pos_rejected_run = rejected_run_continues(n, fix, z, sh) ? (uint16_t)(n->pos_rejected_run + 1u) : 1u;

@@ -76,7 +76,7 @@ typedef struct nav_config {
     float rebase_m;            /* re-base the origin beyond this horizontal offset */
     float output_tau_s;        /* a correction > 1 m reaches the output over this time (0 = at once) */
     bool estimate_mount;       /* estimate the residual mounting pitch and yaw and apply it to the NHC */
-    float mount_tau_s;         /* time constant of that estimate, in seconds of qualifying driving */
+    float mount_tau_s;         /* memory of that estimate, in seconds of qualifying driving */
     float max_speed_mps;       /* a fix reporting a faster speed is refused outright */
     uint8_t cov_decim;         /* covariance propagation every N epochs */
     uint8_t aid_decim;         /* ZUPT / ZARU / NHC every N epochs */
@@ -150,6 +150,8 @@ typedef struct nav {
     bool imu_lost;
     /* residual mounting estimate (see nav_output_t) */
     float mount_pitch_rad, mount_yaw_rad, mount_s;
+    float mreg[10];            /* regression sums: n, x, x^2, x^3, x^4, y, xy, z, xz, x^2 z (forgotten) */
+    float la_sum[3];           /* gravity-compensated acceleration summed over the aiding interval */
     nav_state_t state;
     bool healthy;
     nav_stats_t stats;

@@ -244,8 +244,11 @@ TEST(NavEkf, MultipathJumpIsGatedAndCounted)
     nav_get_output(&d.n, d.t, &o);
     EXPECT_NEAR((o.lat_deg - d.lat()) * 111132.95, 0.0, 1.0) << "the jump must not be absorbed";
     // a receiver that stays 150 m off for longer than pos_reject_reset fixes is believed in the end
+    // (driving on between them: the offset fixes agree with each other at the reported speed, which
+    // a run must do before it resets the position)
+    d.gnss = false;
     for (unsigned i = 0; i < d.n.cfg.pos_reject_reset; i++) {
-        d.t += 1000000;
+        d.epochs(200, 0.0);
         bad = fix_at(d.t, d.lat() + 150.0 / 111132.95, -73.0, 10.0f, 0.0f);
         (void)nav_gnss_update(&d.n, &bad);
     }

@@ -69,24 +69,29 @@ def _outage_scenario() -> dict:
             "(tools/ibb/bench_navigation.py)", "segments": segs}
 
 
-def _scenario_file(seed: int) -> Path:
-    """Generate (or reuse) the outage scenario; returns the log path."""
+MOUNT_TRUE_RPY = "0,2,3"   # the unit as installed; the header says 0,0,0 (a hand-measured mount, wrong)
+
+
+def _scenario_file(seed: int, mount_error: bool = False) -> Path:
+    """Generate (or reuse) the outage scenario; returns the log path. mount_error: the IMU is
+    installed at MOUNT_TRUE_RPY degrees but the header says identity."""
     bench.BENCH_DIR.mkdir(parents=True, exist_ok=True)
     doc = _outage_scenario()
     spec = bench.BENCH_DIR / "outages.json"
     text = json.dumps(doc, indent=1) + "\n"
     if not spec.exists() or spec.read_text() != text:
         spec.write_text(text)
-    tag = f"outages-s{seed}"
+    tag = f"outages-s{seed}" + ("-mount" if mount_error else "")
     path = bench.BENCH_DIR / f"{tag}.ibb"
     stamp = bench.BENCH_DIR / f"{tag}.stamp"
     import hashlib
-    want = bench._generator_hash() + hashlib.sha256(text.encode()).hexdigest()[:8]
+    extra = ["--mount-rpy", MOUNT_TRUE_RPY, "--header-mount-rpy", "0,0,0"] if mount_error else []
+    want = bench._generator_hash() + hashlib.sha256((text + " ".join(extra)).encode()).hexdigest()[:8]
     if path.exists() and stamp.exists() and stamp.read_text().strip() == want:
         return path
     bench.log(f"generating scenario {tag}")
     bench.run([bench.sys.executable, bench.TOOLS / "ibb-scenario", "--scenario-file", spec, "--out", path,
-               "--seed", str(seed)], cwd=bench.ROOT)
+               "--seed", str(seed)] + extra, cwd=bench.ROOT)
     stamp.write_text(want + "\n")
     return path
 
@@ -278,6 +283,14 @@ def suite(seed: int, quick: bool) -> dict:
         s = score(path, od)
         fig.update(_outage_figures(s["_outages"], prefix))
         fig[f"{prefix}outages_open_sky_rms_m"] = s["open_sky_rms_m"]
+    # 4. the same drive, uncalibrated, with the IMU installed 0,2,3 deg off what the header says: the
+    # navigator estimates the residual mounting (docs/navigation.md); compare with uncalibrated_
+    lp = _scenario_file(seed, mount_error=True)
+    od = bench.BENCH_DIR / f"nav-outages-mount-{seed}"
+    replay(lp, od)
+    s = score(lp, od)
+    fig.update(_outage_figures(s["_outages"], "mount_error_"))
+    fig["mount_error_outages_open_sky_rms_m"] = s["open_sky_rms_m"]
     fig["kf_gins_consumer_rms_of_max_m"] = {"10s": 4.8, "30s": 22.1, "60s": 88.9}
     return fig
 

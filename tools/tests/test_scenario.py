@@ -699,3 +699,27 @@ def test_harsh_is_27_4_km_for_other_seeds_too(tmp_path, seed):
                         "--seed", str(seed), "--truth-hz", "10"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "27.40 km" in r.stderr + r.stdout
+
+
+def test_header_mount_error_keeps_the_true_mount_in_the_signals(tmp_path):
+    # installed 0,2,3 deg, header says 0,0,0: the signals are those of the true mounting, the log
+    # header carries the wrong one, the truth info keeps the true one
+    doc = json.loads(json.dumps(DRIVE))
+    true = run(scenario=doc, seed=3, perfect=True, mount_rpy_deg=[0.0, 2.0, 3.0])
+    wrong = run(scenario=json.loads(json.dumps(DRIVE)), seed=3, perfect=True, mount_rpy_deg=[0.0, 2.0, 3.0],
+                header_mount_rpy_deg=[0.0, 0.0, 0.0])
+    assert np.allclose(wrong.reads["ideal_accel"], true.reads["ideal_accel"], atol=0.0)
+    assert np.allclose(np.array(wrong.header.mount_c_vb).reshape(3, 3), np.eye(3), atol=0.0)
+    c_true = np.array(true.header.mount_c_vb).reshape(3, 3)
+    assert np.allclose(np.array(wrong.info["mount_c_vb_true"]).reshape(3, 3), c_true, atol=0.0)
+    assert not np.allclose(c_true, np.eye(3), atol=1e-3)
+    out = str(tmp_path / "w.ibb")
+    write_outputs(wrong, out)
+    assert np.allclose(ibblog.read_log(out).header.mount_c_vb, np.eye(3).reshape(-1))
+
+
+def test_header_mount_option_is_checked(tmp_path):
+    r = subprocess.run([sys.executable, SCRIPT, "crash-suite", "--out", str(tmp_path / "x.ibb"),
+                        "--header-mount-rpy", "0,2"], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "--header-mount-rpy" in r.stderr and len(r.stderr.strip().splitlines()) == 1

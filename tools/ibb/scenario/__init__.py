@@ -73,7 +73,8 @@ def load_scenario(name=None, scenario_file=None, rng=None, minutes=None):
 
 
 def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfect=False,
-        utc_start=None, baud=None, progress=None, header=None, scenario=None, mount_rpy_deg=None):
+        utc_start=None, baud=None, progress=None, header=None, scenario=None, mount_rpy_deg=None,
+        header_mount_rpy_deg=None):
     """Generate everything in memory. Returns a Result."""
     progress = progress or (lambda what: None)
     ss = np.random.SeedSequence(seed)
@@ -97,6 +98,12 @@ def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfec
     sset = imu_model.draw_sensors(r_imu, header, perfect=perfect)
     progress("sensors")
     reads = imu_model.sensor_reads(truth, sset, r_imu, header)
+    true_mount = list(header.mount_c_vb)
+    if header_mount_rpy_deg is not None:
+        # the unit is installed as mount_rpy_deg but the header says header_mount_rpy_deg (a mounting
+        # measured wrongly by hand): the signals above use the true one, the log carries this one
+        c = trajectory.euler_to_dcm(*np.radians(np.asarray(header_mount_rpy_deg, dtype=np.float64)))
+        header.mount_c_vb = tuple(float(np.float32(v)) for v in c.reshape(-1))
     progress("gnss")
     utc = utc_start or scenario.get("utc_start") or gnss_model.DEFAULT_UTC_START
     uart, fixes, gev, ginfo = gnss_model.simulate(truth, r_gnss, rate_hz=gnss_hz, utc_start=utc,
@@ -107,7 +114,7 @@ def run(name=None, scenario_file=None, seed=1, minutes=None, gnss_hz=1.0, perfec
             "path_length_m": trajectory.path_length_m(truth), "gnss": ginfo,
             "start": dataclasses.asdict(scenario["start"]),
             "mag_ned_ut": (scenario.get("mag_ned_ut") or earth.default_mag_ned().tolist()),
-            "perfect_sensors": perfect}
+            "perfect_sensors": perfect, "mount_c_vb_true": true_mount}
     return Result(truth, reads, sset, fixes, uart, events, header, info)
 
 
@@ -211,6 +218,9 @@ def main(argv=None):
     ap.add_argument("--mount-rpy", metavar="R,P,Y", default=None,
                     help="IMU mounting in the vehicle, ZYX Euler angles in degrees (default 0,0,0); "
                     "written to the header as C_vb")
+    ap.add_argument("--header-mount-rpy", metavar="R,P,Y", default=None,
+                    help="write this mounting (degrees) to the header instead of the true one (--mount-rpy): "
+                    "a header mount error for testing the navigator's mounting estimate")
     ap.add_argument("--perfect-sensors", action="store_true", help="no sensor errors (noise, bias, "
                     "scale, misalignment); quantization and sample-and-hold remain")
     a = ap.parse_args(argv)
@@ -229,14 +239,16 @@ def main(argv=None):
         ap.error("--minutes must be positive")
     if a.seed < 0:
         ap.error("--seed must be >= 0")
-    mount = None
-    if a.mount_rpy is not None:
+    def rpy(opt, text):
         try:
-            mount = [float(v) for v in a.mount_rpy.split(",")]
-            if len(mount) != 3 or not all(math.isfinite(v) for v in mount):
+            v = [float(x) for x in text.split(",")]
+            if len(v) != 3 or not all(math.isfinite(x) for x in v):
                 raise ValueError
         except ValueError:
-            ap.error(f"--mount-rpy {a.mount_rpy!r}: expected three numbers R,P,Y in degrees")
+            ap.error(f"{opt} {text!r}: expected three numbers R,P,Y in degrees")
+        return v
+    mount = None if a.mount_rpy is None else rpy("--mount-rpy", a.mount_rpy)
+    header_mount = None if a.header_mount_rpy is None else rpy("--header-mount-rpy", a.header_mount_rpy)
     if a.utc_start is not None:
         try:
             gnss_model.parse_utc(a.utc_start)
@@ -256,7 +268,7 @@ def main(argv=None):
         t0 = time.monotonic()
         res = run(a.name, a.scenario_file, seed=a.seed, minutes=a.minutes, gnss_hz=a.gnss_hz,
                   perfect=a.perfect_sensors, utc_start=a.utc_start, baud=a.baud, progress=prog,
-                  mount_rpy_deg=mount)
+                  mount_rpy_deg=mount, header_mount_rpy_deg=header_mount)
         write_outputs(res, a.out, a.truth_hz, progress=prog)
         prog.done()
         n_coll = sum(e.kind == "collision" for e in res.events)
