@@ -171,9 +171,10 @@ struct Filter {
         return update<2>(H, y, Eigen::Vector2d::Constant(sig * sig), chi2_max);
     }
 
-    bool nhc(double s_lat, double s_vert, double chi2_max)
+    // r_vb: the vehicle frame is r_vb times the body frame (residual mounting), identity by default
+    bool nhc(double s_lat, double s_vert, double chi2_max, const Matrix3d &r_vb = Matrix3d::Identity())
     {
-        const Matrix3d ct = C().transpose();
+        const Matrix3d ct = r_vb * C().transpose();
         const Vector3d vb = ct * v;
         const Matrix3d ha = -ct * skew(v);
         Matrix<double, 2, 15> H = Matrix<double, 2, 15>::Zero();

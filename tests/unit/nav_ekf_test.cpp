@@ -2,7 +2,8 @@
 // scalar updates) against the independent Eigen reference (tests/ref/ekf_ref.hpp; double, dense
 // Phi P Phi^T, batch Joseph updates), fed the same 90 s drive: start, acceleration, turns, braking,
 // a standstill with ZUPT/ZARU, the non-holonomic constraint at 10 Hz and 1 Hz GNSS position and
-// velocity with a lever arm and latency, one multipath jump that both must gate out.
+// velocity with a lever arm and latency, one multipath jump that both must gate out. The IMU is
+// mounted 1.5 deg pitch / 2.5 deg yaw off the vehicle frame and the NHC is given that rotation.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -72,7 +73,16 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
     // common initial state
     ins_state_t s;
     std::memset(&s, 0, sizeof(s));
-    ins_quat_from_euler(0.01f, -0.02f, 0.3f, s.q);
+    // residual mounting: vehicle = R * IMU; the IMU frame's attitude is C_nv R
+    float q_nv[4], q_r[4], r_vb[9];
+    ins_quat_from_euler(0.0f, static_cast<float>(1.5 * M_PI / 180.0), static_cast<float>(2.5 * M_PI / 180.0), q_r);
+    ins_quat_to_dcm(q_r, r_vb);
+    Eigen::Matrix3d R;
+    for (int i = 0; i < 9; i++) {
+        R(i / 3, i % 3) = r_vb[i];
+    }
+    ins_quat_from_euler(0.01f, -0.02f, 0.3f, q_nv);
+    ins_quat_mul(q_nv, q_r, s.q);
     s.v[0] = static_cast<float>(5.0 * std::cos(0.3));
     s.v[1] = static_cast<float>(5.0 * std::sin(0.3));
     ekf_t k;
@@ -108,6 +118,8 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
         const bool standing = tr.u <= 0.0 && a <= 0.0;
         Vector3d f(standing ? 0.0 : a, standing ? 0.0 : tr.u * rr, -ref::gravity(lat0, h0));
         Vector3d w(0, 0, standing ? 0.0 : rr);
+        f = R.transpose() * f;  // what the mounted IMU measures
+        w = R.transpose() * w;
         f += ba_true + 0.02 * Vector3d(nd(rng), nd(rng), nd(rng));
         w += bg_true + 0.005 * Vector3d(nd(rng), nd(rng), nd(rng));
         tr.step(t, dt);
@@ -156,8 +168,8 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
                 r.zupt(0.02);
                 r.zaru(wm, Vector3d::Zero(), 0.003);
             } else if (!standing) {
-                ASSERT_EQ(ekf_fuse_nhc(&k, &s, nullptr, 0.1f, 0.1f, 0.0f, nullptr), IBB_OK);
-                r.nhc(0.1, 0.1, 0.0);
+                ASSERT_EQ(ekf_fuse_nhc(&k, &s, r_vb, 0.1f, 0.1f, 0.0f, nullptr), IBB_OK);
+                r.nhc(0.1, 0.1, 0.0, R);
             }
             w_still.setZero();
             n_still = 0;
