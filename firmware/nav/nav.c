@@ -75,7 +75,7 @@ void nav_config_default(nav_config_t *c)
     /* Table 1 densities (accel 220 ug/sqrt(Hz), gyro 0.03 dps/sqrt(Hz)) inflated for quantization,
      * sample-and-hold and the unmodelled scale factors; bias walks cover the temperature drift. */
     c->noise.vrw = 0.005f;
-    c->noise.arw = 1.0e-3f;
+    c->noise.arw = 5.2e-4f; /* Table 1: 0.03 dps/sqrt(Hz) */
     c->noise.gyro_sf = 0.02f;
     c->noise.bg_rw = 2.0e-5f;
     c->noise.ba_rw = 1.0e-3f;

@@ -14,6 +14,9 @@ generator's truth:
   the first D seconds of every tunnel of nominal length D (the receiver comes back 2 s after the
   exit, so the last fix is 2 s older still); the _rms_ variant is the RMS over those tunnels of
   the per-tunnel maximum, the statistic KF-GINS reports.
+* `outages` again, uncalibrated, with the IMU installed 0,2,3 deg (roll, pitch, yaw) off what the
+  header says (ibb-scenario --mount-rpy 0,2,3 --header-mount-rpy 0,0,0): mount_error_outage_<D>s_*,
+  to compare with uncalibrated_outage_<D>s_* (the navigator estimates the residual mounting).
 
 Figures only, never pass/fail; docs/navigation.md quotes them with the command.
 """
