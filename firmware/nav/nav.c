@@ -799,20 +799,17 @@ static bool rejected_run_continues(nav_t *n, const gnss_fix_t *fix, const float 
     return ok;
 }
 
-/* A fix is reachable from the last accepted one at max_speed_mps (plus NAV_REACH_MARGIN_M). */
-static bool fix_reachable(const nav_t *n, const gnss_fix_t *fix, double lat, double lon)
+/* A fix (z, NED offset from the origin) is reachable from the last accepted one at max_speed_mps
+ * plus NAV_REACH_MARGIN_M. Float offsets: far fixes are thousands of km out, where the flat mapping
+ * is distorted, but near the threshold (a few hundred metres) it is exact enough. */
+static bool fix_reachable(const nav_t *n, const gnss_fix_t *fix, const float z[3])
 {
     if (!n->have_fix) {
         return true;
     }
-    double lat0, lon0;
-    float h0;
-    ned_to_geodetic(n, n->fix_ned, &lat0, &lon0, &h0);
-    double rm, rn;
-    radii(lat0, &rm, &rn);
-    const double dn = (lat - lat0) * rm, de = wrap_pi(lon - lon0) * rn * ibb_cos(lat0);
-    const double dt = fix->t_us > n->last_fix_us ? (double)(fix->t_us - n->last_fix_us) * 1e-6 : 0.0;
-    const double reach = (double)n->cfg.max_speed_mps * dt + (double)NAV_REACH_MARGIN_M;
+    const float dn = z[0] - n->fix_ned[0], de = z[1] - n->fix_ned[1];
+    const float dt = fix->t_us > n->last_fix_us ? (float)(fix->t_us - n->last_fix_us) * 1e-6f : 0.0f;
+    const float reach = n->cfg.max_speed_mps * dt + NAV_REACH_MARGIN_M;
     return dn * dn + de * de <= reach * reach;
 }
 
@@ -866,7 +863,15 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     float sig[3];
     fix_sigmas(fix, sig);
     const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
-    if (!fix_reachable(n, fix, lat, lon)) {
+    if (!n->have_origin) {
+        n->origin_lat_rad = lat;
+        n->origin_lon_rad = lon;
+        n->origin_h_m = h;
+        n->have_origin = true;
+    }
+    float z[3];
+    geodetic_to_ned(n, lat, lon, h, z);
+    if (!fix_reachable(n, fix, z)) {
         /* While aligned, the INS has followed every accepted fix: a position it cannot reach is the
          * receiver's error, always. Without the INS (before alignment, IMU lost) a consistent run
          * of such fixes means the earlier fix was the wrong one. */
@@ -877,7 +882,10 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         /* a long consistent run far away: start over there (origin, alignment) */
         n->stats.far_resets++;
         n->far_run = 0;
-        n->have_origin = false;
+        n->origin_lat_rad = lat;
+        n->origin_lon_rad = lon;
+        n->origin_h_m = h;
+        geodetic_to_ned(n, lat, lon, h, z);
         n->have_fix = false;
         n->rej_us = 0;
         n->pos_rejected_run = 0;
@@ -889,14 +897,6 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     } else {
         n->far_run = 0;
     }
-    if (!n->have_origin) {
-        n->origin_lat_rad = lat;
-        n->origin_lon_rad = lon;
-        n->origin_h_m = h;
-        n->have_origin = true;
-    }
-    float z[3];
-    geodetic_to_ned(n, lat, lon, h, z);
     sig[0] *= n->cfg.gnss_h_scale;
     sig[1] *= n->cfg.gnss_h_scale;
     sig[2] *= n->cfg.gnss_v_scale;
