@@ -35,6 +35,7 @@
 #define WGS84_A 6378137.0
 #define WGS84_E2 6.69437999014e-3
 #define NAV_FIX_FRESH_US 1500000u
+#define NAV_FIX_FRESH_NOVEL_US 500000u /* ... for a frozen fix (no INS, no velocity) */
 #define NAV_DEGRADED_SIGMA_M 150.0f
 #define NAV_GRAVITY_TAU_S 2.0f
 #define NAV_UERE_M 2.5f         /* HDOP to metres when the receiver gives no GST */
@@ -53,6 +54,9 @@
 #define NAV_RUN_MARGIN_M 3.0f       /* consecutive fixes of a run agree with their reported motion within */
 #define NAV_RUN_ACCEL_MPS2 4.0f     /* this plus the fix sigma plus a/2 dt^2 */
 #define NAV_MOUNT_MIN_SPEED_MPS 5.0f
+#define NAV_FIX_VEL_GAP_S 2.0f      /* a velocity from two fixes at most this far apart */
+#define NAV_EXTRAP_MAX_S 2.0f       /* the receiver-only output is carried on at most this long */
+#define NAV_UNKNOWN_SPEED_MPS 15.0f /* sigma growth without the INS when no velocity is known */
 #define NAV_MOUNT_MAX_RATE_RADS 0.05f
 #define NAV_MOUNT_MAX_RAD 0.1745f   /* 10 deg: a residual beyond that is an installation error to report */
 
@@ -519,19 +523,30 @@ static void aid(nav_t *n, bool still, float dt_aid)
     }
 }
 
+/* Without the INS: how fast the position may be moving away from the last fix. */
+static float fix_speed_bound(const nav_t *n)
+{
+    if (n->fix_v_ok) {
+        return sqrtf(n->fix_v_ne[0] * n->fix_v_ne[0] + n->fix_v_ne[1] * n->fix_v_ne[1]);
+    }
+    return n->last_fix.vel_valid ? n->last_fix.speed_mps : NAV_UNKNOWN_SPEED_MPS;
+}
+
 static void update_state(nav_t *n, uint64_t t_us)
 {
     if (!n->have_fix) {
         n->state = NAV_STATE_NONE;
-    } else if (fix_fresh(n, t_us)) {
+    } else if (fix_fresh(n, t_us) &&
+               (n->aligned || n->fix_v_ok || t_us <= n->last_fix_us + NAV_FIX_FRESH_NOVEL_US)) {
+        /* without the INS and without a velocity the shown position is the fix itself, frozen: it
+         * is the receiver's position only for a short while */
         n->state = NAV_STATE_GNSS;
     } else {
         float sh;
         if (n->aligned) {
             sh = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
         } else {
-            const float sp = n->last_fix.vel_valid ? n->last_fix.speed_mps : 0.0f;
-            sh = n->fix_sigma_h + (sp + 1.0f) * fix_age_s(n, t_us);
+            sh = n->fix_sigma_h + (fix_speed_bound(n) + 1.0f) * fix_age_s(n, t_us);
         }
         n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
     }
@@ -999,6 +1014,16 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     if (rc != IBB_OK) {
         return rc;
     }
+    /* the fix's velocity: its own, else from the previous accepted fix when close in time */
+    n->fix_v_ok = fix_vel_ne(fix, n->fix_v_ne);
+    if (!n->fix_v_ok && n->have_fix && fix->t_us > n->last_fix_us &&
+        (float)(fix->t_us - n->last_fix_us) * 1e-6f <= NAV_FIX_VEL_GAP_S) {
+        const float dtf = (float)(fix->t_us - n->last_fix_us) * 1e-6f;
+        n->fix_v_ne[0] = (z[0] - n->fix_ned[0]) / dtf;
+        n->fix_v_ne[1] = (z[1] - n->fix_ned[1]) / dtf;
+        n->fix_v_ok = n->fix_v_ne[0] * n->fix_v_ne[0] + n->fix_v_ne[1] * n->fix_v_ne[1] <=
+                      n->cfg.max_speed_mps * n->cfg.max_speed_mps;
+    }
     memcpy(n->fix_ned, z, sizeof(z));
     n->fix_sigma_h = sh;
     n->fix_sigma_v = sig[2];
@@ -1076,20 +1101,33 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
             out->state = NAV_STATE_DR;
         }
     } else if (n->have_fix) {
+        /* the receiver alone: the last fix, carried on with its velocity over the latency and the
+         * age of the fix (at most NAV_EXTRAP_MAX_S) */
         double lat, lon;
-        float h;
-        ned_to_geodetic(n, n->fix_ned, &lat, &lon, &h);
+        float h, po[3];
+        const float age = fix_age_s(n, t_us);
+        const float ax = n->fix_v_ok ? fminf(age + n->latency_s, NAV_EXTRAP_MAX_S) : 0.0f;
+        memcpy(po, n->fix_ned, sizeof(po));
+        if (n->fix_v_ok) {
+            po[0] += n->fix_v_ne[0] * ax;
+            po[1] += n->fix_v_ne[1] * ax;
+        }
+        ned_to_geodetic(n, po, &lat, &lon, &h);
         out->lat_deg = lat * 180.0 / NAV_PI;
         out->lon_deg = lon * 180.0 / NAV_PI;
         out->h_m = h;
         const gnss_fix_t *f = &n->last_fix;
-        const float sp = f->vel_valid ? f->speed_mps : 0.0f;
-        const float cr = f->course_valid ? f->course_deg * NAV_DEG : 0.0f;
-        out->vel_ned_mps[0] = sp * ibb_cosf(cr);
-        out->vel_ned_mps[1] = sp * ibb_sinf(cr);
-        out->speed_mps = sp;
-        out->yaw_deg = f->course_valid ? wrap_2pi(cr) / NAV_DEG : 0.0f;
-        const float grow = out->state == NAV_STATE_GNSS ? 0.0f : (sp + 1.0f) * fix_age_s(n, t_us);
+        if (n->fix_v_ok) {
+            out->vel_ned_mps[0] = n->fix_v_ne[0];
+            out->vel_ned_mps[1] = n->fix_v_ne[1];
+            out->speed_mps = speed_h(out->vel_ned_mps);
+        } else {
+            out->speed_mps = f->vel_valid ? f->speed_mps : 0.0f;
+        }
+        const float cr = f->course_valid ? f->course_deg * NAV_DEG
+                                         : ibb_atan2f(out->vel_ned_mps[1], out->vel_ned_mps[0]);
+        out->yaw_deg = f->course_valid || n->fix_v_ok ? wrap_2pi(cr) / NAV_DEG : 0.0f;
+        const float grow = out->state == NAV_STATE_GNSS ? 0.0f : (fix_speed_bound(n) + 1.0f) * age;
         out->sigma_h_m = n->fix_sigma_h + grow;
         out->sigma_n_m = out->sigma_e_m = out->sigma_h_m / 1.41421356f;
         out->sigma_v_m = out->sigma_d_m = n->fix_sigma_v + grow;

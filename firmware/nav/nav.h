@@ -134,6 +134,8 @@ typedef struct nav {
     gnss_fix_t last_fix;
     float fix_ned[3];          /* last fix, NED offset */
     float fix_sigma_h, fix_sigma_v;
+    float fix_v_ne[2];         /* the last fix's horizontal velocity (its own, or from the fix before) */
+    bool fix_v_ok;
     uint64_t last_fix_us, last_update_us;
     float latency_s;
     bool have_tod;

@@ -107,7 +107,7 @@ TEST(NavRobust, LostImuFallsBackToTheReceiverAlone)
     EXPECT_FALSE(o.imu_ok);
     EXPECT_FALSE(o.aligned) << "no dead reckoning on a missing gyro";
     EXPECT_EQ(o.state, NAV_STATE_GNSS) << "fresh accepted fixes: the receiver's position";
-    EXPECT_NEAR(d.north_err(o), -10.0 * ((d.t / 5000) % 200) * 0.005, 0.05) << "the last fix itself";
+    EXPECT_NEAR(d.north_err(o), 0.0, 0.05) << "the last fix, carried on with its velocity";
     EXPECT_NEAR(o.sigma_h_m, 2.25f, 1e-3f) << "with its own sigma (HDOP 0.9 x 2.5 m)";
     // the receiver goes quiet: DR with a growing sigma, then DEGRADED, never GNSS
     d.gnss = false;
@@ -134,6 +134,41 @@ TEST(NavRobust, LostImuFallsBackToTheReceiverAlone)
     EXPECT_TRUE(o.aligned);
     EXPECT_EQ(o.state, NAV_STATE_GNSS);
     EXPECT_NEAR(d.north_err(o), 0.0, 3.0);
+}
+
+TEST(NavRobust, ReceiverOnlyOutputIsCarriedOnWithTheFixVelocity)
+{
+    // no IMU, fixes without speed or course (RMC lost) 1 s apart, 10 m/s north: the velocity comes
+    // from the two fixes, the output moves on with it (latency 0.3 s + age), the sigma grows with it
+    nav_t n;
+    nav_init(&n);
+    for (int i = 0; i < 2; i++) {
+        gnss_fix_t f = fix_at(1000000 + 1000000ull * i, 45.0 + 10.0 * i / kMPerDegLat, -73.0, 0.0f, 0.0f);
+        f.vel_valid = false;
+        f.course_valid = false;
+        ASSERT_EQ(nav_gnss_update(&n, &f), IBB_OK);
+    }
+    nav_output_t o;
+    nav_get_output(&n, 2800000, &o);
+    EXPECT_EQ(o.state, NAV_STATE_GNSS);
+    EXPECT_NEAR((o.lat_deg - 45.0) * kMPerDegLat, 10.0 + 10.0 * (0.8 + 0.3), 0.05);
+    EXPECT_NEAR(o.speed_mps, 10.0f, 0.01f);
+    const float nan3[3] = {NAN, NAN, NAN};  // no IMU: the epochs still run
+    nav_predict(&n, 12000000, nan3, nan3);
+    nav_get_output(&n, 12000000, &o);  // 10 s later: DR, carried at most 2 s, sigma (10 + 1) m/s x 10 s
+    EXPECT_EQ(o.state, NAV_STATE_DR);
+    EXPECT_NEAR((o.lat_deg - 45.0) * kMPerDegLat, 10.0 + 10.0 * 2.0, 0.05);
+    EXPECT_NEAR(o.sigma_h_m, 2.25f + 110.0f, 0.05f);
+    // a single fix without velocity: not carried on, sigma grows at 15 m/s + 1
+    nav_init(&n);
+    gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 0.0f, 0.0f);
+    f.vel_valid = false;
+    ASSERT_EQ(nav_gnss_update(&n, &f), IBB_OK);
+    nav_predict(&n, 3000000, nan3, nan3);
+    nav_get_output(&n, 3000000, &o);
+    EXPECT_EQ(o.state, NAV_STATE_DR);
+    EXPECT_NEAR((o.lat_deg - 45.0) * kMPerDegLat, 0.0, 1e-3);
+    EXPECT_NEAR(o.sigma_h_m, 2.25f + 32.0f, 0.01f);
 }
 
 TEST(NavRobust, AbsurdSpeedIsRefusedOutright)
@@ -194,7 +229,7 @@ TEST(NavRobust, AWrongFirstFixIsLeftForAConsistentRun)
     EXPECT_EQ(n.stats.far_resets, 1u);
     nav_output_t o;
     nav_get_output(&n, f.t_us, &o);
-    EXPECT_NEAR(o.lat_deg, 45.0 + 120.0 / kMPerDegLat, 1e-6);
+    EXPECT_NEAR((o.lat_deg - 45.0) * kMPerDegLat, 120.0 + 10.0 * 0.3, 0.05) << "carried over the latency";
     EXPECT_NEAR(o.lon_deg, -73.0, 1e-6);
 }
 
@@ -212,8 +247,9 @@ TEST(NavRobust, LongitudesWrapAcrossTheAntimeridian)
         nav_get_output(&n, f.t_us, &o);
         EXPECT_GE(o.lon_deg, -180.0);
         EXPECT_LT(o.lon_deg, 180.0);
-        const double want = lon > 180.0 ? lon - 360.0 : lon;
-        EXPECT_NEAR(o.lon_deg, want, 1e-7) << "fix " << i;
+        double want = lon + 20.0 * 0.3 / m_per_deg_lon;  // carried over the 0.3 s latency
+        want = want >= 180.0 ? want - 360.0 : want;
+        EXPECT_NEAR(o.lon_deg, want, 2e-7) << "fix " << i;
         lon += 20.0 / m_per_deg_lon;
     }
     EXPECT_EQ(n.stats.fixes_rejected, 0u);
