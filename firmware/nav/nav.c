@@ -10,7 +10,11 @@
  *   (standstill) or the non-holonomic constraint (moving), then the health check.
  * GNSS (nav_gnss_update, 1-10 Hz): the first fix sets the origin; the heading comes from the course
  *   over ground once the speed exceeds align_speed_mps with a small yaw rate; then position (GST
- *   sigmas, else HDOP x UERE) and horizontal velocity are fused, each chi-square gated.
+ *   sigmas, else HDOP x UERE) and horizontal velocity are fused, each chi-square gated. Before any
+ *   of that a fix is refused for an impossible speed or when the last accepted fix cannot reach it;
+ *   runs of rejected fixes reset the position only when they agree with each other.
+ * IMU lost (NaN from app.c for more than NAV_IMU_LOST_EPOCHS): the INS is dropped and the output is
+ *   the receiver alone until valid samples return and the INS re-aligns.
  *
  * Receiver latency: gnss_fix_t.t_us is when the epoch's last sentence arrived, i.e. the fix epoch
  * plus the output delay plus the transmission of every sentence (0.2-0.4 s at 9600 baud). The

@@ -9,7 +9,9 @@
  *   nav.c    this facade: alignment (tilt at standstill, heading from the GNSS course once moving),
  *            GNSS position/velocity fusion with GST sigmas (HDOP fallback) and receiver latency,
  *            zero-velocity / zero-rate updates at standstill, the non-holonomic constraint while
- *            driving, health check and re-alignment, output state machine.
+ *            driving (with the estimated residual mounting pitch/yaw), health check and re-alignment,
+ *            receiver checks (impossible speed, unreachable or inconsistent fixes), a receiver-only
+ *            mode when the IMU is lost, output state machine.
  * docs/navigation.md describes the filter, its tuning and the measured figures.
  */
 #ifndef IBB_NAV_H
