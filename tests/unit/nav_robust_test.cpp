@@ -295,6 +295,33 @@ TEST(NavRobust, IntermittentCorruptedFixesNeverResetThePosition)
     EXPECT_NE(o.state, NAV_STATE_GNSS) << "and does not claim a fresh fix";
 }
 
+TEST(NavRobust, BadFixesBetweenGoodOnesDoNotWalkTheFilterOff)
+{
+    // every other fix is corrupted 5-60 m off, always to the same side (east): the gate refuses the
+    // large ones, any that pass are pulled back by the good ones, and no run forms
+    Drive d;
+    d.align();
+    d.epochs(200 * 10, 0.0);
+    d.gnss = false;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> off(5.0, 60.0);
+    double worst = 0.0;
+    for (int i = 0; i < 60; i++) {
+        d.epochs(200, 0.0);
+        const double e_m = (i % 2) ? off(rng) : 0.0;
+        gnss_fix_t fx = fix_at(d.t, d.lat(), -73.0 + e_m / 78710.0, static_cast<float>(d.u), 0.0f);
+        (void)nav_gnss_update(&d.n, &fx);
+        nav_output_t o;
+        nav_get_output(&d.n, d.t, &o);
+        worst = std::max(worst, std::fabs((o.lon_deg + 73.0) * 78710.0));
+    }
+    EXPECT_EQ(d.n.stats.pos_resets, 0u);
+    EXPECT_GE(d.n.stats.pos_gated, 15u);
+    EXPECT_LT(d.n.stats.pos_gated, 30u) << "some of the small ones pass the gate";
+    std::printf("bad fixes between good ones: %u gated, worst cross-track %.2f m\n", static_cast<unsigned>(d.n.stats.pos_gated), worst);
+    EXPECT_LT(worst, 3.0) << "largest cross-track offset of the output, m";
+}
+
 TEST(NavRobust, ResidualMountingPitchAndYawConverge)
 {
     // the IMU is installed 2 deg nose-up and 3 deg to the right of what the header says; the drive
