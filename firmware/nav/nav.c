@@ -10,7 +10,11 @@
  *   (standstill) or the non-holonomic constraint (moving), then the health check.
  * GNSS (nav_gnss_update, 1-10 Hz): the first fix sets the origin; the heading comes from the course
  *   over ground once the speed exceeds align_speed_mps with a small yaw rate; then position (GST
- *   sigmas, else HDOP x UERE) and horizontal velocity are fused, each chi-square gated.
+ *   sigmas, else HDOP x UERE) and horizontal velocity are fused, each chi-square gated. Before any
+ *   of that a fix is refused for an impossible speed or when the last accepted fix cannot reach it;
+ *   runs of rejected fixes reset the position only when they agree with each other.
+ * IMU lost (NaN from app.c for more than NAV_IMU_LOST_EPOCHS): the INS is dropped and the output is
+ *   the receiver alone until valid samples return and the INS re-aligns.
  *
  * Receiver latency: gnss_fix_t.t_us is when the epoch's last sentence arrived, i.e. the fix epoch
  * plus the output delay plus the transmission of every sentence (0.2-0.4 s at 9600 baud). The
@@ -35,6 +39,7 @@
 #define WGS84_A 6378137.0
 #define WGS84_E2 6.69437999014e-3
 #define NAV_FIX_FRESH_US 1500000u
+#define NAV_FIX_FRESH_NOVEL_US 500000u /* ... for a frozen fix (no INS, no velocity) */
 #define NAV_DEGRADED_SIGMA_M 150.0f
 #define NAV_GRAVITY_TAU_S 2.0f
 #define NAV_UERE_M 2.5f         /* HDOP to metres when the receiver gives no GST */
@@ -47,6 +52,17 @@
 #define NAV_SMOOTH_MIN_M 1.0f        /* a "standstill" whose velocity innovation is this large is motion */
 #define NAV_SMOOTH_STATE_M 5.0f /* output offset above which a fresh-fix output is still called DR */
 #define NAV_LATENCY_MAX_S 1.0f
+#define NAV_REACH_MARGIN_M 500.0f   /* beyond max_speed x dt + this from the last accepted fix: unreachable */
+#define NAV_MAX_ACCEL_MPS2 8.0f     /* a car's acceleration bound for the GNSS-only consistency gate */
+#define NAV_RUN_GAP_S 3.0f          /* rejected fixes further apart than this do not form a run */
+#define NAV_RUN_MARGIN_M 3.0f       /* consecutive fixes of a run agree with their reported motion within */
+#define NAV_RUN_ACCEL_MPS2 4.0f     /* this plus the fix sigma plus a/2 dt^2 */
+#define NAV_MOUNT_MIN_SPEED_MPS 5.0f
+#define NAV_FIX_VEL_GAP_S 2.0f      /* a velocity from two fixes at most this far apart */
+#define NAV_EXTRAP_MAX_S 2.0f       /* the receiver-only output is carried on at most this long */
+#define NAV_UNKNOWN_SPEED_MPS 15.0f /* sigma growth without the INS when no velocity is known */
+#define NAV_MOUNT_MAX_RATE_RADS 0.05f
+#define NAV_MOUNT_MAX_RAD 0.1745f   /* 10 deg: a residual beyond that is an installation error to report */
 
 const char *nav_state_str(nav_state_t s)
 {
@@ -67,7 +83,7 @@ void nav_config_default(nav_config_t *c)
     /* Table 1 densities (accel 220 ug/sqrt(Hz), gyro 0.03 dps/sqrt(Hz)) inflated for quantization,
      * sample-and-hold and the unmodelled scale factors; bias walks cover the temperature drift. */
     c->noise.vrw = 0.005f;
-    c->noise.arw = 1.0e-3f;
+    c->noise.arw = 5.2e-4f; /* Table 1: 0.03 dps/sqrt(Hz) */
     c->noise.gyro_sf = 0.02f;
     c->noise.bg_rw = 2.0e-5f;
     c->noise.ba_rw = 1.0e-3f;
@@ -78,9 +94,9 @@ void nav_config_default(nav_config_t *c)
     c->still.accel_drift = 0.08f;
     c->still.gyro_drift = 0.01f;
     c->zupt_sigma_mps = 0.02f;
-    c->zaru_sigma_rads = 0.003f;
+    c->zaru_sigma_rads = 0.0016f; /* the noise of a 20-sample mean: 0.41 dps per sample / sqrt(20) */
     c->nhc_sigma_lat_mps = 0.1f;
-    c->nhc_sigma_vert_mps = 0.1f;
+    c->nhc_sigma_vert_mps = 0.5f; /* loose: see docs/navigation.md "What limits the long outages" */
     c->chi2_pos = 16.27f; /* chi-square 3 dof, 0.999 */
     c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
     c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
@@ -91,6 +107,9 @@ void nav_config_default(nav_config_t *c)
     c->align_speed_mps = 3.0f;
     c->rebase_m = 1000.0f;
     c->output_tau_s = 2.0f;
+    c->estimate_mount = true;
+    c->mount_tau_s = 300.0f;
+    c->max_speed_mps = 100.0f;
     c->cov_decim = 2u;
     c->aid_decim = 20u;
 }
@@ -130,13 +149,25 @@ static void radii(double lat_rad, double *rm, double *rn)
     *rm = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
 }
 
+/* Longitude difference or value wrapped to [-pi, pi). */
+static double wrap_pi(double a)
+{
+    while (a >= NAV_PI) {
+        a -= 2.0 * NAV_PI;
+    }
+    while (a < -NAV_PI) {
+        a += 2.0 * NAV_PI;
+    }
+    return a;
+}
+
 static void ned_to_geodetic(const nav_t *n, const float p[3], double *lat_rad, double *lon_rad, float *h_m)
 {
     double rm, rn;
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
     *lat_rad = n->origin_lat_rad + (double)p[0] / (rm + h0);
-    *lon_rad = n->origin_lon_rad + (double)p[1] / ((rn + h0) * ibb_cos(n->origin_lat_rad));
+    *lon_rad = wrap_pi(n->origin_lon_rad + (double)p[1] / ((rn + h0) * ibb_cos(n->origin_lat_rad)));
     *h_m = n->origin_h_m - p[2];
 }
 
@@ -146,7 +177,7 @@ static void geodetic_to_ned(const nav_t *n, double lat, double lon, float h, flo
     radii(n->origin_lat_rad, &rm, &rn);
     double h0 = (double)n->origin_h_m;
     p[0] = (float)((lat - n->origin_lat_rad) * (rm + h0));
-    p[1] = (float)((lon - n->origin_lon_rad) * (rn + h0) * ibb_cos(n->origin_lat_rad));
+    p[1] = (float)(wrap_pi(lon - n->origin_lon_rad) * (rn + h0) * ibb_cos(n->origin_lat_rad));
     p[2] = n->origin_h_m - h;
 }
 
@@ -163,6 +194,7 @@ static void rebase(nav_t *n, const float p[3])
     for (int i = 0; i < 3; i++) {
         n->ins.p[i] -= d[i];
         n->fix_ned[i] -= d[i];
+        n->rej_ned[i] -= d[i];
     }
 }
 
@@ -386,6 +418,7 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
     n->n_cov = 0;
     n->n_aid = 0;
     n->n_aid_still = 0;
+    memset(n->la_sum, 0, sizeof(n->la_sum));
     memset(n->acc_n, 0, sizeof(n->acc_n));
     n->aligned = true;
     n->healthy = true;
@@ -396,7 +429,69 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
 
 /* ---- the epoch -------------------------------------------------------------------------------- */
 
-static void aid(nav_t *n, bool still)
+/* R = C_vb_true C_vb_header^T from the residual mounting pitch and yaw (ZYX, roll 0), row-major. */
+#define NAV_MOUNT_PITCH_MIN_RAD 0.0087f /* 0.5 deg: a smaller pitch estimate is not applied (see below) */
+static void mount_dcm(const nav_t *n, float r[9])
+{
+    /* The pitch estimate carries a bias of 0.1-0.2 deg on the bench with the true mounting (the body's
+     * suspension pitch lags the acceleration); applied to the vertical NHC, such an offset tilts the
+     * dead-reckoned pitch in a tunnel and cost more along-track error than it removed (60 s outage
+     * max 80 against 65 m, seed 1). So pitch is applied only beyond NAV_MOUNT_PITCH_MIN_RAD. */
+    const float pitch = fabsf(n->mount_pitch_rad) >= NAV_MOUNT_PITCH_MIN_RAD ? n->mount_pitch_rad : 0.0f;
+    float q[4];
+    ins_quat_from_euler(0.0f, pitch, n->mount_yaw_rad, q);
+    ins_quat_to_dcm(q, r);
+}
+
+/* Residual mounting. Driving straight, the vehicle accelerates along its own x axis only, so the
+ * gravity-compensated acceleration in the filter frame is a_f = R^T (a, 0, 0) = a (cos(psi) cos(theta),
+ * -sin(psi), cos(psi) sin(theta)) for R = Rz(psi) Ry(theta): the slopes of a_f,y and a_f,z against
+ * a_f,x over accelerations and brakings give -psi and theta. Fitted with an intercept, so a constant
+ * tilt error or accelerometer bias (g times the roll error in a_f,y) does not enter; sums forgotten
+ * with mount_tau_s of qualifying driving. Used (and reported) once the accelerations spread enough. */
+#define NAV_MOUNT_MIN_SPREAD 0.25f /* (m/s^2)^2: variance of a_f,x over the fitted samples */
+#define NAV_MOUNT_MIN_S 20.0f      /* seconds of qualifying driving */
+static void mount_update(nav_t *n, const float la[3], float dt_aid)
+{
+    const gnss_fix_t *f = &n->last_fix;
+    if (!n->cfg.estimate_mount || !(n->cfg.mount_tau_s > 0.0f) || !fix_fresh(n, n->last_update_us) ||
+        !f->vel_valid || f->speed_mps < NAV_MOUNT_MIN_SPEED_MPS || fabsf(n->w_last[2]) > NAV_MOUNT_MAX_RATE_RADS ||
+        !isfinite(la[0] + la[1] + la[2])) {
+        return;
+    }
+    float *m = n->mreg;
+    const float keep = 1.0f - dt_aid / (n->cfg.mount_tau_s + dt_aid);
+    const float x = la[0], x2 = x * x;
+    const float add[10] = {1.0f, x, x2, x2 * x, x2 * x2, la[1], x * la[1], la[2], x * la[2], x2 * la[2]};
+    for (int i = 0; i < 10; i++) {
+        m[i] = keep * m[i] + add[i];
+    }
+    n->mount_s += dt_aid;
+    n->stats.mount_updates++;
+    const float d = m[0] * m[2] - m[1] * m[1];
+    if (n->mount_s < NAV_MOUNT_MIN_S || !(d > NAV_MOUNT_MIN_SPREAD * m[0] * m[0])) {
+        return;
+    }
+    /* lateral: a_y = c - psi a (straight line: nothing else is proportional to a) */
+    float yaw = -atanf((m[0] * m[6] - m[1] * m[5]) / d);
+    /* vertical: a_z = c + theta a + kappa a^2: the body pitches on its suspension in proportion to
+     * the acceleration (nose down braking), which adds a term in a^2 that a straight line would
+     * turn into a pitch bias (0.24 deg on the bench before it was fitted). Normal equations, Cramer. */
+    const float s0 = m[0], s1 = m[1], s2 = m[2], s3 = m[3], s4 = m[4], z0 = m[7], z1 = m[8], z2 = m[9];
+    const float det = s0 * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2);
+    if (!(fabsf(det) > 1e-12f * s0 * s0 * s0)) {
+        return;
+    }
+    const float det1 = s0 * (z1 * s4 - s3 * z2) - z0 * (s1 * s4 - s3 * s2) + s2 * (s1 * z2 - z1 * s2);
+    float pitch = atanf(det1 / det);
+    if (!isfinite(yaw) || !isfinite(pitch)) {
+        return;
+    }
+    n->mount_yaw_rad = fmaxf(-NAV_MOUNT_MAX_RAD, fminf(NAV_MOUNT_MAX_RAD, yaw));
+    n->mount_pitch_rad = fmaxf(-NAV_MOUNT_MAX_RAD, fminf(NAV_MOUNT_MAX_RAD, pitch));
+}
+
+static void aid(nav_t *n, bool still, float dt_aid)
 {
     if (n->hold_gravity) {
         return; /* a collision pulse: the car may slide, do not constrain it */
@@ -416,12 +511,48 @@ static void aid(nav_t *n, bool still)
         (void)ekf_fuse_zaru(&n->ekf, &n->ins, wm, wb, n->cfg.zaru_sigma_rads);
         n->stats.zupts++;
     } else if (!still) {
-        if (ekf_fuse_nhc(&n->ekf, &n->ins, n->cfg.nhc_sigma_lat_mps, n->cfg.nhc_sigma_vert_mps, n->cfg.chi2_nhc,
+        float r[9];
+        mount_dcm(n, r);
+        if (ekf_fuse_nhc(&n->ekf, &n->ins, r, n->cfg.nhc_sigma_lat_mps, n->cfg.nhc_sigma_vert_mps, n->cfg.chi2_nhc,
                          NULL) == IBB_ERANGE) {
             n->stats.nhc_gated++;
         } else {
             n->stats.nhcs++;
         }
+        {
+            const float la[3] = {n->la_sum[0] / (float)n->cfg.aid_decim, n->la_sum[1] / (float)n->cfg.aid_decim,
+                                 n->la_sum[2] / (float)n->cfg.aid_decim};
+            mount_update(n, la, dt_aid);
+        }
+    }
+}
+
+/* Without the INS: how fast the position may be moving away from the last fix. */
+static float fix_speed_bound(const nav_t *n)
+{
+    if (n->fix_v_ok) {
+        return sqrtf(n->fix_v_ne[0] * n->fix_v_ne[0] + n->fix_v_ne[1] * n->fix_v_ne[1]);
+    }
+    return n->last_fix.vel_valid ? n->last_fix.speed_mps : NAV_UNKNOWN_SPEED_MPS;
+}
+
+static void update_state(nav_t *n, uint64_t t_us)
+{
+    if (!n->have_fix) {
+        n->state = NAV_STATE_NONE;
+    } else if (fix_fresh(n, t_us) &&
+               (n->aligned || n->fix_v_ok || t_us <= n->last_fix_us + NAV_FIX_FRESH_NOVEL_US)) {
+        /* without the INS and without a velocity the shown position is the fix itself, frozen: it
+         * is the receiver's position only for a short while */
+        n->state = NAV_STATE_GNSS;
+    } else {
+        float sh;
+        if (n->aligned) {
+            sh = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
+        } else {
+            sh = n->fix_sigma_h + (fix_speed_bound(n) + 1.0f) * fix_age_s(n, t_us);
+        }
+        n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
     }
 }
 
@@ -437,9 +568,23 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
     n->last_update_us = t_us;
     if (!(isfinite(f[0]) && isfinite(f[1]) && isfinite(f[2]) && isfinite(w[0]) && isfinite(w[1]) &&
           isfinite(w[2]))) {
-        n->stats.bad_samples++; /* a corrupt sample is skipped, never integrated */
+        n->stats.bad_samples++; /* a corrupt or missing sample is skipped, never integrated */
+        if (n->imu_bad_run < UINT16_MAX) {
+            n->imu_bad_run++;
+        }
+        if (!n->imu_lost && n->imu_bad_run > NAV_IMU_LOST_EPOCHS) {
+            /* the IMU is gone (a missing or failed triad): stop dead reckoning on nothing. The output
+             * falls back to the receiver alone (GNSS while a fresh accepted fix exists, DR with a
+             * growing sigma otherwise); the INS re-aligns once valid samples come back. */
+            n->imu_lost = true;
+            n->stats.imu_lost++;
+            lose_alignment(n);
+        }
+        update_state(n, t_us);
         return;
     }
+    n->imu_bad_run = 0;
+    n->imu_lost = false;
     track_gravity(n, dt, f);
     if (dt <= 0.0f) {
         for (int i = 0; i < 3; i++) {
@@ -485,6 +630,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         const float k = dt / (0.2f + dt);
         for (int i = 0; i < 3; i++) {
             n->lin_acc[i] = f[i] - n->ins.ba[i] + gb[i];
+            n->la_sum[i] += n->lin_acc[i];
             n->w_last[i] = wb[i];
             n->fn_acc[i] += fn[i] * dt;
             n->acc_n[i] += k * (fn[i] + n->earth.g[i] - n->acc_n[i]);
@@ -513,7 +659,8 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
         if (++n->n_aid >= n->cfg.aid_decim) {
             n->n_aid = 0;
-            aid(n, still);
+            aid(n, still, (float)n->cfg.aid_decim * dt);
+            memset(n->la_sum, 0, sizeof(n->la_sum));
             if (still) {
                 n->n_aid_still = 0;
                 memset(n->w_aid, 0, sizeof(n->w_aid));
@@ -535,20 +682,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
     }
 
-    if (!n->have_fix) {
-        n->state = NAV_STATE_NONE;
-    } else if (fix_fresh(n, t_us)) {
-        n->state = NAV_STATE_GNSS;
-    } else {
-        float sh;
-        if (n->aligned) {
-            sh = sqrtf(n->ekf.P[0][0] + n->ekf.P[1][1]);
-        } else {
-            const float sp = n->last_fix.vel_valid ? n->last_fix.speed_mps : 0.0f;
-            sh = n->fix_sigma_h + (sp + 1.0f) * fix_age_s(n, t_us);
-        }
-        n->state = (sh > NAV_DEGRADED_SIGMA_M || !n->healthy) ? NAV_STATE_DEGRADED : NAV_STATE_DR;
-    }
+    update_state(n, t_us);
 }
 
 /* Output smoothing: a position correction larger than NAV_SMOOTH_MIN_M (the first fixes after an
@@ -638,6 +772,93 @@ static float fix_latency(nav_t *n, const gnss_fix_t *fix)
     return tau;
 }
 
+/* Horizontal velocity of a fix (N, E), false when it has none. */
+static bool fix_vel_ne(const gnss_fix_t *fix, float v[2])
+{
+    if (!fix->vel_valid || !fix->course_valid) {
+        return false;
+    }
+    const float cr = fix->course_deg * NAV_DEG;
+    v[0] = fix->speed_mps * ibb_cosf(cr);
+    v[1] = fix->speed_mps * ibb_sinf(cr);
+    return true;
+}
+
+/* Does a displacement d (N, E, m) over dt seconds agree with the reported motion of the fix (its
+ * velocity, else its speed)? margin_m absorbs the receiver noise and dt the acceleration. */
+static bool motion_agrees(const gnss_fix_t *fix, const float d[2], float dt, float margin_m, float accel_mps2)
+{
+    if (!(dt > 0.0f) || dt > NAV_RUN_GAP_S) {
+        return false;
+    }
+    const float tol = margin_m + 0.5f * accel_mps2 * dt * dt;
+    float v[2];
+    if (fix_vel_ne(fix, v)) {
+        const float en = d[0] - v[0] * dt, ee = d[1] - v[1] * dt;
+        return en * en + ee * ee <= tol * tol;
+    }
+    const float dist = sqrtf(d[0] * d[0] + d[1] * d[1]);
+    const float sp = fix->vel_valid ? fix->speed_mps : 0.0f;
+    return fabsf(dist - sp * dt) <= tol + (fix->vel_valid ? 0.0f : 4.0f * NAV_MAX_ACCEL_MPS2 * dt * dt);
+}
+
+/* A rejected fix: does it continue a run of rejected fixes that agree with each other at the
+ * reported speed? (Only such a run may restart the position from the receiver: intermittent
+ * corrupted fixes or a frozen far position never do.) Updates the run reference. */
+static bool rejected_run_continues(nav_t *n, const gnss_fix_t *fix, const float z[3], float sh)
+{
+    bool ok = false;
+    if (n->rej_us != 0u && fix->t_us > n->rej_us) {
+        const float dt = (float)(fix->t_us - n->rej_us) * 1e-6f;
+        const float d[2] = {z[0] - n->rej_ned[0], z[1] - n->rej_ned[1]};
+        ok = motion_agrees(fix, d, dt, NAV_RUN_MARGIN_M + sh, NAV_RUN_ACCEL_MPS2);
+    }
+    memcpy(n->rej_ned, z, sizeof(n->rej_ned));
+    n->rej_us = fix->t_us;
+    return ok;
+}
+
+/* A fix (z, NED offset from the origin) is reachable from the last accepted one at max_speed_mps
+ * plus NAV_REACH_MARGIN_M. Float offsets: far fixes are thousands of km out, where the flat mapping
+ * is distorted, but near the threshold (a few hundred metres) it is exact enough. */
+static bool fix_reachable(const nav_t *n, const gnss_fix_t *fix, const float z[3])
+{
+    if (!n->have_fix) {
+        return true;
+    }
+    const float dn = z[0] - n->fix_ned[0], de = z[1] - n->fix_ned[1];
+    const float dt = fix->t_us > n->last_fix_us ? (float)(fix->t_us - n->last_fix_us) * 1e-6f : 0.0f;
+    const float reach = n->cfg.max_speed_mps * dt + NAV_REACH_MARGIN_M;
+    return dn * dn + de * de <= reach * reach;
+}
+
+/* An unreachable fix (no INS): counts towards a run of mutually consistent unreachable fixes (in
+ * geodetic coordinates: they may be anywhere on the Earth); returns true when the run is long enough
+ * to be believed (the receiver, not the navigator, is right: e.g. a first fix that was wrong). */
+static bool far_run_believed(nav_t *n, const gnss_fix_t *fix, double lat, double lon, float sh)
+{
+    bool ok = false;
+    if (n->far_run > 0u && fix->t_us > n->far_us) {
+        double rm, rn;
+        radii(n->far_lat_rad, &rm, &rn);
+        const float d[2] = {(float)((lat - n->far_lat_rad) * rm),
+                            (float)(wrap_pi(lon - n->far_lon_rad) * rn * ibb_cos(n->far_lat_rad))};
+        ok = motion_agrees(fix, d, (float)(fix->t_us - n->far_us) * 1e-6f, NAV_RUN_MARGIN_M + sh, NAV_RUN_ACCEL_MPS2);
+    }
+    n->far_run = ok ? (uint16_t)(n->far_run + 1u) : 1u;
+    n->far_lat_rad = lat;
+    n->far_lon_rad = lon;
+    n->far_us = fix->t_us;
+    return n->far_run >= n->cfg.pos_reject_reset;
+}
+
+static int refuse(nav_t *n, int rc)
+{
+    n->stats.fixes_rejected++;
+    n->fixes_rejected = n->stats.fixes_rejected;
+    return rc;
+}
+
 int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
 {
     if (fix->fix_quality == 0) {
@@ -646,23 +867,55 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     if (fix->lat_e7 > 900000000 || fix->lat_e7 < -900000000 || fix->lon_e7 > 1800000000 ||
         fix->lon_e7 < -1800000000 || fix->alt_msl_mm > 20000000 || fix->alt_msl_mm < -1000000 ||
         (fix->lat_e7 == 0 && fix->lon_e7 == 0)) {
-        n->stats.fixes_rejected++;
-        n->fixes_rejected = n->stats.fixes_rejected;
-        return IBB_EINVAL;
+        return refuse(n, IBB_EINVAL);
+    }
+    if (fix->vel_valid && !(fix->speed_mps >= 0.0f && fix->speed_mps <= n->cfg.max_speed_mps)) {
+        n->stats.speed_rejected++; /* 9999 kn is a broken receiver or a corrupted sentence, not a car */
+        return refuse(n, IBB_EINVAL);
+    }
+    if (fix->course_valid && !isfinite(fix->course_deg)) {
+        return refuse(n, IBB_EINVAL);
     }
     const double lat = (double)fix->lat_e7 * 1e-7 * NAV_PI / 180.0;
     const double lon = (double)fix->lon_e7 * 1e-7 * NAV_PI / 180.0;
     const float h = (float)(fix->alt_msl_mm + fix->geoid_sep_mm) * 1e-3f;
+    float sig[3];
+    fix_sigmas(fix, sig);
+    const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
     if (!n->have_origin) {
         n->origin_lat_rad = lat;
         n->origin_lon_rad = lon;
         n->origin_h_m = h;
         n->have_origin = true;
     }
-    float z[3], sig[3];
+    float z[3];
     geodetic_to_ned(n, lat, lon, h, z);
-    fix_sigmas(fix, sig);
-    const float sh = sqrtf(sig[0] * sig[0] + sig[1] * sig[1]);
+    if (!fix_reachable(n, fix, z)) {
+        /* While aligned, the INS has followed every accepted fix: a position it cannot reach is the
+         * receiver's error, always. Without the INS (before alignment, IMU lost) a consistent run
+         * of such fixes means the earlier fix was the wrong one. */
+        if (n->aligned || !far_run_believed(n, fix, lat, lon, sh)) {
+            n->stats.jump_rejected++;
+            return refuse(n, IBB_ERANGE);
+        }
+        /* a long consistent run far away: start over there (origin, alignment) */
+        n->stats.far_resets++;
+        n->far_run = 0;
+        n->origin_lat_rad = lat;
+        n->origin_lon_rad = lon;
+        n->origin_h_m = h;
+        geodetic_to_ned(n, lat, lon, h, z);
+        n->have_fix = false;
+        n->rej_us = 0;
+        n->pos_rejected_run = 0;
+        n->vel_rejected_run = 0;
+        memset(n->out_offset, 0, sizeof(n->out_offset));
+        if (n->aligned) {
+            lose_alignment(n);
+        }
+    } else {
+        n->far_run = 0;
+    }
     sig[0] *= n->cfg.gnss_h_scale;
     sig[1] *= n->cfg.gnss_h_scale;
     sig[2] *= n->cfg.gnss_v_scale;
@@ -685,7 +938,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         if (rc == IBB_ERANGE) {
             n->stats.pos_gated++;
             n->stats.fixes_rejected++;
-            if (++n->pos_rejected_run >= n->cfg.pos_reject_reset) {
+            /* only rejected fixes that agree with each other at the reported speed build the run */
+            n->pos_rejected_run = rejected_run_continues(n, fix, z, sh) ? (uint16_t)(n->pos_rejected_run + 1u) : 1u;
+            if (n->pos_rejected_run >= n->cfg.pos_reject_reset) {
                 /* the filter, not the receiver, is wrong: restart position and velocity from the
                  * receiver, keep attitude and biases with a wider attitude uncertainty */
                 soft_reset(n, fix, z, sig, tau, l);
@@ -693,6 +948,7 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             }
         } else if (rc == IBB_OK) {
             n->pos_rejected_run = 0;
+            n->rej_us = 0;
             const float sp = speed_h(n->ins.v);
             if (n->cfg.adapt_latency && sp > 5.0f) {
                 const float along = (y[0] * n->ins.v[0] + y[1] * n->ins.v[1]) / sp;
@@ -704,16 +960,21 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
                 }
             }
         }
-        if (fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f && n->aligned) {
-            const float cr = fix->course_deg * NAV_DEG;
-            const float zv[2] = {fix->speed_mps * ibb_cosf(cr), fix->speed_mps * ibb_sinf(cr)};
+        float zv[2];
+        if (fix_vel_ne(fix, zv) && fix->speed_mps > 1.0f && n->aligned) {
             float sv = 0.05f * sh;
             if (sv < 0.1f) {
                 sv = 0.1f;
             }
             if (ekf_fuse_gnss_vel(&n->ekf, &n->ins, zv, sv, n->acc_n, tau, n->cfg.chi2_vel, NULL) == IBB_ERANGE) {
                 n->stats.vel_gated++;
-                if (++n->vel_rejected_run >= n->cfg.vel_reject_reset) {
+                /* a run of rejected velocities that agree with each other (within 2 m/s) */
+                const float dvn = zv[0] - n->rej_v[0], dve = zv[1] - n->rej_v[1];
+                const bool same = n->vel_rejected_run > 0u && dvn * dvn + dve * dve <= 4.0f;
+                n->vel_rejected_run = same ? (uint16_t)(n->vel_rejected_run + 1u) : 1u;
+                n->rej_v[0] = zv[0];
+                n->rej_v[1] = zv[1];
+                if (n->vel_rejected_run >= n->cfg.vel_reject_reset) {
                     float c2[9], l2[3];
                     ins_quat_to_dcm(n->ins.q, c2);
                     dcm_vec(c2, n->cfg.lever_b, l2);
@@ -728,12 +989,44 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
             n->stats.filter_resets++;
             lose_alignment(n);
         }
-    } else if (n->tilt_ready && fix->vel_valid && fix->course_valid && fix->speed_mps >= n->cfg.align_speed_mps &&
-               fabsf(n->w_last[2]) < 0.1f && !n->hold_gravity) {
-        align_heading(n, fix, z, sig, tau);
+    } else {
+        /* no INS (not yet aligned, or the IMU is lost): the receiver alone, but a fix must agree
+         * with the last accepted one at the reported motion, or be part of a consistent run */
+        if (n->have_fix) {
+            const float dt = fix->t_us > n->last_fix_us ? (float)(fix->t_us - n->last_fix_us) * 1e-6f : 0.0f;
+            const float d[2] = {z[0] - n->fix_ned[0], z[1] - n->fix_ned[1]};
+            const float margin = 10.0f + 3.0f * (sh + n->fix_sigma_h);
+            /* beyond the run gap the last fix says little: only reachability (checked above) */
+            const bool agrees = dt > NAV_RUN_GAP_S || motion_agrees(&n->last_fix, d, dt, margin, NAV_MAX_ACCEL_MPS2) ||
+                                motion_agrees(fix, d, dt, margin, NAV_MAX_ACCEL_MPS2);
+            if (!agrees) {
+                n->stats.pos_gated++;
+                n->pos_rejected_run = rejected_run_continues(n, fix, z, sh) ? (uint16_t)(n->pos_rejected_run + 1u) : 1u;
+                if (n->pos_rejected_run < n->cfg.pos_reject_reset) {
+                    return refuse(n, IBB_ERANGE);
+                }
+                n->stats.pos_resets++;
+            }
+        }
+        n->pos_rejected_run = 0;
+        n->rej_us = 0;
+        if (n->tilt_ready && fix->vel_valid && fix->course_valid && fix->speed_mps >= n->cfg.align_speed_mps &&
+            fabsf(n->w_last[2]) < 0.1f && !n->hold_gravity && !n->imu_lost) {
+            align_heading(n, fix, z, sig, tau);
+        }
     }
     if (rc != IBB_OK) {
         return rc;
+    }
+    /* the fix's velocity: its own, else from the previous accepted fix when close in time */
+    n->fix_v_ok = fix_vel_ne(fix, n->fix_v_ne);
+    if (!n->fix_v_ok && n->have_fix && fix->t_us > n->last_fix_us &&
+        (float)(fix->t_us - n->last_fix_us) * 1e-6f <= NAV_FIX_VEL_GAP_S) {
+        const float dtf = (float)(fix->t_us - n->last_fix_us) * 1e-6f;
+        n->fix_v_ne[0] = (z[0] - n->fix_ned[0]) / dtf;
+        n->fix_v_ne[1] = (z[1] - n->fix_ned[1]) / dtf;
+        n->fix_v_ok = n->fix_v_ne[0] * n->fix_v_ne[0] + n->fix_v_ne[1] * n->fix_v_ne[1] <=
+                      n->cfg.max_speed_mps * n->cfg.max_speed_mps;
     }
     memcpy(n->fix_ned, z, sizeof(z));
     n->fix_sigma_h = sh;
@@ -767,6 +1060,10 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
     out->state = n->have_fix ? n->state : NAV_STATE_NONE;
     out->aligned = n->aligned;
     out->healthy = n->healthy;
+    out->imu_ok = !n->imu_lost;
+    out->mount_pitch_deg = n->mount_pitch_rad / NAV_DEG;
+    out->mount_yaw_deg = n->mount_yaw_rad / NAV_DEG;
+    out->mount_s = n->mount_s;
     if (n->aligned) {
         double lat, lon;
         float h, po[3];
@@ -808,20 +1105,33 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
             out->state = NAV_STATE_DR;
         }
     } else if (n->have_fix) {
+        /* the receiver alone: the last fix, carried on with its velocity over the latency and the
+         * age of the fix (at most NAV_EXTRAP_MAX_S) */
         double lat, lon;
-        float h;
-        ned_to_geodetic(n, n->fix_ned, &lat, &lon, &h);
+        float h, po[3];
+        const float age = fix_age_s(n, t_us);
+        const float ax = n->fix_v_ok ? fminf(age + n->latency_s, NAV_EXTRAP_MAX_S) : 0.0f;
+        memcpy(po, n->fix_ned, sizeof(po));
+        if (n->fix_v_ok) {
+            po[0] += n->fix_v_ne[0] * ax;
+            po[1] += n->fix_v_ne[1] * ax;
+        }
+        ned_to_geodetic(n, po, &lat, &lon, &h);
         out->lat_deg = lat * 180.0 / NAV_PI;
         out->lon_deg = lon * 180.0 / NAV_PI;
         out->h_m = h;
         const gnss_fix_t *f = &n->last_fix;
-        const float sp = f->vel_valid ? f->speed_mps : 0.0f;
-        const float cr = f->course_valid ? f->course_deg * NAV_DEG : 0.0f;
-        out->vel_ned_mps[0] = sp * ibb_cosf(cr);
-        out->vel_ned_mps[1] = sp * ibb_sinf(cr);
-        out->speed_mps = sp;
-        out->yaw_deg = f->course_valid ? wrap_2pi(cr) / NAV_DEG : 0.0f;
-        const float grow = out->state == NAV_STATE_GNSS ? 0.0f : (sp + 1.0f) * fix_age_s(n, t_us);
+        if (n->fix_v_ok) {
+            out->vel_ned_mps[0] = n->fix_v_ne[0];
+            out->vel_ned_mps[1] = n->fix_v_ne[1];
+            out->speed_mps = speed_h(out->vel_ned_mps);
+        } else {
+            out->speed_mps = f->vel_valid ? f->speed_mps : 0.0f;
+        }
+        const float cr = f->course_valid ? f->course_deg * NAV_DEG
+                                         : ibb_atan2f(out->vel_ned_mps[1], out->vel_ned_mps[0]);
+        out->yaw_deg = f->course_valid || n->fix_v_ok ? wrap_2pi(cr) / NAV_DEG : 0.0f;
+        const float grow = out->state == NAV_STATE_GNSS ? 0.0f : (fix_speed_bound(n) + 1.0f) * age;
         out->sigma_h_m = n->fix_sigma_h + grow;
         out->sigma_n_m = out->sigma_e_m = out->sigma_h_m / 1.41421356f;
         out->sigma_v_m = out->sigma_d_m = n->fix_sigma_v + grow;
