@@ -4,8 +4,13 @@
  * alone over averaged readings given as text (--poses FILE|-, one "ax ay az" per line), which is
  * how tools/ibb/bench_calibration.py compares the C solver with scipy on identical data.
  *
- *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--init S] [--min-static S] [--k K] [--json]
- *   ibb-sim calibrate --poses FILE|- --gravity G [--json]
+ *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--field UT] [--init S] [--min-static S] [--k K] [--json]
+ *   ibb-sim calibrate --poses FILE|- (--gravity G | --ref R) [--json]
+ *
+ * With a LOG the magnetometer is calibrated too, from the same orientations (--field: the local
+ * field magnitude in uT; without it the magnitude comes from the data with the scale factors'
+ * product held at 1, calib_session.h). --ref R fits --poses readings of any triad against the
+ * magnitude R (e.g. magnetometer means in uT).
  *
  * Exit status: 0 solved, 1 not solvable (too few orientations, unobservable: the output names the
  * missing orientations and undetermined parameters), 2 bad usage or unreadable input.
@@ -29,7 +34,7 @@
 typedef struct cal_ctx {
     calib_session_t *s;
     bool have_header;
-    float acc_per_count, rads_per_count;
+    float acc_per_count, rads_per_count, mag_ut_per_count[3];
     uint32_t imu, skipped, fed;
     int events_captured;
     bool bad_header;
@@ -50,6 +55,12 @@ static void on_record(void *user, uint8_t type, const uint8_t *payload, size_t l
         }
         c->acc_per_count = lsm303dlhc_accel_mps2_per_count(afs);
         c->rads_per_count = l3gd20_rads_per_count(gfs);
+        lsm303_mag_gain_t mg;
+        if (lsm303dlhc_mag_gain_from_code(h.mag_gain_code, &mg) != 0) {
+            c->bad_header = true;
+            return;
+        }
+        lsm303dlhc_mag_ut_per_count(mg, c->mag_ut_per_count);
         c->have_header = true;
         return;
     }
@@ -65,12 +76,14 @@ static void on_record(void *user, uint8_t type, const uint8_t *payload, size_t l
         c->skipped++;
         return;
     }
-    float a[3], g[3];
+    float a[3], g[3], m[3];
     for (int i = 0; i < 3; i++) {
         a[i] = (float)r.accel[i] * c->acc_per_count;
         g[i] = (float)r.gyro[i] * c->rads_per_count;
+        m[i] = (float)r.mag[i] * c->mag_ut_per_count[i];
     }
-    if (calib_session_feed(c->s, a, g) == CALIB_EV_CAPTURED) {
+    const bool mag_ok = (r.flags & (IBB_IMU_MAG_ERR | IBB_IMU_MAG_CLIP)) == 0u;
+    if (calib_session_feed(c->s, a, g, mag_ok ? m : NULL) == CALIB_EV_CAPTURED) {
         c->events_captured++;
     }
     c->fed++;
@@ -89,9 +102,9 @@ static int parse_num(const char *opt, const char *s, double lo, double hi, doubl
     return 0;
 }
 
-static void print_params_json(const calib_fit_result_t *f)
+static void print_params_json(const char *key, const calib_fit_result_t *f)
 {
-    printf("  \"accel\": {\n    \"zeta\": [");
+    printf("  \"%s\": {\n    \"ref\": %.17g,\n    \"zeta\": [", key, f->ref);
     for (int j = 0; j < CALIB_NPAR; j++) {
         printf("%s%.17g", j ? ", " : "", f->zeta[j]);
     }
@@ -103,8 +116,8 @@ static void print_params_json(const calib_fit_result_t *f)
     for (int j = 0; j < CALIB_NPAR; j++) {
         printf("%s\"%s\"", j ? ", " : "", calib_param_name(j));
     }
-    printf("],\n    \"rms_before_mps2\": %.6g, \"rms_after_mps2\": %.6g, \"max_after_mps2\": %.6g,\n",
-           f->rms_before, f->rms_after, f->max_after);
+    printf("],\n    \"rms_before\": %.6g, \"rms_after\": %.6g, \"max_after\": %.6g, \"max_dilution\": %.6g,\n",
+           f->rms_before, f->rms_after, f->max_after, (double)f->obs.max_dilution);
     printf("    \"iterations\": %d, \"evaluations\": %d, \"stop\": %d, \"cost0\": %.6g, \"cost\": %.6g,\n",
            f->solver.iterations, f->solver.evaluations, (int)f->solver.stop, f->solver.cost0, f->solver.cost);
     printf("    \"steps\": {\"gauss_newton\": %d, \"steepest\": %d, \"blend\": %d}\n  },\n", f->solver.gn_steps,
@@ -128,9 +141,9 @@ static void print_json_string(const char *s)
     putchar('"');
 }
 
-static void print_undetermined_json(uint16_t und)
+static void print_undetermined_json(const char *key, uint16_t und)
 {
-    printf("  \"undetermined\": [");
+    printf("  \"%s\": [", key);
     int k = 0;
     for (int j = 0; j < CALIB_NPAR; j++) {
         if (und & (1u << j)) {
@@ -140,20 +153,20 @@ static void print_undetermined_json(uint16_t und)
     printf("],\n");
 }
 
-static void print_params_text(const calib_fit_result_t *f)
+static void print_params_text(const char *what, const char *bunit, const calib_fit_result_t *f)
 {
-    static const char *const unit[CALIB_NPAR] = {"", "", "", "rad", "rad", "rad", "m/s^2", "m/s^2", "m/s^2"};
-    printf("accelerometer (X = M SF^-1 (raw - B), paper eq. 5):\n");
+    printf("%s (X = M SF^-1 (raw - B), paper eq. 5; against |X| = %.4f %s):\n", what, f->ref, bunit);
     for (int j = 0; j < CALIB_NPAR; j++) {
-        printf("  %-3s = %+.7f +- %.2g %s\n", calib_param_name(j), f->zeta[j], f->sigma[j], unit[j]);
+        printf("  %-3s = %+.7f +- %.2g %s\n", calib_param_name(j), f->zeta[j], f->sigma[j],
+               j < 3 ? "" : (j < 6 ? "rad" : bunit));
     }
-    printf("  norm error RMS: before %.2f mg, after %.3f mg (max %.3f mg)\n", f->rms_before / 9.80665e-3,
-           f->rms_after / 9.80665e-3, f->max_after / 9.80665e-3);
+    printf("  norm error RMS: before %.4g %s, after %.4g %s (max %.4g)\n", f->rms_before, bunit, f->rms_after, bunit,
+           f->max_after);
     printf("  dog leg: %d iterations (%d GN, %d steepest, %d blended), stop %d\n", f->solver.iterations,
            f->solver.gn_steps, f->solver.sd_steps, f->solver.blend_steps, (int)f->solver.stop);
 }
 
-static int run_poses(const char *path, double gravity, bool json)
+static int run_poses(const char *path, double gravity, const char *bunit, bool json)
 {
     FILE *in = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
     if (in == NULL) {
@@ -210,11 +223,11 @@ static int run_poses(const char *path, double gravity, bool json)
     }
     if (json) {
         printf("{\n  \"ok\": %s,\n  \"poses\": %d,\n  \"gravity_mps2\": %.17g,\n", rc == 0 ? "true" : "false", n, gravity);
-        print_undetermined_json(f.obs.undetermined);
-        print_params_json(&f);
-        printf("  \"max_dilution\": %.6g\n}\n", f.obs.max_dilution);
+        print_undetermined_json("undetermined", f.obs.undetermined);
+        print_params_json("accel", &f);
+        printf("  \"max_dilution\": %.6g\n}\n", (double)f.obs.max_dilution);
     } else if (rc == 0) {
-        print_params_text(&f);
+        print_params_text("triad", bunit, &f);
     } else {
         printf("not solvable: %s\n", f.obs.ok ? "solution out of range" : "parameters undetermined");
     }
@@ -227,7 +240,7 @@ int cmd_calibrate(int argc, char **argv)
     calib_session_config_t cfg;
     calib_session_default_config(&cfg);
     const char *log_path = NULL, *poses = NULL;
-    double lat = 45.0, h = 0.0, gravity = 0.0, v;
+    double lat = 45.0, h = 0.0, gravity = 0.0, ref = 0.0, field = 0.0, v;
     bool json = false;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
@@ -249,6 +262,10 @@ int cmd_calibrate(int argc, char **argv)
             poses = argv[++i];
         } else if (strcmp(a, "--gravity") == 0 && has) {
             if (parse_num(a, argv[++i], 9.7, 9.9, &gravity) != 0) return 2;
+        } else if (strcmp(a, "--ref") == 0 && has) {
+            if (parse_num(a, argv[++i], 1e-3, 1e6, &ref) != 0) return 2;
+        } else if (strcmp(a, "--field") == 0 && has) {
+            if (parse_num(a, argv[++i], 1.0, 1000.0, &field) != 0) return 2;
         } else if (strcmp(a, "--json") == 0) {
             json = true;
         } else if (a[0] == '-' && a[1] != '\0') {
@@ -262,11 +279,11 @@ int cmd_calibrate(int argc, char **argv)
         }
     }
     if (poses != NULL) {
-        if (log_path != NULL || !(gravity > 0.0)) {
-            fprintf(stderr, "ibb-sim: calibrate: --poses needs --gravity G and no LOG\n");
+        if (log_path != NULL || (gravity > 0.0) == (ref > 0.0)) {
+            fprintf(stderr, "ibb-sim: calibrate: --poses needs one of --gravity G / --ref R, and no LOG\n");
             return 2;
         }
-        return run_poses(poses, gravity, json);
+        return run_poses(poses, gravity > 0.0 ? gravity : ref, gravity > 0.0 ? "m/s^2" : "", json);
     }
     if (log_path == NULL) {
         fprintf(stderr, "ibb-sim: calibrate: needs LOG or --poses FILE (ibb-sim --help)\n");
@@ -274,6 +291,7 @@ int cmd_calibrate(int argc, char **argv)
     }
     cfg.lat_rad = lat * D2R;
     cfg.h_m = h;
+    cfg.mag_field_ut = (float)field;
     static calib_gyro_seg_t segs[CALIB_MAX_POSES];
     cfg.gyro_segs = segs;
     cfg.gyro_segs_max = CALIB_MAX_POSES;
@@ -307,7 +325,7 @@ int cmd_calibrate(int argc, char **argv)
     fclose(in);
     if (c.bad_header || !c.have_header) {
         fprintf(stderr, "ibb-sim: calibrate: %s: %s\n", log_path,
-                c.bad_header ? "header with unknown accel/gyro ranges" : "no header record");
+                c.bad_header ? "header with unknown accel/gyro/mag ranges" : "no header record");
         return 2;
     }
     static calib_session_result_t res;
@@ -324,21 +342,30 @@ int cmd_calibrate(int argc, char **argv)
                (double)p.threshold, p.poses);
         printf("  \"orientations\": [");
         for (int k = 0; k < p.poses; k++) {
-            const calib_pose_t *q = calib_session_pose(&s, k);
-            printf("%s{\"name\": \"%s\", \"samples\": %u, \"acc\": [%.9g, %.9g, %.9g]}", k ? ",\n    " : "\n    ",
-                   q->canonical >= 0 ? calib_canonical_name(q->canonical) : "other", (unsigned)q->samples, q->acc[0],
-                   q->acc[1], q->acc[2]);
+            calib_pose_t q;
+            (void)calib_session_pose(&s, k, &q);
+            printf("%s{\"name\": \"%s\", \"samples\": %u, \"acc\": [%.9g, %.9g, %.9g]", k ? ",\n    " : "\n    ",
+                   q.canonical >= 0 ? calib_canonical_name(q.canonical) : "other", (unsigned)q.samples, (double)q.acc[0],
+                   (double)q.acc[1], (double)q.acc[2]);
+            if (q.has_mag) {
+                printf(", \"mag\": [%.9g, %.9g, %.9g]", (double)q.mag[0], (double)q.mag[1], (double)q.mag[2]);
+            }
+            putchar('}');
         }
         printf("],\n  \"missing\": [");
         for (int k = 0; k < nm; k++) {
             printf("%s\"%s\"", k ? ", " : "", calib_canonical_name(missing[k]));
         }
         printf("],\n");
-        print_undetermined_json(res.accel.obs.undetermined);
-        print_params_json(&res.accel);
+        print_undetermined_json("undetermined", res.accel.obs.undetermined);
+        print_params_json("accel", &res.accel);
+        printf("  \"mag_ok\": %s, \"mag_poses\": %d, \"mag_field_given\": %s,\n", res.mag_rc == 0 ? "true" : "false",
+               res.mag.n, field > 0.0 ? "true" : "false");
+        print_undetermined_json("mag_undetermined", res.mag.obs.undetermined);
+        print_params_json("mag", &res.mag);
         printf("  \"gyro_bias_rads\": [%.9g, %.9g, %.9g],\n  \"gyro_bias_sigma_rads\": [%.3g, %.3g, %.3g],\n",
-               (double)res.gyro.b[0], (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0],
-               res.gyro_bias_sigma[1], res.gyro_bias_sigma[2]);
+               (double)res.gyro.b[0], (double)res.gyro.b[1], (double)res.gyro.b[2], (double)res.gyro_bias_sigma[0],
+               (double)res.gyro_bias_sigma[1], (double)res.gyro_bias_sigma[2]);
         const gyro_fit_t *gr = &res.gyro_rot;
         printf("  \"gyro_rot\": {\"ok\": %s, \"segments\": %d, \"sf\": [%.9g, %.9g, %.9g], \"m\": [%.9g, %.9g, %.9g],\n"
                "    \"sigma\": [%.3g, %.3g, %.3g, %.3g, %.3g, %.3g], \"rms_before_rad\": %.6g, \"rms_after_rad\": %.6g}\n}\n",
@@ -349,10 +376,10 @@ int cmd_calibrate(int argc, char **argv)
         printf("%s: %u IMU records, %d static orientations (%d of the 26 canonical ones), g = %.6f m/s^2\n",
                log_path, (unsigned)c.imu, p.poses, p.canonical_captured, res.gravity);
         if (rc == 0) {
-            print_params_text(&res.accel);
+            print_params_text("accelerometer", "m/s^2", &res.accel);
             printf("gyroscope bias: %+.6f %+.6f %+.6f rad/s (+- %.1g %.1g %.1g)\n", (double)res.gyro.b[0],
-                   (double)res.gyro.b[1], (double)res.gyro.b[2], res.gyro_bias_sigma[0], res.gyro_bias_sigma[1],
-                   res.gyro_bias_sigma[2]);
+                   (double)res.gyro.b[1], (double)res.gyro.b[2], (double)res.gyro_bias_sigma[0],
+                   (double)res.gyro_bias_sigma[1], (double)res.gyro_bias_sigma[2]);
             const gyro_fit_t *gr = &res.gyro_rot;
             if (gr->ok) {
                 printf("gyroscope from %d rotations: SF %.5f %.5f %.5f (+- %.1g %.1g %.1g), M %+.5f %+.5f %+.5f rad "
@@ -363,6 +390,14 @@ int cmd_calibrate(int argc, char **argv)
             } else {
                 printf("gyroscope scale/misalignment: not determined by the %d rotations (kept 1 and 0)\n",
                        gr->segments);
+            }
+            if (res.mag_rc == 0) {
+                print_params_text(field > 0.0 ? "magnetometer" : "magnetometer (field magnitude from the data)", "uT",
+                                  &res.mag);
+            } else {
+                printf("magnetometer: not calibrated (%s)\n",
+                       res.mag_rc == IBB_ENOENT ? "no samples"
+                                                : (res.mag_rc == IBB_EAGAIN ? "too few orientations" : "not determined"));
             }
         } else {
             printf("not solvable: %s\n", rc == IBB_EAGAIN ? "too few orientations" : "parameters undetermined");

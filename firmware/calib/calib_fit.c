@@ -88,12 +88,11 @@ static void info_add(double A[CALIB_NPAR * CALIB_NPAR], const double u[3])
     }
 }
 
-/* sqrt(diag((A + eps I)^-1)): the tiny ridge keeps the factorisation defined, so parameters in
- * the null space come out with a huge (finite) dilution instead of a failed factorisation. */
-static double dilutions(const double A_in[CALIB_NPAR * CALIB_NPAR], double dil[CALIB_NPAR])
+/* sqrt(diag((A + eps I)^-1)); A is overwritten with its Cholesky factor. The tiny ridge keeps the
+ * factorisation defined, so parameters in the null space come out with a huge (finite) dilution
+ * instead of a failed factorisation. */
+static float dilutions(double A[CALIB_NPAR * CALIB_NPAR], float dil[CALIB_NPAR])
 {
-    double A[CALIB_NPAR * CALIB_NPAR], inv[CALIB_NPAR * CALIB_NPAR];
-    memcpy(A, A_in, sizeof(A));
     double tr = 0.0;
     for (int j = 0; j < CALIB_NPAR; j++) {
         tr += A[j * CALIB_NPAR + j];
@@ -102,17 +101,17 @@ static double dilutions(const double A_in[CALIB_NPAR * CALIB_NPAR], double dil[C
     for (int j = 0; j < CALIB_NPAR; j++) {
         A[j * CALIB_NPAR + j] += eps;
     }
-    double worst = 0.0;
-    if (dl_cholesky(A, CALIB_NPAR) != IBB_OK) {
-        for (int j = 0; j < CALIB_NPAR; j++) {
-            dil[j] = HUGE_VAL;
-        }
-        return HUGE_VAL;
-    }
-    dl_cholesky_inverse(A, CALIB_NPAR, inv);
+    float worst = 0.0f;
+    const bool ok = dl_cholesky(A, CALIB_NPAR) == IBB_OK;
     for (int j = 0; j < CALIB_NPAR; j++) {
-        const double d = inv[j * CALIB_NPAR + j];
-        dil[j] = d > 0.0 ? sqrt(d) : HUGE_VAL;
+        double col[CALIB_NPAR] = {0};
+        col[j] = 1.0;
+        double d = -1.0;
+        if (ok) {
+            dl_cholesky_solve(A, CALIB_NPAR, col);
+            d = col[j];
+        }
+        dil[j] = (d > 0.0 && d < 1e60) ? (float)sqrt(d) : HUGE_VALF;
         if (dil[j] > worst) {
             worst = dil[j];
         }
@@ -172,6 +171,19 @@ static void jacobi_eigen(double *A, int p, double *w, double *V)
     }
 }
 
+/* n readings, double or float (exactly one of d, f is set) */
+typedef struct vsrc {
+    const double (*d)[3];
+    const float (*f)[3];
+} vsrc_t;
+
+static void vat(vsrc_t src, int k, double out[3])
+{
+    for (int a = 0; a < 3; a++) {
+        out[a] = src.d != NULL ? src.d[k][a] : (double)src.f[k][a];
+    }
+}
+
 static bool unit_of(const double v[3], double u[3])
 {
     const double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
@@ -184,12 +196,13 @@ static bool unit_of(const double v[3], double u[3])
     return true;
 }
 
-static int build_info(const double (*v)[3], int n, double A[CALIB_NPAR * CALIB_NPAR])
+static int build_info(vsrc_t src, int n, double A[CALIB_NPAR * CALIB_NPAR])
 {
     memset(A, 0, sizeof(double) * CALIB_NPAR * CALIB_NPAR);
     for (int k = 0; k < n; k++) {
-        double u[3];
-        if (!unit_of(v[k], u)) {
+        double v[3], u[3];
+        vat(src, k, v);
+        if (!unit_of(v, u)) {
             return IBB_EINVAL;
         }
         info_add(A, u);
@@ -197,43 +210,43 @@ static int build_info(const double (*v)[3], int n, double A[CALIB_NPAR * CALIB_N
     return IBB_OK;
 }
 
-int calib_check_observability(const double (*v)[3], int n, double limit, calib_observability_t *o)
+static int check_obs(vsrc_t src, int n, double limit, calib_obs_work_t *w, calib_observability_t *o)
 {
     memset(o, 0, sizeof(*o));
-    if (v == NULL || n < 1 || !(limit > 0.0)) {
+    if ((src.d == NULL && src.f == NULL) || w == NULL || n < 1 || !(limit > 0.0)) {
         return IBB_EINVAL;
     }
-    double A[CALIB_NPAR * CALIB_NPAR];
-    const int rc = build_info(v, n, A);
+    int rc = build_info(src, n, w->A);
     if (rc != IBB_OK) {
         return rc;
     }
-    o->max_dilution = dilutions(A, o->dilution);
-    o->ok = (n >= CALIB_NPAR + 1) && o->max_dilution <= limit;
-    if (o->max_dilution <= limit) {
+    o->max_dilution = dilutions(w->A, o->dilution);
+    o->ok = (n >= CALIB_NPAR + 1) && (double)o->max_dilution <= limit;
+    if ((double)o->max_dilution <= limit) {
         return IBB_OK;
     }
     /* Which parameters: the dominant components of the weak eigen-directions (eigenvalue below
      * 4 / limit^2, i.e. a dilution above limit / 2 along them). A plain "dilution > limit" would
      * also flag parameters merely correlated with the missing ones: on the six faces the raw
-     * vectors' bias tilt couples the biases to the misalignments. */
-    double E[CALIB_NPAR * CALIB_NPAR], ev[CALIB_NPAR], V[CALIB_NPAR * CALIB_NPAR];
-    memcpy(E, A, sizeof(E));
-    jacobi_eigen(E, CALIB_NPAR, ev, V);
+     * vectors' bias tilt couples the biases to the misalignments. A holds the information matrix
+     * again (dilutions factored it), B the eigenvectors. */
+    (void)build_info(src, n, w->A);
+    double ev[CALIB_NPAR];
+    jacobi_eigen(w->A, CALIB_NPAR, ev, w->B);
     const double lim = 4.0 / (limit * limit);
     for (int k = 0; k < CALIB_NPAR; k++) {
         if (ev[k] >= lim) {
             continue;
         }
         for (int j = 0; j < CALIB_NPAR; j++) {
-            if (fabs(V[j * CALIB_NPAR + k]) > 0.3) {
+            if (fabs(w->B[j * CALIB_NPAR + k]) > 0.3) {
                 o->undetermined |= (uint16_t)(1u << j);
             }
         }
     }
     if (o->undetermined == 0) { /* ill-conditioned without a clear weak direction */
         for (int j = 0; j < CALIB_NPAR; j++) {
-            if (!(o->dilution[j] <= limit)) {
+            if (!((double)o->dilution[j] <= limit)) {
                 o->undetermined |= (uint16_t)(1u << j);
             }
         }
@@ -241,27 +254,41 @@ int calib_check_observability(const double (*v)[3], int n, double limit, calib_o
     return IBB_OK;
 }
 
-/* score of an information matrix: sum of log dilutions (rewards settling an undetermined
- * parameter first, then balance) */
-static double info_score(const double A[CALIB_NPAR * CALIB_NPAR])
+int calib_check_observability(const double (*v)[3], int n, double limit, calib_obs_work_t *w,
+                              calib_observability_t *o)
 {
-    double dil[CALIB_NPAR];
+    const vsrc_t src = {v, NULL};
+    return check_obs(src, n, limit, w, o);
+}
+
+int calib_check_observability_f(const float (*v)[3], int n, double limit, calib_obs_work_t *w,
+                                calib_observability_t *o)
+{
+    const vsrc_t src = {NULL, v};
+    return check_obs(src, n, limit, w, o);
+}
+
+/* score of an information matrix (destroyed): sum of log dilutions (rewards settling an
+ * undetermined parameter first, then balance) */
+static double info_score(double A[CALIB_NPAR * CALIB_NPAR])
+{
+    float dil[CALIB_NPAR];
     (void)dilutions(A, dil);
     double s = 0.0;
     for (int j = 0; j < CALIB_NPAR; j++) {
-        s += log(dil[j] < 1e30 ? dil[j] : 1e30);
+        s += log(dil[j] < 1e30f ? (double)dil[j] : 1e30);
     }
     return s;
 }
 
-int calib_suggest(const double (*v)[3], int n, uint32_t captured, int *out, int max_out)
+static int suggest(vsrc_t src, int n, uint32_t captured, calib_obs_work_t *w, int *out, int max_out)
 {
-    double A[CALIB_NPAR * CALIB_NPAR];
-    if (out == NULL || max_out < 1 || n < 0 || (n > 0 && (v == NULL || build_info(v, n, A) != IBB_OK))) {
+    if (out == NULL || w == NULL || max_out < 1 || n < 0 ||
+        (n > 0 && ((src.d == NULL && src.f == NULL) || build_info(src, n, w->A) != IBB_OK))) {
         return 0;
     }
     if (n == 0) {
-        memset(A, 0, sizeof(A));
+        memset(w->A, 0, sizeof(w->A));
     }
     /* greedy: each pick is the orientation that helps most given the ones picked before it, so
      * the first few together settle what is missing (one corner alone fixes only one
@@ -275,11 +302,11 @@ int calib_suggest(const double (*v)[3], int n, uint32_t captured, int *out, int 
             if (taken & (1u << i)) {
                 continue;
             }
-            double B[CALIB_NPAR * CALIB_NPAR], d[3];
-            memcpy(B, A, sizeof(B));
+            double d[3];
+            memcpy(w->B, w->A, sizeof(w->B));
             calib_canonical_down(i, d);
-            info_add(B, d);
-            const double s = info_score(B);
+            info_add(w->B, d);
+            const double s = info_score(w->B);
             if (s < best_s) {
                 best_s = s;
                 best = i;
@@ -290,46 +317,61 @@ int calib_suggest(const double (*v)[3], int n, uint32_t captured, int *out, int 
         }
         double d[3];
         calib_canonical_down(best, d);
-        info_add(A, d);
+        info_add(w->A, d);
         taken |= 1u << best;
         out[k++] = best;
     }
     return k;
 }
 
+int calib_suggest(const double (*v)[3], int n, uint32_t captured, calib_obs_work_t *w, int *out, int max_out)
+{
+    const vsrc_t src = {v, NULL};
+    return suggest(src, n, captured, w, out, max_out);
+}
+
+int calib_suggest_f(const float (*v)[3], int n, uint32_t captured, calib_obs_work_t *w, int *out, int max_out)
+{
+    const vsrc_t src = {NULL, v};
+    return suggest(src, n, captured, w, out, max_out);
+}
+
+/* residual of one reading v and, unless row is NULL, its Jacobian row */
+static double resid_row(const double v[3], double ref, const double z[CALIB_NPAR], double *row)
+{
+    const double mx = z[3], my = z[4], mz = z[5];
+    double d[3];
+    for (int i = 0; i < 3; i++) {
+        d[i] = (v[i] - z[6 + i]) / z[i];
+    }
+    const double f0 = d[0] - mz * d[1] + my * d[2];
+    const double f1 = d[1] - mx * d[2];
+    const double f2 = d[2];
+    const double r = f0 * f0 + f1 * f1 + f2 * f2 - ref * ref;
+    if (row == NULL) {
+        return r;
+    }
+    /* u_i = d r / d d_i = 2 f . d f / d d_i */
+    const double u[3] = {2.0 * f0, 2.0 * (-mz * f0 + f1), 2.0 * (my * f0 - mx * f1 + f2)};
+    for (int i = 0; i < 3; i++) {
+        row[i] = -u[i] * d[i] / z[i]; /* d d_i / d SF_i = -d_i / SF_i */
+        row[6 + i] = -u[i] / z[i];    /* d d_i / d B_i = -1 / SF_i */
+    }
+    row[3] = -2.0 * f1 * d[2]; /* d f1 / d Mx = -d2 */
+    row[4] = 2.0 * f0 * d[2];  /* d f0 / d My = d2 */
+    row[5] = -2.0 * f0 * d[1]; /* d f0 / d Mz = -d1 */
+    return r;
+}
+
 void calib_fit_residuals(const double (*v)[3], int n, double ref, const double z[CALIB_NPAR], double *r,
                          double *J)
 {
-    const double mx = z[3], my = z[4], mz = z[5];
     for (int k = 0; k < n; k++) {
-        double d[3];
-        for (int i = 0; i < 3; i++) {
-            d[i] = (v[k][i] - z[6 + i]) / z[i];
-        }
-        const double f0 = d[0] - mz * d[1] + my * d[2];
-        const double f1 = d[1] - mx * d[2];
-        const double f2 = d[2];
-        r[k] = f0 * f0 + f1 * f1 + f2 * f2 - ref * ref;
-        if (J == NULL) {
-            continue;
-        }
-        /* u_i = d r / d d_i = 2 f . d f / d d_i */
-        const double u0 = 2.0 * f0;
-        const double u1 = 2.0 * (-mz * f0 + f1);
-        const double u2 = 2.0 * (my * f0 - mx * f1 + f2);
-        const double u[3] = {u0, u1, u2};
-        double *row = &J[k * CALIB_NPAR];
-        for (int i = 0; i < 3; i++) {
-            row[i] = -u[i] * d[i] / z[i];  /* d d_i / d SF_i = -d_i / SF_i */
-            row[6 + i] = -u[i] / z[i];     /* d d_i / d B_i = -1 / SF_i */
-        }
-        row[3] = -2.0 * f1 * d[2];  /* d f1 / d Mx = -d2 */
-        row[4] = 2.0 * f0 * d[2];   /* d f0 / d My = d2 */
-        row[5] = -2.0 * f0 * d[1];  /* d f0 / d Mz = -d1 */
+        r[k] = resid_row(v[k], ref, z, J != NULL ? &J[k * CALIB_NPAR] : NULL);
     }
 }
 
-static int fit_fn(void *ctx, const double *x, double *r, double *J)
+static int fit_fn(void *ctx, const double *x, int k, double *r, double *row)
 {
     const calib_fit_work_t *w = (const calib_fit_work_t *)ctx;
     for (int i = 0; i < 3; i++) {
@@ -337,16 +379,20 @@ static int fit_fn(void *ctx, const double *x, double *r, double *J)
             return IBB_ERANGE; /* a scale factor through zero: diverged */
         }
     }
-    calib_fit_residuals(w->v, w->n_poses, sqrt(w->ref2), x, r, J);
+    const vsrc_t src = {w->vd, w->vf};
+    double v[3];
+    vat(src, k, v);
+    *r = resid_row(v, w->ref, x, row);
     return IBB_OK;
 }
 
-static double norm_err_rms(const double (*v)[3], int n, double ref, const double z[CALIB_NPAR], double *max_abs)
+static double norm_err_rms(vsrc_t src, int n, double ref, const double z[CALIB_NPAR], double *max_abs)
 {
     double s = 0.0, m = 0.0;
     for (int k = 0; k < n; k++) {
-        double r;
-        calib_fit_residuals(&v[k], 1, ref, z, &r, NULL);
+        double v[3];
+        vat(src, k, v);
+        const double r = resid_row(v, ref, z, NULL);
         const double e = sqrt(r + ref * ref) - ref;
         s += e * e;
         if (fabs(e) > m) {
@@ -359,29 +405,69 @@ static double norm_err_rms(const double (*v)[3], int n, double ref, const double
     return sqrt(s / (double)n);
 }
 
-int calib_fit_triad(const double (*v)[3], int n, double ref, const dl_options_t *opt, calib_fit_work_t *w,
-                    calib_fit_result_t *out)
+double calib_rms_norm_f(const float (*v)[3], int n)
+{
+    double s = 0.0;
+    for (int k = 0; k < n; k++) {
+        for (int a = 0; a < 3; a++) {
+            s += (double)v[k][a] * (double)v[k][a];
+        }
+    }
+    return n > 0 ? sqrt(s / (double)n) : 0.0;
+}
+
+static void to_float_cal(calib_fit_result_t *out)
+{
+    for (int i = 0; i < 3; i++) {
+        out->cal.sf[i] = (float)out->zeta[i];
+        out->cal.m[i] = (float)out->zeta[3 + i];
+        out->cal.b[i] = (float)out->zeta[6 + i];
+    }
+}
+
+void calib_fit_unit_gain(calib_fit_result_t *r)
+{
+    const double p = r->zeta[0] * r->zeta[1] * r->zeta[2];
+    if (!(p > 0.0) || !isfinite(p)) {
+        return;
+    }
+    const double k = cbrt(p);
+    for (int i = 0; i < 3; i++) {
+        r->zeta[i] /= k;
+        r->sigma[i] /= k;
+    }
+    r->ref *= k;
+    r->rms_after *= k;
+    r->max_after *= k;
+    r->residual_sigma *= k * k;
+    to_float_cal(r);
+}
+
+static int fit_triad(vsrc_t src, int n, double ref, const dl_options_t *opt, calib_fit_work_t *w,
+                     calib_fit_result_t *out)
 {
     memset(out, 0, sizeof(*out));
     calib_identity(&out->cal);
     out->n = n;
-    if (v == NULL || w == NULL || n < CALIB_NPAR + 1 || n > CALIB_MAX_POSES || !(ref > 0.0) || !isfinite(ref)) {
+    out->ref = ref;
+    if ((src.d == NULL && src.f == NULL) || w == NULL || n < CALIB_NPAR + 1 || n > CALIB_MAX_POSES ||
+        !(ref > 0.0) || !isfinite(ref)) {
         return IBB_EINVAL;
     }
     for (int k = 0; k < n; k++) {
-        for (int a = 0; a < 3; a++) {
-            if (!isfinite(v[k][a])) {
-                return IBB_EINVAL;
-            }
+        double v[3];
+        vat(src, k, v);
+        if (!isfinite(v[0]) || !isfinite(v[1]) || !isfinite(v[2])) {
+            return IBB_EINVAL;
         }
     }
-    int rc = calib_check_observability(v, n, CALIB_DILUTION_LIMIT, &out->obs);
+    int rc = check_obs(src, n, CALIB_DILUTION_LIMIT, &w->u.obs, &out->obs);
     if (rc != IBB_OK) {
         return rc;
     }
     static const double k_start[CALIB_NPAR] = {1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     memcpy(out->zeta, k_start, sizeof(k_start));
-    out->rms_before = norm_err_rms(v, n, ref, out->zeta, NULL);
+    out->rms_before = norm_err_rms(src, n, ref, out->zeta, NULL);
     if (!out->obs.ok) {
         return IBB_ERANGE;
     }
@@ -391,42 +477,47 @@ int calib_fit_triad(const double (*v)[3], int n, double ref, const dl_options_t 
     } else {
         dl_default_options(&o);
     }
-    w->v = v;
+    w->vd = src.d;
+    w->vf = src.f;
     w->n_poses = n;
-    w->ref2 = ref * ref;
-    rc = dl_solve(fit_fn, w, n, CALIB_NPAR, out->zeta, &o, &w->dl, &out->solver);
+    w->ref = ref;
+    rc = dl_solve(fit_fn, w, n, CALIB_NPAR, out->zeta, &o, &w->u.dl, &out->solver);
     if (rc != IBB_OK) {
         return rc;
     }
-    out->rms_after = norm_err_rms(v, n, ref, out->zeta, &out->max_after);
-    /* covariance s^2 (J^T J)^-1 at the solution (w->dl.J is the Jacobian there) */
-    double A[CALIB_NPAR * CALIB_NPAR], inv[CALIB_NPAR * CALIB_NPAR];
-    for (int a = 0; a < CALIB_NPAR; a++) {
-        for (int b = 0; b < CALIB_NPAR; b++) {
-            double s = 0.0;
-            for (int k = 0; k < n; k++) {
-                s += w->dl.J[k * CALIB_NPAR + a] * w->dl.J[k * CALIB_NPAR + b];
-            }
-            A[a * CALIB_NPAR + b] = s;
-        }
-    }
+    out->rms_after = norm_err_rms(src, n, ref, out->zeta, &out->max_after);
+    /* covariance s^2 (J^T J)^-1 at the solution (w->u.dl.A is J^T J there): factor in place, the
+     * diagonal of the inverse one column at a time */
     double ssr = 0.0;
     for (int k = 0; k < n; k++) {
-        ssr += w->dl.r[k] * w->dl.r[k];
+        ssr += w->u.dl.r[k] * w->u.dl.r[k];
     }
     const double s2 = ssr / (double)(n - CALIB_NPAR);
     out->residual_sigma = sqrt(s2);
+    double *A = w->u.dl.A;
     if (dl_cholesky(A, CALIB_NPAR) != IBB_OK) {
         return IBB_ERANGE;
     }
-    dl_cholesky_inverse(A, CALIB_NPAR, inv);
     for (int j = 0; j < CALIB_NPAR; j++) {
-        out->sigma[j] = sqrt(s2 * inv[j * CALIB_NPAR + j]);
+        double col[CALIB_NPAR] = {0};
+        col[j] = 1.0;
+        dl_cholesky_solve(A, CALIB_NPAR, col);
+        out->sigma[j] = sqrt(s2 * col[j]);
     }
-    for (int i = 0; i < 3; i++) {
-        out->cal.sf[i] = (float)out->zeta[i];
-        out->cal.m[i] = (float)out->zeta[3 + i];
-        out->cal.b[i] = (float)out->zeta[6 + i];
-    }
+    to_float_cal(out);
     return calib_check(&out->cal) == IBB_OK ? IBB_OK : IBB_ERANGE;
+}
+
+int calib_fit_triad(const double (*v)[3], int n, double ref, const dl_options_t *opt, calib_fit_work_t *w,
+                    calib_fit_result_t *out)
+{
+    const vsrc_t src = {v, NULL};
+    return fit_triad(src, n, ref, opt, w, out);
+}
+
+int calib_fit_triad_f(const float (*v)[3], int n, double ref, const dl_options_t *opt, calib_fit_work_t *w,
+                      calib_fit_result_t *out)
+{
+    const vsrc_t src = {NULL, v};
+    return fit_triad(src, n, ref, opt, w, out);
 }

@@ -15,6 +15,13 @@
  * undetermined are the dominant components of A's weak eigen-directions. With random
  * orientations that limit refuses 34 % of 9-orientation sets and 0.2 % of 12-orientation sets
  * (numpy, 2000 draws each); 26 canonical orientations give 0.73, faces + corners 1.06.
+ *
+ * The fit is the same for any triad measured against a known magnitude: the magnetometer (hard
+ * iron B, soft iron SF and M) uses it with the local field magnitude as ref (calib_session.h).
+ *
+ * Memory: every matrix lives in the caller's calib_fit_work_t (the observability scratch shares
+ * it with the solver's), so a solve needs no more than ~0.5 KB of stack. Readings are accepted as
+ * double (tools, tests) or float (the session's compact storage; the fit itself is double).
  */
 #ifndef IBB_CALIB_FIT_H
 #define IBB_CALIB_FIT_H
@@ -47,21 +54,33 @@ int calib_classify(const double f[3], double max_angle_rad);
 typedef struct calib_observability {
     bool ok;
     uint16_t undetermined;    /* bit j: parameter j of zeta is not determined (0 when ok) */
-    double dilution[CALIB_NPAR];
-    double max_dilution;
+    float dilution[CALIB_NPAR];
+    float max_dilution;       /* HUGE_VALF when the information matrix is singular */
 } calib_observability_t;
 
-/* v: n mean readings (any scale; only their directions matter). IBB_EINVAL for n < 1 or bad input. */
-int calib_check_observability(const double (*v)[3], int n, double limit, calib_observability_t *o);
+/* Scratch of the observability check and the suggestions (two 9 x 9 matrices). */
+typedef struct calib_obs_work {
+    double A[CALIB_NPAR * CALIB_NPAR];
+    double B[CALIB_NPAR * CALIB_NPAR];
+} calib_obs_work_t;
+
+/* v: n mean readings (any scale; only their directions matter). IBB_EINVAL for n < 1 or bad input.
+ * The _f variants take float readings. */
+int calib_check_observability(const double (*v)[3], int n, double limit, calib_obs_work_t *w,
+                              calib_observability_t *o);
+int calib_check_observability_f(const float (*v)[3], int n, double limit, calib_obs_work_t *w,
+                                calib_observability_t *o);
 
 /* The uncaptured canonical orientations that would lower the worst dilution most, best first.
  * captured: bit i set for canonical orientations already in v. Returns the count written. */
-int calib_suggest(const double (*v)[3], int n, uint32_t captured, int *out, int max_out);
+int calib_suggest(const double (*v)[3], int n, uint32_t captured, calib_obs_work_t *w, int *out, int max_out);
+int calib_suggest_f(const float (*v)[3], int n, uint32_t captured, calib_obs_work_t *w, int *out, int max_out);
 
 typedef struct calib_fit_result {
     ibb_triad_cal_t cal;          /* float copy for calib_apply and the log header */
     double zeta[CALIB_NPAR];      /* SFx SFy SFz Mx My Mz Bx By Bz */
     double sigma[CALIB_NPAR];     /* standard deviations, same order and units */
+    double ref;                   /* the magnitude fitted against, input units */
     double rms_before;            /* RMS of ||v_k|| - ref (uncorrected), input units */
     double rms_after;             /* RMS of ||f(v_k, zeta)|| - ref */
     double max_after;             /* max |.| of the same */
@@ -72,11 +91,14 @@ typedef struct calib_fit_result {
 } calib_fit_result_t;
 
 typedef struct calib_fit_work {
-    dl_work_t dl;
-    const double (*v)[3];
+    union {
+        dl_work_t dl;             /* the solve, then the covariance */
+        calib_obs_work_t obs;     /* the observability check before it */
+    } u;
+    const double (*vd)[3];        /* the readings: one of the two is set */
+    const float (*vf)[3];
     int n_poses;
-    double ref2;
-    double poses[CALIB_MAX_POSES][3]; /* scratch for callers (calib_session_solve) */
+    double ref;
 } calib_fit_work_t;
 
 /* The eq. 7 residuals and Jacobian at zeta (exposed for tests). r[n], J[n*9]. */
@@ -88,6 +110,17 @@ void calib_fit_residuals(const double (*v)[3], int n, double ref, const double z
  * leaves the plausible range (calib_check); the result fields are filled as far as they go. */
 int calib_fit_triad(const double (*v)[3], int n, double ref, const dl_options_t *opt,
                     calib_fit_work_t *w, calib_fit_result_t *out);
+int calib_fit_triad_f(const float (*v)[3], int n, double ref, const dl_options_t *opt,
+                      calib_fit_work_t *w, calib_fit_result_t *out);
+
+/* RMS of the readings' magnitudes (a starting reference when the true one is not known). */
+double calib_rms_norm_f(const float (*v)[3], int n);
+
+/* Re-express a solved fit with the scale factors' product set to 1 (the sensor's nominal gain kept
+ * on average): SF /= k, ref *= k with k = cbrt(SFx SFy SFz). M, B and the fit's quality are
+ * unchanged (f = M SF^-1 (v - B) scales by k); the SF sigmas are scaled by 1/k, which ignores the
+ * constraint's own effect on them (see docs/calibration.md). For a field magnitude not known. */
+void calib_fit_unit_gain(calib_fit_result_t *r);
 
 #ifdef __cplusplus
 }

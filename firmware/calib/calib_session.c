@@ -29,8 +29,10 @@ void calib_session_default_config(calib_session_config_t *cfg)
     cfg->lat_rad = 45.0 * DEG2RAD;
     cfg->h_m = 0.0;
     cfg->min_orientations = 12;
+    cfg->mag_field_ut = 0.0f;
     cfg->gyro_segs = NULL;
     cfg->gyro_segs_max = 0;
+    cfg->accel_cal = NULL;
 }
 
 static void restart_init(calib_session_t *s)
@@ -43,9 +45,10 @@ static void restart_init(calib_session_t *s)
     s->init_var_max = 0.0f;
     s->in_run = false;
     s->run_n = 0;
+    s->run_mn = 0;
     s->init_g_sq = 0.0;
     for (int a = 0; a < 3; a++) {
-        s->run_a[a] = s->run_g[a] = 0.0;
+        s->run_a[a] = s->run_g[a] = s->run_m[a] = 0.0;
         s->init_g_sum[a] = 0.0;
     }
 }
@@ -57,7 +60,8 @@ int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg)
         !(cfg->threshold_k > 1.0f && cfg->threshold_k < 1000.0f) || !(cfg->min_static_s > 0.0f) ||
         !(cfg->init_static_s > 0.0f) || !(cfg->classify_deg > 0.0f && cfg->classify_deg < 45.0f) ||
         !(fabs(cfg->lat_rad) <= 90.0 * DEG2RAD) || !(cfg->h_m > -1000.0 && cfg->h_m < 20000.0) ||
-        cfg->min_orientations < CALIB_NPAR + 1 || cfg->min_orientations > CALIB_MAX_POSES) {
+        cfg->min_orientations < CALIB_NPAR + 1 || cfg->min_orientations > CALIB_MAX_POSES ||
+        !(cfg->mag_field_ut >= 0.0f && cfg->mag_field_ut <= 1000.0f)) {
         return IBB_EINVAL;
     }
     const float w = cfg->window_s * cfg->rate_hz;
@@ -88,6 +92,26 @@ static int ring_at(const calib_session_t *s, int j)
     return (s->head + CALIB_RING - s->count + j) % CALIB_RING;
 }
 
+/* int16 ring value c (0..8: accel, gyro, mag) of ring slot k */
+static const float k_q[3] = {CALIB_Q_ACC, CALIB_Q_GYRO, CALIB_Q_MAG};
+
+static float rq(const calib_session_t *s, int k, int c)
+{
+    return (float)s->ring[k][c] * k_q[c / 3];
+}
+
+static int16_t quant(float v, float q)
+{
+    const float x = v / q;
+    if (x >= 32767.0f) {
+        return INT16_MAX;
+    }
+    if (x <= -32767.0f) {
+        return -INT16_MAX; /* INT16_MIN marks a missing mag sample */
+    }
+    return (int16_t)lrintf(x);
+}
+
 /* sum of the three axes' variances over the window (the newest win samples; two passes, float) */
 static float window_var(const calib_session_t *s)
 {
@@ -96,7 +120,7 @@ static float window_var(const calib_session_t *s)
     for (int j = j0; j < s->count; j++) {
         const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
-            mean[a] += s->ring_a[k][a];
+            mean[a] += rq(s, k, a);
         }
     }
     const float inv = 1.0f / (float)s->win;
@@ -107,7 +131,7 @@ static float window_var(const calib_session_t *s)
     for (int j = j0; j < s->count; j++) {
         const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
-            const float d = s->ring_a[k][a] - mean[a];
+            const float d = rq(s, k, a) - mean[a];
             v += d * d;
         }
     }
@@ -121,7 +145,7 @@ static float gyro_dev2(const calib_session_t *s)
     for (int j = s->count - s->win; j < s->count; j++) {
         const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
-            mean[a] += s->ring_g[k][a];
+            mean[a] += rq(s, k, 3 + a);
         }
     }
     float d2 = 0.0f;
@@ -132,14 +156,19 @@ static float gyro_dev2(const calib_session_t *s)
     return d2;
 }
 
-
 static void run_add_ring(calib_session_t *s, int from, int to, double sign)
 {
     for (int j = from; j < to; j++) {
         const int k = ring_at(s, j);
         for (int a = 0; a < 3; a++) {
-            s->run_a[a] += sign * (double)s->ring_a[k][a];
-            s->run_g[a] += sign * (double)s->ring_g[k][a];
+            s->run_a[a] += sign * (double)rq(s, k, a);
+            s->run_g[a] += sign * (double)rq(s, k, 3 + a);
+        }
+        if (s->ring[k][6] != INT16_MIN) {
+            for (int a = 0; a < 3; a++) {
+                s->run_m[a] += sign * (double)rq(s, k, 6 + a);
+            }
+            s->run_mn = sign > 0.0 ? s->run_mn + 1u : s->run_mn - 1u;
         }
     }
 }
@@ -147,32 +176,49 @@ static void run_add_ring(calib_session_t *s, int from, int to, double sign)
 static int finish_run(calib_session_t *s)
 {
     s->in_run = false;
-    const uint32_t n = s->run_n;
-    double acc[3], gyr[3];
+    const uint32_t n = s->run_n, nm = s->run_mn;
+    double acc[3], gyr[3], mag[3];
     for (int a = 0; a < 3; a++) {
         acc[a] = n ? s->run_a[a] / (double)n : 0.0;
         gyr[a] = n ? s->run_g[a] / (double)n : 0.0;
-        s->run_a[a] = s->run_g[a] = 0.0;
+        mag[a] = nm ? s->run_m[a] / (double)nm : 0.0;
+        s->run_a[a] = s->run_g[a] = s->run_m[a] = 0.0;
     }
     s->run_n = 0;
+    s->run_mn = 0;
     if (n < s->min_n) {
         return CALIB_EV_TOO_SHORT;
     }
-    const double mag = sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]);
-    if (!(mag > 0.5 * s->gravity && mag < 1.5 * s->gravity)) {
+    const double amag = sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]);
+    if (!(amag > 0.5 * s->gravity && amag < 1.5 * s->gravity)) {
         return CALIB_EV_TOO_SHORT; /* not resting on a table (free fall, a shaker...) */
     }
     if (s->n_poses >= CALIB_MAX_POSES) {
         s->phase = CALIB_PHASE_FULL;
         return CALIB_EV_FULL;
     }
-    calib_pose_t *p = &s->poses[s->n_poses++];
-    memcpy(p->acc, acc, sizeof(acc));
-    memcpy(p->gyro, gyr, sizeof(gyr));
-    p->samples = n;
-    p->canonical = (int8_t)calib_classify(acc, (double)s->cfg.classify_deg * DEG2RAD);
-    if (p->canonical >= 0) {
-        s->captured_mask |= 1u << p->canonical;
+    const int i = s->n_poses++;
+    for (int a = 0; a < 3; a++) {
+        s->p_acc[i][a] = (float)acc[a];
+        s->gb_wsum[a] += gyr[a] * (double)n;
+        s->gb_sum[a] += gyr[a];
+        s->gb_sq[a] += gyr[a] * gyr[a];
+    }
+    s->gb_total += n;
+    for (int a = 0; a < 3; a++) {
+        s->seg_bias[a] = (float)gyr[a];
+    }
+    s->p_samples[i] = (uint16_t)(n > 65535u ? 65535u : n);
+    s->p_mag_idx[i] = -1;
+    if (nm >= n / 2u && nm > 0u) { /* mag samples for at least half of the interval */
+        for (int a = 0; a < 3; a++) {
+            s->p_mag[s->n_mag][a] = (float)mag[a];
+        }
+        s->p_mag_idx[i] = (int8_t)s->n_mag++;
+    }
+    s->p_canon[i] = (int8_t)calib_classify(acc, (double)s->cfg.classify_deg * DEG2RAD);
+    if (s->p_canon[i] >= 0) {
+        s->captured_mask |= 1u << s->p_canon[i];
     }
     if (s->n_poses >= CALIB_MAX_POSES) {
         s->phase = CALIB_PHASE_FULL;
@@ -184,45 +230,67 @@ static int finish_run(calib_session_t *s)
 static void rot_ring(calib_session_t *s, int j)
 {
     const int k = ring_at(s, j);
-    const float w[3] = {s->ring_g[k][0] - s->g_ref[0], s->ring_g[k][1] - s->g_ref[1], s->ring_g[k][2] - s->g_ref[2]};
+    const float w[3] = {rq(s, k, 3) - s->seg_bias[0], rq(s, k, 4) - s->seg_bias[1], rq(s, k, 5) - s->seg_bias[2]};
     gyro_rot_step(&s->rot, w, 1.0f / s->cfg.rate_hz);
 }
 
 /* a pose was just captured (index n_poses - 1): close the segment that led to it, start the next */
 static void rot_captured(calib_session_t *s)
 {
-    if (s->cfg.gyro_segs == NULL) {
+    const bool online = s->cfg.gyro_segs == NULL && s->cfg.accel_cal != NULL;
+    if (s->cfg.gyro_segs == NULL && !online) {
         return;
     }
     const int pose = s->n_poses - 1;
-    if (s->rot_active && s->n_segs < s->cfg.gyro_segs_max) {
-        calib_gyro_seg_t *g = &s->cfg.gyro_segs[s->n_segs++];
-        memcpy(g->R, s->rot.R, sizeof(g->R));
-        memcpy(g->G, s->rot.G, sizeof(g->G));
-        g->from = s->rot_from;
-        g->to = (int8_t)pose;
-        const float tr = s->rot.R[0] + s->rot.R[4] + s->rot.R[8];
-        float c = 0.5f * (tr - 1.0f);
-        c = c > 1.0f ? 1.0f : (c < -1.0f ? -1.0f : c);
-        g->angle = acosf(c);
+    calib_gyro_seg_t seg;
+    memcpy(seg.R, s->rot.R, sizeof(seg.R));
+    memcpy(seg.G, s->rot.G, sizeof(seg.G));
+    seg.from = s->rot_from;
+    seg.to = (int8_t)pose;
+    const float tr = s->rot.R[0] + s->rot.R[4] + s->rot.R[8];
+    float c = 0.5f * (tr - 1.0f);
+    c = c > 1.0f ? 1.0f : (c < -1.0f ? -1.0f : c);
+    seg.angle = acosf(c);
+    if (online) {
+        float f[3];
+        calib_apply(s->cfg.accel_cal, s->p_acc[pose], f);
+        const float nf = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+        const double ut[3] = {(double)(f[0] / nf), (double)(f[1] / nf), (double)(f[2] / nf)};
+        const double uf[3] = {(double)s->u_prev[0], (double)s->u_prev[1], (double)s->u_prev[2]};
+        if (s->rot_active && nf > 0.0f) {
+            (void)gyro_rot_acc_add(&s->gacc, &seg, uf, ut, 10.0 * DEG2RAD);
+            s->n_segs++;
+        }
+        for (int a = 0; a < 3; a++) {
+            s->u_prev[a] = (float)ut[a];
+        }
+    } else if (s->rot_active && s->n_segs < s->cfg.gyro_segs_max) {
+        s->cfg.gyro_segs[s->n_segs++] = seg;
     }
     gyro_rot_reset(&s->rot);
     s->rot_active = true;
     s->rot_from = (int8_t)pose;
 }
 
-int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3])
+int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3], const float *mag)
 {
     for (int a = 0; a < 3; a++) {
-        if (!isfinite(acc[a]) || !isfinite(gyro[a])) {
+        if (!isfinite(acc[a]) || !isfinite(gyro[a]) || (mag != NULL && !isfinite(mag[a]))) {
             return IBB_EINVAL;
         }
     }
     if (s->phase == CALIB_PHASE_FULL) {
         return CALIB_EV_NONE;
     }
-    memcpy(s->ring_a[s->head], acc, sizeof(float) * 3);
-    memcpy(s->ring_g[s->head], gyro, sizeof(float) * 3);
+    int16_t *slot = s->ring[s->head];
+    for (int a = 0; a < 3; a++) {
+        slot[a] = quant(acc[a], CALIB_Q_ACC);
+        slot[3 + a] = quant(gyro[a], CALIB_Q_GYRO);
+        slot[6 + a] = mag != NULL ? quant(mag[a], CALIB_Q_MAG) : 0;
+    }
+    if (mag == NULL) {
+        slot[6] = INT16_MIN;
+    }
     s->head = (uint16_t)((s->head + 1) % CALIB_RING);
     if (s->count < CALIB_RING) {
         s->count++;
@@ -247,8 +315,9 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
         {
             const int k = ring_at(s, s->count - 1);
             for (int a = 0; a < 3; a++) {
-                s->init_g_sum[a] += (double)s->ring_g[k][a];
-                s->init_g_sq += (double)s->ring_g[k][a] * (double)s->ring_g[k][a];
+                const double g = (double)rq(s, k, 3 + a);
+                s->init_g_sum[a] += g;
+                s->init_g_sq += g * g;
             }
         }
         s->init_var_sum += (double)var;
@@ -272,6 +341,7 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
             for (int a = 0; a < 3; a++) {
                 const double m = s->init_g_sum[a] / ng;
                 s->g_ref[a] = (float)m;
+                s->seg_bias[a] = (float)m;
                 mean2 += m * m;
             }
             double gvar = s->init_g_sq / ng - mean2;
@@ -351,17 +421,15 @@ static bool pending_run(const calib_session_t *s)
     return s->phase == CALIB_PHASE_CAPTURE && s->in_run && s->run_n >= s->min_n && s->n_poses < CALIB_MAX_POSES;
 }
 
-/* the captured orientations, plus the running static interval when it is already long enough
- * (so "ready" and "missing" count the orientation the operator is holding right now) */
-static int pose_vectors(const calib_session_t *s, double (*v)[3], bool with_pending)
+/* the captured orientations' accel means (p_acc), plus the running static interval in the spare
+ * row when it is already long enough (so "ready" and "missing" count the orientation the operator
+ * is holding right now). Returns the number of rows. */
+static int pose_vectors(calib_session_t *s, bool with_pending)
 {
-    for (int k = 0; k < s->n_poses; k++) {
-        memcpy(v[k], s->poses[k].acc, sizeof(v[k]));
-    }
     int n = s->n_poses;
     if (with_pending && pending_run(s)) {
         for (int a = 0; a < 3; a++) {
-            v[n][a] = s->run_a[a] / (double)s->run_n;
+            s->p_acc[n][a] = (float)(s->run_a[a] / (double)s->run_n);
         }
         n++;
     }
@@ -381,7 +449,7 @@ static uint32_t pending_mask(const calib_session_t *s)
     return c >= 0 ? 1u << c : 0u;
 }
 
-void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
+void calib_session_progress(calib_session_t *s, calib_progress_t *p)
 {
     memset(p, 0, sizeof(*p));
     p->phase = s->phase;
@@ -401,92 +469,145 @@ void calib_session_progress(const calib_session_t *s, calib_progress_t *p)
     }
     p->threshold = s->threshold;
     p->undetermined = (uint16_t)((1u << CALIB_NPAR) - 1u);
-    double v[CALIB_MAX_POSES][3];
-    const int n = pose_vectors(s, v, true);
+    const int n = pose_vectors(s, true);
     if (n > 0) {
         calib_observability_t o;
-        if (calib_check_observability((const double(*)[3])v, n, CALIB_DILUTION_LIMIT, &o) == IBB_OK) {
+        if (calib_check_observability_f((const float(*)[3])s->p_acc, n, CALIB_DILUTION_LIMIT, &s->work.u.obs, &o) ==
+            IBB_OK) {
             p->undetermined = o.undetermined;
             p->ready = o.ok && n >= s->cfg.min_orientations;
         }
     }
 }
 
-int calib_session_missing(const calib_session_t *s, int *out, int max_out)
+int calib_session_missing(calib_session_t *s, int *out, int max_out)
 {
-    double v[CALIB_MAX_POSES][3];
-    const int n = pose_vectors(s, v, true);
-    return calib_suggest((const double(*)[3])v, n, s->captured_mask | pending_mask(s), out, max_out);
+    const int n = pose_vectors(s, true);
+    return calib_suggest_f((const float(*)[3])s->p_acc, n, s->captured_mask | pending_mask(s), &s->work.u.obs, out,
+                           max_out);
 }
 
-const calib_pose_t *calib_session_pose(const calib_session_t *s, int i)
+bool calib_session_pose(const calib_session_t *s, int i, calib_pose_t *out)
 {
-    return (i >= 0 && i < s->n_poses) ? &s->poses[i] : NULL;
+    memset(out, 0, sizeof(*out));
+    if (i < 0 || i >= s->n_poses) {
+        return false;
+    }
+    memcpy(out->acc, s->p_acc[i], sizeof(out->acc));
+    out->samples = s->p_samples[i];
+    out->canonical = s->p_canon[i];
+    out->has_mag = s->p_mag_idx[i] >= 0;
+    if (out->has_mag) {
+        memcpy(out->mag, s->p_mag[s->p_mag_idx[i]], sizeof(out->mag));
+    }
+    return true;
+}
+
+/* the magnetometer fit on the orientations' mean fields (see calib_session.h for the magnitude) */
+static int solve_mag(calib_session_t *s, calib_session_result_t *r)
+{
+    r->mag.n = s->n_mag;
+    if (s->n_mag == 0) {
+        return IBB_ENOENT;
+    }
+    const float (*v)[3] = (const float(*)[3])s->p_mag;
+    if (s->n_mag < s->cfg.min_orientations) {
+        (void)calib_check_observability_f(v, s->n_mag, CALIB_DILUTION_LIMIT, &s->work.u.obs, &r->mag.obs);
+        return IBB_EAGAIN;
+    }
+    const bool given = s->cfg.mag_field_ut > 0.0f;
+    const double ref = given ? (double)s->cfg.mag_field_ut : calib_rms_norm_f(v, s->n_mag);
+    const int rc = calib_fit_triad_f(v, s->n_mag, ref, NULL, &s->work, &r->mag);
+    if (rc == IBB_OK && !given) {
+        calib_fit_unit_gain(&r->mag);
+        if (calib_check(&r->mag.cal) != IBB_OK) {
+            return IBB_ERANGE;
+        }
+    }
+    return rc;
+}
+
+/* gyro scale/misalignment in use only when the fit beats identity: every sigma below the spread
+ * of an uncalibrated part */
+static void apply_gyro_rot(calib_session_result_t *r)
+{
+    const gyro_fit_t *g = &r->gyro_rot;
+    if (!g->ok) {
+        return;
+    }
+    for (int j = 0; j < 6; j++) {
+        if (!(g->sigma[j] < (j < 3 ? CALIB_GYRO_PRIOR_SF : CALIB_GYRO_PRIOR_M))) {
+            return;
+        }
+    }
+    for (int a = 0; a < 3; a++) {
+        r->gyro.sf[a] = (float)(1.0 + g->p[a]);
+        r->gyro.m[a] = (float)g->p[3 + a];
+    }
+    r->gyro_rot_applied = true;
 }
 
 int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
 {
     memset(r, 0, sizeof(*r));
-    calib_fit_work_t *work = &s->work;
     (void)calib_session_flush(s);
     r->gravity = s->gravity;
     calib_identity(&r->gyro);
     calib_identity(&r->accel.cal);
+    calib_identity(&r->mag.cal);
     r->accel.n = s->n_poses;
-    /* gyro bias: mean over every static sample; sigma from the spread of the orientation means */
-    uint64_t total = 0;
-    double sum[3] = {0.0, 0.0, 0.0};
-    for (int k = 0; k < s->n_poses; k++) {
-        total += s->poses[k].samples;
+    /* gyro bias: mean over every static sample; sigma from the spread of the orientation means
+     * (sum (m_k - mean)^2 = sum m_k^2 - 2 mean sum m_k + n mean^2) */
+    if (s->gb_total > 0) {
+        const double np = (double)s->n_poses;
         for (int a = 0; a < 3; a++) {
-            sum[a] += s->poses[k].gyro[a] * (double)s->poses[k].samples;
-        }
-    }
-    if (total > 0) {
-        for (int a = 0; a < 3; a++) {
-            const double mean = sum[a] / (double)total;
+            const double mean = s->gb_wsum[a] / (double)s->gb_total;
             r->gyro.b[a] = (float)mean;
-            double ss = 0.0;
-            for (int k = 0; k < s->n_poses; k++) {
-                const double d = s->poses[k].gyro[a] - mean;
-                ss += d * d;
-            }
-            r->gyro_bias_sigma[a] = s->n_poses > 1 ? sqrt(ss / (double)(s->n_poses - 1) / (double)s->n_poses) : 0.0;
+            double ss = s->gb_sq[a] - 2.0 * mean * s->gb_sum[a] + np * mean * mean;
+            ss = ss > 0.0 ? ss : 0.0;
+            r->gyro_bias_sigma[a] = s->n_poses > 1 ? (float)sqrt(ss / (np - 1.0) / np) : 0.0f;
         }
     }
-    if (s->n_poses < s->cfg.min_orientations) {
-        if (s->n_poses > 0) {
-            (void)calib_check_observability((const double(*)[3])work->poses, pose_vectors(s, work->poses, false), CALIB_DILUTION_LIMIT,
-                                      &r->accel.obs);
+    r->mag_rc = solve_mag(s, r);
+    const int n = s->n_poses;
+    const float (*v)[3] = (const float(*)[3])s->p_acc;
+    if (n < s->cfg.min_orientations) {
+        if (n > 0) {
+            (void)calib_check_observability_f(v, n, CALIB_DILUTION_LIMIT, &s->work.u.obs, &r->accel.obs);
         }
         return IBB_EAGAIN;
     }
-    const int n = pose_vectors(s, work->poses, false);
-    const int rc = calib_fit_triad((const double(*)[3])work->poses, n, s->gravity, NULL, work, &r->accel);
-    if (rc != IBB_OK || s->cfg.gyro_segs == NULL) {
+    const int rc = calib_fit_triad_f(v, n, s->gravity, NULL, &s->work, &r->accel);
+    if (rc != IBB_OK) {
         return rc;
     }
-    /* gyro scale/misalignment against the calibrated gravity directions (work->poses reused) */
+    if (s->cfg.gyro_segs == NULL) {
+        if (s->cfg.accel_cal != NULL) {
+            (void)gyro_rot_acc_solve(&s->gacc, &r->gyro_rot);
+            apply_gyro_rot(r);
+        }
+        return IBB_OK;
+    }
+    /* gyro scale/misalignment against the calibrated gravity directions (the spare accel row and
+     * the solver's residual buffer are free now: u is built in the dl work's A/L area) */
+    double (*u)[3] = (double(*)[3])(void *)s->work.u.dl.A;
+    _Static_assert(sizeof(s->work.u.dl.A) + sizeof(s->work.u.dl.L) >= sizeof(double) * 3 * CALIB_MAX_POSES,
+                   "gyro directions fit in the solver's matrices");
     const double *z = r->accel.zeta;
     for (int k = 0; k < n; k++) {
         double d[3], f[3];
         for (int a = 0; a < 3; a++) {
-            d[a] = (s->poses[k].acc[a] - z[6 + a]) / z[a];
+            d[a] = ((double)s->p_acc[k][a] - z[6 + a]) / z[a];
         }
         f[0] = d[0] - z[5] * d[1] + z[4] * d[2];
         f[1] = d[1] - z[3] * d[2];
         f[2] = d[2];
         const double nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
         for (int a = 0; a < 3; a++) {
-            work->poses[k][a] = f[a] / nf;
+            u[k][a] = f[a] / nf;
         }
     }
-    if (gyro_rot_fit(s->cfg.gyro_segs, s->n_segs, (const double(*)[3])work->poses, n, 10.0 * DEG2RAD,
-                     &r->gyro_rot) == IBB_OK) {
-        for (int a = 0; a < 3; a++) {
-            r->gyro.sf[a] = (float)(1.0 + r->gyro_rot.p[a]);
-            r->gyro.m[a] = (float)r->gyro_rot.p[3 + a];
-        }
-    }
+    (void)gyro_rot_fit(s->cfg.gyro_segs, s->n_segs, (const double(*)[3])u, n, 10.0 * DEG2RAD, &r->gyro_rot);
+    apply_gyro_rot(r);
     return IBB_OK;
 }

@@ -30,10 +30,23 @@
  * samples are integrated first, since the motion began inside it) and gyro_rot.h fits them
  * against the calibrated gravity directions. Otherwise they stay 1 and 0. See docs/calibration.md.
  *
- * Sums are double: 2000 samples of ~9.8 m/s^2 summed in float32 lose ~0.1 mg, the size of the
- * bias precision we are after. Everything is fixed-size: calib_session_t is 8.7 KB with the
- * solver's workspace (x86 and Cortex-M4 alike), meant to be allocated once (static) by the
- * console, which may share it with buffers idle during calibration.
+ * Magnetometer (optional, calib_session_feed's mag argument): every orientation also keeps the
+ * mean field reading of its static samples, and the solve fits the same triad model (hard iron B,
+ * soft iron SF and M) on those means with the same dog leg and observability check, against the
+ * local field magnitude: config.mag_field_ut when given (e.g. from a geomagnetic model for the
+ * site), otherwise the data's own magnitude with the scale factors' product held at 1 (the overall
+ * gain of a norm fit is not observable: multiplying every SF and the magnitude by one factor leaves
+ * the cost unchanged, so a 10th "magnitude" parameter would make J^T J singular).
+ *
+ * Memory (float32 where precision allows): the ring keeps the last CALIB_RING samples as int16 at
+ * fixed resolutions far below the sensors' noise (accel 1/2048 m/s^2, gyro 1/4096 rad/s, mag 1/64
+ * uT: quantisation 0.05 mg, 0.014 deg/s, 0.016 uT against 3 mg, 0.4 deg/s, 0.25 uT of noise per
+ * sample); the running sums of a static interval stay double (2000 samples of ~9.8 m/s^2 summed
+ * in float32 lose ~0.1 mg, the size of the bias precision we are after); the orientation means
+ * are float32 (1e-7 relative: 1 ug). The solver's and the observability check's matrices live in
+ * the session's work (no large stack frames). Everything is fixed-size (sizeof(calib_session_t)
+ * in docs/calibration.md), meant to be allocated once (static) by the console, which may share it
+ * with buffers idle during calibration.
  */
 #ifndef IBB_CALIB_SESSION_H
 #define IBB_CALIB_SESSION_H
@@ -49,7 +62,14 @@ extern "C" {
 #endif
 
 #define CALIB_WIN_MAX 64
-#define CALIB_RING 96   /* window + end guard, samples */
+/* L3GD20-class spread of an uncalibrated part (1 sigma): scale 1 %, misalignment 0.5 deg */
+#define CALIB_GYRO_PRIOR_SF 0.01
+#define CALIB_GYRO_PRIOR_M 0.0087
+#define CALIB_RING 92   /* window + end guard + 1, samples (defaults 50 + 40) */
+/* ring resolutions (per int16 count) */
+#define CALIB_Q_ACC (1.0f / 2048.0f)  /* m/s^2: +-16 m/s^2 */
+#define CALIB_Q_GYRO (1.0f / 4096.0f) /* rad/s: +-8 rad/s */
+#define CALIB_Q_MAG (1.0f / 64.0f)    /* uT: +-512 uT */
 
 typedef struct calib_session_config {
     float rate_hz;          /* samples per second fed (the epoch rate, 200) */
@@ -63,10 +83,15 @@ typedef struct calib_session_config {
                                in CALIB_RING samples */
     double lat_rad, h_m;    /* site, for the normal gravity reference */
     uint8_t min_orientations; /* solve refuses below this (default 12) */
+    float mag_field_ut;     /* local field magnitude for the magnetometer fit; 0: from the data */
     /* Optional gyro scale/misalignment from the rotations between orientations (gyro_rot.h): the
      * caller's buffer of gyro_segs_max segments (116 B each; NULL = bias only, the default). */
     calib_gyro_seg_t *gyro_segs;
     uint8_t gyro_segs_max;
+    /* Or, with no segment buffer: the accelerometer calibration already in use (NULL: none). The
+     * gravity direction of each orientation is then known when it is captured, and the rotation
+     * fit is accumulated segment by segment (gyro_rot_acc_t; nothing kept per segment). */
+    const ibb_triad_cal_t *accel_cal;
 } calib_session_config_t;
 
 typedef enum calib_phase {
@@ -86,9 +111,10 @@ typedef enum calib_event {
 } calib_event_t;
 
 typedef struct calib_pose {
-    double acc[3];          /* mean specific force, m/s^2 (raw) */
-    double gyro[3];         /* mean rate, rad/s (raw) */
+    float acc[3];           /* mean specific force, m/s^2 (raw) */
+    float mag[3];           /* mean field, uT (raw); valid when has_mag */
     uint32_t samples;
+    bool has_mag;
     int8_t canonical;       /* calib_classify(), -1 if between canonical orientations */
 } calib_pose_t;
 
@@ -110,9 +136,15 @@ typedef struct calib_progress {
 
 typedef struct calib_session_result {
     calib_fit_result_t accel;
+    calib_fit_result_t mag; /* mag.ref: the field magnitude used, uT */
+    int mag_rc;             /* the magnetometer fit: 0, IBB_ENOENT (no mag samples), IBB_EAGAIN
+                               (too few orientations with mag), IBB_ERANGE (not observable /
+                               implausible: mag.obs says which parameters) */
     ibb_triad_cal_t gyro;   /* bias; sf and m too when gyro_rot.ok (else 1 and 0) */
-    gyro_fit_t gyro_rot;    /* scale/misalignment fit (config.gyro_segs), ok false if not run */
-    double gyro_bias_sigma[3];
+    gyro_fit_t gyro_rot;    /* scale/misalignment fit (config.gyro_segs or accel_cal), ok false if not run */
+    bool gyro_rot_applied;  /* gyro.sf / gyro.m hold it: every sigma below the spread of an
+                               uncalibrated part (CALIB_GYRO_PRIOR_*), so it beats identity */
+    float gyro_bias_sigma[3];
     double gravity;         /* reference magnitude used, m/s^2 */
 } calib_session_result_t;
 
@@ -120,7 +152,7 @@ typedef struct calib_session {
     calib_session_config_t cfg;
     uint16_t win;           /* window, samples */
     uint32_t init_n, min_n; /* samples */
-    float ring_a[CALIB_RING][3], ring_g[CALIB_RING][3];
+    int16_t ring[CALIB_RING][9]; /* accel, gyro, mag (mag[0] INT16_MIN: no mag sample) */
     uint16_t head, count;   /* count: samples in the ring (window = the newest win of them) */
     uint16_t guard;         /* end guard, samples */
     calib_phase_t phase;
@@ -134,34 +166,50 @@ typedef struct calib_session {
     float g_ref[3];         /* mean gyro rate of the initial period (bias + Earth rate) */
     float g_threshold;      /* (rad/s)^2 on |window mean rate - g_ref|^2 */
     bool is_static, in_run;
-    double run_a[3], run_g[3];
-    uint32_t run_n;
-    calib_pose_t poses[CALIB_MAX_POSES];
-    int n_poses;
+    double run_a[3], run_g[3], run_m[3];
+    uint32_t run_n, run_mn;
+    /* orientations: accel means (one spare row for the pending one), mag means of those that had
+     * mag samples, packed */
+    float p_acc[CALIB_MAX_POSES + 1][3];
+    float p_mag[CALIB_MAX_POSES][3];
+    uint16_t p_samples[CALIB_MAX_POSES];
+    int8_t p_canon[CALIB_MAX_POSES];
+    int8_t p_mag_idx[CALIB_MAX_POSES]; /* row of p_mag, -1 none */
+    int n_poses, n_mag;
+    /* gyro bias: sums over the orientations of n_k m_k, m_k, m_k^2 (m_k the mean rate of pose k) */
+    double gb_wsum[3], gb_sum[3], gb_sq[3];
+    uint32_t gb_total;
     uint32_t captured_mask;
     double gravity;
     gyro_rot_t rot;         /* rotation since the last captured orientation */
+    float seg_bias[3];      /* rate subtracted while integrating: the last orientation's mean */
+    float u_prev[3];        /* calibrated gravity direction of the last orientation (accel_cal) */
+    gyro_rot_acc_t gacc;    /* the rotation fit's normal equations (accel_cal) */
     bool rot_active;
     int8_t rot_from;
     int n_segs;
-    calib_fit_work_t work;  /* the solver's scratch */
+    calib_fit_work_t work;  /* the solver's and the observability check's scratch */
 } calib_session_t;
 
 void calib_session_default_config(calib_session_config_t *cfg);
 /* IBB_EINVAL for a bad configuration (rates, window longer than CALIB_WIN_MAX, latitude). */
 int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg);
-/* One raw sample (m/s^2, rad/s). Returns a calib_event_t (>= 0) or IBB_EINVAL for a non-finite
- * sample (ignored). Constant time: O(window) float operations. */
-int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3]);
+/* One raw sample (m/s^2, rad/s, and uT or NULL when this epoch has no magnetometer sample).
+ * Returns a calib_event_t (>= 0) or IBB_EINVAL for a non-finite sample (ignored). Constant time:
+ * O(window) float operations. */
+int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3], const float *mag);
 /* End the current static run as if motion began (used by solve; a console may call it on
  * "done"). Returns CALIB_EV_CAPTURED, CALIB_EV_TOO_SHORT or CALIB_EV_NONE. */
 int calib_session_flush(calib_session_t *s);
-void calib_session_progress(const calib_session_t *s, calib_progress_t *p);
+/* (The session is not const here: the observability check uses its work area.) */
+void calib_session_progress(calib_session_t *s, calib_progress_t *p);
 /* Uncaptured canonical orientations, the most useful first. Returns the count. */
-int calib_session_missing(const calib_session_t *s, int *out, int max_out);
-const calib_pose_t *calib_session_pose(const calib_session_t *s, int i);
+int calib_session_missing(calib_session_t *s, int *out, int max_out);
+/* Orientation i (0 .. n_poses - 1) into *out; false when there is none. */
+bool calib_session_pose(const calib_session_t *s, int i, calib_pose_t *out);
 /* Solve. 0 ok; IBB_EAGAIN: fewer than min_orientations (result->accel.n says how many);
- * IBB_ERANGE: not observable (result->accel.obs.undetermined) or implausible solution. */
+ * IBB_ERANGE: not observable (result->accel.obs.undetermined) or implausible solution. The
+ * magnetometer fit's outcome is result->mag_rc (independent of the accelerometer's). */
 int calib_session_solve(calib_session_t *s, calib_session_result_t *result);
 /* "SFx".."Bz": the name of parameter j of zeta. */
 const char *calib_param_name(int j);

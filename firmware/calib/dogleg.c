@@ -37,24 +37,14 @@ static double norm_inf(const double *a, int n)
     return m;
 }
 
-/* y[n] = J[n x p] x[p] */
-static void mat_vec(const double *J, int n, int p, const double *x, double *y)
+/* x^T A x for a symmetric p x p A */
+static double quad(const double *A, int p, const double *x)
 {
-    for (int i = 0; i < n; i++) {
-        y[i] = dot(&J[i * p], x, p);
+    double s = 0.0;
+    for (int i = 0; i < p; i++) {
+        s += x[i] * dot(&A[i * p], x, p);
     }
-}
-
-/* g[p] = J^T r */
-static void mat_t_vec(const double *J, int n, int p, const double *r, double *g)
-{
-    for (int j = 0; j < p; j++) {
-        double s = 0.0;
-        for (int i = 0; i < n; i++) {
-            s += J[i * p + j] * r[i];
-        }
-        g[j] = s;
-    }
+    return s;
 }
 
 int dl_cholesky(double *A, int p)
@@ -119,26 +109,17 @@ void dl_cholesky_inverse(const double *L, int p, double *inv)
 }
 
 /* Gauss-Newton step: (J^T J) h = -g. Returns IBB_ERANGE when J^T J is not positive definite. */
-static int gauss_newton(dl_work_t *w, int n, int p, const double *g, double *h)
+static int gauss_newton(dl_work_t *w, int p, double *h)
 {
-    for (int a = 0; a < p; a++) {
-        for (int b = 0; b <= a; b++) {
-            double s = 0.0;
-            for (int i = 0; i < n; i++) {
-                s += w->J[i * p + a] * w->J[i * p + b];
-            }
-            w->A[a * p + b] = s;
-            w->A[b * p + a] = s;
-        }
-    }
-    const int rc = dl_cholesky(w->A, p);
+    memcpy(w->L, w->A, sizeof(double) * (size_t)(p * p));
+    const int rc = dl_cholesky(w->L, p);
     if (rc != IBB_OK) {
         return rc;
     }
     for (int j = 0; j < p; j++) {
-        h[j] = -g[j];
+        h[j] = -w->g[j];
     }
-    dl_cholesky_solve(w->A, p, h);
+    dl_cholesky_solve(w->L, p, h);
     for (int j = 0; j < p; j++) {
         if (!isfinite(h[j])) {
             return IBB_ERANGE;
@@ -147,37 +128,55 @@ static int gauss_newton(dl_work_t *w, int n, int p, const double *g, double *h)
     return IBB_OK;
 }
 
-static bool all_finite(const double *v, int n)
+/* residuals, J^T J and J^T r at x, one row at a time. IBB_ERANGE for a non-finite value. */
+static int eval_full(dl_residual_fn fn, void *ctx, const double *x, int n, int p, dl_work_t *w)
 {
-    for (int i = 0; i < n; i++) {
-        if (!isfinite(v[i])) {
-            return false;
+    double row[DL_MAX_P];
+    memset(w->A, 0, sizeof(double) * (size_t)(p * p));
+    memset(w->g, 0, sizeof(double) * (size_t)p);
+    for (int k = 0; k < n; k++) {
+        const int rc = fn(ctx, x, k, &w->r[k], row);
+        if (rc != IBB_OK) {
+            return rc;
+        }
+        if (!isfinite(w->r[k])) {
+            return IBB_ERANGE;
+        }
+        for (int a = 0; a < p; a++) {
+            if (!isfinite(row[a])) {
+                return IBB_ERANGE;
+            }
+            w->g[a] += row[a] * w->r[k];
+            for (int b = 0; b <= a; b++) {
+                w->A[a * p + b] += row[a] * row[b];
+            }
         }
     }
-    return true;
+    for (int a = 0; a < p; a++) {
+        for (int b = a + 1; b < p; b++) {
+            w->A[a * p + b] = w->A[b * p + a];
+        }
+    }
+    return IBB_OK;
 }
 
 int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_options_t *opt,
              dl_work_t *w, dl_result_t *res)
 {
     memset(res, 0, sizeof(*res));
-    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !all_finite(x, p)) {
+    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !isfinite(dot(x, x, p))) {
         return IBB_EINVAL;
     }
-    double g[DL_MAX_P], hsd[DL_MAX_P], hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
-    double jh[DL_MAX_N];
+    double hsd[DL_MAX_P], hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
+    const double *g = w->g;
 
-    int rc = fn(ctx, x, w->r, w->J);
+    int rc = eval_full(fn, ctx, x, n, p, w);
     res->evaluations = 1;
     if (rc != IBB_OK) {
         return rc;
     }
-    if (!all_finite(w->r, n) || !all_finite(w->J, n * p)) {
-        return IBB_ERANGE;
-    }
     double F = 0.5 * dot(w->r, w->r, n);
     res->cost0 = F;
-    mat_t_vec(w->J, n, p, w->r, g);
     double delta = opt->delta0;
     bool found = norm_inf(w->r, n) <= opt->eps3 || norm_inf(g, p) <= opt->eps1;
     if (found) {
@@ -187,15 +186,14 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
     while (!found && k < opt->max_iter) {
         k++;
         /* steepest descent: alpha = ||g||^2 / ||J g||^2, a = alpha h_sd with h_sd = -g */
-        mat_vec(w->J, n, p, g, jh);
         const double gg = dot(g, g, p);
-        const double jg = dot(jh, jh, n);
+        const double jg = quad(w->A, p, g);
         const double alpha = (jg > 0.0) ? gg / jg : 0.0;
         for (int j = 0; j < p; j++) {
             hsd[j] = -g[j];
         }
         const double norm_g = sqrt(gg);
-        const bool have_gn = gauss_newton(w, n, p, g, hgn) == IBB_OK;
+        const bool have_gn = gauss_newton(w, p, hgn) == IBB_OK;
         const double norm_gn = have_gn ? sqrt(dot(hgn, hgn, p)) : HUGE_VAL;
         const double norm_a = alpha * norm_g;
 
@@ -236,36 +234,32 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
         for (int j = 0; j < p; j++) {
             xnew[j] = x[j] + hdl[j];
         }
-        rc = fn(ctx, xnew, w->rn, NULL);
-        res->evaluations++;
-        if (rc != IBB_OK) {
-            return rc;
-        }
-        const bool finite = all_finite(w->rn, n);
-        const double Fnew = finite ? 0.5 * dot(w->rn, w->rn, n) : HUGE_VAL;
-        mat_vec(w->J, n, p, hdl, jh);
-        const double dL = -dot(hdl, g, p) - 0.5 * dot(jh, jh, n); /* L(0) - L(h_dl) */
         /* F(x) - F(x_new) as 1/2 sum (r - r_new)(r + r_new): no cancellation of two large sums,
          * so the gain ratio stays meaningful right down to the minimum */
-        double dF = 0.0;
-        if (finite) {
-            for (int i = 0; i < n; i++) {
-                dF += (w->r[i] - w->rn[i]) * (w->r[i] + w->rn[i]);
-            }
-            dF *= 0.5;
-        }
-        const double rho = (dL > 0.0 && finite) ? dF / dL : -1.0;
-        if (rho > 0.0) {
-            memcpy(x, xnew, sizeof(double) * (size_t)p);
-            rc = fn(ctx, x, w->r, w->J); /* the accepted point: residuals and Jacobian */
+        bool finite = true;
+        double dF = 0.0, Fnew = 0.0;
+        for (int i = 0; i < n && finite; i++) {
+            double rn;
+            rc = fn(ctx, xnew, i, &rn, NULL);
             if (rc != IBB_OK) {
                 return rc;
             }
-            if (!all_finite(w->J, n * p)) {
-                return IBB_ERANGE;
+            finite = isfinite(rn);
+            dF += (w->r[i] - rn) * (w->r[i] + rn);
+            Fnew += rn * rn;
+        }
+        res->evaluations++;
+        dF *= 0.5;
+        Fnew = finite ? 0.5 * Fnew : HUGE_VAL;
+        const double dL = -dot(hdl, g, p) - 0.5 * quad(w->A, p, hdl); /* L(0) - L(h_dl) */
+        const double rho = (dL > 0.0 && finite) ? dF / dL : -1.0;
+        if (rho > 0.0) {
+            memcpy(x, xnew, sizeof(double) * (size_t)p);
+            rc = eval_full(fn, ctx, x, n, p, w); /* the accepted point: residuals, J^T J, J^T r */
+            if (rc != IBB_OK) {
+                return rc;
             }
             F = Fnew;
-            mat_t_vec(w->J, n, p, w->r, g);
             if (norm_inf(w->r, n) <= opt->eps3) {
                 found = true;
                 res->stop = DL_STOP_RESIDUAL;

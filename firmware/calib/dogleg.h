@@ -19,6 +19,9 @@
  * -h^T g - 1/2 ||J h||^2, computed directly). The Gauss-Newton step comes from the normal
  * equations by Cholesky; if J^T J is not positive definite the step falls back to steepest descent.
  *
+ * The Jacobian is never stored: the residual function is asked for one residual (and its
+ * Jacobian row) at a time and the solver keeps only J^T J, J^T f and the residuals (so ||J g||^2 =
+ * g^T (J^T J) g and ||J h||^2 likewise): 1.6 KB of workspace for 32 x 9 instead of 3.5 KB.
  * Fixed size (DL_MAX_N residuals, DL_MAX_P parameters), no heap; the caller owns the workspace.
  * Double precision: this runs once per calibration session, never on the 200 Hz path, and the
  * normal equations square the condition number of J (float32 would lose the 1e-6 agreement with
@@ -37,11 +40,10 @@ extern "C" {
 #define DL_MAX_N 32
 #define DL_MAX_P 9
 
-/* Residuals r[n] and, unless J is NULL, the Jacobian J[n*p] (row-major, dr_i/dx_j at J[i*p+j])
- * at x. Returns 0, or a negative IBB_E* (the solver stops and returns it). The trial point of
- * each iteration is evaluated without J (the gain ratio needs only F); J is computed when the
- * step is accepted, so one Jacobian buffer suffices. */
-typedef int (*dl_residual_fn)(void *ctx, const double *x, double *r, double *J);
+/* Residual k (0 <= k < n) at x in *r and, unless J_row is NULL, its Jacobian row J_row[p]
+ * (dr_k/dx_j). Returns 0, or a negative IBB_E* (the solver stops and returns it). The trial
+ * point of each iteration is evaluated without rows (the gain ratio needs only F). */
+typedef int (*dl_residual_fn)(void *ctx, const double *x, int k, double *r, double *J_row);
 
 typedef struct dl_options {
     int max_iter;   /* kmax */
@@ -70,9 +72,10 @@ typedef struct dl_result {
 } dl_result_t;
 
 typedef struct dl_work {
-    double J[DL_MAX_N * DL_MAX_P], r[DL_MAX_N];
-    double rn[DL_MAX_N];
-    double A[DL_MAX_P * DL_MAX_P];  /* J^T J, then its Cholesky factor */
+    double r[DL_MAX_N];             /* residuals at x */
+    double A[DL_MAX_P * DL_MAX_P];  /* J^T J at x (p x p, row-major) */
+    double L[DL_MAX_P * DL_MAX_P];  /* its Cholesky factor (the Gauss-Newton step) */
+    double g[DL_MAX_P];             /* J^T r at x */
 } dl_work_t;
 
 /* Defaults: kmax 200, eps1 1e-12, eps2 1e-10, eps3 1e-12, delta0 1. eps2 sits above the
@@ -81,7 +84,7 @@ typedef struct dl_work {
 void dl_default_options(dl_options_t *o);
 
 /* Minimise 1/2 ||f(x)||^2 from x (overwritten with the solution). n >= p, n <= DL_MAX_N,
- * p <= DL_MAX_P. On return w->J and w->r hold the Jacobian and residuals at the solution.
+ * p <= DL_MAX_P. On return w->A and w->r hold J^T J and the residuals at the solution.
  * Returns 0 (also for DL_STOP_MAX_ITER: res->stop says so), IBB_EINVAL for bad sizes or a
  * non-finite start, or the residual function's error. */
 int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_options_t *opt,

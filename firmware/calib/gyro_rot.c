@@ -79,72 +79,85 @@ static void seg_rows(const calib_gyro_seg_t *s, const double uf[3], const double
     }
 }
 
-int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
-                 gyro_fit_t *out)
+void gyro_rot_acc_reset(gyro_rot_acc_t *a)
 {
-    memset(out, 0, sizeof(*out));
-    double A[36] = {0}, b[6] = {0}, before = 0.0;
-    int used = 0;
-    for (int k = 0; k < n_segs; k++) {
-        const calib_gyro_seg_t *s = &segs[k];
-        if (s->from < 0 || s->to < 0 || s->from >= n || s->to >= n || (double)s->angle < min_angle) {
-            continue;
-        }
-        double M[18], y[3];
-        seg_rows(s, u[s->from], u[s->to], M, y);
-        for (int i = 0; i < 3; i++) {
-            before += y[i] * y[i];
-            for (int a = 0; a < 6; a++) {
-                b[a] += M[6 * i + a] * y[i];
-                for (int c = 0; c < 6; c++) {
-                    A[6 * a + c] += M[6 * i + a] * M[6 * i + c];
-                }
+    memset(a, 0, sizeof(*a));
+}
+
+bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *s, const double uf[3], const double ut[3],
+                      double min_angle)
+{
+    if ((double)s->angle < min_angle) {
+        return false;
+    }
+    double M[18], y[3];
+    seg_rows(s, uf, ut, M, y);
+    for (int i = 0; i < 3; i++) {
+        a->yy += y[i] * y[i];
+        for (int r = 0; r < 6; r++) {
+            a->b[r] += M[6 * i + r] * y[i];
+            for (int c = 0; c < 6; c++) {
+                a->A[6 * r + c] += M[6 * i + r] * M[6 * i + c];
             }
         }
-        used++;
     }
-    out->segments = used;
-    if (used > 0) {
-        out->rms_before = sqrt(before / (double)used);
+    a->used++;
+    return true;
+}
+
+int gyro_rot_acc_solve(const gyro_rot_acc_t *a, gyro_fit_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    out->segments = a->used;
+    if (a->used > 0) {
+        out->rms_before = sqrt(a->yy / (double)a->used);
     }
-    if (used < 3) {
+    if (a->used < 3) {
         return IBB_ERANGE;
     }
     double L[36];
-    memcpy(L, A, sizeof(L));
+    memcpy(L, a->A, sizeof(L));
     if (dl_cholesky(L, 6) != IBB_OK) {
         return IBB_ERANGE;
     }
-    memcpy(out->p, b, sizeof(b));
+    memcpy(out->p, a->b, sizeof(a->b));
     dl_cholesky_solve(L, 6, out->p);
-    double after = 0.0;
-    for (int k = 0; k < n_segs; k++) {
-        const calib_gyro_seg_t *s = &segs[k];
-        if (s->from < 0 || s->to < 0 || s->from >= n || s->to >= n || (double)s->angle < min_angle) {
-            continue;
-        }
-        double M[18], y[3];
-        seg_rows(s, u[s->from], u[s->to], M, y);
-        for (int i = 0; i < 3; i++) {
-            double e = y[i];
-            for (int j = 0; j < 6; j++) {
-                e -= M[6 * i + j] * out->p[j];
-            }
-            after += e * e;
+    /* SSR = y'y - 2 p'b + p'A p */
+    double after = a->yy;
+    for (int r = 0; r < 6; r++) {
+        after -= 2.0 * out->p[r] * a->b[r];
+        for (int c = 0; c < 6; c++) {
+            after += out->p[r] * a->A[6 * r + c] * out->p[c];
         }
     }
-    out->rms_after = sqrt(after / (double)used);
+    after = after > 0.0 ? after : 0.0;
+    out->rms_after = sqrt(after / (double)a->used);
     /* 2 independent rows per segment (the component along w is second order) */
-    const int dof = 2 * used - 6;
+    const int dof = 2 * a->used - 6;
     const double s2 = dof > 0 ? after / (double)dof : 0.0;
-    double inv[36];
-    dl_cholesky_inverse(L, 6, inv);
     for (int j = 0; j < 6; j++) {
-        out->sigma[j] = sqrt(s2 * inv[6 * j + j]);
+        double col[6] = {0};
+        col[j] = 1.0;
+        dl_cholesky_solve(L, 6, col);
+        out->sigma[j] = sqrt(s2 * col[j]);
         if (!(out->sigma[j] < 0.05)) { /* a parameter the rotations do not pin down */
             return IBB_ERANGE;
         }
     }
     out->ok = true;
     return IBB_OK;
+}
+
+int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
+                 gyro_fit_t *out)
+{
+    gyro_rot_acc_t a;
+    gyro_rot_acc_reset(&a);
+    for (int k = 0; k < n_segs; k++) {
+        const calib_gyro_seg_t *s = &segs[k];
+        if (s->from >= 0 && s->to >= 0 && s->from < n && s->to < n) {
+            (void)gyro_rot_acc_add(&a, s, u[s->from], u[s->to], min_angle);
+        }
+    }
+    return gyro_rot_acc_solve(&a, out);
 }

@@ -49,6 +49,22 @@ typedef struct gyro_fit {
     int segments;
 } gyro_fit_t;
 
+/* The normal equations of the fit, accumulated one segment at a time (so a session that knows
+ * the calibrated gravity directions while it runs keeps no segments: 344 bytes instead of 116
+ * per segment). */
+typedef struct gyro_rot_acc {
+    double A[36], b[6], yy;
+    int used;
+} gyro_rot_acc_t;
+
+void gyro_rot_acc_reset(gyro_rot_acc_t *a);
+/* One segment between unit gravity directions uf (start) and ut (end); skipped (false) when its
+ * turn is below min_angle. */
+bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *seg, const double uf[3], const double ut[3],
+                      double min_angle);
+/* Solve the accumulated equations (as gyro_rot_fit). */
+int gyro_rot_acc_solve(const gyro_rot_acc_t *a, gyro_fit_t *out);
+
 /* u[k]: unit gravity directions of the poses (calibrated accelerometer), n poses. Segments whose
  * turn is below min_angle (rad) are skipped (they carry no scale information). Returns 0, or
  * IBB_ERANGE when the rotations do not determine all six parameters (fewer than 3 usable

@@ -1,18 +1,29 @@
 /*
- * Calibration mode of the console: `cal accel` / `cal gyro` drive a calibration session
- * (calib/calib_session.h) with every epoch's raw sample, tell the operator what happened
+ * Calibration mode of the console: `cal accel` / `cal gyro` / `cal mag` drive a calibration
+ * session (calib/calib_session.h) with every epoch's raw sample, tell the operator what happened
  * (still period measured, orientation captured, which orientations are still missing), `cal solve`
  * fits and prints the parameters with their standard deviations and the residual before and after,
  * and `cal save` (authenticated) puts them in use.
  *
+ * The three sessions are one procedure (turn the unit from orientation to orientation, holding each
+ * still >= 2 s); they differ in what is fitted and saved:
+ *   cal accel  the accelerometer (eq. 5-7, against normal gravity at the site), and the gyro bias
+ *   cal gyro   the gyro bias, and the gyro scale factors / misalignments from the rotations between
+ *              the orientations when an accelerometer calibration is in use (the gravity directions
+ *              it gives are the reference); they are applied only when their sigmas say they beat
+ *              identity (calib_session.h)
+ *   cal mag    the magnetometer's hard iron (B) and soft iron (SF, M) from the orientations' mean
+ *              fields, against FIELD_UT when given, else the field magnitude from the data
+ * The magnetometer reaches the session through console_sample_mag(), called by the application
+ * before console_sample() in each epoch.
+ *
  * `cal save` puts the parameters in the running configuration at once (a raw log started afterwards
  * carries them in its header) and writes them to the calibration flash store (calib/calib_store.h),
- * one flash operation per epoch; a power cut during the save leaves the previous record valid.
- * Loading the stored record at boot is the application's start-up (not done by the console).
- * A page erase stops the STM32F303's CPU for 20-40 ms, so the save costs a few missed epochs: it is
- * an operator action with the unit on the bench, stated in docs/console.md.
- * `cal mag` is not offered: the session has no magnetometer fit. Gyro scale factors and misalignments are not estimated (calib_session.h says
- * why); `cal gyro` saves the gyro bias only.
+ * one flash operation per epoch; a power cut during the save leaves the previous record valid. The
+ * record keeps the other sensors' parameters in use and their stored statistics. Loading the stored
+ * record at boot is the application's start-up (not done by the console). A page erase stops the
+ * STM32F303's CPU for 20-40 ms, so the save costs a few missed epochs: it is an operator action
+ * with the unit on the bench, stated in docs/console.md.
  */
 #include <math.h>
 #include <string.h>
@@ -26,8 +37,8 @@
 
 #define DEG2RAD_D 0.017453292519943295
 
-/* One session per device: ~10 KB (calib_session.h), too large for the application struct; it
- * lives in the console's shared scratch (console_int.h). */
+/* One session per device (sizeof in docs/calibration.md), too large for the application struct;
+ * it lives in the console's shared scratch (console_int.h). */
 #define s_session (g_console_scratch.cal.session)
 #define s_result (g_console_scratch.cal.result)
 #define s_owner g_console_cal_owner
@@ -38,6 +49,11 @@ console_t *g_console_cal_owner;
 /* The flash save in progress (it outlives the session, which is released at `cal save`). */
 static calib_store_save_t s_saver;
 static console_t *s_saver_owner;
+/* this epoch's magnetometer sample (console_sample_mag), consumed by console_sample */
+static float s_mag_ut[3];
+static bool s_mag_fresh;
+/* the accelerometer calibration the gyro session measures gravity directions with */
+static ibb_triad_cal_t s_accel_cal;
 
 static void release(console_t *c)
 {
@@ -48,15 +64,10 @@ static void release(console_t *c)
     }
 }
 
-static void cal_line2(console_t *c, const char *a, const char *b)
+static int emit_str(console_t *c, con_line_t *l, const char *s)
 {
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, a);
-    if (b != NULL) {
-        cl_str(&l, b);
-    }
-    (void)con_emit(c, &l);
+    cl_str(l, s);
+    return con_emit(c, l);
 }
 
 static void missing_line(console_t *c, const char *lead)
@@ -96,7 +107,13 @@ static void progress_line(console_t *c)
         cl_u32(&l, (uint32_t)p.poses);
         cl_str(&l, " orientations (");
         cl_u32(&l, (uint32_t)p.canonical_captured);
-        cl_str(&l, " distinct of 26), ");
+        cl_str(&l, " distinct of 26");
+        if (c->cal_kind == 'm') {
+            cl_str(&l, ", ");
+            cl_u32(&l, (uint32_t)s_session.n_mag);
+            cl_str(&l, " with mag");
+        }
+        cl_str(&l, "), ");
         cl_str(&l, p.is_static ? "static now for " : "moving");
         if (p.is_static) {
             cl_fix(&l, p.static_s, 1);
@@ -107,44 +124,70 @@ static void progress_line(console_t *c)
     (void)con_emit(c, &l);
 }
 
+void console_sample_mag(console_t *c, const float mag_ut[3], bool ok)
+{
+    if (c->cal_active && s_owner == c && ok) {
+        memcpy(s_mag_ut, mag_ut, sizeof(s_mag_ut));
+        s_mag_fresh = true;
+    }
+}
+
+/* operator messages for the session's events (calib_event_t order) */
+static const char *const k_ev_msg[] = {
+    NULL,
+    "cal: still period measured; turn the unit to each orientation and hold it still >= 2 s",
+    "cal: the unit moved during the still period; keep it still (the period restarts)",
+    NULL,
+    NULL,
+    "cal: that orientation was not held still long enough (>= 2 s); ignored",
+    "cal: no room for more orientations: cal solve",
+};
+
 void console_sample(console_t *c, const float accel_mps2[3], const float gyro_rads[3], bool ok)
 {
+    const bool mag = s_mag_fresh;
+    s_mag_fresh = false;
     if (!c->cal_active || s_owner != c || !ok) {
         return;
     }
     c->cal_samples++;
-    const int ev = calib_session_feed(&s_session, accel_mps2, gyro_rads);
-    switch (ev) {
-    case CALIB_EV_INIT_DONE:
-        cal_line2(c, "cal: still period measured; turn the unit to each orientation and hold it still >= 2 s", NULL);
-        missing_line(c, "cal: orientations wanted first: ");
-        break;
-    case CALIB_EV_INIT_RESTART:
-        cal_line2(c, "cal: the unit moved during the still period; keep it still (the period restarts)", NULL);
-        break;
-    case CALIB_EV_CAPTURED: {
-        const calib_pose_t *pose = calib_session_pose(&s_session, s_session.n_poses - 1);
-        con_line_t l;
-        cl_init(&l);
-        cl_str(&l, "cal: captured orientation ");
-        cl_u32(&l, (uint32_t)s_session.n_poses);
-        cl_str(&l, " (");
-        cl_str(&l, pose != NULL && pose->canonical >= 0 ? calib_canonical_name(pose->canonical) : "between canonical ones");
-        cl_str(&l, ")");
-        (void)con_emit(c, &l);
-        progress_line(c);
-        missing_line(c, "cal: still missing: ");
-        break;
+    const int ev = calib_session_feed(&s_session, accel_mps2, gyro_rads, mag ? s_mag_ut : NULL);
+    if (ev < 0 || ev >= (int)(sizeof(k_ev_msg) / sizeof(k_ev_msg[0]))) {
+        return;
     }
-    case CALIB_EV_TOO_SHORT:
-        cal_line2(c, "cal: that orientation was not held still long enough (>= 2 s); ignored", NULL);
-        break;
-    case CALIB_EV_FULL:
-        cal_line2(c, "cal: no room for more orientations: cal solve", NULL);
-        break;
-    default:
-        break;
+    con_line_t l;
+    cl_init(&l);
+    if (k_ev_msg[ev] != NULL) {
+        (void)emit_str(c, &l, k_ev_msg[ev]);
+        if (ev == CALIB_EV_INIT_DONE) {
+            missing_line(c, "cal: orientations wanted first: ");
+        }
+        return;
     }
+    if (ev != CALIB_EV_CAPTURED) {
+        return;
+    }
+    calib_pose_t pose;
+    const bool have = calib_session_pose(&s_session, s_session.n_poses - 1, &pose);
+    cl_str(&l, "cal: captured orientation ");
+    cl_u32(&l, (uint32_t)s_session.n_poses);
+    cl_str(&l, " (");
+    cl_str(&l, have && pose.canonical >= 0 ? calib_canonical_name(pose.canonical) : "between canonical ones");
+    cl_str(&l, (c->cal_kind == 'm' && !(have && pose.has_mag)) ? "; NO magnetometer samples)" : ")");
+    (void)con_emit(c, &l);
+    progress_line(c);
+    missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): " : "cal: still missing: ");
+}
+
+static const char *const k_start_msg[3] = {
+    "cal accel: ",
+    "cal gyro: ",
+    "cal mag: ",
+};
+
+static int kind_index(char kind)
+{
+    return kind == 'a' ? 0 : (kind == 'g' ? 1 : 2);
 }
 
 static int cal_start(console_t *c, int argc, char **argv, char kind)
@@ -160,7 +203,14 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     calib_session_default_config(&cfg);
     cfg.rate_hz = (float)app->cfg.epoch_hz;
     const char *site = "default 45 deg, 0 m (give LAT_DEG H_M for this site)";
-    if (argc == 2) {
+    if (kind == 'm') {
+        float f = 0.0f;
+        if (argc == 1 && (console_parse_float(argv[0], &f) != IBB_OK || !(f >= 10.0f && f <= 100.0f))) {
+            return con_error(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100", NULL, NULL);
+        }
+        cfg.mag_field_ut = f;
+        site = f > 0.0f ? "field magnitude as given" : "field magnitude from the data (give FIELD_UT for absolute gain)";
+    } else if (argc == 2) {
         float lat, h;
         if (console_parse_float(argv[0], &lat) != IBB_OK || !(lat >= -90.0f && lat <= 90.0f)) {
             return con_error(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90", NULL, NULL);
@@ -178,31 +228,49 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
         cfg.h_m = (double)app->last_nav.h_m;
         site = "from the navigator";
     }
+    bool rot = false;
+    if (kind == 'g' && calib_check(&app->cfg.cal_accel) == IBB_OK) {
+        s_accel_cal = app->cfg.cal_accel;
+        for (int i = 0; i < 3; i++) {
+            rot = rot || s_accel_cal.sf[i] != 1.0f || s_accel_cal.m[i] != 0.0f || s_accel_cal.b[i] != 0.0f;
+        }
+        cfg.accel_cal = rot ? &s_accel_cal : NULL;
+    }
     if (calib_session_init(&s_session, &cfg) != IBB_OK) {
         return con_error(c, "cal: the session rejects this configuration", NULL, NULL);
     }
     s_owner = c;
+    s_mag_fresh = false;
     c->cal_active = true;
     c->cal_solved = false;
     c->cal_kind = kind;
     c->cal_samples = 0;
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, kind == 'a' ? "cal accel: " : "cal gyro (bias only): ");
-    cl_str(&l, "site lat ");
-    cl_fix(&l, (float)(cfg.lat_rad / DEG2RAD_D), 4);
-    cl_str(&l, " deg, h ");
-    cl_fix(&l, (float)cfg.h_m, 0);
-    cl_str(&l, " m, ");
-    cl_str(&l, site);
-    (void)con_emit(c, &l);
+    cl_str(&l, k_start_msg[kind_index(kind)]);
+    if (kind == 'g') {
+        cl_str(&l, rot ? "bias, scale and misalignment (rotations against the accel calibration in use); "
+                       : "bias only (scale/misalignment need an accel calibration in use: cal accel first); ");
+    }
+    if (kind == 'm') {
+        cl_str(&l, "field ");
+        cl_fix(&l, cfg.mag_field_ut, 2);
+        cl_str(&l, " uT, ");
+    } else {
+        cl_str(&l, "site lat ");
+        cl_fix(&l, (float)(cfg.lat_rad / DEG2RAD_D), 4);
+        cl_str(&l, " deg, h ");
+        cl_fix(&l, (float)cfg.h_m, 0);
+        cl_str(&l, " m, ");
+    }
+    (void)emit_str(c, &l, site);
     cl_init(&l);
     cl_str(&l, "cal: keep the unit still for ");
     cl_fix(&l, cfg.init_static_s, 0);
     cl_str(&l, " s (noise measurement), then at least ");
     cl_u32(&l, cfg.min_orientations);
-    cl_str(&l, " orientations; cal status shows progress, cal abort stops");
-    return con_emit(c, &l);
+    return emit_str(c, &l, kind == 'm' ? " orientations at varied headings; cal status shows progress, cal abort stops"
+                                       : " orientations; cal status shows progress, cal abort stops");
 }
 
 static int cmd_cal_accel(console_t *c, int argc, char **argv)
@@ -215,10 +283,15 @@ static int cmd_cal_gyro(console_t *c, int argc, char **argv)
     return cal_start(c, argc, argv, 'g');
 }
 
+static int cmd_cal_mag(console_t *c, int argc, char **argv)
+{
+    return cal_start(c, argc, argv, 'm');
+}
+
 static bool session_here(console_t *c)
 {
     if (!c->cal_active || s_owner != c) {
-        (void)con_error(c, "cal: no session (cal accel or cal gyro starts one)", NULL, NULL);
+        (void)con_error(c, "cal: no session (cal accel, cal gyro or cal mag starts one)", NULL, NULL);
         return false;
     }
     return true;
@@ -249,78 +322,168 @@ static int cmd_cal_abort(console_t *c, int argc, char **argv)
 
 /* ---- results, one line per poll ---- */
 
-static const char *stop_name(dl_stop_t s)
+static const char *const k_stop_name[] = {"none", "gradient", "residual", "step", "trust radius", "iteration limit"};
+
+/* value +- sigma with a scale and decimals */
+static void val_sigma(con_line_t *l, double v, double s, float scale, unsigned dec)
 {
-    switch (s) {
-    case DL_STOP_GRADIENT: return "gradient";
-    case DL_STOP_RESIDUAL: return "residual";
-    case DL_STOP_STEP: return "step";
-    case DL_STOP_RADIUS: return "trust radius";
-    case DL_STOP_MAX_ITER: return "iteration limit";
-    default: return "none";
-    }
+    cl_fix(l, (float)v * scale, dec);
+    cl_str(l, " +- ");
+    cl_fix(l, (float)s * scale, dec);
 }
+
+/* the fitted triad: 'a' accelerometer, 'm' magnetometer */
+static const calib_fit_result_t *shown_fit(const console_t *c)
+{
+    return c->cal_kind == 'm' ? &s_result.mag : &s_result.accel;
+}
+
+/* lines 0 .. CALIB_NPAR + 1 of a triad fit; false past them */
+static bool triad_line(console_t *c, con_line_t *l, unsigned i)
+{
+    const calib_fit_result_t *f = shown_fit(c);
+    const bool mag = c->cal_kind == 'm';
+    const char *unit = mag ? " uT" : " m/s^2";
+    if (i == 0u) {
+        cl_str(l, mag ? "cal: magnetometer from " : "cal: accelerometer from ");
+        cl_u32(l, (uint32_t)f->n);
+        cl_str(l, mag ? " orientations against the field " : " orientations against gravity ");
+        cl_fix(l, (float)f->ref, mag ? 3 : 5);
+        cl_str(l, mag ? " uT" : " m/s^2");
+        cl_str(l, "; dog leg ");
+        cl_u32(l, (uint32_t)f->solver.iterations);
+        cl_str(l, " iterations, stopped on ");
+        cl_str(l, (unsigned)f->solver.stop < 6u ? k_stop_name[f->solver.stop] : "?");
+    } else if (i <= CALIB_NPAR) {
+        const int j = (int)i - 1;
+        cl_str(l, "  ");
+        cl_str(l, calib_param_name(j));
+        cl_str(l, " = ");
+        if (j < 3) {
+            val_sigma(l, f->zeta[j], f->sigma[j], 1.0f, 6);
+        } else if (j < 6) {
+            val_sigma(l, f->zeta[j], f->sigma[j], 1e3f, 4);
+            cl_str(l, " mrad");
+        } else {
+            val_sigma(l, f->zeta[j], f->sigma[j], 1.0f, mag ? 3 : 5);
+            cl_str(l, unit);
+        }
+    } else if (i == CALIB_NPAR + 1u) {
+        cl_str(l, mag ? "  residual |f| - F RMS: before " : "  residual |f| - g RMS: before ");
+        cl_fix(l, (float)f->rms_before, 5);
+        cl_str(l, unit);
+        cl_str(l, ", after ");
+        cl_fix(l, (float)f->rms_after, 5);
+        cl_str(l, " (max ");
+        cl_fix(l, (float)f->max_after, 5);
+        cl_char(l, ')');
+    } else {
+        return false;
+    }
+    return true;
+}
+
+/* gyro lines: bias, then (cal gyro) scale/misalignment */
+static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
+{
+    const gyro_fit_t *g = &s_result.gyro_rot;
+    if (i == 0u) {
+        cl_str(l, "  gyro bias = ");
+        for (int k = 0; k < 3; k++) {
+            cl_str(l, k ? ", " : "");
+            val_sigma(l, (double)s_result.gyro.b[k], (double)s_result.gyro_bias_sigma[k], 1e3f, 4);
+        }
+        cl_str(l, " mrad/s");
+        return true;
+    }
+    if (c->cal_kind != 'g') {
+        return false;
+    }
+    if (i == 1u) {
+        cl_str(l, "  gyro rotations: ");
+        cl_u32(l, (uint32_t)g->segments);
+        cl_str(l, g->ok ? " used, direction error RMS " : " used; scale/misalignment not determined");
+        if (g->ok) {
+            cl_fix(l, (float)(g->rms_before * 1e3), 2);
+            cl_str(l, " -> ");
+            cl_fix(l, (float)(g->rms_after * 1e3), 2);
+            cl_str(l, s_result.gyro_rot_applied ? " mrad; applied" : " mrad; NOT applied (sigmas too large)");
+        }
+        return true;
+    }
+    if (i > 7u || !g->ok) {
+        return false;
+    }
+    const int j = (int)i - 2;
+    cl_str(l, "  gyro ");
+    cl_str(l, calib_param_name(j));
+    cl_str(l, " = ");
+    if (j < 3) {
+        val_sigma(l, 1.0 + g->p[j], g->sigma[j], 1.0f, 6);
+    } else {
+        val_sigma(l, g->p[j], g->sigma[j], 1e3f, 4);
+        cl_str(l, " mrad");
+    }
+    return true;
+}
+
+static const char *const k_review_msg[3] = {
+    "cal: review, then cal save (needs auth) puts the accelerometer parameters in use",
+    "cal: review, then cal save (needs auth) puts the gyro parameters in use",
+    "cal: review, then cal save (needs auth) puts the magnetometer parameters in use",
+};
 
 static bool result_more(console_t *c)
 {
-    const calib_fit_result_t *f = &s_result.accel;
     con_line_t l;
     cl_init(&l);
-    const uint16_t i = c->more_i++;
-    if (i == 0u) {
-        cl_str(&l, "cal: accelerometer from ");
-        cl_u32(&l, (uint32_t)f->n);
-        cl_str(&l, " orientations against gravity ");
-        cl_fix(&l, (float)s_result.gravity, 5);
-        cl_str(&l, " m/s^2; dog leg ");
-        cl_u32(&l, (uint32_t)f->solver.iterations);
-        cl_str(&l, " iterations, stopped on ");
-        cl_str(&l, stop_name(f->solver.stop));
-    } else if (i <= CALIB_NPAR) {
-        const int j = (int)i - 1;
-        cl_str(&l, "  ");
-        cl_str(&l, calib_param_name(j));
-        cl_str(&l, " = ");
-        if (j < 3) {
-            cl_fix(&l, (float)f->zeta[j], 6);
-            cl_str(&l, " +- ");
-            cl_fix(&l, (float)f->sigma[j], 6);
-        } else if (j < 6) {
-            cl_fix(&l, (float)(f->zeta[j] * 1e3), 4);
-            cl_str(&l, " +- ");
-            cl_fix(&l, (float)(f->sigma[j] * 1e3), 4);
-            cl_str(&l, " mrad");
-        } else {
-            cl_fix(&l, (float)f->zeta[j], 5);
-            cl_str(&l, " +- ");
-            cl_fix(&l, (float)f->sigma[j], 5);
-            cl_str(&l, " m/s^2");
-        }
-    } else if (i == CALIB_NPAR + 1u) {
-        cl_str(&l, "  residual |f| - g RMS: before ");
-        cl_fix(&l, (float)f->rms_before, 5);
-        cl_str(&l, " m/s^2, after ");
-        cl_fix(&l, (float)f->rms_after, 5);
-        cl_str(&l, " (max ");
-        cl_fix(&l, (float)f->max_after, 5);
-        cl_str(&l, ")");
-    } else if (i == CALIB_NPAR + 2u) {
-        cl_str(&l, "  gyro bias = ");
-        for (int k = 0; k < 3; k++) {
-            cl_str(&l, k ? ", " : "");
-            cl_fix(&l, (float)(s_result.gyro.b[k] * 1e3f), 4);
-            cl_str(&l, " +- ");
-            cl_fix(&l, (float)(s_result.gyro_bias_sigma[k] * 1e3), 4);
-        }
-        cl_str(&l, " mrad/s");
+    const unsigned i = c->more_i++;
+    /* cal accel: triad + gyro bias; cal gyro: gyro lines only; cal mag: triad */
+    const unsigned nt = c->cal_kind == 'g' ? 0u : CALIB_NPAR + 2u;
+    bool more;
+    if (i < nt) {
+        more = triad_line(c, &l, i);
     } else {
-        cl_str(&l, c->cal_kind == 'a' ? "cal: review, then cal save (needs auth) puts the accelerometer parameters in use"
-                                      : "cal: review, then cal save (needs auth) puts the gyro bias in use");
-        (void)con_emit(c, &l);
+        more = c->cal_kind != 'm' && gyro_line(c, &l, i - nt);
+    }
+    if (!more) {
+        (void)emit_str(c, &l, k_review_msg[kind_index(c->cal_kind)]);
         return true;
     }
     (void)con_emit(c, &l);
     return false;
+}
+
+static int solve_error(console_t *c, int rc, const calib_fit_result_t *f)
+{
+    con_line_t l;
+    cl_init(&l);
+    cl_str(&l, "error: cal solve: ");
+    if (rc == IBB_ENOENT) {
+        cl_str(&l, "no magnetometer samples reached the session");
+    } else if (rc == IBB_EAGAIN) {
+        cl_u32(&l, (uint32_t)f->n);
+        cl_str(&l, " orientations, at least ");
+        cl_u32(&l, s_session.cfg.min_orientations);
+        cl_str(&l, " needed");
+    } else {
+        cl_str(&l, "cannot determine");
+        for (int j = 0; j < CALIB_NPAR; j++) {
+            if (f->obs.undetermined & (1u << j)) {
+                cl_char(&l, ' ');
+                cl_str(&l, calib_param_name(j));
+            }
+        }
+        if (f->obs.undetermined == 0u) {
+            cl_str(&l, " a plausible solution (check the orientations)");
+        }
+    }
+    (void)con_emit(c, &l);
+    if (rc != IBB_ENOENT) {
+        missing_line(c, rc == IBB_EAGAIN ? "cal: still missing: " : "cal: add orientations: ");
+    }
+    c->errors++;
+    return rc;
 }
 
 static int cmd_cal_solve(console_t *c, int argc, char **argv)
@@ -331,37 +494,12 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     (void)calib_session_flush(&s_session);
-    const int rc = calib_session_solve(&s_session, &s_result);
-    if (rc == IBB_EAGAIN) {
-        con_line_t l;
-        cl_init(&l);
-        cl_str(&l, "error: cal solve: ");
-        cl_u32(&l, (uint32_t)s_result.accel.n);
-        cl_str(&l, " orientations, at least ");
-        cl_u32(&l, s_session.cfg.min_orientations);
-        cl_str(&l, " needed");
-        (void)con_emit(c, &l);
-        missing_line(c, "cal: still missing: ");
-        c->errors++;
-        return rc;
+    int rc = calib_session_solve(&s_session, &s_result);
+    if (c->cal_kind == 'm') {
+        rc = s_result.mag_rc;
     }
-    if (rc == IBB_ERANGE) {
-        con_line_t l;
-        cl_init(&l);
-        cl_str(&l, "error: cal solve: cannot determine");
-        for (int j = 0; j < CALIB_NPAR; j++) {
-            if (s_result.accel.obs.undetermined & (1u << j)) {
-                cl_char(&l, ' ');
-                cl_str(&l, calib_param_name(j));
-            }
-        }
-        if (s_result.accel.obs.undetermined == 0u) {
-            cl_str(&l, " a plausible solution (check the orientations)");
-        }
-        (void)con_emit(c, &l);
-        missing_line(c, "cal: add orientations: ");
-        c->errors++;
-        return rc;
+    if (rc == IBB_EAGAIN || rc == IBB_ERANGE || rc == IBB_ENOENT) {
+        return solve_error(c, rc, shown_fit(c));
     }
     if (rc != IBB_OK) {
         return con_error(c, "cal solve: failed: ", ibb_strerror(rc), NULL);
@@ -369,6 +507,13 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
     c->cal_solved = true;
     con_continue(c, result_more, 0);
     return IBB_OK;
+}
+
+static void copy_sigma(float *dst, const double *src, int n)
+{
+    for (int j = 0; j < n; j++) {
+        dst[j] = (float)src[j];
+    }
 }
 
 static int cmd_cal_save(console_t *c, int argc, char **argv)
@@ -385,41 +530,50 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     if (s_saver_owner != NULL) {
         return con_error(c, "cal save: a save is still being written; try again in a moment", NULL, NULL);
     }
+    const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     calib_record_t rec;
-    memset(&rec, 0, sizeof(rec));
+    /* the stored statistics of the sensors not calibrated now are kept; the parameters are those in use */
+    if (f == NULL || calib_store_load(f, calib_store_default_offset(f), &rec, NULL, NULL) != IBB_OK) {
+        memset(&rec, 0, sizeof(rec));
+    }
     rec.accel = app->cfg.cal_accel;
     rec.gyro = app->cfg.cal_gyro;
     rec.mag = app->cfg.cal_mag;
+    const calib_fit_result_t *fit = shown_fit(c);
+    if (c->cal_kind != 'g' && calib_check(&fit->cal) != IBB_OK) {
+        return con_error(c, "cal save: the parameters fail the plausibility check; not applied", NULL, NULL);
+    }
     if (c->cal_kind == 'a') {
-        if (calib_check(&s_result.accel.cal) != IBB_OK) {
-            return con_error(c, "cal save: the parameters fail the plausibility check; not applied", NULL, NULL);
-        }
         rec.accel = s_result.accel.cal;
-        for (int j = 0; j < 9; j++) {
-            rec.accel_sigma[j] = (float)s_result.accel.sigma[j];
-        }
+        copy_sigma(rec.accel_sigma, s_result.accel.sigma, CALIB_NPAR);
         rec.rms_before = (float)s_result.accel.rms_before;
         rec.rms_after = (float)s_result.accel.rms_after;
+        rec.gravity = (float)s_result.gravity;
+        rec.poses = (uint16_t)s_result.accel.n;
         rec.flags |= CALIB_REC_ACCEL;
+    } else if (c->cal_kind == 'm') {
+        rec.mag = s_result.mag.cal;
+        rec.flags |= CALIB_REC_MAG;
     } else {
-        for (int k = 0; k < 3; k++) {
-            rec.gyro.b[k] = s_result.gyro.b[k];
-            rec.gyro_bias_sigma[k] = (float)s_result.gyro_bias_sigma[k];
+        /* scale/misalignment only when the session applied them (else those in use stay) */
+        if (s_result.gyro_rot_applied) {
+            memcpy(rec.gyro.sf, s_result.gyro.sf, sizeof(rec.gyro.sf));
+            memcpy(rec.gyro.m, s_result.gyro.m, sizeof(rec.gyro.m));
         }
+        memcpy(rec.gyro.b, s_result.gyro.b, sizeof(rec.gyro.b));
+        memcpy(rec.gyro_bias_sigma, s_result.gyro_bias_sigma, sizeof(rec.gyro_bias_sigma));
         rec.flags |= CALIB_REC_GYRO_BIAS;
     }
-    rec.gravity = (float)s_result.gravity;
-    rec.poses = (uint16_t)s_result.accel.n;
     rec.cal_id = app->cfg.cal_id + 1u;
     app->cfg.cal_accel = rec.accel;
     app->cfg.cal_gyro = rec.gyro;
+    app->cfg.cal_mag = rec.mag;
     app->cfg.cal_id = rec.cal_id;
     release(c);
     con_line_t l;
     cl_init(&l);
     cl_str(&l, "ok: calibration id ");
     cl_u32(&l, app->cfg.cal_id);
-    const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     const int rc = f != NULL ? calib_store_save_begin(&s_saver, f, calib_store_default_offset(f), &rec) : IBB_EINVAL;
     if (rc == IBB_OK) {
         s_saver_owner = c;
@@ -460,8 +614,7 @@ static bool show_more(console_t *c)
     if (i == 0u) {
         cl_str(&l, "calibration id ");
         cl_u32(&l, app->cfg.cal_id);
-        cl_str(&l, " in use (X = M SF^-1 (X~ - B); M in mrad)");
-        (void)con_emit(c, &l);
+        (void)emit_str(c, &l, " in use (X = M SF^-1 (X~ - B); M in mrad)");
         return false;
     }
     if (i == 4u) {
@@ -482,7 +635,8 @@ static bool show_more(console_t *c)
             cl_u32(&l, rec.poses);
             cl_str(&l, " orientations, residual ");
             cl_fix(&l, rec.rms_after, 5);
-            cl_str(&l, " m/s^2)");
+            cl_str(&l, " m/s^2");
+            cl_str(&l, (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
         } else if (rc == IBB_ENOENT) {
             cl_str(&l, "no stored calibration");
         } else {
@@ -496,25 +650,20 @@ static bool show_more(console_t *c)
         (void)con_emit(c, &l);
         return true;
     }
-    static const char *const names[3] = {"accel", "gyro ", "mag  "};
+    static const char *const names[3] = {"  accel SF", "  gyro  SF", "  mag   SF"};
     const ibb_triad_cal_t *t[3] = {&app->cfg.cal_accel, &app->cfg.cal_gyro, &app->cfg.cal_mag};
     const ibb_triad_cal_t *p = t[i - 1u];
-    cl_str(&l, "  ");
     cl_str(&l, names[i - 1u]);
-    cl_str(&l, " SF");
-    for (int k = 0; k < 3; k++) {
-        cl_char(&l, ' ');
-        cl_fix(&l, p->sf[k], 6);
-    }
-    cl_str(&l, "  M");
-    for (int k = 0; k < 3; k++) {
-        cl_char(&l, ' ');
-        cl_fix(&l, p->m[k] * 1e3f, 4);
-    }
-    cl_str(&l, "  B");
-    for (int k = 0; k < 3; k++) {
-        cl_char(&l, ' ');
-        cl_fix(&l, p->b[k], 5);
+    const float *v[3] = {p->sf, p->m, p->b};
+    static const char *const sep[3] = {"", "  M", "  B"};
+    static const float scale[3] = {1.0f, 1e3f, 1.0f};
+    static const uint8_t dec[3] = {6, 4, 5};
+    for (int g = 0; g < 3; g++) {
+        cl_str(&l, sep[g]);
+        for (int k = 0; k < 3; k++) {
+            cl_char(&l, ' ');
+            cl_fix(&l, v[g][k] * scale[g], dec[g]);
+        }
     }
     (void)con_emit(c, &l);
     return false;
@@ -549,8 +698,10 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
 static const console_cmd_t k_cal_cmds[] = {
     {"cal accel", "[LAT_DEG H_M]", "start an accelerometer calibration (multi-position, guided)", false, 0, 2,
      cmd_cal_accel},
-    {"cal gyro", "[LAT_DEG H_M]", "start a gyroscope bias calibration (static orientations)", false, 0, 2,
-     cmd_cal_gyro},
+    {"cal gyro", "[LAT_DEG H_M]", "start a gyroscope calibration (bias; scale/misalignment after cal accel)", false, 0,
+     2, cmd_cal_gyro},
+    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration (hard/soft iron, multi-position)", false, 0, 1,
+     cmd_cal_mag},
     {"cal status", "", "progress of the session and the orientations still missing", false, 0, 0, cmd_cal_status},
     {"cal solve", "", "fit the parameters; prints them, their sigmas and the residual before/after", false, 0, 0,
      cmd_cal_solve},

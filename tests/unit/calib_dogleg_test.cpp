@@ -18,32 +18,33 @@ extern "C" {
 
 namespace {
 
-int rosenbrock(void *, const double *x, double *r, double *J)
+// the solver asks for one residual k (and its Jacobian row) at a time
+int rosenbrock(void *, const double *x, int k, double *r, double *J)
 {
-    r[0] = 10.0 * (x[1] - x[0] * x[0]);
-    r[1] = 1.0 - x[0];
-    if (!J) return 0;
-    J[0] = -20.0 * x[0];
-    J[1] = 10.0;
-    J[2] = -1.0;
-    J[3] = 0.0;
+    const double rr[2] = {10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]};
+    const double JJ[4] = {-20.0 * x[0], 10.0, -1.0, 0.0};
+    *r = rr[k];
+    if (J) {
+        J[0] = JJ[2 * k];
+        J[1] = JJ[2 * k + 1];
+    }
     return 0;
 }
 
 // f(x) = [x0 - 1, x1 - 2, x0 x1 - 2.5]: a residual that cannot vanish (least squares, not roots)
-int inconsistent(void *, const double *x, double *r, double *J)
+int inconsistent(void *, const double *x, int k, double *r, double *J)
 {
-    r[0] = x[0] - 1.0;
-    r[1] = x[1] - 2.0;
-    r[2] = x[0] * x[1] - 2.5;
-    if (!J) return 0;
-    J[0] = 1; J[1] = 0;
-    J[2] = 0; J[3] = 1;
-    J[4] = x[1]; J[5] = x[0];
+    const double rr[3] = {x[0] - 1.0, x[1] - 2.0, x[0] * x[1] - 2.5};
+    const double JJ[6] = {1, 0, 0, 1, x[1], x[0]};
+    *r = rr[k];
+    if (J) {
+        J[0] = JJ[2 * k];
+        J[1] = JJ[2 * k + 1];
+    }
     return 0;
 }
 
-int failing(void *, const double *, double *, double *) { return IBB_EIO; }
+int failing(void *, const double *, int, double *, double *) { return IBB_EIO; }
 
 Eigen::Matrix3d misalign(const double m[3])
 {
@@ -244,7 +245,8 @@ TEST(CalibObservability, SixFacesLeaveTheMisalignmentsUndetermined)
     for (int k = 0; k < 12; k++)
         for (int a = 0; a < 3; a++) faces[k][a] = v[k % 6][a] * (1.0 + 1e-3 * k);
     calib_observability_t o;
-    ASSERT_EQ(calib_check_observability(faces, 12, CALIB_DILUTION_LIMIT, &o), 0);
+    static calib_obs_work_t ow;
+    ASSERT_EQ(calib_check_observability(faces, 12, CALIB_DILUTION_LIMIT, &ow, &o), 0);
     EXPECT_FALSE(o.ok);
     EXPECT_EQ(o.undetermined, (1u << 3) | (1u << 4) | (1u << 5));
     calib_fit_work_t w;
@@ -257,13 +259,13 @@ TEST(CalibObservability, SixFacesLeaveTheMisalignmentsUndetermined)
     for (int k = 0; k < 12; k++)
         for (int a = 0; a < 3; a++) fe[k][a] = faces[k][a];
     for (int a = 0; a < 3; a++) fe[12][a] = v[6][a];  // "+X+Y"
-    ASSERT_EQ(calib_check_observability(fe, 13, CALIB_DILUTION_LIMIT, &o), 0);
+    ASSERT_EQ(calib_check_observability(fe, 13, CALIB_DILUTION_LIMIT, &ow, &o), 0);
     EXPECT_EQ(o.undetermined, (1u << 3) | (1u << 4));
 
     // suggestions for the faces-only set: every non-face orientation once, and the first three
     // together make the set observable (one per misalignment)
     int sug[26];
-    const int ns = calib_suggest(faces, 12, 0x3Fu, sug, 26);
+    const int ns = calib_suggest(faces, 12, 0x3Fu, &ow, sug, 26);
     EXPECT_EQ(ns, 20);
     uint32_t seen = 0;
     for (int i = 0; i < ns; i++) {
@@ -276,17 +278,17 @@ TEST(CalibObservability, SixFacesLeaveTheMisalignmentsUndetermined)
         for (int a = 0; a < 3; a++) f3[k][a] = faces[k][a];
     for (int i = 0; i < 3; i++)
         for (int a = 0; a < 3; a++) f3[12 + i][a] = v[sug[i]][a];
-    ASSERT_EQ(calib_check_observability(f3, 15, CALIB_DILUTION_LIMIT, &o), 0);
+    ASSERT_EQ(calib_check_observability(f3, 15, CALIB_DILUTION_LIMIT, &ow, &o), 0);
     EXPECT_TRUE(o.ok) << calib_canonical_name(sug[0]) << " " << calib_canonical_name(sug[1]) << " "
                       << calib_canonical_name(sug[2]);
     double f2[14][3];
     for (int k = 0; k < 14; k++)
         for (int a = 0; a < 3; a++) f2[k][a] = f3[k][a];
-    ASSERT_EQ(calib_check_observability(f2, 14, CALIB_DILUTION_LIMIT, &o), 0);
+    ASSERT_EQ(calib_check_observability(f2, 14, CALIB_DILUTION_LIMIT, &ow, &o), 0);
     EXPECT_FALSE(o.ok);  // two are not enough
 
     // all 26 are fine, and so are faces + the 8 corners
-    ASSERT_EQ(calib_check_observability(v, 26, CALIB_DILUTION_LIMIT, &o), 0);
+    ASSERT_EQ(calib_check_observability(v, 26, CALIB_DILUTION_LIMIT, &ow, &o), 0);
     EXPECT_TRUE(o.ok);
     EXPECT_NEAR(o.max_dilution, 0.7276, 1e-3);  // numpy on the same rows
     double fc[14][3];
@@ -294,7 +296,7 @@ TEST(CalibObservability, SixFacesLeaveTheMisalignmentsUndetermined)
         for (int a = 0; a < 3; a++) fc[k][a] = v[k][a];
     for (int k = 0; k < 8; k++)
         for (int a = 0; a < 3; a++) fc[6 + k][a] = v[18 + k][a];
-    ASSERT_EQ(calib_check_observability(fc, 14, CALIB_DILUTION_LIMIT, &o), 0);
+    ASSERT_EQ(calib_check_observability(fc, 14, CALIB_DILUTION_LIMIT, &ow, &o), 0);
     EXPECT_TRUE(o.ok);
     EXPECT_NEAR(o.max_dilution, 1.0607, 1e-3);
 }

@@ -74,7 +74,7 @@ class Stream {
                 acc[i] = (float)(raw[i] + na(rng_));
                 gyr[i] = (float)(t_.gb[i] + ng(rng_) + w[i]);
             }
-            const int ev = calib_session_feed(s_, acc, gyr);
+            const int ev = calib_session_feed(s_, acc, gyr, nullptr);
             if (ev > 0) events.push_back(ev);
         }
         cur = b;
@@ -139,8 +139,9 @@ TEST(CalibSession, CapturesAllOrientationsAndRecoversTheParameters)
     ASSERT_EQ(calib_session_solve(&s, &r), 0);
     EXPECT_EQ(r.accel.n, 27);
     for (int k = 1; k < 27; k++) {
-        const calib_pose_t *q = calib_session_pose(&s, k);
-        ASSERT_NE(q, nullptr);
+        calib_pose_t qq;
+        ASSERT_TRUE(calib_session_pose(&s, k, &qq));
+        const calib_pose_t *q = &qq;
         // 4 s holds plus the nearly still ends of the turns, minus the trimmed motion window
         EXPECT_GT(q->samples, 700u);
         EXPECT_LE(q->samples, 950u);
@@ -190,7 +191,7 @@ TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
             acc[i] = (float)(raw[i] + na(rng));
             gyr[i] = (float)(gsf[i] * gw[i] + t.gb[i] + ng(rng));
         }
-        (void)calib_session_feed(&s, acc, gyr);
+        (void)calib_session_feed(&s, acc, gyr, nullptr);
     };
     Eigen::Vector3d cur(0, 0, 1);
     for (int k = 0; k < 6 * 200; k++) feed(cur, Eigen::Vector3d::Zero());
@@ -224,8 +225,8 @@ TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
         EXPECT_NEAR(r.gyro.m[i], gm[i], std::max(4 * r.gyro_rot.sigma[3 + i], 5e-4)) << i;
         EXPECT_LT(r.gyro_rot.sigma[i], 2e-3);
         // white noise 0.0072 rad/s over ~22000 static samples: sigma ~5e-5 (reported ~ the same)
-        EXPECT_NEAR(r.gyro.b[i], t.gb[i], 4 * r.gyro_bias_sigma[i] + 2e-5);
-        EXPECT_LT(r.gyro_bias_sigma[i], 1e-4);
+        EXPECT_NEAR(r.gyro.b[i], t.gb[i], 4.0 * (double)r.gyro_bias_sigma[i] + 2e-5);
+        EXPECT_LT(r.gyro_bias_sigma[i], 1e-4f);
     }
     EXPECT_LT(r.gyro_rot.rms_after, r.gyro_rot.rms_before / 3);
     // without a segment buffer: bias only (the default)
@@ -332,8 +333,8 @@ TEST(CalibSession, BadConfigurationAndSamples)
     c = config();
     ASSERT_EQ(calib_session_init(&s, &c), 0);
     const float bad[3] = {0.0f, NAN, 9.8f}, ok[3] = {0, 0, 0};
-    EXPECT_EQ(calib_session_feed(&s, bad, ok), IBB_EINVAL);
-    EXPECT_EQ(calib_session_feed(&s, ok, bad), IBB_EINVAL);
+    EXPECT_EQ(calib_session_feed(&s, bad, ok, nullptr), IBB_EINVAL);
+    EXPECT_EQ(calib_session_feed(&s, ok, bad, nullptr), IBB_EINVAL);
     EXPECT_STREQ(calib_param_name(3), "Mx");
     EXPECT_STREQ(calib_param_name(9), "?");
 }

@@ -197,8 +197,8 @@ def scenario_figures(sim, log_path):
             "scale_ppm_max": round(float(np.max(e[0:3]) / 1e-6), 1),
             "misalign_arcmin_max": round(float(np.max(e[3:6]) / ARCMIN), 3),
             "bias_mg_max": round(float(np.max(e[6:9]) / MG), 3),
-            "norm_rms_before_mg": round(out["accel"]["rms_before_mps2"] / MG, 3),
-            "norm_rms_after_mg": round(out["accel"]["rms_after_mps2"] / MG, 3),
+            "norm_rms_before_mg": round(out["accel"]["rms_before"] / MG, 3),
+            "norm_rms_after_mg": round(out["accel"]["rms_after"] / MG, 3),
         })
         gt = truth["sensors"]["gyro"]["calibration_eq5"]
         gb = np.array(gt["B"])

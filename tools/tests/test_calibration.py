@@ -59,7 +59,7 @@ def test_c_dog_leg_agrees_with_scipy_oracle(n):
         # the eq. 7 residual and the reported norm errors are consistent with the oracle's solution
         f = bc.apply_eq5(zo, raw)
         rms = math.sqrt(np.mean((np.linalg.norm(f, axis=1) - G) ** 2))
-        assert out["accel"]["rms_after_mps2"] == pytest.approx(rms, rel=1e-4, abs=1e-9)
+        assert out["accel"]["rms_after"] == pytest.approx(rms, rel=1e-4, abs=1e-9)
     assert worst < 1e-6
 
 
