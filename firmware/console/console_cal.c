@@ -119,7 +119,15 @@ static void progress_line(console_t *c)
             cl_fix(&l, p.static_s, 1);
             cl_str(&l, " s");
         }
-        cl_str(&l, p.ready ? "; ready: cal solve" : "; not enough yet");
+        bool ready = p.ready;
+        if (c->cal_kind == 'm') { /* the field directions decide, not the gravity ones */
+            calib_observability_t o;
+            ready = s_session.n_mag >= s_session.cfg.min_orientations &&
+                    calib_check_observability_f((const float(*)[3])s_session.p_mag, s_session.n_mag,
+                                                CALIB_DILUTION_LIMIT, &s_session.work.u.obs, &o) == IBB_OK &&
+                    o.ok;
+        }
+        cl_str(&l, ready ? "; ready: cal solve" : "; not enough yet");
     }
     (void)con_emit(c, &l);
 }
@@ -209,7 +217,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
             return con_error(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100", NULL, NULL);
         }
         cfg.mag_field_ut = f;
-        site = f > 0.0f ? "field magnitude as given" : "field magnitude from the data (give FIELD_UT for absolute gain)";
+        site = f > 0.0f ? " uT as given" : " magnitude from the data (give FIELD_UT for the absolute gain)";
     } else if (argc == 2) {
         float lat, h;
         if (console_parse_float(argv[0], &lat) != IBB_OK || !(lat >= -90.0f && lat <= 90.0f)) {
@@ -253,9 +261,11 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
                        : "bias only (scale/misalignment need an accel calibration in use: cal accel first); ");
     }
     if (kind == 'm') {
-        cl_str(&l, "field ");
-        cl_fix(&l, cfg.mag_field_ut, 2);
-        cl_str(&l, " uT, ");
+        cl_str(&l, "field");
+        if (cfg.mag_field_ut > 0.0f) {
+            cl_char(&l, ' ');
+            cl_fix(&l, cfg.mag_field_ut, 2);
+        }
     } else {
         cl_str(&l, "site lat ");
         cl_fix(&l, (float)(cfg.lat_rad / DEG2RAD_D), 4);
