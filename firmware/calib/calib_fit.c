@@ -119,58 +119,6 @@ static float dilutions(double A[CALIB_NPAR * CALIB_NPAR], float dil[CALIB_NPAR])
     return worst;
 }
 
-/* Cyclic Jacobi eigen-decomposition of a symmetric p x p matrix (p <= CALIB_NPAR): eigenvalues in
- * w, eigenvectors in the columns of V. A is destroyed. */
-static void jacobi_eigen(double *A, int p, double *w, double *V)
-{
-    for (int i = 0; i < p; i++) {
-        for (int j = 0; j < p; j++) {
-            V[i * p + j] = (i == j) ? 1.0 : 0.0;
-        }
-    }
-    for (int sweep = 0; sweep < 60; sweep++) {
-        double off = 0.0, diag = 0.0;
-        for (int i = 0; i < p; i++) {
-            diag += A[i * p + i] * A[i * p + i];
-            for (int j = i + 1; j < p; j++) {
-                off += A[i * p + j] * A[i * p + j];
-            }
-        }
-        if (off <= 1e-30 * diag) {
-            break;
-        }
-        for (int pi = 0; pi < p; pi++) {
-            for (int q = pi + 1; q < p; q++) {
-                const double apq = A[pi * p + q];
-                if (fabs(apq) < 1e-300) {
-                    continue;
-                }
-                const double theta = (A[q * p + q] - A[pi * p + pi]) / (2.0 * apq);
-                const double t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
-                const double c = 1.0 / sqrt(t * t + 1.0), sn = t * c;
-                for (int k = 0; k < p; k++) { /* A = J^T A J, columns then rows */
-                    const double akp = A[k * p + pi], akq = A[k * p + q];
-                    A[k * p + pi] = c * akp - sn * akq;
-                    A[k * p + q] = sn * akp + c * akq;
-                }
-                for (int k = 0; k < p; k++) {
-                    const double apk = A[pi * p + k], aqk = A[q * p + k];
-                    A[pi * p + k] = c * apk - sn * aqk;
-                    A[q * p + k] = sn * apk + c * aqk;
-                }
-                for (int k = 0; k < p; k++) {
-                    const double vkp = V[k * p + pi], vkq = V[k * p + q];
-                    V[k * p + pi] = c * vkp - sn * vkq;
-                    V[k * p + q] = sn * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    for (int i = 0; i < p; i++) {
-        w[i] = A[i * p + i];
-    }
-}
-
 /* n readings, double or float (exactly one of d, f is set) */
 typedef struct vsrc {
     const double (*d)[3];
@@ -225,31 +173,33 @@ static int check_obs(vsrc_t src, int n, double limit, calib_obs_work_t *w, calib
     if ((double)o->max_dilution <= limit) {
         return IBB_OK;
     }
-    /* Which parameters: the dominant components of the weak eigen-directions (eigenvalue below
-     * 4 / limit^2, i.e. a dilution above limit / 2 along them). A plain "dilution > limit" would
-     * also flag parameters merely correlated with the missing ones: on the six faces the raw
-     * vectors' bias tilt couples the biases to the misalignments. A holds the information matrix
-     * again (dilutions factored it), B the eigenvectors. */
-    (void)build_info(src, n, w->A);
-    double ev[CALIB_NPAR];
-    jacobi_eigen(w->A, CALIB_NPAR, ev, w->B);
-    const double lim = 4.0 / (limit * limit);
-    for (int k = 0; k < CALIB_NPAR; k++) {
-        if (ev[k] >= lim) {
-            continue;
-        }
-        for (int j = 0; j < CALIB_NPAR; j++) {
-            if (fabs(w->B[j * CALIB_NPAR + k]) > 0.3) {
-                o->undetermined |= (uint16_t)(1u << j);
+    /* Which parameters: fix the worst-determined one (its row and column of the information
+     * matrix replaced by the identity's), recompute, until the rest is within the limit. A plain
+     * "dilution > limit" would also flag parameters merely correlated with the missing ones: on
+     * the six faces the raw vectors' bias tilt couples the biases to the misalignments, which
+     * come out fine once the misalignments are fixed. */
+    float dil[CALIB_NPAR];
+    memcpy(dil, o->dilution, sizeof(dil));
+    for (int round = 0; round < CALIB_NPAR; round++) {
+        int worst = 0;
+        for (int j = 1; j < CALIB_NPAR; j++) {
+            if (dil[j] > dil[worst]) {
+                worst = j;
             }
         }
-    }
-    if (o->undetermined == 0) { /* ill-conditioned without a clear weak direction */
+        if ((double)dil[worst] <= limit) {
+            break;
+        }
+        o->undetermined |= (uint16_t)(1u << worst);
+        (void)build_info(src, n, w->A);
         for (int j = 0; j < CALIB_NPAR; j++) {
-            if (!((double)o->dilution[j] <= limit)) {
-                o->undetermined |= (uint16_t)(1u << j);
+            if (o->undetermined & (1u << j)) {
+                for (int i = 0; i < CALIB_NPAR; i++) {
+                    w->A[j * CALIB_NPAR + i] = w->A[i * CALIB_NPAR + j] = (i == j) ? 1.0 : 0.0;
+                }
             }
         }
+        (void)dilutions(w->A, dil);
     }
     return IBB_OK;
 }
@@ -431,7 +381,10 @@ void calib_fit_unit_gain(calib_fit_result_t *r)
     if (!(p > 0.0) || !isfinite(p)) {
         return;
     }
-    const double k = cbrt(p);
+    double k = 1.0; /* cube root by Newton (p is within [1/8, 8] for plausible scale factors) */
+    for (int it = 0; it < 30; it++) {
+        k -= (k * k * k - p) / (3.0 * k * k);
+    }
     for (int i = 0; i < 3; i++) {
         r->zeta[i] /= k;
         r->sigma[i] /= k;

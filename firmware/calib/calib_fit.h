@@ -12,7 +12,9 @@
  * directions u_k: rows [-ux^2, -uy^2, -uz^2, -uy uz, ux uz, -ux uy, -ux, -uy, -uz] (d r / d zeta
  * over 2 ref^2, biases in units of ref). The dilution of parameter j is sqrt((A^-1)_jj); the set
  * is refused when a dilution exceeds the limit (default 30), and the parameters named as
- * undetermined are the dominant components of A's weak eigen-directions. With random
+ * undetermined are found by elimination: the worst-determined one is fixed (taken out of the
+ * information matrix) and the rest re-checked until it is within the limit, so of two parameters
+ * that act alike (Bz and SFz when the z axis never changes sign) one is named. With random
  * orientations that limit refuses 34 % of 9-orientation sets and 0.2 % of 12-orientation sets
  * (numpy, 2000 draws each); 26 canonical orientations give 0.73, faces + corners 1.06.
  *

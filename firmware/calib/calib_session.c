@@ -109,7 +109,7 @@ static int16_t quant(float v, float q)
     if (x <= -32767.0f) {
         return -INT16_MAX; /* INT16_MIN marks a missing mag sample */
     }
-    return (int16_t)lrintf(x);
+    return (int16_t)(x >= 0.0f ? x + 0.5f : x - 0.5f); /* nearest (the cast truncates) */
 }
 
 /* sum of the three axes' variances over the window (the newest win samples; two passes, float) */

@@ -167,7 +167,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
     if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !isfinite(dot(x, x, p))) {
         return IBB_EINVAL;
     }
-    double hsd[DL_MAX_P], hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
+    double hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
     const double *g = w->g;
 
     int rc = eval_full(fn, ctx, x, n, p, w);
@@ -189,9 +189,6 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
         const double gg = dot(g, g, p);
         const double jg = quad(w->A, p, g);
         const double alpha = (jg > 0.0) ? gg / jg : 0.0;
-        for (int j = 0; j < p; j++) {
-            hsd[j] = -g[j];
-        }
         const double norm_g = sqrt(gg);
         const bool have_gn = gauss_newton(w, p, hgn) == IBB_OK;
         const double norm_gn = have_gn ? sqrt(dot(hgn, hgn, p)) : HUGE_VAL;
@@ -203,23 +200,24 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
         } else if (norm_a >= delta || !have_gn) {
             const double s = (norm_a >= delta) ? delta / norm_g : alpha;
             for (int j = 0; j < p; j++) {
-                hdl[j] = s * hsd[j];
+                hdl[j] = -s * g[j];
             }
             res->sd_steps++;
         } else {
-            /* h_dl = a + beta (b - a) with ||h_dl|| = delta, 0 < beta < 1 (Madsen eq. 3.20) */
-            double a[DL_MAX_P], bma[DL_MAX_P];
+            /* h_dl = a + beta (b - a) with ||h_dl|| = delta, 0 < beta < 1 (Madsen eq. 3.20);
+             * a = -alpha g, b - a = h_gn + alpha g, element by element (no temporaries) */
+            double c = 0.0, bb = 0.0;
             for (int j = 0; j < p; j++) {
-                a[j] = alpha * hsd[j];
-                bma[j] = hgn[j] - a[j];
+                const double aj = -alpha * g[j], bj = hgn[j] - aj;
+                c += aj * bj;
+                bb += bj * bj;
             }
-            const double c = dot(a, bma, p);
-            const double bb = dot(bma, bma, p);
             const double rest = delta * delta - norm_a * norm_a;
             const double root = sqrt(c * c + bb * rest);
             const double beta = (c <= 0.0) ? (-c + root) / bb : rest / (c + root);
             for (int j = 0; j < p; j++) {
-                hdl[j] = a[j] + beta * bma[j];
+                const double aj = -alpha * g[j];
+                hdl[j] = aj + beta * (hgn[j] - aj);
             }
             res->blend_steps++;
         }

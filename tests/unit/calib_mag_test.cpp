@@ -143,8 +143,10 @@ TEST(CalibMag, TurnsAboutOneAxisOnlyAreRefused)
     calib_fit_result_t r;
     EXPECT_EQ(calib_fit_triad(v, 16, F, nullptr, &w, &r), IBB_ERANGE);
     EXPECT_FALSE(r.obs.ok);
-    EXPECT_TRUE(r.obs.undetermined & (1u << 2)) << r.obs.undetermined;  // SFz
-    EXPECT_TRUE(r.obs.undetermined & (1u << 8)) << r.obs.undetermined;  // Bz
+    // SFz and Bz act alike on every reading (one of the pair is named), and so do the tilts and
+    // the horizontal biases
+    EXPECT_TRUE(r.obs.undetermined & ((1u << 2) | (1u << 8))) << r.obs.undetermined;
+    EXPECT_TRUE(r.obs.undetermined & ((1u << 3) | (1u << 4) | (1u << 6) | (1u << 7))) << r.obs.undetermined;
 }
 
 namespace {
