@@ -1,5 +1,5 @@
 """Calibration bench (./tools/bench calibration): accuracy of the multi-position accelerometer
-calibration (firmware/calib: eq. 7 norm cost, Powell's dog leg) over many seeds.
+and magnetometer calibrations (firmware/calib: eq. 7 norm cost, Powell's dog leg) over many seeds.
 
 For 12, 18 and 24 random orientations per seed, the averaged readings are simulated in Python
 from known parameters (algorithms.md section 2 set-up: true scale factors +-3 %, misalignments
@@ -10,9 +10,13 @@ same residual) as the oracle. Figures: median / 95th percentile of the absolute 
 (the three axes of every seed pooled), their RMS next to the Cramer-Rao bound (the inverse Fisher
 information of the averaged readings at the true parameters), the solver's refusals (sets it
 found unobservable) and the largest C-vs-oracle difference (relative, see rel_diff, and absolute
-per parameter group). A `static-cal` scenario
-(tools/ibb-scenario, with temperature drift and bias instability) is calibrated end to end by
-`ibb-sim calibrate LOG` and compared with its truth-sensor.json.
+per parameter group). The magnetometer ("mag" key) runs the same comparison with the scenario
+model's magnetometer errors (tools/ibb/scenario/imu_model.py: scale factors +-5 %, misalignments
++-3 deg, hard iron +-15 uT, uniform), 0.25 uT per sample averaged over 2 s at 200 Hz, the field
+magnitude of the scenarios' site (52.5 uT) given to both solvers (`--ref`). A `static-cal`
+scenario (tools/ibb-scenario, with temperature drift and bias instability) is calibrated end to
+end by `ibb-sim calibrate LOG` and compared with its truth-sensor.json (accelerometer, gyro bias
+and rotations, magnetometer with the field given and from the data).
 """
 from __future__ import annotations
 
@@ -89,10 +93,19 @@ def crb(zeta, raw_true, g, sigma):
     return np.linalg.inv(Jw.T @ Jw)
 
 
-def draw_problem(rng, n, g, sigma):
-    sf = 1 + rng.uniform(-0.03, 0.03, 3)
-    m = np.radians(rng.uniform(-1, 1, 3))
-    b = rng.uniform(-60, 60, 3) * MG
+# the triads the bench draws: parameter spreads (uniform), reference magnitude, bias unit
+KINDS = {
+    "accel": {"scale": 0.03, "misalign_deg": 1.0, "bias": 60 * MG, "bias_unit": MG, "bias_name": "bias_mg"},
+    "mag": {"scale": 0.05, "misalign_deg": 3.0, "bias": 15.0, "bias_unit": 1.0, "bias_name": "bias_ut"},
+}
+MAG_F_UT = 52.5  # tools/ibb/scenario/earth.py MONTREAL_MAG_F_UT
+
+
+def draw_problem(rng, n, g, sigma, kind="accel"):
+    k = KINDS[kind]
+    sf = 1 + rng.uniform(-k["scale"], k["scale"], 3)
+    m = np.radians(rng.uniform(-k["misalign_deg"], k["misalign_deg"], 3))
+    b = rng.uniform(-k["bias"], k["bias"], 3)
     zeta = np.concatenate([sf, m, b])
     d = rng.normal(size=(n, 3))
     d /= np.linalg.norm(d, axis=1)[:, None]
@@ -109,9 +122,10 @@ def oracle(raw, g):
     return res.x
 
 
-def c_solve(sim, raw, g):
+def c_solve(sim, raw, g, kind="accel"):
     text = "".join(f"{a:.17g} {b:.17g} {c:.17g}\n" for a, b, c in raw)
-    r = subprocess.run([str(sim), "calibrate", "--poses", "-", "--gravity", f"{g:.17g}", "--json"], input=text,
+    opt = "--gravity" if kind == "accel" else "--ref"
+    r = subprocess.run([str(sim), "calibrate", "--poses", "-", opt, f"{g:.17g}", "--json"], input=text,
                        capture_output=True, text=True)
     if r.returncode not in (0, 1):
         raise RuntimeError(f"ibb-sim calibrate failed ({r.returncode}): {r.stderr.strip()}")
@@ -127,31 +141,38 @@ def rel_diff(c, o):
     return np.abs(c - o) / np.maximum(np.abs(o), 1e-3)
 
 
-def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=200.0):
-    g = normal_gravity(math.radians(LAT_DEG), H_M)
-    sigma = per_sample_mg * MG / math.sqrt(avg_s * rate_hz)
+def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=200.0, kind="accel",
+                per_sample_ut=0.25):
+    """kind "accel": against normal gravity, per_sample_mg; "mag": against MAG_F_UT, per_sample_ut."""
+    if kind == "accel":
+        g = normal_gravity(math.radians(LAT_DEG), H_M)
+        sigma = per_sample_mg * MG / math.sqrt(avg_s * rate_hz)
+    else:
+        g = MAG_F_UT
+        sigma = per_sample_ut / math.sqrt(avg_s * rate_hz)
+    bu = KINDS[kind]["bias_unit"]
     err_s, err_m, err_b, crb_s, crb_m, crb_b = [], [], [], [], [], []
     max_rel, refused, iters = 0.0, 0, []
     max_abs = np.zeros(3)  # scale ppm, misalignment arcmin, bias mg
     for k in range(seeds):
-        rng = np.random.default_rng([seed0, n, k])
-        zeta, raw_true, raw = draw_problem(rng, n, g, sigma)
-        out, zc = c_solve(sim, raw, g)
+        rng = np.random.default_rng([seed0, n, k] + ([] if kind == "accel" else [1]))
+        zeta, raw_true, raw = draw_problem(rng, n, g, sigma, kind)
+        out, zc = c_solve(sim, raw, g, kind)
         if zc is None:
             refused += 1
             continue
         zo = oracle(raw, g)
         max_rel = max(max_rel, float(np.max(rel_diff(zc, zo))))
         d = np.abs(zc - zo)
-        max_abs = np.maximum(max_abs, [d[0:3].max() / 1e-6, d[3:6].max() / ARCMIN, d[6:9].max() / MG])
+        max_abs = np.maximum(max_abs, [d[0:3].max() / 1e-6, d[3:6].max() / ARCMIN, d[6:9].max() / bu])
         e = np.abs(zc - zeta)
         err_s += list(e[0:3] / 1e-6)
         err_m += list(e[3:6] / ARCMIN)
-        err_b += list(e[6:9] / MG)
+        err_b += list(e[6:9] / bu)
         C = np.diag(crb(zeta, raw_true, g, sigma))
         crb_s += list(C[0:3] / 1e-12)
         crb_m += list(C[3:6] / ARCMIN ** 2)
-        crb_b += list(C[6:9] / MG ** 2)
+        crb_b += list(C[6:9] / bu ** 2)
         iters.append(out["accel"]["iterations"])
 
     def q(v, p):
@@ -160,28 +181,56 @@ def monte_carlo(sim, n, seeds, seed0=1, per_sample_mg=2.2, avg_s=2.0, rate_hz=20
     def rms(v):
         return round(float(np.sqrt(np.mean(np.square(v)))), 4) if v else None
 
+    bn = KINDS[kind]["bias_name"]
     return {
         "seeds": seeds,
         "solved": seeds - refused,
         "refused_unobservable": refused,
         "scale_ppm_median": q(err_s, 50), "scale_ppm_p95": q(err_s, 95),
         "misalign_arcmin_median": q(err_m, 50), "misalign_arcmin_p95": q(err_m, 95),
-        "bias_mg_median": q(err_b, 50), "bias_mg_p95": q(err_b, 95),
+        f"{bn}_median": q(err_b, 50), f"{bn}_p95": q(err_b, 95),
         "scale_ppm_rms": rms(err_s), "crb_scale_ppm_rms": round(float(np.sqrt(np.mean(crb_s))), 4) if crb_s else None,
         "misalign_arcmin_rms": rms(err_m),
         "crb_misalign_arcmin_rms": round(float(np.sqrt(np.mean(crb_m))), 4) if crb_m else None,
-        "bias_mg_rms": rms(err_b), "crb_bias_mg_rms": round(float(np.sqrt(np.mean(crb_b))), 4) if crb_b else None,
+        f"{bn}_rms": rms(err_b), f"crb_{bn}_rms": round(float(np.sqrt(np.mean(crb_b))), 4) if crb_b else None,
         "iterations_median": float(np.median(iters)) if iters else None,
         "oracle_max_rel_diff": max_rel,
         "oracle_max_abs_diff": {"scale_ppm": float(max_abs[0]), "misalign_arcmin": float(max_abs[1]),
-                                "bias_mg": float(max_abs[2])},
+                                bn: float(max_abs[2])},
     }
+
+
+def mag_figures(out, truth):
+    """Magnetometer parameters of one ibb-sim calibrate run against the truth (eq. 5 convention)."""
+    mt = truth["sensors"]["mag"]["calibration_eq5"]
+    fig = {"ok": out["mag_ok"], "poses": out["mag_poses"], "field_ut": round(out["mag"]["ref"], 4)}
+    if out["mag_ok"]:
+        z = np.array(out["mag"]["zeta"])
+        e = np.abs(z - np.array(mt["SF"] + mt["M"] + mt["B"]))
+        fig.update({"scale_ppm_max": round(float(np.max(e[0:3]) / 1e-6), 1),
+                    "misalign_arcmin_max": round(float(np.max(e[3:6]) / ARCMIN), 3),
+                    "bias_ut_max": round(float(np.max(e[6:9])), 4),
+                    "norm_rms_before_ut": round(out["mag"]["rms_before"], 3),
+                    "norm_rms_after_ut": round(out["mag"]["rms_after"], 4)})
+    return fig
+
+
+def run_calibrate(sim, log_path, *extra):
+    truth = json.loads(Path(f"{log_path}.truth-sensor.json").read_text())
+    st = truth["info"]["start"]
+    r = subprocess.run([str(sim), "calibrate", str(log_path), "--lat", str(st["lat_deg"]), "--height", str(st["h_m"]),
+                        "--json", *extra], capture_output=True, text=True)
+    if r.returncode not in (0, 1):
+        raise RuntimeError(f"ibb-sim calibrate {log_path} failed ({r.returncode}): {r.stderr.strip()}")
+    return json.loads(r.stdout), truth
 
 
 def scenario_figures(sim, log_path):
     """ibb-sim calibrate on a static-cal log vs the scenario's truth (eq. 5 convention)."""
     truth = json.loads(Path(f"{log_path}.truth-sensor.json").read_text())
     st = truth["info"]["start"]
+    field = float(np.linalg.norm(truth["info"]["mag_ned_ut"]))
+    out_f, _ = run_calibrate(sim, log_path, "--field", f"{field:.9g}")
     r = subprocess.run([str(sim), "calibrate", str(log_path), "--lat", str(st["lat_deg"]), "--height", str(st["h_m"]),
                         "--json"], capture_output=True, text=True)
     if r.returncode not in (0, 1):
@@ -211,6 +260,15 @@ def scenario_figures(sim, log_path):
             fig["gyro_rotations"] = gr["segments"]
             fig["gyro_direction_rms_mrad_before_after"] = [round(gr["rms_before_rad"] * 1e3, 3),
                                                            round(gr["rms_after_rad"] * 1e3, 3)]
+    fig["mag_field_given"] = mag_figures(out_f, truth)
+    # without the magnitude: M and B as with it; the SFs are the truth's over cbrt(SFx SFy SFz)
+    fig["mag_field_from_data"] = mag_figures(out, truth)
+    if out["mag_ok"]:
+        sft = np.array(truth["sensors"]["mag"]["calibration_eq5"]["SF"])
+        k = float(np.prod(sft)) ** (1 / 3)
+        fig["mag_field_from_data"]["scale_ppm_max_vs_truth_over_k"] = round(
+            float(np.max(np.abs(np.array(out["mag"]["zeta"][0:3]) - sft / k))) / 1e-6, 1)
+        fig["mag_field_from_data"]["field_ut_vs_true_times_k"] = [round(out["mag"]["ref"], 4), round(field * k, 4)]
     return fig
 
 
@@ -305,6 +363,17 @@ def suite(seed: int, quick: bool) -> dict:
     res["setup"] = {"per_sample_mg": 2.2, "averaged_s": 2.0, "rate_hz": 200, "true_scale_pct": 3,
                     "true_misalign_deg": 1, "true_bias_mg": 60, "orientations": "uniform random",
                     "gravity_mps2": normal_gravity(math.radians(LAT_DEG), H_M)}
+    mag = {"orientations": {}, "oracle_max_rel_diff": 0.0}
+    for n in (12, 18, 24):
+        bench.log(f"calibration: magnetometer, {n} orientations x {seeds} seeds")
+        fig = monte_carlo(sim, n, seeds, seed0=seed, kind="mag")
+        mag["oracle_max_rel_diff"] = max(mag["oracle_max_rel_diff"], fig.pop("oracle_max_rel_diff"))
+        fig["oracle_max_abs_diff"] = fig.pop("oracle_max_abs_diff")
+        mag["orientations"][str(n)] = fig
+    mag["setup"] = {"per_sample_ut": 0.25, "averaged_s": 2.0, "rate_hz": 200, "true_scale_pct": 5,
+                    "true_misalign_deg": 3, "true_bias_ut": 15, "orientations": "uniform random",
+                    "field_ut": MAG_F_UT}
+    res["mag"] = mag
     lp = bench.scenario("static-cal", seed)
     res["static_cal_scenario"] = scenario_figures(sim, lp)
     res["denoise"] = denoise_figures(sim, lp)

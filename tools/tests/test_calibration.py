@@ -63,6 +63,37 @@ def test_c_dog_leg_agrees_with_scipy_oracle(n):
     assert worst < 1e-6
 
 
+@pytest.mark.parametrize("n", [12, 24])
+def test_magnetometer_fit_agrees_with_scipy_and_the_truth(n):
+    # the same C solver on magnetometer means (hard iron +-15 uT, soft iron +-5 % / +-3 deg) with
+    # the field magnitude given (--ref)
+    sim = sim_path()
+    sigma = 0.25 / math.sqrt(400)
+    worst = 0.0
+    for k in range(10):
+        rng = np.random.default_rng([8, n, k])
+        zeta, _, raw = bc.draw_problem(rng, n, bc.MAG_F_UT, sigma, "mag")
+        out, zc = bc.c_solve(sim, raw, bc.MAG_F_UT, "mag")
+        if zc is None:
+            assert n == 12, "24 random orientations were refused"
+            continue
+        assert out["accel"]["ref"] == bc.MAG_F_UT
+        zo = bc.oracle(raw, bc.MAG_F_UT)
+        worst = max(worst, float(np.max(bc.rel_diff(zc, zo))))
+        assert np.all(np.abs(zc[0:3] - zeta[0:3]) < 3e-3)
+        assert np.all(np.abs(zc[3:6] - zeta[3:6]) < 3e-3)
+        assert np.all(np.abs(zc[6:9] - zeta[6:9]) < 0.1)  # uT
+    assert worst < 1e-6
+
+
+def test_magnetometer_errors_are_at_the_cramer_rao_bound():
+    fig = bc.monte_carlo(sim_path(), 18, 40, seed0=3, kind="mag")
+    assert fig["refused_unobservable"] == 0
+    for what in ("scale_ppm", "misalign_arcmin", "bias_ut"):
+        ratio = fig[f"{what}_rms"] / fig[f"crb_{what}_rms"]
+        assert 0.7 < ratio < 1.4, (what, fig)
+
+
 def test_errors_are_at_the_cramer_rao_bound():
     fig = bc.monte_carlo(sim_path(), 18, 60, seed0=3)
     assert fig["refused_unobservable"] == 0
@@ -139,6 +170,21 @@ def test_static_cal_scenario_recovers_the_truth(static_cal):
     assert fig["gyro_misalign_arcmin_max"] < 8
     before, after = fig["gyro_direction_rms_mrad_before_after"]
     assert after < before / 3
+    # magnetometer from the same 27 orientations (truth: SF 1 +- 2 %, M +- 1 deg, B +- 15 uT); the
+    # scenario's magnetometer has white noise only, so this is the solver's and the averaging's error
+    mg = fig["mag_field_given"]
+    assert mg["ok"] and mg["poses"] == 27
+    assert mg["scale_ppm_max"] < 300
+    assert mg["misalign_arcmin_max"] < 1.5
+    assert mg["bias_ut_max"] < 0.02
+    assert mg["norm_rms_after_ut"] < mg["norm_rms_before_ut"] / 100
+    md = fig["mag_field_from_data"]
+    assert md["ok"]
+    assert md["misalign_arcmin_max"] == mg["misalign_arcmin_max"]  # M and B do not depend on the gain
+    assert md["bias_ut_max"] == mg["bias_ut_max"]
+    assert md["scale_ppm_max_vs_truth_over_k"] < 300
+    got, want = md["field_ut_vs_true_times_k"]
+    assert abs(got - want) < 0.02
 
 
 def test_a_short_session_names_what_is_missing(tmp_path):
