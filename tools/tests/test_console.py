@@ -8,6 +8,7 @@ faster with --speed), and every wait polls with a generous timeout.
 import hashlib
 import hmac
 import json
+import math
 import os
 import re
 import subprocess
@@ -333,6 +334,67 @@ def test_calibration_session_through_the_pty(sim_factory, tmp_path):
     time.sleep(0.3)
     rc, out, _ = con(s.port, "--cmd", "cal show")
     assert any(ln.startswith("flash: calibration id 1 stored") for ln in out), out
+
+
+def test_magnetometer_session_through_the_pty(sim_factory, tmp_path):
+    """`cal mag` on the static-cal scenario (its magnetometer has known hard/soft iron errors): the
+    saved parameters against the scenario's truth and against `ibb-sim calibrate` on the same log.
+    The application must hand the console each epoch's magnetometer sample (console_sample_mag);
+    until it does, the session reports that no magnetometer samples arrive and the test skips."""
+    lp = tmp_path / "static.ibb"
+    r = subprocess.run([str(ROOT / "tools" / "ibb-scenario"), "static-cal", "--out", str(lp), "--seed", "5"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    truth = json.loads((tmp_path / "static.ibb.truth-sensor.json").read_text())
+    field = math.sqrt(sum(c * c for c in truth["info"]["mag_ned_ut"]))
+    true_cal = truth["sensors"]["mag"]["calibration_eq5"]
+    duration = truth["info"]["duration_s"]
+    kf = key_file(tmp_path)
+    s = sim_factory("--log", str(lp), "--pause", "--speed", "100", "--key-file", kf)
+    rc, out, _ = con(s.port, "--cmd", f"cal mag {field:.4f}")
+    assert rc == 0 and out[0].startswith("cal mag: field "), out
+    deadline = time.monotonic() + 600
+    clock = 0.0
+    while clock < duration + 2.0:
+        assert time.monotonic() < deadline, f"replay stuck at {clock} s"
+        time.sleep(0.5)
+        rc, out, _ = con(s.port, "--cmd", "status")
+        clock = float(re.search(r"clock: ([0-9.]+) s", "\n".join(out)).group(1))
+    rc, out, _ = con(s.port, "--cmd", "cal status")
+    m = re.search(r"cal: (\d+) orientations \(\d+ distinct of 26, (\d+) with mag\)", out[0])
+    assert m, out
+    assert int(m.group(1)) >= 20, out
+    if int(m.group(2)) == 0:
+        rc, out, _ = con(s.port, "--cmd", "cal solve")
+        assert "error: cal solve: no magnetometer samples reached the session" in out, out
+        pytest.skip("the application does not pass magnetometer samples to the console yet "
+                    "(firmware/app/app.c must call console_sample_mag before console_sample)")
+    rc, solved, _ = con(s.port, "--cmd", "cal solve")
+    assert rc == 0, solved
+    assert any(ln.startswith("cal: magnetometer from ") for ln in solved), solved
+    params = {}
+    for ln in solved:
+        mm = re.match(r"\s+(SF[xyz]|M[xyz]|B[xyz]) = (-?[0-9.]+) \+- ([0-9.]+)", ln)
+        if mm:
+            params[mm.group(1)] = (float(mm.group(2)), float(mm.group(3)))
+    assert len(params) == 9, solved
+    for k, ax in enumerate("xyz"):
+        assert abs(params["SF" + ax][0] - true_cal["SF"][k]) < 1e-3, ("SF" + ax, params, true_cal)
+        assert abs(params["M" + ax][0] * 1e-3 - true_cal["M"][k]) < 1e-3, ("M" + ax, params, true_cal)
+        assert abs(params["B" + ax][0] - true_cal["B"][k]) < 0.05, ("B" + ax, params, true_cal)
+    r = subprocess.run([str(sim_path()), "calibrate", str(lp), "--field", f"{field:.4f}", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    direct = json.loads(r.stdout)["mag"]
+    for j, name in enumerate(direct["names"]):
+        scale = 1e3 if name.startswith("M") else 1.0
+        assert abs(params[name][0] / scale - direct["zeta"][j]) < 0.05 * direct["sigma"][j] + 2e-3, name
+    rc, out, err = con(s.port, "--auth-key-file", kf, "--cmd", "cal save", "--cmd", "cal show")
+    assert rc == 0, (out, err)
+    assert out[1] == "ok: calibration id 1 in use; writing it to flash"
+    shown = next(ln for ln in out if ln.strip().startswith("mag   SF"))
+    nums = [float(x) for x in re.findall(r"-?\d+\.\d+", shown)]
+    saved = [params[k][0] for k in ("SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz")]
+    assert nums == pytest.approx(saved, abs=1.1e-3)
 
 
 def test_event_records_of_a_replayed_crash(sim_factory, tmp_path):
