@@ -4,13 +4,17 @@
  * alone over averaged readings given as text (--poses FILE|-, one "ax ay az" per line), which is
  * how tools/ibb/bench_calibration.py compares the C solver with scipy on identical data.
  *
- *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--field UT] [--init S] [--min-static S] [--k K] [--json]
+ *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--field UT] [--gyro-online] [--init S] [--min-static S]
+ *                         [--k K] [--json]
  *   ibb-sim calibrate --poses FILE|- (--gravity G | --ref R) [--json]
  *
  * With a LOG the magnetometer is calibrated too, from the same orientations (--field: the local
  * field magnitude in uT; without it the magnitude comes from the data with the scale factors'
  * product held at 1, calib_session.h). --ref R fits --poses readings of any triad against the
- * magnitude R (e.g. magnetometer means in uT).
+ * magnitude R (e.g. magnetometer means in uT). --gyro-online runs the log twice, the way the
+ * console's `cal gyro` after `cal accel` works: the first pass's accelerometer calibration is in
+ * use in the second, whose gyro rotation fit is accumulated orientation by orientation (no segment
+ * buffer); without it the rotations are kept and fitted at the end against this pass's accel fit.
  *
  * Exit status: 0 solved, 1 not solvable (too few orientations, unobservable: the output names the
  * missing orientations and undetermined parameters), 2 bad usage or unreadable input.
@@ -20,6 +24,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "calib/calib_fit.h"
 #include "calib/calib_session.h"
@@ -234,6 +239,46 @@ static int run_poses(const char *path, double gravity, const char *bunit, bool j
     return rc == 0 ? 0 : 1;
 }
 
+/* one pass of the session over the log; 0, or the exit status of a bad input */
+static int read_log(const char *log_path, calib_session_t *sp, const calib_session_config_t *cfgp, cal_ctx_t *cp)
+{
+    if (calib_session_init(sp, cfgp) != IBB_OK) {
+        fprintf(stderr, "ibb-sim: calibrate: bad session configuration\n");
+        return 2;
+    }
+    FILE *in = fopen(log_path, "rb");
+    if (in == NULL) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: cannot open: %s\n", log_path, strerror(errno));
+        return 2;
+    }
+    uint8_t pro[IBB_LOG_FILE_HDR_LEN];
+    uint16_t version = 0;
+    const size_t got = fread(pro, 1, sizeof(pro), in);
+    if (got < IBB_LOG_FILE_HDR_LEN || ibb_log_check_prologue(pro, got, &version) != IBB_OK) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: offset 0: not a native log of version %u\n", log_path,
+                (unsigned)IBB_LOG_VERSION);
+        fclose(in);
+        return 2;
+    }
+    static ibb_log_reader_t reader;
+    cal_ctx_t c = {.s = sp};
+    ibb_log_reader_init(&reader, IBB_LOG_FILE_HDR_LEN, on_record, &c);
+    static uint8_t chunk[1 << 16];
+    size_t n;
+    while ((n = fread(chunk, 1, sizeof(chunk), in)) > 0) {
+        ibb_log_reader_feed(&reader, chunk, n);
+    }
+    ibb_log_reader_finish(&reader);
+    fclose(in);
+    if (c.bad_header || !c.have_header) {
+        fprintf(stderr, "ibb-sim: calibrate: %s: %s\n", log_path,
+                c.bad_header ? "header with unknown accel/gyro/mag ranges" : "no header record");
+        return 2;
+    }
+    *cp = c;
+    return 0;
+}
+
 int cmd_calibrate(int argc, char **argv)
 {
     static calib_session_t s;
@@ -241,7 +286,7 @@ int cmd_calibrate(int argc, char **argv)
     calib_session_default_config(&cfg);
     const char *log_path = NULL, *poses = NULL;
     double lat = 45.0, h = 0.0, gravity = 0.0, ref = 0.0, field = 0.0, v;
-    bool json = false;
+    bool json = false, online = false;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
         const bool has = i + 1 < argc;
@@ -268,6 +313,8 @@ int cmd_calibrate(int argc, char **argv)
             if (parse_num(a, argv[++i], 1.0, 1000.0, &field) != 0) return 2;
         } else if (strcmp(a, "--json") == 0) {
             json = true;
+        } else if (strcmp(a, "--gyro-online") == 0) {
+            online = true;
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "ibb-sim: calibrate: unknown option or missing value '%s'\n", a);
             return 2;
@@ -295,41 +342,35 @@ int cmd_calibrate(int argc, char **argv)
     static calib_gyro_seg_t segs[CALIB_MAX_POSES];
     cfg.gyro_segs = segs;
     cfg.gyro_segs_max = CALIB_MAX_POSES;
-    if (calib_session_init(&s, &cfg) != IBB_OK) {
-        fprintf(stderr, "ibb-sim: calibrate: bad session configuration\n");
-        return 2;
+    cal_ctx_t c;
+    int lrc = read_log(log_path, &s, &cfg, &c);
+    if (lrc != 0) {
+        return lrc;
     }
-    FILE *in = fopen(log_path, "rb");
-    if (in == NULL) {
-        fprintf(stderr, "ibb-sim: calibrate: %s: cannot open: %s\n", log_path, strerror(errno));
-        return 2;
-    }
-    uint8_t pro[IBB_LOG_FILE_HDR_LEN];
-    uint16_t version = 0;
-    const size_t got = fread(pro, 1, sizeof(pro), in);
-    if (got < IBB_LOG_FILE_HDR_LEN || ibb_log_check_prologue(pro, got, &version) != IBB_OK) {
-        fprintf(stderr, "ibb-sim: calibrate: %s: offset 0: not a native log of version %u\n", log_path,
-                (unsigned)IBB_LOG_VERSION);
-        fclose(in);
-        return 2;
-    }
-    static ibb_log_reader_t reader;
-    cal_ctx_t c = {.s = &s};
-    ibb_log_reader_init(&reader, IBB_LOG_FILE_HDR_LEN, on_record, &c);
-    static uint8_t chunk[1 << 16];
-    size_t n;
-    while ((n = fread(chunk, 1, sizeof(chunk), in)) > 0) {
-        ibb_log_reader_feed(&reader, chunk, n);
-    }
-    ibb_log_reader_finish(&reader);
-    fclose(in);
-    if (c.bad_header || !c.have_header) {
-        fprintf(stderr, "ibb-sim: calibrate: %s: %s\n", log_path,
-                c.bad_header ? "header with unknown accel/gyro/mag ranges" : "no header record");
-        return 2;
+    static ibb_triad_cal_t accel_first;
+    if (online) {
+        /* the console's `cal gyro` after `cal accel`: the accelerometer calibration from a first
+         * pass is in use, the rotation fit is accumulated while the log runs (no segment buffer) */
+        static calib_session_result_t first;
+        if (calib_session_solve(&s, &first) != IBB_OK) {
+            fprintf(stderr, "ibb-sim: calibrate: %s: --gyro-online: the accelerometer pass did not solve\n", log_path);
+            return 1;
+        }
+        accel_first = first.accel.cal;
+        cfg.gyro_segs = NULL;
+        cfg.gyro_segs_max = 0;
+        cfg.accel_cal = &accel_first;
+        lrc = read_log(log_path, &s, &cfg, &c);
+        if (lrc != 0) {
+            return lrc;
+        }
     }
     static calib_session_result_t res;
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
     const int rc = calib_session_solve(&s, &res);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    const double solve_us = (double)(t1.tv_sec - t0.tv_sec) * 1e6 + (double)(t1.tv_nsec - t0.tv_nsec) * 1e-3;
     calib_progress_t p;
     calib_session_progress(&s, &p);
     int missing[CALIB_N_CANONICAL];
@@ -338,6 +379,7 @@ int cmd_calibrate(int argc, char **argv)
         printf("{\n  \"ok\": %s,\n  \"log\": ", rc == 0 ? "true" : "false");
         print_json_string(log_path);
         printf(",\n  \"imu_records\": %u, \"skipped\": %u,\n", (unsigned)c.imu, (unsigned)c.skipped);
+        printf("  \"solve_host_us\": %.1f,\n", solve_us); /* calib_session_solve on this machine (a proxy) */
         printf("  \"gravity_mps2\": %.17g,\n  \"threshold_mps2sq\": %.6g,\n  \"poses\": %d,\n", res.gravity,
                (double)p.threshold, p.poses);
         printf("  \"orientations\": [");
