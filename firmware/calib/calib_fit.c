@@ -37,6 +37,18 @@ void calib_canonical_down(int i, double down[3])
     }
 }
 
+/* unit "down" direction of canonical orientation i, float */
+static const float *canon_unit(int i)
+{
+    static float u[3];
+    double d[3];
+    calib_canonical_down(i, d);
+    for (int a = 0; a < 3; a++) {
+        u[a] = (float)d[a];
+    }
+    return u;
+}
+
 const char *calib_canonical_name(int i)
 {
     return (i >= 0 && i < CALIB_N_CANONICAL) ? k_canon_name[i] : "?";
@@ -63,8 +75,13 @@ int calib_classify(const double f[3], double max_angle_rad)
     return best;
 }
 
+/* The observability check and the suggestions run in float32 on the FPU: they only compare
+ * dilutions with a limit of 30 (information matrices of unit directions, entries <= n), and they
+ * run while the operator turns the unit (after every captured orientation), where soft double
+ * would cost ~20 times the instructions (docs/calibration.md). */
+
 /* normalised information row of an ideal sensor at unit direction u (see calib_fit.h) */
-static void info_row(const double u[3], double row[CALIB_NPAR])
+static void info_row(const float u[3], float row[CALIB_NPAR])
 {
     row[0] = -u[0] * u[0];
     row[1] = -u[1] * u[1];
@@ -77,9 +94,9 @@ static void info_row(const double u[3], double row[CALIB_NPAR])
     row[8] = -u[2];
 }
 
-static void info_add(double A[CALIB_NPAR * CALIB_NPAR], const double u[3])
+static void info_add(float A[CALIB_NPAR * CALIB_NPAR], const float u[3])
 {
-    double row[CALIB_NPAR];
+    float row[CALIB_NPAR];
     info_row(u, row);
     for (int a = 0; a < CALIB_NPAR; a++) {
         for (int b = 0; b < CALIB_NPAR; b++) {
@@ -88,30 +105,47 @@ static void info_add(double A[CALIB_NPAR * CALIB_NPAR], const double u[3])
     }
 }
 
-/* sqrt(diag((A + eps I)^-1)); A is overwritten with its Cholesky factor. The tiny ridge keeps the
- * factorisation defined, so parameters in the null space come out with a huge (finite) dilution
- * instead of a failed factorisation. */
-static float dilutions(double A[CALIB_NPAR * CALIB_NPAR], float dil[CALIB_NPAR])
+/* sqrt(diag((A + eps I)^-1)) with A = L L^T: (A^-1)_jj = |L^-1 e_j|^2. A is overwritten with L.
+ * The small ridge keeps the factorisation defined, so parameters in the null space come out with a
+ * large dilution (>= ~1/sqrt(eps), far above the limit) instead of a failed factorisation. */
+static float dilutions(float A[CALIB_NPAR * CALIB_NPAR], float dil[CALIB_NPAR])
 {
-    double tr = 0.0;
-    for (int j = 0; j < CALIB_NPAR; j++) {
-        tr += A[j * CALIB_NPAR + j];
+    enum { P = CALIB_NPAR };
+    float tr = 0.0f;
+    for (int j = 0; j < P; j++) {
+        tr += A[j * P + j];
     }
-    const double eps = 1e-10 * (tr > 0.0 ? tr : 1.0);
-    for (int j = 0; j < CALIB_NPAR; j++) {
-        A[j * CALIB_NPAR + j] += eps;
+    const float eps = 1e-7f * (tr > 0.0f ? tr : 1.0f);
+    bool ok = true;
+    for (int j = 0; j < P && ok; j++) {
+        A[j * P + j] += eps;
+        float d = A[j * P + j];
+        for (int k = 0; k < j; k++) {
+            d -= A[j * P + k] * A[j * P + k];
+        }
+        ok = d > 0.0f;
+        const float l = ok ? sqrtf(d) : 1.0f;
+        A[j * P + j] = l;
+        for (int i = j + 1; i < P; i++) {
+            float t = A[i * P + j];
+            for (int k = 0; k < j; k++) {
+                t -= A[i * P + k] * A[j * P + k];
+            }
+            A[i * P + j] = t / l;
+        }
     }
     float worst = 0.0f;
-    const bool ok = dl_cholesky(A, CALIB_NPAR) == IBB_OK;
-    for (int j = 0; j < CALIB_NPAR; j++) {
-        double col[CALIB_NPAR] = {0};
-        col[j] = 1.0;
-        double d = -1.0;
-        if (ok) {
-            dl_cholesky_solve(A, CALIB_NPAR, col);
-            d = col[j];
+    for (int j = 0; j < P; j++) {
+        float y[P], d2 = 0.0f;
+        for (int i = j; i < P && ok; i++) { /* L y = e_j: y is zero above j */
+            float t = (i == j) ? 1.0f : 0.0f;
+            for (int k = j; k < i; k++) {
+                t -= A[i * P + k] * y[k];
+            }
+            y[i] = t / A[i * P + i];
+            d2 += y[i] * y[i];
         }
-        dil[j] = (d > 0.0 && d < 1e60) ? (float)sqrt(d) : HUGE_VALF;
+        dil[j] = (ok && d2 < 1e30f) ? sqrtf(d2) : HUGE_VALF;
         if (dil[j] > worst) {
             worst = dil[j];
         }
@@ -144,16 +178,17 @@ static bool unit_of(const double v[3], double u[3])
     return true;
 }
 
-static int build_info(vsrc_t src, int n, double A[CALIB_NPAR * CALIB_NPAR])
+static int build_info(vsrc_t src, int n, float A[CALIB_NPAR * CALIB_NPAR])
 {
-    memset(A, 0, sizeof(double) * CALIB_NPAR * CALIB_NPAR);
+    memset(A, 0, sizeof(float) * CALIB_NPAR * CALIB_NPAR);
     for (int k = 0; k < n; k++) {
         double v[3], u[3];
         vat(src, k, v);
         if (!unit_of(v, u)) {
             return IBB_EINVAL;
         }
-        info_add(A, u);
+        const float uf[3] = {(float)u[0], (float)u[1], (float)u[2]};
+        info_add(A, uf);
     }
     return IBB_OK;
 }
@@ -195,7 +230,7 @@ static int check_obs(vsrc_t src, int n, double limit, calib_obs_work_t *w, calib
         for (int j = 0; j < CALIB_NPAR; j++) {
             if (o->undetermined & (1u << j)) {
                 for (int i = 0; i < CALIB_NPAR; i++) {
-                    w->A[j * CALIB_NPAR + i] = w->A[i * CALIB_NPAR + j] = (i == j) ? 1.0 : 0.0;
+                    w->A[j * CALIB_NPAR + i] = w->A[i * CALIB_NPAR + j] = (i == j) ? 1.0f : 0.0f;
                 }
             }
         }
@@ -220,15 +255,26 @@ int calib_check_observability_f(const float (*v)[3], int n, double limit, calib_
 
 /* score of an information matrix (destroyed): sum of log dilutions (rewards settling an
  * undetermined parameter first, then balance) */
-static double info_score(double A[CALIB_NPAR * CALIB_NPAR])
+static double info_score(float A[CALIB_NPAR * CALIB_NPAR])
 {
     float dil[CALIB_NPAR];
     (void)dilutions(A, dil);
-    double s = 0.0;
+    /* the ordering of the sum of logs is that of the product: kept as prod * 2^(20 k) with prod in
+     * [1, 2^20), and k + prod / 2^20 is increasing in it (no logarithm needed) */
+    int k = 0;
+    float prod = 1.0f;
     for (int j = 0; j < CALIB_NPAR; j++) {
-        s += log(dil[j] < 1e30f ? (double)dil[j] : 1e30);
+        prod *= dil[j] < 1e30f ? dil[j] : 1e30f;
+        while (prod >= 1048576.0f) {
+            prod *= 1.0f / 1048576.0f;
+            k++;
+        }
+        while (prod < 1.0f) {
+            prod *= 1048576.0f;
+            k--;
+        }
     }
-    return s;
+    return (double)k + (double)prod / 1048576.0;
 }
 
 static int suggest(vsrc_t src, int n, uint32_t captured, calib_obs_work_t *w, int *out, int max_out)
@@ -252,10 +298,8 @@ static int suggest(vsrc_t src, int n, uint32_t captured, calib_obs_work_t *w, in
             if (taken & (1u << i)) {
                 continue;
             }
-            double d[3];
             memcpy(w->B, w->A, sizeof(w->B));
-            calib_canonical_down(i, d);
-            info_add(w->B, d);
+            info_add(w->B, canon_unit(i));
             const double s = info_score(w->B);
             if (s < best_s) {
                 best_s = s;
@@ -265,9 +309,7 @@ static int suggest(vsrc_t src, int n, uint32_t captured, calib_obs_work_t *w, in
         if (best < 0) {
             break;
         }
-        double d[3];
-        calib_canonical_down(best, d);
-        info_add(w->A, d);
+        info_add(w->A, canon_unit(best));
         taken |= 1u << best;
         out[k++] = best;
     }

@@ -60,10 +60,10 @@ typedef struct calib_observability {
     float max_dilution;       /* HUGE_VALF when the information matrix is singular */
 } calib_observability_t;
 
-/* Scratch of the observability check and the suggestions (two 9 x 9 matrices). */
+/* Scratch of the observability check and the suggestions (two 9 x 9 matrices, float32). */
 typedef struct calib_obs_work {
-    double A[CALIB_NPAR * CALIB_NPAR];
-    double B[CALIB_NPAR * CALIB_NPAR];
+    float A[CALIB_NPAR * CALIB_NPAR];
+    float B[CALIB_NPAR * CALIB_NPAR];
 } calib_obs_work_t;
 
 /* v: n mean readings (any scale; only their directions matter). IBB_EINVAL for n < 1 or bad input.

@@ -487,6 +487,16 @@ int calib_session_missing(calib_session_t *s, int *out, int max_out)
                            max_out);
 }
 
+int calib_session_uncaptured(const calib_session_t *s)
+{
+    const uint32_t m = s->captured_mask | pending_mask(s);
+    int n = 0;
+    for (int i = 0; i < CALIB_N_CANONICAL; i++) {
+        n += (m & (1u << i)) ? 0 : 1;
+    }
+    return n;
+}
+
 bool calib_session_pose(const calib_session_t *s, int i, calib_pose_t *out)
 {
     memset(out, 0, sizeof(*out));

@@ -203,8 +203,11 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
 int calib_session_flush(calib_session_t *s);
 /* (The session is not const here: the observability check uses its work area.) */
 void calib_session_progress(calib_session_t *s, calib_progress_t *p);
-/* Uncaptured canonical orientations, the most useful first. Returns the count. */
+/* Uncaptured canonical orientations, the most useful first. Returns the count written. Each
+ * suggestion costs about 26 observability checks: ask for the few you show. */
 int calib_session_missing(calib_session_t *s, int *out, int max_out);
+/* How many canonical orientations are not captured yet (counting the one held now). */
+int calib_session_uncaptured(const calib_session_t *s);
 /* Orientation i (0 .. n_poses - 1) into *out; false when there is none. */
 bool calib_session_pose(const calib_session_t *s, int i, calib_pose_t *out);
 /* Solve. 0 ok; IBB_EAGAIN: fewer than min_orientations (result->accel.n says how many);

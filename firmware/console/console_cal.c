@@ -52,6 +52,8 @@ static console_t *s_saver_owner;
 /* this epoch's magnetometer sample (console_sample_mag), consumed by console_sample */
 static float s_mag_ut[3];
 static bool s_mag_fresh;
+/* the "still missing" line is due at the next still interval */
+static bool s_missing_due;
 /* the accelerometer calibration the gyro session measures gravity directions with */
 static ibb_triad_cal_t s_accel_cal;
 
@@ -72,15 +74,16 @@ static int emit_str(console_t *c, con_line_t *l, const char *s)
 
 static void missing_line(console_t *c, const char *lead)
 {
-    int idx[CALIB_N_CANONICAL];
-    const int n = calib_session_missing(&s_session, idx, CALIB_N_CANONICAL);
+    int idx[6];
+    const int shown = calib_session_missing(&s_session, idx, 6);
+    const int n = calib_session_uncaptured(&s_session);
     con_line_t l;
     cl_init(&l);
     cl_str(&l, lead);
-    if (n <= 0) {
+    if (shown <= 0) {
         cl_str(&l, "none");
     }
-    for (int i = 0; i < n && i < 6; i++) {
+    for (int i = 0; i < shown; i++) {
         cl_str(&l, i == 0 ? "" : ", ");
         cl_str(&l, calib_canonical_name(idx[i]));
     }
@@ -172,6 +175,13 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
         }
         return;
     }
+    if (ev == CALIB_EV_STATIC && s_missing_due) {
+        /* the suggestions (~1e6 instructions on the M4) wait until the unit is still again: a
+         * stall while it turns would lose gyro samples of the rotation (cal gyro integrates it) */
+        s_missing_due = false;
+        missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): " : "cal: still missing: ");
+        return;
+    }
     if (ev != CALIB_EV_CAPTURED) {
         return;
     }
@@ -184,7 +194,7 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
     cl_str(&l, (c->cal_kind == 'm' && !(have && pose.has_mag)) ? "; NO magnetometer samples)" : ")");
     (void)con_emit(c, &l);
     progress_line(c);
-    missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): " : "cal: still missing: ");
+    s_missing_due = true;
 }
 
 static const char *const k_start_msg[3] = {
@@ -249,6 +259,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     }
     s_owner = c;
     s_mag_fresh = false;
+    s_missing_due = false;
     c->cal_active = true;
     c->cal_solved = false;
     c->cal_kind = kind;
