@@ -268,8 +268,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     cl_init(&l);
     cl_str(&l, k_start_msg[kind_index(kind)]);
     if (kind == 'g') {
-        cl_str(&l, rot ? "bias, scale and misalignment (rotations against the accel calibration in use); "
-                       : "bias only (scale/misalignment need an accel calibration in use: cal accel first); ");
+        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (scale/misalignment need an accel calibration in use: cal accel first); ");
     }
     if (kind == 'm') {
         cl_str(&l, "field");

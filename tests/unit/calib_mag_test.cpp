@@ -320,3 +320,61 @@ TEST(CalibMag, ConsoleSaysWhenNoMagnetometerSamplesArrive)
     EXPECT_NE(out.find("\r\nerror: cal solve: no magnetometer samples reached the session\r\n"), std::string::npos)
         << out;
 }
+
+TEST(CalibGyroConsole, CalGyroFitsScaleAndMisalignmentAgainstTheAccelCalibrationInUse)
+{
+    // a gyro with scale and misalignment errors (eq. 5 convention, as the accelerometer's model
+    // above), an accelerometer with errors whose calibration is in use (as after cal accel + save)
+    MagTruth g;  // reuse the triad type: SF 1 + ~1-3 %, M ~10-20 mrad
+    g.sf[0] = 1.012; g.sf[1] = 0.991; g.sf[2] = 1.017;
+    g.m[0] = 0.004; g.m[1] = -0.006; g.m[2] = 0.003;
+    g.b[0] = 0.002; g.b[1] = -0.001; g.b[2] = 0.003;
+    MagTruth acc;
+    acc.sf[0] = 1.01; acc.sf[1] = 0.995; acc.sf[2] = 1.004;
+    acc.m[0] = 0.002; acc.m[1] = -0.003; acc.m[2] = 0.004;
+    acc.b[0] = 0.05; acc.b[1] = -0.08; acc.b[2] = 0.12;
+    auto rig = make_rig();
+    ConsoleRig &R = *rig;
+    for (int i = 0; i < 3; i++) {
+        R.app.cfg.cal_accel.sf[i] = (float)acc.sf[i];
+        R.app.cfg.cal_accel.m[i] = (float)acc.m[i];
+        R.app.cfg.cal_accel.b[i] = (float)acc.b[i];
+    }
+    const std::string start = R.answer("cal gyro 45 0");
+    EXPECT_EQ(start.rfind("cal gyro: bias, scale, misalignment; ", 0), 0u) << start;
+    MagStream st;
+    st.g = calib_normal_gravity(45 * M_PI / 180, 0.0);
+    auto feed = [&](const float *a, const float *w, const float *) {
+        const Eigen::Vector3d ar = forward(acc, Eigen::Vector3d(a[0], a[1], a[2]));
+        const Eigen::Vector3d wr = forward(g, Eigen::Vector3d(w[0], w[1], w[2]));
+        const float af[3] = {(float)ar[0], (float)ar[1], (float)ar[2]}, wf[3] = {(float)wr[0], (float)wr[1], (float)wr[2]};
+        host_lsm303_set_accel(&R.hb, af);
+        host_l3gd20_set_rate(&R.hb, wf);
+        host_clock_set_us(&R.hb, R.t_us);
+        (void)ibb_app_epoch(&R.app);
+        R.t_us += 5000;
+    };
+    st.run(Eigen::Matrix3d::Identity(), 0.0, 6.0, feed);
+    for (const auto &Rt : random_attitudes(20, 17)) st.run(Rt, 2.5, 3.0, feed);
+    const std::string out = R.answer("cal solve");
+    ASSERT_NE(out.find("; applied"), std::string::npos) << out;
+    const char *names[6] = {"SFx", "SFy", "SFz", "Mx", "My", "Mz"};
+    const double truth[6] = {g.sf[0], g.sf[1], g.sf[2], g.m[0] * 1e3, g.m[1] * 1e3, g.m[2] * 1e3};
+    for (int j = 0; j < 6; j++) {
+        const std::string key = std::string("  gyro ") + names[j] + " = ";
+        const size_t p = out.find(key);
+        ASSERT_NE(p, std::string::npos) << names[j] << "\n" << out;
+        const double v = std::stod(out.substr(p + key.size()));
+        // 0.1 % of scale, 1 mrad: an order of magnitude below the errors being removed
+        EXPECT_NEAR(v, truth[j], j < 3 ? 1e-3 : 1.0) << names[j];
+    }
+    R.app.console.authed = true;
+    EXPECT_EQ(R.answer("cal save").rfind("ok: calibration id 1 in use", 0), 0u);
+    for (int i = 0; i < 3; i++) {
+        EXPECT_NEAR(R.app.cfg.cal_gyro.sf[i], g.sf[i], 1e-3);
+        EXPECT_NEAR(R.app.cfg.cal_gyro.m[i], g.m[i], 1e-3);
+        // ~13,000 static samples of 0.0072 rad/s noise: sigma ~6e-5 rad/s, plus the ends of the turns
+        EXPECT_NEAR(R.app.cfg.cal_gyro.b[i], g.b[i], 3e-4);
+        EXPECT_FLOAT_EQ(R.app.cfg.cal_accel.sf[i], (float)acc.sf[i]);  // kept
+    }
+}
