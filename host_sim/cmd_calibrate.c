@@ -4,17 +4,16 @@
  * alone over averaged readings given as text (--poses FILE|-, one "ax ay az" per line), which is
  * how tools/ibb/bench_calibration.py compares the C solver with scipy on identical data.
  *
- *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--field UT] [--gyro-online] [--init S] [--min-static S]
- *                         [--k K] [--json]
+ *   ibb-sim calibrate LOG [--lat DEG] [--height M] [--field UT] [--init S] [--min-static S] [--k K] [--json]
  *   ibb-sim calibrate --poses FILE|- (--gravity G | --ref R) [--json]
  *
  * With a LOG the magnetometer is calibrated too, from the same orientations (--field: the local
  * field magnitude in uT; without it the magnitude comes from the data with the scale factors'
  * product held at 1, calib_session.h). --ref R fits --poses readings of any triad against the
- * magnitude R (e.g. magnetometer means in uT). --gyro-online runs the log twice, the way the
- * console's `cal gyro` after `cal accel` works: the first pass's accelerometer calibration is in
- * use in the second, whose gyro rotation fit is accumulated orientation by orientation (no segment
- * buffer); without it the rotations are kept and fitted at the end against this pass's accel fit.
+ * magnitude R (e.g. magnetometer means in uT). The log is read twice when the accelerometer
+ * solves, the way the console's `cal gyro` after `cal accel` works: the first pass's
+ * accelerometer calibration is in use in the second, whose gyro rotation fit is accumulated turn
+ * by turn (the results printed are the second pass's).
  *
  * Exit status: 0 solved, 1 not solvable (too few orientations, unobservable: the output names the
  * missing orientations and undetermined parameters), 2 bad usage or unreadable input.
@@ -286,7 +285,7 @@ int cmd_calibrate(int argc, char **argv)
     calib_session_default_config(&cfg);
     const char *log_path = NULL, *poses = NULL;
     double lat = 45.0, h = 0.0, gravity = 0.0, ref = 0.0, field = 0.0, v;
-    bool json = false, online = false;
+    bool json = false;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
         const bool has = i + 1 < argc;
@@ -313,8 +312,6 @@ int cmd_calibrate(int argc, char **argv)
             if (parse_num(a, argv[++i], 1.0, 1000.0, &field) != 0) return 2;
         } else if (strcmp(a, "--json") == 0) {
             json = true;
-        } else if (strcmp(a, "--gyro-online") == 0) {
-            online = true;
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "ibb-sim: calibrate: unknown option or missing value '%s'\n", a);
             return 2;
@@ -339,26 +336,18 @@ int cmd_calibrate(int argc, char **argv)
     cfg.lat_rad = lat * D2R;
     cfg.h_m = h;
     cfg.mag_field_ut = (float)field;
-    static calib_gyro_seg_t segs[CALIB_MAX_POSES];
-    cfg.gyro_segs = segs;
-    cfg.gyro_segs_max = CALIB_MAX_POSES;
     cal_ctx_t c;
     int lrc = read_log(log_path, &s, &cfg, &c);
     if (lrc != 0) {
         return lrc;
     }
     static ibb_triad_cal_t accel_first;
-    if (online) {
-        /* the console's `cal gyro` after `cal accel`: the accelerometer calibration from a first
-         * pass is in use, the rotation fit is accumulated while the log runs (no segment buffer) */
-        static calib_session_result_t first;
-        if (calib_session_solve(&s, &first) != IBB_OK) {
-            fprintf(stderr, "ibb-sim: calibrate: %s: --gyro-online: the accelerometer pass did not solve\n", log_path);
-            return 1;
-        }
+    /* the gyro's scale/misalignment the console's way (`cal gyro` after `cal accel`): the first
+     * pass's accelerometer calibration in use in a second pass, whose rotation fit is accumulated
+     * turn by turn */
+    static calib_session_result_t first;
+    if (calib_session_solve(&s, &first) == IBB_OK) {
         accel_first = first.accel.cal;
-        cfg.gyro_segs = NULL;
-        cfg.gyro_segs_max = 0;
         cfg.accel_cal = &accel_first;
         lrc = read_log(log_path, &s, &cfg, &c);
         if (lrc != 0) {

@@ -30,8 +30,6 @@ void calib_session_default_config(calib_session_config_t *cfg)
     cfg->h_m = 0.0;
     cfg->min_orientations = 12;
     cfg->mag_field_ut = 0.0f;
-    cfg->gyro_segs = NULL;
-    cfg->gyro_segs_max = 0;
     cfg->accel_cal = NULL;
 }
 
@@ -237,8 +235,7 @@ static void rot_ring(calib_session_t *s, int j)
 /* a pose was just captured (index n_poses - 1): close the segment that led to it, start the next */
 static void rot_captured(calib_session_t *s)
 {
-    const bool online = s->cfg.gyro_segs == NULL && s->cfg.accel_cal != NULL;
-    if (s->cfg.gyro_segs == NULL && !online) {
+    if (s->cfg.accel_cal == NULL) {
         return;
     }
     const int pose = s->n_poses - 1;
@@ -251,21 +248,17 @@ static void rot_captured(calib_session_t *s)
     float c = 0.5f * (tr - 1.0f);
     c = c > 1.0f ? 1.0f : (c < -1.0f ? -1.0f : c);
     seg.angle = acosf(c);
-    if (online) {
-        float f[3];
-        calib_apply(s->cfg.accel_cal, s->p_acc[pose], f);
-        const float nf = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
-        const double ut[3] = {(double)(f[0] / nf), (double)(f[1] / nf), (double)(f[2] / nf)};
-        const double uf[3] = {(double)s->u_prev[0], (double)s->u_prev[1], (double)s->u_prev[2]};
-        if (s->rot_active && nf > 0.0f) {
-            (void)gyro_rot_acc_add(&s->gacc, &seg, uf, ut, 10.0 * DEG2RAD);
-            s->n_segs++;
-        }
-        for (int a = 0; a < 3; a++) {
-            s->u_prev[a] = (float)ut[a];
-        }
-    } else if (s->rot_active && s->n_segs < s->cfg.gyro_segs_max) {
-        s->cfg.gyro_segs[s->n_segs++] = seg;
+    float f[3];
+    calib_apply(s->cfg.accel_cal, s->p_acc[pose], f);
+    const float nf = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    const double ut[3] = {(double)(f[0] / nf), (double)(f[1] / nf), (double)(f[2] / nf)};
+    const double uf[3] = {(double)s->u_prev[0], (double)s->u_prev[1], (double)s->u_prev[2]};
+    if (s->rot_active && nf > 0.0f) {
+        (void)gyro_rot_acc_add(&s->gacc, &seg, uf, ut, 10.0 * DEG2RAD);
+        s->n_segs++;
+    }
+    for (int a = 0; a < 3; a++) {
+        s->u_prev[a] = (float)ut[a];
     }
     gyro_rot_reset(&s->rot);
     s->rot_active = true;
@@ -587,37 +580,9 @@ int calib_session_solve(calib_session_t *s, calib_session_result_t *r)
         }
         return IBB_EAGAIN;
     }
-    const int rc = calib_fit_triad_f(v, n, s->gravity, NULL, &s->work, &r->accel);
-    if (rc != IBB_OK) {
-        return rc;
+    if (s->cfg.accel_cal != NULL) { /* independent of this session's accelerometer fit */
+        (void)gyro_rot_acc_solve(&s->gacc, &r->gyro_rot);
+        apply_gyro_rot(r);
     }
-    if (s->cfg.gyro_segs == NULL) {
-        if (s->cfg.accel_cal != NULL) {
-            (void)gyro_rot_acc_solve(&s->gacc, &r->gyro_rot);
-            apply_gyro_rot(r);
-        }
-        return IBB_OK;
-    }
-    /* gyro scale/misalignment against the calibrated gravity directions (the spare accel row and
-     * the solver's residual buffer are free now: u is built in the dl work's A/L area) */
-    double (*u)[3] = (double(*)[3])(void *)s->work.u.dl.A;
-    _Static_assert(sizeof(s->work.u.dl.A) + sizeof(s->work.u.dl.L) >= sizeof(double) * 3 * CALIB_MAX_POSES,
-                   "gyro directions fit in the solver's matrices");
-    const double *z = r->accel.zeta;
-    for (int k = 0; k < n; k++) {
-        double d[3], f[3];
-        for (int a = 0; a < 3; a++) {
-            d[a] = ((double)s->p_acc[k][a] - z[6 + a]) / z[a];
-        }
-        f[0] = d[0] - z[5] * d[1] + z[4] * d[2];
-        f[1] = d[1] - z[3] * d[2];
-        f[2] = d[2];
-        const double nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
-        for (int a = 0; a < 3; a++) {
-            u[k][a] = f[a] / nf;
-        }
-    }
-    (void)gyro_rot_fit(s->cfg.gyro_segs, s->n_segs, (const double(*)[3])u, n, 10.0 * DEG2RAD, &r->gyro_rot);
-    apply_gyro_rot(r);
-    return IBB_OK;
+    return calib_fit_triad_f(v, n, s->gravity, NULL, &s->work, &r->accel);
 }

@@ -24,11 +24,13 @@
  * Gyroscope: the bias is the mean rate over all static samples (its sigma from the spread of the
  * per-orientation means). The Earth rate (7.3e-5 rad/s, below the L3GD20's 0.03 dps/sqrt(Hz)
  * noise) is not modelled: it averages out over well-spread orientations and is left in
- * otherwise. Gyro scale factors and misalignments: only when the caller gives a segment buffer
- * (config.gyro_segs): the gyro is integrated over each motion between captured orientations
- * (paused while the window is static; at the static -> moving transition the window's older
- * samples are integrated first, since the motion began inside it) and gyro_rot.h fits them
- * against the calibrated gravity directions. Otherwise they stay 1 and 0. See docs/calibration.md.
+ * otherwise. Gyro scale factors and misalignments: only when the caller gives the accelerometer
+ * calibration in use (config.accel_cal): the gyro is integrated over each motion between captured
+ * orientations (paused while the window is static; at the static -> moving transition the
+ * window's older samples are integrated first, since the motion began inside it), with the mean
+ * rate of the orientation it starts from subtracted, and each turn goes into gyro_rot.h's normal
+ * equations against the calibrated gravity directions as soon as it ends. Otherwise they stay 1
+ * and 0. See docs/calibration.md.
  *
  * Magnetometer (optional, calib_session_feed's mag argument): every orientation also keeps the
  * mean field reading of its static samples, and the solve fits the same triad model (hard iron B,
@@ -84,13 +86,10 @@ typedef struct calib_session_config {
     double lat_rad, h_m;    /* site, for the normal gravity reference */
     uint8_t min_orientations; /* solve refuses below this (default 12) */
     float mag_field_ut;     /* local field magnitude for the magnetometer fit; 0: from the data */
-    /* Optional gyro scale/misalignment from the rotations between orientations (gyro_rot.h): the
-     * caller's buffer of gyro_segs_max segments (116 B each; NULL = bias only, the default). */
-    calib_gyro_seg_t *gyro_segs;
-    uint8_t gyro_segs_max;
-    /* Or, with no segment buffer: the accelerometer calibration already in use (NULL: none). The
-     * gravity direction of each orientation is then known when it is captured, and the rotation
-     * fit is accumulated segment by segment (gyro_rot_acc_t; nothing kept per segment). */
+    /* Gyro scale/misalignment from the rotations between orientations (gyro_rot.h) need the
+     * accelerometer calibration already in use (NULL: bias only). The gravity direction of each
+     * orientation is then known when it is captured, and the rotation fit is accumulated segment
+     * by segment (gyro_rot_acc_t; nothing kept per segment). */
     const ibb_triad_cal_t *accel_cal;
 } calib_session_config_t;
 
@@ -141,7 +140,7 @@ typedef struct calib_session_result {
                                (too few orientations with mag), IBB_ERANGE (not observable /
                                implausible: mag.obs says which parameters) */
     ibb_triad_cal_t gyro;   /* bias; sf and m too when gyro_rot.ok (else 1 and 0) */
-    gyro_fit_t gyro_rot;    /* scale/misalignment fit (config.gyro_segs or accel_cal), ok false if not run */
+    gyro_fit_t gyro_rot;    /* scale/misalignment fit (config.accel_cal), ok false if not run */
     bool gyro_rot_applied;  /* gyro.sf / gyro.m hold it: every sigma below the spread of an
                                uncalibrated part (CALIB_GYRO_PRIOR_*), so it beats identity */
     float gyro_bias_sigma[3];
@@ -212,7 +211,8 @@ int calib_session_uncaptured(const calib_session_t *s);
 bool calib_session_pose(const calib_session_t *s, int i, calib_pose_t *out);
 /* Solve. 0 ok; IBB_EAGAIN: fewer than min_orientations (result->accel.n says how many);
  * IBB_ERANGE: not observable (result->accel.obs.undetermined) or implausible solution. The
- * magnetometer fit's outcome is result->mag_rc (independent of the accelerometer's). */
+ * magnetometer fit's outcome is result->mag_rc, the gyro rotation fit's result->gyro_rot.ok (both
+ * independent of the accelerometer's fit). */
 int calib_session_solve(calib_session_t *s, calib_session_result_t *result);
 /* "SFx".."Bz": the name of parameter j of zeta. */
 const char *calib_param_name(int j);

@@ -147,17 +147,3 @@ int gyro_rot_acc_solve(const gyro_rot_acc_t *a, gyro_fit_t *out)
     out->ok = true;
     return IBB_OK;
 }
-
-int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
-                 gyro_fit_t *out)
-{
-    gyro_rot_acc_t a;
-    gyro_rot_acc_reset(&a);
-    for (int k = 0; k < n_segs; k++) {
-        const calib_gyro_seg_t *s = &segs[k];
-        if (s->from >= 0 && s->to >= 0 && s->from < n && s->to < n) {
-            (void)gyro_rot_acc_add(&a, s, u[s->from], u[s->to], min_angle);
-        }
-    }
-    return gyro_rot_acc_solve(&a, out);
-}

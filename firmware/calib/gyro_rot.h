@@ -62,15 +62,10 @@ void gyro_rot_acc_reset(gyro_rot_acc_t *a);
  * turn is below min_angle. */
 bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *seg, const double uf[3], const double ut[3],
                       double min_angle);
-/* Solve the accumulated equations (as gyro_rot_fit). */
+/* Solve the accumulated equations: linear least squares, sigmas from the residual variance (2
+ * independent rows per segment). IBB_ERANGE when the rotations do not determine all six
+ * parameters (fewer than 3 usable segments, no rotation about some axis: a sigma above 0.05). */
 int gyro_rot_acc_solve(const gyro_rot_acc_t *a, gyro_fit_t *out);
-
-/* u[k]: unit gravity directions of the poses (calibrated accelerometer), n poses. Segments whose
- * turn is below min_angle (rad) are skipped (they carry no scale information). Returns 0, or
- * IBB_ERANGE when the rotations do not determine all six parameters (fewer than 3 usable
- * segments, or no rotation about some axis). */
-int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
-                 gyro_fit_t *out);
 
 #ifdef __cplusplus
 }

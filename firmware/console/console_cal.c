@@ -517,6 +517,8 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
     int rc = calib_session_solve(&s_session, &s_result);
     if (c->cal_kind == 'm') {
         rc = s_result.mag_rc;
+    } else if (c->cal_kind == 'g' && rc != IBB_EAGAIN) {
+        rc = IBB_OK; /* the gyro needs the orientations, not this session's accelerometer fit */
     }
     if (rc == IBB_EAGAIN || rc == IBB_ERANGE || rc == IBB_ENOENT) {
         return solve_error(c, rc, shown_fit(c));

@@ -164,18 +164,24 @@ TEST(CalibSession, CapturesAllOrientationsAndRecoversTheParameters)
     EXPECT_NEAR(r.gravity, 9.806667, 1e-5);
 }
 
-// Gyro scale factors and misalignments from the turns between orientations: a physically
+// Gyro scale factors and misalignments from the turns between orientations (accumulated turn by
+// turn against the accelerometer calibration in use, as the console's cal gyro): a physically
 // consistent stream (slerp of the down direction, body rate -dtheta/dt (a x b) / |a x b|, gyro raw =
 // SF M^-1 w + b, the eq. 5 inverse), visiting the 26 orientations nearest-first (no antipodal jumps).
 TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
 {
     static calib_session_t s;
-    static calib_gyro_seg_t segs[CALIB_MAX_POSES];
     calib_session_config_t c = config();
-    c.gyro_segs = segs;
-    c.gyro_segs_max = CALIB_MAX_POSES;
-    ASSERT_EQ(calib_session_init(&s, &c), 0);
     Truth t;
+    // the accelerometer calibration in use (as after cal accel): the gravity directions' reference
+    static ibb_triad_cal_t ac;
+    for (int i = 0; i < 3; i++) {
+        ac.sf[i] = (float)t.sf[i];
+        ac.m[i] = (float)t.m[i];
+        ac.b[i] = (float)t.b[i];
+    }
+    c.accel_cal = &ac;
+    ASSERT_EQ(calib_session_init(&s, &c), 0);
     const double g = calib_normal_gravity(c.lat_rad, c.h_m);
     const double gsf[3] = {0.983, 1.012, 0.995}, gm[3] = {-0.0073, 0.0050, 0.0030};
     Eigen::Matrix3d GM;
@@ -219,6 +225,7 @@ TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
     static calib_session_result_t r;
     ASSERT_EQ(calib_session_solve(&s, &r), 0);
     ASSERT_TRUE(r.gyro_rot.ok);
+    ASSERT_TRUE(r.gyro_rot_applied);
     EXPECT_EQ(r.gyro_rot.segments, 25);
     for (int i = 0; i < 3; i++) {
         EXPECT_NEAR(r.gyro.sf[i], gsf[i], std::max(4 * r.gyro_rot.sigma[i], 5e-4)) << i;
@@ -229,11 +236,11 @@ TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
         EXPECT_LT(r.gyro_bias_sigma[i], 1e-4f);
     }
     EXPECT_LT(r.gyro_rot.rms_after, r.gyro_rot.rms_before / 3);
-    // without a segment buffer: bias only (the default)
+    // without an accelerometer calibration in use: bias only (the default)
     static calib_session_t s2;
     calib_session_config_t c2 = config();
     ASSERT_EQ(calib_session_init(&s2, &c2), 0);
-    EXPECT_EQ(s2.cfg.gyro_segs, nullptr);
+    EXPECT_EQ(s2.cfg.accel_cal, nullptr);
 }
 
 TEST(CalibSession, FacesOnlyAreRefusedWithTheMissingOrientations)
