@@ -147,10 +147,10 @@ void console_sample_mag(console_t *c, const float mag_ut[3], bool ok)
 static const char *const k_ev_msg[] = {
     NULL,
     "cal: still period measured; turn the unit to each orientation and hold it still >= 2 s",
-    "cal: the unit moved during the still period; keep it still (the period restarts)",
+    "cal: moved during the still period; keep it still (it restarts)",
     NULL,
     NULL,
-    "cal: that orientation was not held still long enough (>= 2 s); ignored",
+    "cal: not held still >= 2 s; ignored",
     "cal: no room for more orientations: cal solve",
 };
 
@@ -197,11 +197,7 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
     s_missing_due = true;
 }
 
-static const char *const k_start_msg[3] = {
-    "cal accel: ",
-    "cal gyro: ",
-    "cal mag: ",
-};
+static const char *const k_start_msg[3] = {"cal accel: ", "cal gyro: ", "cal mag: "};
 
 static int kind_index(char kind)
 {
@@ -227,7 +223,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
             return con_error(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100", NULL, NULL);
         }
         cfg.mag_field_ut = f;
-        site = f > 0.0f ? " uT as given" : " magnitude from the data (give FIELD_UT for the absolute gain)";
+        site = f > 0.0f ? " uT as given" : " magnitude from the data";
     } else if (argc == 2) {
         float lat, h;
         if (console_parse_float(argv[0], &lat) != IBB_OK || !(lat >= -90.0f && lat <= 90.0f)) {
@@ -268,7 +264,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     cl_init(&l);
     cl_str(&l, k_start_msg[kind_index(kind)]);
     if (kind == 'g') {
-        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (scale/misalignment need an accel calibration in use: cal accel first); ");
+        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (no accel calibration in use: cal accel first); ");
     }
     if (kind == 'm') {
         cl_str(&l, "field");
@@ -289,8 +285,8 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     cl_fix(&l, cfg.init_static_s, 0);
     cl_str(&l, " s (noise measurement), then at least ");
     cl_u32(&l, cfg.min_orientations);
-    return emit_str(c, &l, kind == 'm' ? " orientations at varied headings; cal status shows progress, cal abort stops"
-                                       : " orientations; cal status shows progress, cal abort stops");
+    cl_str(&l, kind == 'm' ? " orientations at varied headings" : " orientations");
+    return emit_str(c, &l, "; cal status shows progress, cal abort stops");
 }
 
 static int cmd_cal_accel(console_t *c, int argc, char **argv)
@@ -447,11 +443,7 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
     return true;
 }
 
-static const char *const k_review_msg[3] = {
-    "cal: review, then cal save (needs auth) puts the accelerometer parameters in use",
-    "cal: review, then cal save (needs auth) puts the gyro parameters in use",
-    "cal: review, then cal save (needs auth) puts the magnetometer parameters in use",
-};
+static const char *const k_kind_name[3] = {"accelerometer", "gyro", "magnetometer"};
 
 static bool result_more(console_t *c)
 {
@@ -467,7 +459,9 @@ static bool result_more(console_t *c)
         more = c->cal_kind != 'm' && gyro_line(c, &l, i - nt);
     }
     if (!more) {
-        (void)emit_str(c, &l, k_review_msg[kind_index(c->cal_kind)]);
+        cl_str(&l, "cal: review, then cal save (needs auth) puts the ");
+        cl_str(&l, k_kind_name[kind_index(c->cal_kind)]);
+        (void)emit_str(c, &l, " parameters in use");
         return true;
     }
     (void)con_emit(c, &l);
@@ -550,7 +544,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     }
     ibb_app_t *app = c->app;
     if (s_saver_owner != NULL) {
-        return con_error(c, "cal save: a save is still being written; try again in a moment", NULL, NULL);
+        return con_error(c, "cal save: a save is still being written; retry", NULL, NULL);
     }
     const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     calib_record_t rec;
@@ -619,7 +613,7 @@ void console_cal_tick(console_t *c)
     }
     s_saver_owner = NULL;
     if (rc == 0) {
-        (void)con_puts(c, "cal: saved to flash (loaded at the next boot; the previous record stays as the fallback)");
+        (void)con_puts(c, "cal: saved to flash (loaded at boot; the previous record is the fallback)");
     } else {
         (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(rc),
                         "); the previous stored calibration stays valid");
@@ -720,10 +714,9 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
 static const console_cmd_t k_cal_cmds[] = {
     {"cal accel", "[LAT_DEG H_M]", "start an accelerometer calibration (multi-position, guided)", false, 0, 2,
      cmd_cal_accel},
-    {"cal gyro", "[LAT_DEG H_M]", "start a gyroscope calibration (bias; scale/misalignment after cal accel)", false, 0,
-     2, cmd_cal_gyro},
-    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration (hard/soft iron, multi-position)", false, 0, 1,
-     cmd_cal_mag},
+    {"cal gyro", "[LAT_DEG H_M]", "start a gyro calibration (scale/misalignment after cal accel)", false, 0, 2,
+     cmd_cal_gyro},
+    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration (hard/soft iron)", false, 0, 1, cmd_cal_mag},
     {"cal status", "", "progress of the session and the orientations still missing", false, 0, 0, cmd_cal_status},
     {"cal solve", "", "fit the parameters; prints them, their sigmas and the residual before/after", false, 0, 0,
      cmd_cal_solve},
