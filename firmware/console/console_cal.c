@@ -146,8 +146,8 @@ void console_sample_mag(console_t *c, const float mag_ut[3], bool ok)
 /* operator messages for the session's events (calib_event_t order) */
 static const char *const k_ev_msg[] = {
     NULL,
-    "cal: still period measured; turn the unit to each orientation and hold it still >= 2 s",
-    "cal: moved during the still period; keep it still (it restarts)",
+    "cal: noise measured; hold each orientation still >= 2 s",
+    "cal: moved; keep it still (still period restarts)",
     NULL,
     NULL,
     "cal: not held still >= 2 s; ignored",
@@ -264,7 +264,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     cl_init(&l);
     cl_str(&l, k_start_msg[kind_index(kind)]);
     if (kind == 'g') {
-        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (no accel calibration in use: cal accel first); ");
+        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (cal accel first); ");
     }
     if (kind == 'm') {
         cl_str(&l, "field");
@@ -307,7 +307,7 @@ static int cmd_cal_mag(console_t *c, int argc, char **argv)
 static bool session_here(console_t *c)
 {
     if (!c->cal_active || s_owner != c) {
-        (void)con_error(c, "cal: no session (cal accel, cal gyro or cal mag starts one)", NULL, NULL);
+        (void)con_error(c, "cal: no session (cal accel/gyro/mag)", NULL, NULL);
         return false;
     }
     return true;
@@ -557,7 +557,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     rec.mag = app->cfg.cal_mag;
     const calib_fit_result_t *fit = shown_fit(c);
     if (c->cal_kind != 'g' && calib_check(&fit->cal) != IBB_OK) {
-        return con_error(c, "cal save: the parameters fail the plausibility check; not applied", NULL, NULL);
+        return con_error(c, "cal save: implausible parameters; not applied", NULL, NULL);
     }
     if (c->cal_kind == 'a') {
         rec.accel = s_result.accel.cal;
@@ -595,7 +595,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         s_saver_owner = c;
         cl_str(&l, " in use; writing it to flash");
     } else {
-        cl_str(&l, " in use, NOT saved (this board has no calibration flash: ");
+        cl_str(&l, " in use, NOT saved (no calibration flash: ");
         cl_str(&l, ibb_strerror(rc));
         cl_char(&l, ')');
     }
@@ -613,10 +613,10 @@ void console_cal_tick(console_t *c)
     }
     s_saver_owner = NULL;
     if (rc == 0) {
-        (void)con_puts(c, "cal: saved to flash (loaded at boot; the previous record is the fallback)");
+        (void)con_puts(c, "cal: saved to flash (loaded at boot)");
     } else {
         (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(rc),
-                        "); the previous stored calibration stays valid");
+                        "); the previous record stays valid");
     }
     c->prompt_due = true;
 }
@@ -712,17 +712,17 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
 }
 
 static const console_cmd_t k_cal_cmds[] = {
-    {"cal accel", "[LAT_DEG H_M]", "start an accelerometer calibration (multi-position, guided)", false, 0, 2,
+    {"cal accel", "[LAT_DEG H_M]", "start an accelerometer calibration", false, 0, 2,
      cmd_cal_accel},
-    {"cal gyro", "[LAT_DEG H_M]", "start a gyro calibration (scale/misalignment after cal accel)", false, 0, 2,
+    {"cal gyro", "[LAT_DEG H_M]", "start a gyro calibration", false, 0, 2,
      cmd_cal_gyro},
-    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration (hard/soft iron)", false, 0, 1, cmd_cal_mag},
-    {"cal status", "", "progress of the session and the orientations still missing", false, 0, 0, cmd_cal_status},
-    {"cal solve", "", "fit the parameters; prints them, their sigmas and the residual before/after", false, 0, 0,
+    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration", false, 0, 1, cmd_cal_mag},
+    {"cal status", "", "session progress, missing orientations", false, 0, 0, cmd_cal_status},
+    {"cal solve", "", "fit; print parameters, sigmas, residual before/after", false, 0, 0,
      cmd_cal_solve},
-    {"cal save", "", "put the solved parameters in use and store them in flash", true, 0, 0, cmd_cal_save},
+    {"cal save", "", "put the solved parameters in use and in flash", true, 0, 0, cmd_cal_save},
     {"cal abort", "", "end the session without changing anything", false, 0, 0, cmd_cal_abort},
-    {"cal show", "", "the calibration in use and the one stored in flash", false, 0, 0, cmd_cal_show},
+    {"cal show", "", "calibration in use and in flash", false, 0, 0, cmd_cal_show},
     {"cal reset", "", "back to the identity calibration", true, 0, 0, cmd_cal_reset},
 };
 

@@ -257,7 +257,7 @@ TEST(CalibMag, ConsoleCalMagSolvesSavesAndReportsWhatIsMissing)
     auto C = random_attitudes(9, 11);
     for (const auto &Rt : C) st.run(Rt, 2.0, 3.0, feed);
     const std::string log = R.tx.substr(from);
-    EXPECT_NE(log.find("cal: still period measured"), std::string::npos) << log;
+    EXPECT_NE(log.find("cal: noise measured"), std::string::npos) << log;
     EXPECT_NE(log.find("cal: captured orientation 9 ("), std::string::npos) << log;
     EXPECT_NE(log.find("still missing (and vary the heading): "), std::string::npos) << log;
     // 10 orientations: too few, and the answer says how many are needed

@@ -84,7 +84,7 @@ def test_help_lists_every_command_and_status_reports(sim_factory):
     listed = [ln.strip() for ln in out[1:]]
     for want in ("help", "status", "params", "params get NAME", "params set NAME VALUE", "stream raw", "stream off",
                  "reboot", "auth", "logout", "key provision", "events", "event N", "event export N", "cal accel",
-                 "cal gyro", "cal solve", "cal save", "cal show", "cal reset"):
+                 "cal gyro", "cal mag", "cal solve", "cal save", "cal show", "cal reset"):
         assert any(ln.startswith(want + " ") for ln in listed), want
     assert all(len(ln) > 30 for ln in listed)  # every command has its one-line help
     rc, out, err = con(s.port, "--cmd", "status")
