@@ -399,13 +399,12 @@ static double norm_err_rms(vsrc_t src, int n, double ref, const double z[CALIB_N
 
 double calib_rms_norm_f(const float (*v)[3], int n)
 {
-    double s = 0.0;
+    /* float is enough: the unit-gain re-expression that follows does not depend on this start */
+    float s = 0.0f;
     for (int k = 0; k < n; k++) {
-        for (int a = 0; a < 3; a++) {
-            s += (double)v[k][a] * (double)v[k][a];
-        }
+        s += v[k][0] * v[k][0] + v[k][1] * v[k][1] + v[k][2] * v[k][2];
     }
-    return n > 0 ? sqrt(s / (double)n) : 0.0;
+    return n > 0 ? (double)sqrtf(s / (float)n) : 0.0;
 }
 
 static void to_float_cal(calib_fit_result_t *out)
