@@ -185,13 +185,12 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
     if (ev != CALIB_EV_CAPTURED) {
         return;
     }
-    calib_pose_t pose;
-    const bool have = calib_session_pose(&s_session, s_session.n_poses - 1, &pose);
+    const int k = s_session.n_poses - 1; /* CALIB_EV_CAPTURED: there is one */
     cl_str(&l, "cal: captured orientation ");
     cl_u32(&l, (uint32_t)s_session.n_poses);
     cl_str(&l, " (");
-    cl_str(&l, have && pose.canonical >= 0 ? calib_canonical_name(pose.canonical) : "between canonical ones");
-    cl_str(&l, (c->cal_kind == 'm' && !(have && pose.has_mag)) ? "; NO magnetometer samples)" : ")");
+    cl_str(&l, s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k]) : "between canonical ones");
+    cl_str(&l, (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples)" : ")");
     (void)con_emit(c, &l);
     progress_line(c);
     s_missing_due = true;
