@@ -24,27 +24,32 @@ static const char *const k_canon_name[CALIB_N_CANONICAL] = {
     "+X+Y+Z", "+X+Y-Z", "+X-Y+Z", "+X-Y-Z", "-X+Y+Z", "-X+Y-Z", "-X-Y+Z", "-X-Y-Z",
 };
 
+/* 1 / sqrt(number of non-zero components) of a canonical direction */
+static const float k_inv_norm[4] = {0.0f, 1.0f, 0.70710678f, 0.57735027f};
+
+static int canon_nz(int i)
+{
+    return (k_canon[i][0] != 0) + (k_canon[i][1] != 0) + (k_canon[i][2] != 0);
+}
+
 void calib_canonical_down(int i, double down[3])
 {
     if (i < 0 || i >= CALIB_N_CANONICAL) {
         down[0] = down[1] = down[2] = 0.0;
         return;
     }
-    const double n = sqrt((double)(k_canon[i][0] * k_canon[i][0] + k_canon[i][1] * k_canon[i][1] +
-                                   k_canon[i][2] * k_canon[i][2]));
+    const double n = sqrt((double)canon_nz(i));
     for (int a = 0; a < 3; a++) {
         down[a] = (double)k_canon[i][a] / n;
     }
 }
 
-/* unit "down" direction of canonical orientation i, float */
+/* unit "down" direction of canonical orientation i (0 <= i < 26), float */
 static const float *canon_unit(int i)
 {
     static float u[3];
-    double d[3];
-    calib_canonical_down(i, d);
     for (int a = 0; a < 3; a++) {
-        u[a] = (float)d[a];
+        u[a] = (float)k_canon[i][a] * k_inv_norm[canon_nz(i)];
     }
     return u;
 }
@@ -56,17 +61,18 @@ const char *calib_canonical_name(int i)
 
 int calib_classify(const double f[3], double max_angle_rad)
 {
-    const double n = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
-    if (!(n > 0.0) || !isfinite(n)) {
+    /* float: a 15 deg test does not need more */
+    const float v[3] = {(float)f[0], (float)f[1], (float)f[2]};
+    const float n = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(n > 0.0f) || !isfinite(n)) {
         return -1;
     }
     int best = -1;
-    double best_c = ibb_cos(max_angle_rad);
+    float best_c = ibb_cosf((float)max_angle_rad);
     for (int i = 0; i < CALIB_N_CANONICAL; i++) {
-        double d[3];
-        calib_canonical_down(i, d);
+        const float *d = canon_unit(i);
         /* at rest the accelerometer reads the specific force -g * down */
-        const double c = -(f[0] * d[0] + f[1] * d[1] + f[2] * d[2]) / n;
+        const float c = -(v[0] * d[0] + v[1] * d[1] + v[2] * d[2]) / n;
         if (c >= best_c) {
             best_c = c;
             best = i;
