@@ -3,12 +3,13 @@
  *
  *     calib_session_default_config(&cfg); cfg.lat_rad = ...; cfg.h_m = ...;
  *     calib_session_init(&s, &cfg);
- *     every epoch: ev = calib_session_feed(&s, accel_mps2, gyro_rads);   // raw, uncalibrated SI
+ *     every epoch: ev = calib_session_feed(&s, accel_mps2, gyro_rads, mag_ut_or_NULL); // raw SI
  *                  (ev says when the initial still period ended, when an orientation was captured)
  *     calib_session_progress(&s, &p);        // phase, orientations captured, static now, ready
- *     calib_session_missing(&s, idx, 26);    // canonical orientations still missing, most useful first
- *     calib_session_solve(&s, &result);      // accelerometer fit + gyro bias, or which parameters
- *                                            // cannot be determined yet
+ *     calib_session_missing(&s, idx, 6);     // canonical orientations still missing, most useful first
+ *     calib_session_solve(&s, &result);      // accelerometer and magnetometer fits, gyro bias (and
+ *                                            // scale/misalignment), or which parameters cannot be
+ *                                            // determined yet
  *
  * Static detection (imu_tk's scheme, Tedaldi et al. 2014): the accelerometer's variance over a
  * sliding window (sum of the three axes' variances, default 0.25 s) is compared with k times the

@@ -84,8 +84,9 @@ void console_cal_tick(console_t *c);
 void console_sample_mag(console_t *c, const float mag_ut[3], bool ok);
 
 /* Large scratch shared by the calibration session and the record commands, which never run at the
- * same time (the record commands refuse while a session is open): a session is ~10 KB, a record and
- * its encoded form ~5.5 KB, and the STM32F303 has 40 KB of SRAM for everything. */
+ * same time (the record commands refuse while a session is open): a session and its result are
+ * 5.9 KB on the Cortex-M4, the record commands' buffers 8.75 KB (now the union's size), and the
+ * STM32F303 has 40 KB of SRAM for everything. */
 #define CONSOLE_JSON_MAX 3072u   /* record_to_json of a full record is ~1.3 KB */
 typedef union console_scratch {
     struct {
