@@ -251,15 +251,12 @@ static void rot_captured(calib_session_t *s)
     float f[3];
     calib_apply(s->cfg.accel_cal, s->p_acc[pose], f);
     const float nf = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
-    const double ut[3] = {(double)(f[0] / nf), (double)(f[1] / nf), (double)(f[2] / nf)};
-    const double uf[3] = {(double)s->u_prev[0], (double)s->u_prev[1], (double)s->u_prev[2]};
+    const float ut[3] = {f[0] / nf, f[1] / nf, f[2] / nf};
     if (s->rot_active && nf > 0.0f) {
-        (void)gyro_rot_acc_add(&s->gacc, &seg, uf, ut, 10.0 * DEG2RAD);
+        (void)gyro_rot_acc_add(&s->gacc, &seg, s->u_prev, ut, (float)(10.0 * DEG2RAD));
         s->n_segs++;
     }
-    for (int a = 0; a < 3; a++) {
-        s->u_prev[a] = (float)ut[a];
-    }
+    memcpy(s->u_prev, ut, sizeof(ut));
     gyro_rot_reset(&s->rot);
     s->rot_active = true;
     s->rot_from = (int8_t)pose;

@@ -63,18 +63,18 @@ void gyro_rot_step(gyro_rot_t *g, const float w[3], float dt)
 }
 
 /* rows of one segment: M (3 x 6) and y (3) with M p = y; w = R' u_to */
-static void seg_rows(const calib_gyro_seg_t *s, const double uf[3], const double ut[3], double M[18], double y[3])
+static void seg_rows(const calib_gyro_seg_t *s, const float uf[3], const float ut[3], float M[18], float y[3])
 {
-    double w[3];
+    /* float: y = R' u_to - u_from is ~1e-2, its float error ~1e-7 (the turns' noise is ~1e-3) */
+    float w[3];
     for (int i = 0; i < 3; i++) {
-        w[i] = (double)s->R[3 * i] * ut[0] + (double)s->R[3 * i + 1] * ut[1] + (double)s->R[3 * i + 2] * ut[2];
+        w[i] = s->R[3 * i] * ut[0] + s->R[3 * i + 1] * ut[1] + s->R[3 * i + 2] * ut[2];
     }
-    const double W[9] = {0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0};
+    const float W[9] = {0.0f, -w[2], w[1], w[2], 0.0f, -w[0], -w[1], w[0], 0.0f};
     for (int i = 0; i < 3; i++) {
         y[i] = w[i] - uf[i];
         for (int j = 0; j < 6; j++) {
-            M[6 * i + j] = W[3 * i] * (double)s->G[j] + W[3 * i + 1] * (double)s->G[6 + j] +
-                           W[3 * i + 2] * (double)s->G[12 + j];
+            M[6 * i + j] = W[3 * i] * s->G[j] + W[3 * i + 1] * s->G[6 + j] + W[3 * i + 2] * s->G[12 + j];
         }
     }
 }
@@ -84,20 +84,21 @@ void gyro_rot_acc_reset(gyro_rot_acc_t *a)
     memset(a, 0, sizeof(*a));
 }
 
-bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *s, const double uf[3], const double ut[3],
-                      double min_angle)
+bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *s, const float uf[3], const float ut[3],
+                      float min_angle)
 {
-    if ((double)s->angle < min_angle) {
+    if (s->angle < min_angle) {
         return false;
     }
-    double M[18], y[3];
+    float M[18], y[3];
     seg_rows(s, uf, ut, M, y);
+    /* products in float, sums in double (the SSR is y'y - 2 p'b + p'A p: cancellation) */
     for (int i = 0; i < 3; i++) {
-        a->yy += y[i] * y[i];
+        a->yy += (double)(y[i] * y[i]);
         for (int r = 0; r < 6; r++) {
-            a->b[r] += M[6 * i + r] * y[i];
+            a->b[r] += (double)(M[6 * i + r] * y[i]);
             for (int c = 0; c < 6; c++) {
-                a->A[6 * r + c] += M[6 * i + r] * M[6 * i + c];
+                a->A[6 * r + c] += (double)(M[6 * i + r] * M[6 * i + c]);
             }
         }
     }

@@ -60,8 +60,8 @@ typedef struct gyro_rot_acc {
 void gyro_rot_acc_reset(gyro_rot_acc_t *a);
 /* One segment between unit gravity directions uf (start) and ut (end); skipped (false) when its
  * turn is below min_angle. */
-bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *seg, const double uf[3], const double ut[3],
-                      double min_angle);
+bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *seg, const float uf[3], const float ut[3],
+                      float min_angle);
 /* Solve the accumulated equations: linear least squares, sigmas from the residual variance (2
  * independent rows per segment). IBB_ERANGE when the rotations do not determine all six
  * parameters (fewer than 3 usable segments, no rotation about some axis: a sigma above 0.05). */
