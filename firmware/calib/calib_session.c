@@ -244,16 +244,13 @@ static void rot_captured(calib_session_t *s)
     memcpy(seg.G, s->rot.G, sizeof(seg.G));
     seg.from = s->rot_from;
     seg.to = (int8_t)pose;
-    const float tr = s->rot.R[0] + s->rot.R[4] + s->rot.R[8];
-    float c = 0.5f * (tr - 1.0f);
-    c = c > 1.0f ? 1.0f : (c < -1.0f ? -1.0f : c);
-    seg.angle = acosf(c);
+    seg.cos_angle = 0.5f * (s->rot.R[0] + s->rot.R[4] + s->rot.R[8] - 1.0f);
     float f[3];
     calib_apply(s->cfg.accel_cal, s->p_acc[pose], f);
     const float nf = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
     const float ut[3] = {f[0] / nf, f[1] / nf, f[2] / nf};
     if (s->rot_active && nf > 0.0f) {
-        (void)gyro_rot_acc_add(&s->gacc, &seg, s->u_prev, ut, (float)(10.0 * DEG2RAD));
+        (void)gyro_rot_acc_add(&s->gacc, &seg, s->u_prev, ut, 0.98480775f); /* turns of 10 deg and more */
         s->n_segs++;
     }
     memcpy(s->u_prev, ut, sizeof(ut));

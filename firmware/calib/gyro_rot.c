@@ -85,9 +85,9 @@ void gyro_rot_acc_reset(gyro_rot_acc_t *a)
 }
 
 bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *s, const float uf[3], const float ut[3],
-                      float min_angle)
+                      float max_cos)
 {
-    if (s->angle < min_angle) {
+    if (!(s->cos_angle <= max_cos)) {
         return false;
     }
     float M[18], y[3];

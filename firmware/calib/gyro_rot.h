@@ -28,7 +28,7 @@ typedef struct calib_gyro_seg {
     float R[9];      /* raw rotation end -> start frame (row-major) */
     float G[18];     /* d = G p, 3 x 6 row-major */
     int8_t from, to; /* pose indices */
-    float angle;     /* rotation angle, rad */
+    float cos_angle; /* cosine of the rotation angle ((trace R - 1) / 2) */
 } calib_gyro_seg_t;
 
 typedef struct gyro_rot {
@@ -59,9 +59,9 @@ typedef struct gyro_rot_acc {
 
 void gyro_rot_acc_reset(gyro_rot_acc_t *a);
 /* One segment between unit gravity directions uf (start) and ut (end); skipped (false) when its
- * turn is below min_angle. */
+ * turn is below the angle whose cosine is max_cos (compared as cosines: no acos). */
 bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *seg, const float uf[3], const float ut[3],
-                      float min_angle);
+                      float max_cos);
 /* Solve the accumulated equations: linear least squares, sigmas from the residual variance (2
  * independent rows per segment). IBB_ERANGE when the rotations do not determine all six
  * parameters (fewer than 3 usable segments, no rotation about some axis: a sigma above 0.05). */
