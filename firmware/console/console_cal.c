@@ -176,9 +176,11 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
         return;
     }
     if (ev == CALIB_EV_STATIC && s_missing_due) {
-        /* the suggestions (~1e6 instructions on the M4) wait until the unit is still again: a
-         * stall while it turns would lose gyro samples of the rotation (cal gyro integrates it) */
+        /* the progress (an observability check, ~1e5 instructions on the M4, two for cal mag) and
+         * the suggestions (~7e5) wait until the unit is still again: a capture is reported when
+         * the unit starts to turn, and a stall then would lose gyro samples of the rotation */
         s_missing_due = false;
+        progress_line(c);
         missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): " : "cal: still missing: ");
         return;
     }
@@ -192,7 +194,6 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
     cl_str(&l, s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k]) : "between canonical ones");
     cl_str(&l, (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples)" : ")");
     (void)con_emit(c, &l);
-    progress_line(c);
     s_missing_due = true;
 }
 

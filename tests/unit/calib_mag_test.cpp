@@ -316,7 +316,8 @@ TEST(CalibMag, ConsoleSaysWhenNoMagnetometerSamplesArrive)
     for (const auto &Rt : random_attitudes(12, 4)) st.run(Rt, 2.0, 3.0, feed);
     EXPECT_NE(R.tx.find("; NO magnetometer samples)", from), std::string::npos);
     const std::string out = R.answer("cal solve");
-    EXPECT_NE(out.find("0 with mag), moving; not enough yet"), std::string::npos) << out;
+    // the progress comes when the unit is still again after a capture
+    EXPECT_NE(R.tx.find(" 0 with mag), static now for ", from), std::string::npos);
     EXPECT_NE(out.find("\r\nerror: cal solve: no magnetometer samples reached the session\r\n"), std::string::npos)
         << out;
 }
