@@ -22,8 +22,10 @@
  * iron B, soft iron SF and M) uses it with the local field magnitude as ref (calib_session.h).
  *
  * Memory: every matrix lives in the caller's calib_fit_work_t (the observability scratch shares
- * it with the solver's), so a solve needs no more than ~0.5 KB of stack. Readings are accepted as
- * double (tools, tests) or float (the session's compact storage; the fit itself is double).
+ * it with the solver's), so no matrix is on the stack (a fit's deepest stack on the Cortex-M4 is
+ * 1.2 KB, the check's 0.3 KB). Readings are accepted as double (tools, tests) or float (the
+ * session's compact storage); the fit is double, the observability check float32 (it only compares
+ * dilutions with the limit).
  */
 #ifndef IBB_CALIB_FIT_H
 #define IBB_CALIB_FIT_H

@@ -25,8 +25,9 @@
  * Fixed size (DL_MAX_N residuals, DL_MAX_P parameters), no heap; the caller owns the workspace.
  * Double precision: this runs once per calibration session, never on the 200 Hz path, and the
  * normal equations square the condition number of J (float32 would lose the 1e-6 agreement with
- * the scipy oracle that the bench checks). On the Cortex-M4F double is software-emulated; a
- * 32-orientation, 9-parameter solve is a few hundred thousand flops.
+ * the scipy oracle that the bench checks). On the Cortex-M4F double is software-emulated: a
+ * 27-orientation, 9-parameter solve is 2.7 M instructions (4 iterations) to 5.1 M (8), counted
+ * under QEMU (docs/calibration.md).
  */
 #ifndef IBB_CALIB_DOGLEG_H
 #define IBB_CALIB_DOGLEG_H
