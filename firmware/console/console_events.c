@@ -19,8 +19,8 @@
 
 /* In the console's shared scratch (console_int.h). */
 #define s_rec (g_console_scratch.ev.rec)
-#define s_buf (g_console_scratch.ev.buf)
-#define s_json (g_console_scratch.ev.json)
+#define s_buf (g_console_scratch.ev.io.buf)
+#define s_json (g_console_scratch.ev.io.json)
 #define s_json_len (g_console_scratch.ev.json_len)
 
 static bool have_store(console_t *c)

@@ -85,8 +85,8 @@ void console_sample_mag(console_t *c, const float mag_ut[3], bool ok);
 
 /* Large scratch shared by the calibration session and the record commands, which never run at the
  * same time (the record commands refuse while a session is open): a session and its result are
- * 5.9 KB on the Cortex-M4, the record commands' buffers 8.75 KB (now the union's size), and the
- * STM32F303 has 40 KB of SRAM for everything. */
+ * 5.9 KB on the Cortex-M4, the record commands' buffers (a decoded record plus the encoded bytes or
+ * its JSON, which take turns) about as much, and the STM32F303 has 40 KB of SRAM for everything. */
 #define CONSOLE_JSON_MAX 3072u   /* record_to_json of a full record is ~1.3 KB */
 typedef union console_scratch {
     struct {
@@ -95,8 +95,13 @@ typedef union console_scratch {
     } cal;
     struct {
         ibb_record_t rec;
-        uint8_t buf[RECORD_MAX_BYTES];
-        char json[CONSOLE_JSON_MAX];
+        /* buf holds store_read()'s encoded bytes only until rec is decoded; json is built from rec
+         * afterwards and sent while no other command line can run (console_poll runs no line while
+         * a continuation is pending), so the two share their bytes. */
+        union {
+            uint8_t buf[RECORD_MAX_BYTES];
+            char json[CONSOLE_JSON_MAX];
+        } io;
         uint32_t json_len;
     } ev;
 } console_scratch_t;
