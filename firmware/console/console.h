@@ -115,10 +115,10 @@ typedef struct console {
     uint32_t jitter;
     uint32_t nonce_ctr;
 
-    /* calibration session (console_cal.c; the session itself is a static there, ~9 KB) */
+    /* calibration session (console_cal.c; the session itself is in the console scratch, ~5.9 KB) */
     bool cal_active;
     bool cal_solved;
-    char cal_kind;               /* 'a' accel, 'g' gyro */
+    char cal_kind;               /* 'a' accel, 'g' gyro, 'm' mag */
     uint32_t cal_samples;
 
     /* measured epoch rate (status) */
@@ -143,6 +143,9 @@ void console_raw_frame(console_t *c, const uint8_t *frame, size_t len);
 /* This epoch's raw (uncalibrated) sample in SI units, body frame; ok is false when a read failed.
  * Feeds the calibration session while `cal accel` / `cal gyro` runs (app.c calls it every epoch). */
 void console_sample(console_t *c, const float accel_mps2[3], const float gyro_rads[3], bool ok);
+/* This epoch's raw magnetometer sample (uT, body frame; ok false when the read failed or clipped),
+ * for a `cal mag` session: app.c calls it before console_sample(). */
+void console_sample_mag(console_t *c, const float mag_ut[3], bool ok);
 /* True while nothing is queued, no answer is being continued and no line waits. */
 bool console_idle(const console_t *c);
 

@@ -78,10 +78,6 @@ const console_cmd_t *console_event_commands(size_t *n);
 const console_cmd_t *console_cal_commands(size_t *n);
 /* One step of a pending calibration flash save (console_poll, once per epoch). */
 void console_cal_tick(console_t *c);
-/* This epoch's raw magnetometer sample (uT, body frame; ok false when the read failed), for a
- * `cal mag` session: to be called before console_sample() in the epoch. Declared here until
- * console.h carries it (the application is the caller). */
-void console_sample_mag(console_t *c, const float mag_ut[3], bool ok);
 
 /* Large scratch shared by the calibration session and the record commands, which never run at the
  * same time (the record commands refuse while a session is open): a session and its result are
