@@ -68,22 +68,34 @@ static void line_accel(console_t *c, con_line_t *l)
 {
     static const unsigned g[] = {2, 4, 8, 16};
     const ibb_app_t *a = c->app;
-    cl_str(l, "accel+mag: LSM303DLHC ");
-    cl_str(l, a->lsm.ready ? "found" : "NOT FOUND");
+    cl_str(l, "accel: LSM303DLHC ");
+    cl_str(l, a->lsm.accel_ready ? "found" : "NOT FOUND");
     cl_str(l, "  +-");
     cl_u32(l, (unsigned)a->cfg.accel_fs < 4u ? g[a->cfg.accel_fs] : 0u);
     cl_str(l, " g @ ");
     cl_u32(l, a->cfg.accel_odr_hz);
-    cl_str(l, " Hz, mag gain ");
-    cl_u32(l, (uint32_t)a->cfg.mag_gain);
-    cl_str(l, " @ ");
-    cl_fix(l, (float)a->cfg.mag_odr_dhz * 0.1f, 1);
     cl_str(l, " Hz  errors: ");
     cl_u32(l, a->stats.accel_errors);
     cl_str(l, "  stale: ");
     cl_u32(l, a->stats.accel_stale);
     cl_str(l, "  clipped: ");
     cl_u32(l, a->stats.clipped_accel_samples);
+}
+
+/* The magnetometer is a separate part of the same package: it can be missing on its own. */
+static void line_mag(console_t *c, con_line_t *l)
+{
+    const ibb_app_t *a = c->app;
+    cl_str(l, "mag: LSM303DLHC ");
+    cl_str(l, a->lsm.mag_ready ? "found" : "NOT FOUND");
+    cl_str(l, "  gain ");
+    cl_u32(l, (uint32_t)a->cfg.mag_gain);
+    cl_str(l, " @ ");
+    cl_fix(l, (float)a->cfg.mag_odr_dhz * 0.1f, 1);
+    cl_str(l, " Hz  errors: ");
+    cl_u32(l, a->stats.mag_errors);
+    cl_str(l, "  stale: ");
+    cl_u32(l, a->stats.mag_stale);
 }
 
 static void line_gyro(console_t *c, con_line_t *l)
@@ -190,7 +202,7 @@ static void line_console(console_t *c, con_line_t *l)
 }
 
 typedef void (*status_line_fn)(console_t *c, con_line_t *l);
-static const status_line_fn k_lines[] = {line_fw,   line_epochs, line_accel,  line_gyro,   line_gnss,
+static const status_line_fn k_lines[] = {line_fw,   line_epochs, line_accel,  line_mag,    line_gyro,   line_gnss,
                                          line_fix,  line_cal,    line_events, line_console};
 
 static bool status_more(console_t *c)

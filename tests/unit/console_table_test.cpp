@@ -180,7 +180,7 @@ TEST(ConsoleStatus, ReportsTheApplication)
     EXPECT_NE(s.find("firmware: ibb " IBB_FW_VERSION "  board: host  device: rig  reset cause: test"), std::string::npos) << s;
     EXPECT_NE(s.find("rate: 200.0 Hz measured, 200 Hz nominal"), std::string::npos) << s;
     EXPECT_NE(s.find("missed: 0"), std::string::npos) << s;
-    EXPECT_NE(s.find("accel+mag: LSM303DLHC found  +-8 g @ 400 Hz"), std::string::npos) << s;
+    EXPECT_NE(s.find("accel: LSM303DLHC found  +-8 g @ 400 Hz"), std::string::npos) << s;
     EXPECT_NE(s.find("gyro: L3GD20 found  500 dps @ 380 Hz"), std::string::npos) << s;
     EXPECT_NE(s.find("gnss: NO DATA"), std::string::npos) << s;
     EXPECT_NE(s.find("fix: none yet  navigation: NONE"), std::string::npos) << s;

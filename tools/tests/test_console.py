@@ -91,7 +91,7 @@ def test_help_lists_every_command_and_status_reports(sim_factory):
     assert rc == 0, err
     text = "\n".join(out)
     assert "firmware: ibb " in text and "reset cause: power-on" in text
-    assert "accel+mag: LSM303DLHC found" in text
+    assert "accel: LSM303DLHC found" in text and "mag: LSM303DLHC found" in text
     assert "gyro: L3GD20 found" in text
     assert "missed: 0" in text
     m = re.search(r"epochs: (\d+)", text)
@@ -253,7 +253,7 @@ def test_stdin_mode_one_shot():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     out = r.stdout.replace("\r", "")
-    assert "accel+mag: LSM303DLHC found" in out
+    assert "accel: LSM303DLHC found" in out
     assert "track_hz = 10.00 Hz" in out
     assert "error: unknown command 'bogus' (try help)" in out
     r = subprocess.run([str(sim_path()), "console", "--speed", "0"], capture_output=True, text=True, timeout=30)
