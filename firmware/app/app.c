@@ -14,6 +14,7 @@
 #include "app/app.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "calib/calib.h"
@@ -187,6 +188,29 @@ static void key_record_chain(ibb_app_t *app)
     secure_zero(key, sizeof(key));
 }
 
+/* The delta-V event being measured after its trigger, as the detector will report it (numbered as
+ * number_event() in collision/detector.c does), sealed into the recorder each epoch so a reset
+ * before its end keeps what was measured (recorder_progress). */
+static void retain_progress(ibb_app_t *app)
+{
+    const detector_t *d = &app->detector;
+    deltav_event_t ev = d->dv->cur;
+    deltav_current(d->dv, &ev.dv_lon_kmh, &ev.dv_lat_kmh);
+    ev.dv_vert_kmh = d->dv->cum_vert;
+    ev.mode = DETECTOR_DELTA_V;
+    ev.tier = ev.max_dv_kmh >= d->cfg.tier_kmh ? 0u : 1u;
+    ev.event_no = d->events + 1u;
+    ev.crash_no = d->crashes + 1u;
+    ev.since_prev_s = -1.0f;
+    if (d->have_prev) {
+        ev.since_prev_s = (float)(ev.t0_us - d->last_t0_us) * 1e-6f;
+        if (ev.since_prev_s <= d->dv->cfg.multi_event_s) {
+            ev.crash_no = d->crashes;
+        }
+    }
+    recorder_progress(&app->recorder, &ev);
+}
+
 /* Collision detection, event capture and the record store, once per epoch (after nav_predict). */
 static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t now_us, const float lin[3],
                             const float a_v[3], const float w_v[3])
@@ -219,6 +243,9 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
             app->sinks.event(app->sinks.ctx, &ev, &app->nav_at_t0);
         }
         recorder_event(&app->recorder, &ev, &app->nav_at_t0);
+    } else if (app->detector.cfg.mode == DETECTOR_DELTA_V && app->detector.dv->phase == DELTAV_TRIGGERED &&
+               !app->detector.veto_cur) {
+        retain_progress(app);
     }
     /* The store queues one record; a record finished while the previous one is still being
      * written waits in the recorder (taken in a later epoch). */
@@ -228,10 +255,14 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
         const int rc = store_append(&app->store, r);
         if (rc == IBB_OK) {
             app->stats.records_stored++;
+            recorder_queued(&app->recorder, r->seq);
         } else {
             app->stats.records_dropped++;
+            recorder_committed(&app->recorder); /* dropped: nothing left to keep */
             diag(app, rc, "record: store queue full, record dropped");
         }
+    } else if (r != NULL) {
+        recorder_committed(&app->recorder); /* no store: the record goes to the sink only */
     }
     if (r != NULL && app->sinks.record != NULL) {
         app->sinks.record(app->sinks.ctx, r);
@@ -248,6 +279,9 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
     }
     if (rc < 0) {
         app->store_last_err = rc;
+    }
+    if (app->recorder.retain.state == RECORDER_RETAIN_QUEUED && store_idle(&app->store)) {
+        recorder_committed(&app->recorder); /* in flash (or dropped by a full store) */
     }
 }
 
@@ -276,11 +310,27 @@ static void load_stored_calibration(ibb_app_t *app)
 int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
                  const ibb_app_sinks_t *sinks)
 {
-    memset(app, 0, sizeof(*app));
+    /* An event kept over a reset (recorder.h) is kept only when the board asks for it and its seal
+     * is right; everything else starts from zero as always. */
+    const int retained = cfg->recover_event ? recorder_retained_check(&app->recorder) : 1;
+    if (retained == IBB_OK) {
+        uint8_t *b = (uint8_t *)app;
+        const size_t off = offsetof(ibb_app_t, recorder), end = off + sizeof(app->recorder);
+        memset(b, 0, off);
+        memset(b + end, 0, sizeof(*app) - end);
+    } else {
+        memset(app, 0, sizeof(*app));
+    }
     app->board = board;
     app->cfg = *cfg;
     if (sinks != NULL) {
         app->sinks = *sinks;
+    }
+    app->stats.retained = (int8_t)retained;
+    if (retained == IBB_EBADMSG) {
+        diag(app, retained, "record: RAM kept over the reset fails its CRC: refused (no event taken from it)");
+    } else if (retained == IBB_ENOTSUP) {
+        diag(app, retained, "record: RAM kept over the reset is of another firmware layout: refused");
     }
     load_stored_calibration(app);
     console_init(&app->console, app, &board->console);
@@ -361,7 +411,13 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         rcfg.fw_version[i] = fw[i];
     }
     rcfg.cal_id = app->cfg.cal_id;
-    rc = recorder_init(&app->recorder, &rcfg);
+    app->recorder_cfg = rcfg;
+    if (retained == IBB_OK) {
+        rc = recorder_config_check(&rcfg); /* the retained event waits for ibb_app_recover() */
+        app->recover_pending = rc == IBB_OK;
+    } else {
+        rc = recorder_init(&app->recorder, &rcfg);
+    }
     if (rc != IBB_OK) {
         diag(app, rc, "record: bad recorder configuration");
         return rc;
@@ -370,6 +426,66 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         mount_store(app);
     }
     return first_err;
+}
+
+/* The retained event (ibb_app_recover, or the first epoch when the board did not call it). wait:
+ * program it into flash now (boot time), else leave it queued for the epochs' store_step. */
+#define APP_RECOVER_MAX_STEPS 4096u
+
+static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
+{
+    if (!app->recover_pending) {
+        return 0;
+    }
+    app->recover_pending = false;
+    uint32_t queued_seq = 0;
+    ibb_record_t *r = recorder_recover(&app->recorder, &app->recorder_cfg, reset_cause, &queued_seq);
+    if (r != NULL && queued_seq != 0u && app->store_ok && store_has_seq(&app->store, queued_seq)) {
+        r = NULL; /* it reached flash before the reset */
+    }
+    (void)recorder_restart(&app->recorder, &app->recorder_cfg); /* the config was checked at init */
+    if (r == NULL) {
+        recorder_committed(&app->recorder);
+        return 0;
+    }
+    app->stats.records_recovered++;
+    int ret = 1;
+    if (app->sinks.record != NULL) {
+        app->sinks.record(app->sinks.ctx, r);
+    }
+    if (!app->store_ok) {
+        recorder_committed(&app->recorder);
+        diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM (no store: not kept)");
+        return ret;
+    }
+    key_record_chain(app);
+    int rc = store_append(&app->store, r);
+    if (rc != IBB_OK) {
+        app->stats.records_dropped++;
+        recorder_committed(&app->recorder);
+        diag(app, rc, "record: event recovered after a reset, but the store refused it");
+        return rc;
+    }
+    app->stats.records_stored++;
+    recorder_queued(&app->recorder, r->seq);
+    diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM, stored flagged recovered");
+    for (uint32_t k = 0; wait && k < APP_RECOVER_MAX_STEPS && !store_idle(&app->store); k++) {
+        rc = store_step(&app->store, true);
+        if (rc < 0) {
+            diag(app, rc, "record: writing the recovered event failed");
+            ret = rc;
+            break;
+        }
+    }
+    if (store_idle(&app->store)) {
+        recorder_committed(&app->recorder);
+    }
+    return ret;
+}
+
+int ibb_app_recover(ibb_app_t *app, uint8_t reset_cause)
+{
+    return recover_event(app, reset_cause, true);
 }
 
 /* The collision path's input: the navigator's gravity-compensated acceleration when it took this
@@ -467,6 +583,9 @@ int ibb_app_epoch(ibb_app_t *app)
     const uint64_t now_us = clk->now_us(clk->ctx);
     const uint64_t period_us = 1000000u / app->cfg.epoch_hz;
     int ret = IBB_OK;
+    if (app->recover_pending) {
+        (void)recover_event(app, RECORD_RESET_UNKNOWN, false); /* queued: no flash wait here */
+    }
 
     if (app->started && now_us > app->last_epoch_us + period_us + period_us / 2u) {
         /* rounded: with the wake-up jitter of a real loop a gap of two periods is often a few us

@@ -8,6 +8,12 @@
  *     ibb_app_init(&app, &board, &cfg, &sinks); // probes and configures the chips
  *     every 5 ms: ibb_app_epoch(&app);
  *
+ * An event across a reset (recorder.h): a board whose ibb_app_t is in RAM that startup does not
+ * zero (.noinit) sets cfg.recover_event; ibb_app_init then keeps a valid retained event (magic,
+ * layout, CRCs) instead of zeroing it, and ibb_app_recover(), called once after the board has set
+ * its console hooks (the device key), finishes it and commits it to flash before returning. If the
+ * board does not call it, the first epoch queues it instead (no flash wait in the epoch).
+ *
  * No heap: ibb_app_t holds all state, sized at compile time.
  */
 #ifndef IBB_APP_H
@@ -55,6 +61,9 @@ typedef struct ibb_app_config {
     bool gnss_configure;               /* run the UBX start-up sequence at init (off in replay: a
                                           replayed receiver cannot acknowledge) */
     ublox_config_t gnss_cfg;
+    bool recover_event;                /* the app lives in .noinit: keep an event interrupted by a
+                                          reset (off by default: memory a host test reuses is not
+                                          the same board's) */
 } ibb_app_config_t;
 
 /* What the application reports. Any function pointer may be NULL. */
@@ -79,6 +88,8 @@ typedef struct ibb_app_stats {
     uint32_t events;
     uint32_t clipped_accel_samples;
     uint32_t records_stored, records_dropped; /* event records queued to / refused by the store */
+    uint32_t records_recovered; /* events finished after a reset from the retained RAM (0 or 1 per boot) */
+    int8_t retained;           /* at init: the retained RAM's check (recorder_retained_check; 1: not looked at) */
 } ibb_app_stats_t;
 
 #define IBB_APP_MISSING_ACCEL 0x01u
@@ -115,6 +126,8 @@ typedef struct ibb_app {
     bool started;
     int gnss_cfg_reported;     /* last start-up status passed to diag */
     console_t console;         /* serial console on board->console, polled once per epoch */
+    bool recover_pending;      /* recorder holds a retained event for ibb_app_recover() */
+    recorder_config_t recorder_cfg; /* this boot's recorder configuration */
 } ibb_app_t;
 
 void ibb_app_config_default(ibb_app_config_t *cfg);
@@ -125,6 +138,13 @@ int ibb_app_config_from_header(ibb_app_config_t *cfg, const ibb_log_header_t *h)
 /* Probe and configure the chips. Returns 0, or the first driver error (the diag sink has the detail). */
 int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
                  const ibb_app_sinks_t *sinks);
+/* After ibb_app_init with cfg.recover_event and before the first epoch: an event interrupted by
+ * the reset (kept in the retained recorder, checked at init) is finished, marked recovered with
+ * reset_cause (record.h RECORD_RESET_*; RECORD_RESET_UNKNOWN when the board cannot tell) and
+ * written to the record store, waiting for the flash (bounded: one record, a few hundred ms at
+ * most; boot time, not the epoch). Returns 1 when a record was recovered, 0 when there was none
+ * to recover (or it was already in flash), or a negative store error (diag has the detail). */
+int ibb_app_recover(ibb_app_t *app, uint8_t reset_cause);
 /* One epoch. Never blocks beyond the drivers' bus timeouts. Returns 0 or a negative error for an
  * epoch that had a sensor failure (the pipeline still ran on what it had). */
 int ibb_app_epoch(ibb_app_t *app);

@@ -106,7 +106,8 @@ static uint8_t *put_f32s(uint8_t *p, const float *v, size_t n)
 #define RECORD_FIXED_BYTES                                                                           \
     (6u * 1u + 2u * 2u + 4u + 3u * 8u + 2u + 4u * 1u + 4u + 2u * 8u + 10u * 4u + 4u +                \
      2u * RECORD_PULSE_N * 4u + 3u * RECORD_PRE_N * 4u + 2u * RECORD_PRE_N * 4u + 2u * 4u + 16u + 4u + \
-     3u * 2u)
+     3u * 2u + RECORD_EXT_BYTES)
+#define RECORD_EXT_BYTES 4u  /* format 3: gaps, reset cause, 2 reserved */
 #define RECORD_RAW_BYTES 14u
 
 _Static_assert(RECORD_FIXED_BYTES + RECORD_RAW_MAX * RECORD_RAW_BYTES <= RECORD_MAX_BYTES,
@@ -186,19 +187,22 @@ int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap)
     p = put_u16(p, r->raw_n);
     p = put_u16(p, r->raw_pre);
     p = put_raw(p, r->raw, r->raw_n);
+    p = put_u8(p, r->gaps);
+    p = put_u8(p, r->reset_cause);
+    p = put_u16(p, 0u);
     return (size_t)(p - out) == total ? (int)total : IBB_EINVAL;
 }
 
 int record_decode(const uint8_t *in, size_t len, ibb_record_t *r)
 {
     memset(r, 0, sizeof(*r));
-    /* Format 2 is format 1 followed by the chain tag (record_mac.h), which is not decoded here. */
-    if (len > 32u && in[0] == RECORD_FORMAT_MAC) {
+    /* Formats 2 and 4 are 1 and 3 followed by the chain tag (record_mac.h), not decoded here. */
+    if (len > 32u && RECORD_FORMAT_HAS_MAC(in[0])) {
         len -= 32u;
     }
     rbuf_t b = {in, 0, len, false};
     const uint64_t fmt = r_u(&b, 1);
-    if (fmt != RECORD_FORMAT && fmt != RECORD_FORMAT_MAC) {
+    if (fmt < RECORD_FORMAT_V1 || fmt > RECORD_FORMAT_MAC) {
         return IBB_EBADMSG;
     }
     r->mode = (uint8_t)r_u(&b, 1);
@@ -267,10 +271,28 @@ int record_decode(const uint8_t *in, size_t len, ibb_record_t *r)
         }
         r->raw[i].flags = (uint16_t)r_u(&b, 2);
     }
+    if (fmt >= RECORD_FORMAT) {
+        r->gaps = (uint8_t)r_u(&b, 1);
+        r->reset_cause = (uint8_t)r_u(&b, 1);
+        (void)r_u(&b, 2); /* reserved */
+    }
     if (b.under || b.n != len) {
         return IBB_EBADMSG;
     }
     return IBB_OK;
+}
+
+const char *record_reset_cause_name(uint8_t cause)
+{
+    switch (cause) {
+    case RECORD_RESET_NONE: return "none";
+    case RECORD_RESET_WATCHDOG: return "watchdog";
+    case RECORD_RESET_FAULT: return "fault";
+    case RECORD_RESET_SOFTWARE: return "software";
+    case RECORD_RESET_PIN: return "pin";
+    case RECORD_RESET_POWER_ON: return "power-on";
+    default: return "unknown";
+    }
 }
 
 /* ---- text output without printf (newlib-nano has no float printf by default) ---- */
@@ -482,6 +504,14 @@ int record_to_json(const ibb_record_t *r, char *out, size_t cap)
     t_str(&t, (r->flags & RECORD_F_COMPLETE) ? "true" : "false");
     t_key(&t, "locked");
     t_str(&t, (r->flags & RECORD_F_LOCKED) ? "true" : "false");
+    t_key(&t, "recovered");
+    t_str(&t, (r->flags & RECORD_F_RECOVERED) ? "true" : "false");
+    t_key(&t, "reset_cause");
+    t_str(&t, "\"");
+    t_str(&t, record_reset_cause_name(r->reset_cause));
+    t_str(&t, "\"");
+    t_key(&t, "gaps");
+    t_int(&t, r->gaps);
     t_key(&t, "raw_samples");
     t_int(&t, r->raw_n);
     t_key(&t, "raw_before_t0");

@@ -28,8 +28,15 @@
 extern "C" {
 #endif
 
-#define RECORD_FORMAT 1u
-#define RECORD_FORMAT_MAC 2u      /* format 1 fields, then the 32-byte chain tag (record/record_mac.h) */
+/* Formats: 1 and 2 (older firmware, still decoded): the fields up to the raw window; 2 adds the
+ * chain tag. 3 and 4 (written now): the same, then 4 bytes after the raw window (gaps, reset cause,
+ * 2 reserved zero bytes); 4 adds the chain tag. */
+#define RECORD_FORMAT_V1 1u
+#define RECORD_FORMAT_V1_MAC 2u
+#define RECORD_FORMAT 3u
+#define RECORD_FORMAT_MAC 4u      /* format 3 fields, then the 32-byte chain tag (record/record_mac.h) */
+/* A format byte that carries the chain tag (2 or 4). */
+#define RECORD_FORMAT_HAS_MAC(f) ((f) == RECORD_FORMAT_V1_MAC || (f) == RECORD_FORMAT_MAC)
 #define RECORD_PRE_N 11u        /* -5.0 .. 0 s at 2 Hz */
 #define RECORD_RAW_MAX 160u     /* raw IMU samples (0.8 s at 200 Hz) */
 #define RECORD_PULSE_N DELTAV_PULSE_LEN
@@ -39,6 +46,17 @@ extern "C" {
 #define RECORD_F_CLIPPED 0x04u    /* at least one clipped accelerometer sample during the event */
 #define RECORD_F_LOCKED 0x08u     /* never overwritten (every record of this firmware is locked) */
 #define RECORD_F_VETO 0x10u       /* reserved: not stored by this firmware */
+#define RECORD_F_RECOVERED 0x20u  /* finished at boot from RAM kept over a watchdog / fault reset
+                                     (recorder.h); reset_cause says which */
+
+/* reset_cause of a recovered record (0 in every other record) */
+#define RECORD_RESET_NONE 0u
+#define RECORD_RESET_UNKNOWN 1u   /* the board did not say */
+#define RECORD_RESET_WATCHDOG 2u
+#define RECORD_RESET_FAULT 3u     /* fault handler's reset (HardFault, unexpected interrupt) */
+#define RECORD_RESET_SOFTWARE 4u
+#define RECORD_RESET_PIN 5u
+#define RECORD_RESET_POWER_ON 6u  /* SRAM kept its content over a short dip (the CRCs matched) */
 
 typedef struct record_raw {
     int16_t accel[3];   /* counts as read (ibb_log_imu_t) */
@@ -69,9 +87,11 @@ typedef struct ibb_record {
     record_raw_t raw[RECORD_RAW_MAX];
     char fw_version[16];
     uint32_t cal_id;
+    uint8_t gaps;                 /* sample intervals not integrated (> max_gap_ms) in the event (format 3) */
+    uint8_t reset_cause;          /* RECORD_RESET_*: set with RECORD_F_RECOVERED (format 3) */
 } ibb_record_t;
 
-/* Largest payload: 570 B of fields + the raw window + the chain tag of format 2 (record_mac.h). */
+/* Largest payload: 574 B of fields + the raw window + the chain tag of format 4 (record_mac.h). */
 #define RECORD_MAX_BYTES (576u + RECORD_RAW_MAX * 14u + 32u)
 
 /* Encode into out (cap bytes). Returns the length or IBB_ENOSPC / IBB_EINVAL. */
@@ -81,6 +101,8 @@ int record_decode(const uint8_t *in, size_t len, ibb_record_t *r);
 /* JSON object of the record (the `event export N` output), NUL-terminated. Returns the length or
  * IBB_ENOSPC when cap is too small (the buffer then holds a truncated, unterminated text). */
 int record_to_json(const ibb_record_t *r, char *out, size_t cap);
+/* "none", "unknown", "watchdog", "fault", "software", "pin", "power-on". */
+const char *record_reset_cause_name(uint8_t cause);
 /* One line: "#seq event N crash C t0 ... dv ... km/h mode state lat lon". */
 int record_summary(const ibb_record_t *r, char *out, size_t cap);
 

@@ -25,7 +25,7 @@ int record_mac_reserve(const record_mac_t *m, uint8_t *buf, size_t n, size_t cap
     if (n == 0u || n > cap || cap - n < RECORD_MAC_LEN) {
         return IBB_ENOSPC;
     }
-    buf[0] = RECORD_FORMAT_MAC;
+    buf[0] = buf[0] == RECORD_FORMAT_V1 ? RECORD_FORMAT_V1_MAC : RECORD_FORMAT_MAC;
     memset(buf + n, 0xFF, RECORD_MAC_LEN); /* filled by record_mac_chunk() before it is programmed */
     return (int)(n + RECORD_MAC_LEN);
 }
@@ -44,7 +44,7 @@ static int previous_tag(const store_t *s, uint8_t prev[RECORD_MAC_LEN])
     const hal_flash_t *f = s->cfg.flash;
     uint8_t fmt = 0;
     int rc = f->read(f->ctx, s->cfg.offset + e->off + STORE_HDR, &fmt, 1);
-    if (rc != IBB_OK || fmt != RECORD_FORMAT_MAC) {
+    if (rc != IBB_OK || !RECORD_FORMAT_HAS_MAC(fmt)) {
         return rc;
     }
     rc = f->read(f->ctx, s->cfg.offset + e->off + STORE_HDR + e->len - RECORD_MAC_LEN, prev, RECORD_MAC_LEN);
@@ -58,7 +58,7 @@ int record_mac_begin(record_mac_t *m, const store_t *s, const uint8_t *buf, uint
 {
     m->fed = 0;
     m->content_len = 0;
-    if (len < 1u + RECORD_MAC_LEN || buf[0] != RECORD_FORMAT_MAC) {
+    if (len < 1u + RECORD_MAC_LEN || !RECORD_FORMAT_HAS_MAC(buf[0])) {
         return IBB_OK; /* queued before the key was set: no tag */
     }
     if (!m->keyed) {

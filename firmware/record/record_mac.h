@@ -2,8 +2,8 @@
  * Tamper-evident event records: a chain of HMAC-SHA256 tags (docs/security.md, "Record chain").
  *
  * With a device key set, every record the store writes carries a 32-byte tag as the last bytes of
- * its payload, and its format byte (the first payload byte) says RECORD_FORMAT_MAC instead of
- * RECORD_FORMAT:
+ * its payload, and its format byte (the first payload byte) says RECORD_FORMAT_MAC (4) instead of
+ * RECORD_FORMAT (3) (format 2 instead of 1 for records of older firmware):
  *
  *     payload = content || tag          content: record_encode()'s bytes with byte 0 = RECORD_FORMAT_MAC
  *     tag     = HMAC-SHA256(device key, content || previous tag)

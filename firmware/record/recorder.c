@@ -3,10 +3,154 @@
 #include <math.h>
 #include <string.h>
 
+#include <stddef.h>
+
 #include "hal/err.h"
+#include "log/ibb_log.h"
 
 #define NO_POS 0x7FFFFFFF
 #define RAD_TO_DEG 57.29577951f
+
+/* ---- the retained block (recorder.h) ---- */
+
+uint32_t recorder_retain_layout(void)
+{
+    /* version, then the sizes that place every retained field: another build whose recorder or
+     * record differs is refused even if its magic and CRCs are right */
+    return (RECORDER_RETAIN_VERSION << 24) ^ ((uint32_t)sizeof(recorder_t) << 8) ^ (uint32_t)sizeof(ibb_record_t) ^
+           ((uint32_t)RECORD_RAW_MAX << 16);
+}
+
+/* rec without raw_n and the raw window: [0, raw_n) + [raw_pre, raw) + [fw_version, end) */
+static uint32_t rec_crc(const ibb_record_t *rec)
+{
+    const uint8_t *b = (const uint8_t *)rec;
+    uint32_t c = ibb_crc32(0u, b, offsetof(ibb_record_t, raw_n));
+    c = ibb_crc32(c, b + offsetof(ibb_record_t, raw_pre), offsetof(ibb_record_t, raw) - offsetof(ibb_record_t, raw_pre));
+    return ibb_crc32(c, b + offsetof(ibb_record_t, fw_version), sizeof(ibb_record_t) - offsetof(ibb_record_t, fw_version));
+}
+
+static uint32_t retain_crc(const recorder_retain_t *k)
+{
+    return ibb_crc32(0u, (const uint8_t *)k, offsetof(recorder_retain_t, crc));
+}
+
+static void seal_block(recorder_t *r)
+{
+    r->retain.magic = RECORDER_RETAIN_MAGIC;
+    r->retain.layout = recorder_retain_layout();
+    r->retain.seq++;
+    r->retain.crc = retain_crc(&r->retain);
+}
+
+void recorder_retain_seal(recorder_t *r)
+{
+    r->retain.raw_n = r->rec.raw_n;
+    r->retain.post_left = r->post_left;
+    r->retain.rec_crc = rec_crc(&r->rec);
+    r->retain.raw_crc = ibb_crc32(0u, (const uint8_t *)r->rec.raw, (size_t)r->rec.raw_n * sizeof(record_raw_t));
+    seal_block(r);
+}
+
+static void retain_state(recorder_t *r, recorder_retain_state_t st)
+{
+    r->retain.state = (uint8_t)st;
+    recorder_retain_seal(r);
+}
+
+void recorder_progress(recorder_t *r, const deltav_event_t *partial)
+{
+    if (!r->capturing || r->have_event || r->retain.state != RECORDER_RETAIN_CAPTURING) {
+        return;
+    }
+    ibb_record_t *rec = &r->rec;
+    rec->event_no = (uint16_t)partial->event_no;
+    rec->crash_no = (uint16_t)partial->crash_no;
+    rec->mode = partial->mode;
+    rec->tier = partial->tier;
+    rec->trigger_us = partial->trigger_us;
+    rec->end_us = partial->end_us;
+    rec->dv_lon_kmh = partial->dv_lon_kmh;
+    rec->dv_lat_kmh = partial->dv_lat_kmh;
+    rec->dv_vert_kmh = partial->dv_vert_kmh;
+    rec->max_dv_kmh = partial->max_dv_kmh;
+    rec->max_dv_ms = partial->max_dv_ms;
+    rec->since_prev_s = partial->since_prev_s;
+    rec->clipped_samples = partial->clipped_samples;
+    rec->gaps = partial->gaps;
+    memcpy(rec->pulse_lon_kmh, partial->pulse_lon_kmh, sizeof(rec->pulse_lon_kmh));
+    memcpy(rec->pulse_lat_kmh, partial->pulse_lat_kmh, sizeof(rec->pulse_lat_kmh));
+    r->retain.triggered = 1u;
+    r->retain.rec_crc = rec_crc(rec);
+    seal_block(r);
+}
+
+void recorder_queued(recorder_t *r, uint32_t store_seq)
+{
+    r->retain.store_seq = store_seq;
+    retain_state(r, RECORDER_RETAIN_QUEUED);
+}
+
+void recorder_committed(recorder_t *r)
+{
+    memset(&r->retain, 0, sizeof(r->retain));
+}
+
+int recorder_retained_check(const recorder_t *r)
+{
+    const recorder_retain_t *k = &r->retain;
+    if (k->magic != RECORDER_RETAIN_MAGIC) {
+        return IBB_ENOENT;
+    }
+    if (k->layout != recorder_retain_layout()) {
+        return IBB_ENOTSUP;
+    }
+    if (retain_crc(k) != k->crc || k->raw_n > RECORD_RAW_MAX || k->state > RECORDER_RETAIN_QUEUED) {
+        return IBB_EBADMSG;
+    }
+    const ibb_record_t *rec = &r->rec;
+    if (rec_crc(rec) != k->rec_crc ||
+        ibb_crc32(0u, (const uint8_t *)rec->raw, (size_t)k->raw_n * sizeof(record_raw_t)) != k->raw_crc ||
+        rec->raw_pre > k->raw_n || rec->pre_n > RECORD_PRE_N) {
+        return IBB_EBADMSG;
+    }
+    if (k->state == RECORDER_RETAIN_NONE || (k->state == RECORDER_RETAIN_CAPTURING && k->triggered == 0u)) {
+        return IBB_ENOENT; /* a time zero that the detector never confirmed is no event */
+    }
+    return IBB_OK;
+}
+
+ibb_record_t *recorder_recover(recorder_t *r, const recorder_config_t *c, uint8_t reset_cause, uint32_t *store_seq)
+{
+    *store_seq = 0u;
+    if (recorder_retained_check(r) != IBB_OK) {
+        return NULL;
+    }
+    ibb_record_t *rec = &r->rec;
+    if (r->retain.state == RECORDER_RETAIN_QUEUED) {
+        *store_seq = r->retain.store_seq;
+    }
+    rec->raw_n = r->retain.raw_n;
+    /* pulse slots the event did not reach hold the last value (deltav's rule at an event's end) */
+    float last_lon = 0.0f, last_lat = 0.0f;
+    for (uint32_t i = 0; i < RECORD_PULSE_N; i++) {
+        if (!isfinite(rec->pulse_lon_kmh[i]) || !isfinite(rec->pulse_lat_kmh[i])) {
+            rec->pulse_lon_kmh[i] = last_lon;
+            rec->pulse_lat_kmh[i] = last_lat;
+        }
+        last_lon = rec->pulse_lon_kmh[i];
+        last_lat = rec->pulse_lat_kmh[i];
+    }
+    rec->seq = 0u;
+    rec->flags = (uint8_t)(rec->flags & ~RECORD_F_COMPLETE);
+    if (rec->pre_n == RECORD_PRE_N && rec->raw_n == (uint16_t)(c->raw_pre + c->raw_post) &&
+        rec->end_us != 0u && r->retain.state != RECORDER_RETAIN_CAPTURING) {
+        rec->flags |= RECORD_F_COMPLETE; /* it was finished before the reset, only not yet in flash */
+    }
+    rec->flags |= RECORD_F_RECOVERED;
+    rec->reset_cause = reset_cause == RECORD_RESET_NONE ? (uint8_t)RECORD_RESET_UNKNOWN : reset_cause;
+    return rec;
+}
 
 void recorder_config_default(recorder_config_t *c)
 {
@@ -16,13 +160,35 @@ void recorder_config_default(recorder_config_t *c)
     c->raw_post = 100;
 }
 
-int recorder_init(recorder_t *r, const recorder_config_t *c)
+int recorder_config_check(const recorder_config_t *c)
 {
     if (c->epoch_hz < 2u || (uint32_t)c->raw_pre + c->raw_post > RECORD_RAW_MAX || c->raw_pre == 0u ||
         c->raw_pre > RECORDER_RAW_PRE_MAX) {
         return IBB_EINVAL;
     }
+    return IBB_OK;
+}
+
+int recorder_init(recorder_t *r, const recorder_config_t *c)
+{
+    if (recorder_config_check(c) != IBB_OK) {
+        return IBB_EINVAL;
+    }
     memset(r, 0, sizeof(*r));
+    r->cfg = *c;
+    r->decim = (uint16_t)(c->epoch_hz / 2u);
+    return IBB_OK;
+}
+
+int recorder_restart(recorder_t *r, const recorder_config_t *c)
+{
+    if (recorder_config_check(c) != IBB_OK) {
+        return IBB_EINVAL;
+    }
+    uint8_t *b = (uint8_t *)r;
+    const size_t a = offsetof(recorder_t, cfg), z = offsetof(recorder_t, rec), e = z + sizeof(r->rec);
+    memset(b + a, 0, z - a);
+    memset(b + e, 0, sizeof(*r) - e);
     r->cfg = *c;
     r->decim = (uint16_t)(c->epoch_hz / 2u);
     return IBB_OK;
@@ -54,7 +220,13 @@ void recorder_epoch(recorder_t *r, const ibb_log_imu_t *imu, float lin_lon_mps2,
         if (r->post_left == 0u && r->have_event) {
             r->capturing = false;
             r->ready = true;
+            r->retain.state = RECORDER_RETAIN_READY;
         }
+        /* 14 more bytes under the raw CRC (the rest of the record is unchanged) */
+        r->retain.raw_crc = ibb_crc32(r->retain.raw_crc, (const uint8_t *)&r->rec.raw[r->rec.raw_n - 1u], sizeof(s));
+        r->retain.raw_n = r->rec.raw_n;
+        r->retain.post_left = r->post_left;
+        seal_block(r);
     }
     if (++r->count >= r->decim) {
         r->count = 0;
@@ -97,6 +269,7 @@ static void finalize(recorder_t *r)
 {
     r->capturing = false;
     r->ready = true;
+    retain_state(r, RECORDER_RETAIN_READY);
 }
 
 void recorder_t0(recorder_t *r, const nav_output_t *nav_at_t0)
@@ -140,6 +313,10 @@ void recorder_t0(recorder_t *r, const nav_output_t *nav_at_t0)
     r->post_left = r->cfg.raw_post;
     r->capturing = true;
     r->have_event = false;
+    r->retain.seq = 0u;
+    r->retain.store_seq = 0u;
+    r->retain.triggered = 0u;
+    retain_state(r, RECORDER_RETAIN_CAPTURING);
 }
 
 void recorder_event(recorder_t *r, const deltav_event_t *ev, const nav_output_t *nav_at_t0)
@@ -165,14 +342,18 @@ void recorder_event(recorder_t *r, const deltav_event_t *ev, const nav_output_t 
     rec->max_dv_ms = ev->max_dv_ms;
     rec->since_prev_s = ev->since_prev_s;
     rec->clipped_samples = ev->clipped_samples;
+    rec->gaps = ev->gaps;
     if (ev->clipped_samples > 0u) {
         rec->flags |= RECORD_F_CLIPPED;
     }
     memcpy(rec->pulse_lon_kmh, ev->pulse_lon_kmh, sizeof(rec->pulse_lon_kmh));
     memcpy(rec->pulse_lat_kmh, ev->pulse_lat_kmh, sizeof(rec->pulse_lat_kmh));
     r->have_event = true;
+    r->retain.triggered = 1u;
     if (r->post_left == 0u) {
         finalize(r);
+    } else {
+        recorder_retain_seal(r);
     }
 }
 
@@ -187,5 +368,6 @@ ibb_record_t *recorder_take(recorder_t *r)
         rec->end_us != 0u) {
         rec->flags |= RECORD_F_COMPLETE;
     }
+    recorder_retain_seal(r); /* still READY: the caller says queued or committed */
     return rec;
 }

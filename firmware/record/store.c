@@ -486,6 +486,21 @@ void store_get_status(const store_t *s, store_status_t *st)
     st->next_seq = s->next_seq;
 }
 
+bool store_has_seq(const store_t *s, uint32_t seq)
+{
+    for (uint16_t i = 0; i < s->n_index; i++) {
+        if (s->index[i].seq == seq) {
+            return true;
+        }
+    }
+    return false;
+}
+
+bool store_idle(const store_t *s)
+{
+    return s->state == STORE_IDLE && s->q_n == 0u;
+}
+
 uint32_t store_count(const store_t *s)
 {
     return s->n_index;

@@ -115,6 +115,11 @@ int store_append(store_t *s, ibb_record_t *rec);
  * operation (also kept in last_err; IBB_ENOSPC when a record was dropped because the store is full). */
 int store_step(store_t *s, bool allow_erase);
 void store_get_status(const store_t *s, store_status_t *st);
+/* True when a complete record with journal sequence number seq is in the index (the first
+ * STORE_INDEX_MAX records). */
+bool store_has_seq(const store_t *s, uint32_t seq);
+/* Nothing queued and no write or erase in progress. */
+bool store_idle(const store_t *s);
 /* Complete records, oldest first: 0 .. store_count()-1. */
 uint32_t store_count(const store_t *s);
 /* Read and check (CRC) record i into rec using buf (RECORD_MAX_BYTES) as scratch. */
