@@ -68,6 +68,7 @@ void recorder_progress(recorder_t *r, const deltav_event_t *partial)
     rec->crash_no = (uint16_t)partial->crash_no;
     rec->mode = partial->mode;
     rec->tier = partial->tier;
+    rec->t0_us = partial->t0_us;
     rec->trigger_us = partial->trigger_us;
     rec->end_us = partial->end_us;
     rec->dv_lon_kmh = partial->dv_lon_kmh;
