@@ -18,12 +18,16 @@
  * them) are restored, the application boots with the reset cause in its console hooks, the
  * console's `status` is run through a console UART and its answer checked for "reset cause:
  * watchdog", and the record store is mounted: the event committed before the hang must be there.
- * Whether the event that was being measured when the loop hung survived is printed ("KEPT" or
- * "LOST"): today it is lost (it lives in RAM until its record is committed, docs/robustness.md).
+ * The application itself (ibb_app_t) is in .noinit too, as a board keeps it: the recorder's sealed
+ * block (firmware/record/recorder.h) holds the event that was being measured when the loop hung;
+ * ibb_app_init (cfg.recover_event) checks it and ibb_app_recover() finishes it and commits it to
+ * flash, flagged recovered with the reset cause. Whether it is there is printed ("KEPT ..." with
+ * its flags, or "LOST").
  *
  * Output lines start with "wdt:"; exit status 0 when the reset happened, the cause was recorded
- * and reported by status, and every committed record survived; 1 when one of those failed; 3 on a
- * fault or a third boot (the watchdog must not keep resetting).
+ * and reported by status, every committed record survived and the interrupted event is in flash
+ * marked recovered (reset cause watchdog, not complete); 1 when one of those failed; 3 on a fault
+ * or a third boot (the watchdog must not keep resetting).
  */
 #include <stdbool.h>
 #include <stdio.h>
@@ -68,7 +72,8 @@ typedef struct {
 __attribute__((section(".noinit"))) static wdt_noinit_t s_keep;
 
 static host_board_t s_hb;
-static ibb_app_t s_app;
+/* Not zeroed by startup.c: the recorder's retained event survives the reset (recorder.h). */
+__attribute__((section(".noinit"))) static ibb_app_t s_app;
 static hal_flash_t s_flash_inner;
 static volatile uint32_t s_epoch;
 static char s_con_out[2048];
@@ -153,7 +158,7 @@ static void wdog_refresh(void)
 
 /* Board and application up; with `restore` the kept flash is put back first (boot 2), so the
  * application mounts the record store on what the flash held at the reset. */
-static void board_up(const char *reset_cause, bool restore)
+static int board_up(const char *reset_cause, uint8_t record_cause, bool restore)
 {
     host_board_init(&s_hb);
     if (restore) {
@@ -166,10 +171,21 @@ static void board_up(const char *reset_cause, bool restore)
     ibb_app_config_t cfg;
     ibb_app_config_default(&cfg);
     cfg.gnss_configure = false;
+    cfg.recover_event = true; /* s_app is in .noinit */
     const ibb_app_sinks_t sinks = {.diag = on_diag};
     (void)ibb_app_init(&s_app, &s_hb.hal, &cfg, &sinks);
     const console_hooks_t hooks = {.reset_cause = reset_cause};
     console_set_hooks(&s_app.console, &hooks);
+    const int retained = s_app.stats.retained;
+    const int rc = ibb_app_recover(&s_app, record_cause);
+    printf("wdt: retained RAM at boot: %s; recovered: %d\n",
+           retained == IBB_OK         ? "a sealed event"
+           : retained == IBB_ENOENT   ? "no event"
+           : retained == IBB_EBADMSG  ? "refused (CRC)"
+           : retained == IBB_ENOTSUP  ? "refused (layout)"
+                                      : "not checked",
+           rc);
+    return rc;
 }
 
 /* One epoch at device time t_us with specific force f (body frame, m/s^2), the vehicle at rest. */
@@ -197,7 +213,10 @@ static int boot_power_on(void)
     s_keep.magic = NOINIT_MAGIC;
     s_keep.boots = 1u;
     s_keep.cause = CAUSE_POWER_ON;
-    board_up("power-on", false);
+    if (board_up("power-on", RECORD_RESET_POWER_ON, false) != 0) {
+        sh_write0("wdt: power-on RAM was taken as an event\n");
+        return 1;
+    }
     memcpy(s_keep.flash, s_hb.flash, sizeof(s_keep.flash));
     wdog_start();
     sh_write0("wdt: boot 1 (power-on): watchdog started, 100 ms per time-out\n");
@@ -232,7 +251,8 @@ static int boot_after_reset(void)
     printf("wdt: boot %lu: reset cause recorded: %s (interrupt at epoch %lu, hang at epoch %lu)\n",
            (unsigned long)s_keep.boots, by_watchdog ? "watchdog" : "none", (unsigned long)s_keep.nmi_epoch,
            (unsigned long)s_keep.hang_epoch);
-    board_up(by_watchdog ? "watchdog" : "unknown", true);
+    (void)board_up(by_watchdog ? "watchdog" : "unknown", by_watchdog ? RECORD_RESET_WATCHDOG : RECORD_RESET_UNKNOWN,
+                   true);
 
     s_con_in = "status\r";
     s_con_in_left = strlen(s_con_in);
@@ -252,23 +272,36 @@ static int boot_after_reset(void)
     }
     const uint32_t n_rec = store_count(&s_app.store);
     bool kept_before = n_rec >= s_keep.records_before && s_keep.records_before >= 1u;
-    bool in_progress_kept = false;
+    bool in_progress_kept = false, marked = false;
+    static ibb_record_t found;
     for (uint32_t i = 0; i < n_rec; i++) {
         static ibb_record_t rec;
         static uint8_t buf[RECORD_MAX_BYTES];
         if (store_read(&s_app.store, i, &rec, buf, sizeof(buf)) == IBB_OK && rec.t0_us == s_keep.hang_t0_us) {
             in_progress_kept = true;
+            found = rec;
+            marked = (rec.flags & RECORD_F_RECOVERED) != 0u && (rec.flags & RECORD_F_COMPLETE) == 0u &&
+                     rec.reset_cause == RECORD_RESET_WATCHDOG;
         }
     }
-    printf("wdt: records in flash after the reset: %lu (committed before the hang: %lu): %s\n", (unsigned long)n_rec,
-           (unsigned long)s_keep.records_before, kept_before ? "all kept" : "LOST");
-    printf("wdt: the event being measured when the loop hung: %s\n", in_progress_kept ? "KEPT" : "LOST");
-    printf("wdt: result: reset %s, cause %s, status %s, committed records %s\n", "yes",
+    const uint32_t committed = n_rec - (in_progress_kept ? 1u : 0u);
+    printf("wdt: records in flash after the reset: %lu (committed before the hang: %lu): %s\n",
+           (unsigned long)committed, (unsigned long)s_keep.records_before, kept_before ? "all kept" : "LOST");
+    if (in_progress_kept) {
+        printf("wdt: the event being measured when the loop hung: KEPT (seq %lu, %s, complete %s, reset cause %s, "
+               "delta-V %.2f km/h so far, %u raw samples, %s)\n",
+               (unsigned long)found.seq, (found.flags & RECORD_F_RECOVERED) ? "recovered" : "NOT marked recovered",
+               (found.flags & RECORD_F_COMPLETE) ? "yes" : "no", record_reset_cause_name(found.reset_cause),
+               (double)found.max_dv_kmh, (unsigned)found.raw_n, marked ? "marked" : "NOT marked as expected");
+    } else {
+        printf("wdt: the event being measured when the loop hung: LOST\n");
+    }
+    printf("wdt: result: reset %s, cause %s, status %s, committed records %s, interrupted event %s\n", "yes",
            by_watchdog ? "recorded" : "NOT recorded", reported ? "reports it" : "does NOT report it",
-           kept_before ? "kept" : "LOST");
+           kept_before ? "kept" : "LOST", in_progress_kept && marked ? "recovered" : "NOT recovered");
     fflush(stdout);
     s_keep.magic = 0u; /* the next power-on starts over */
-    return by_watchdog && reported && kept_before ? 0 : 1;
+    return by_watchdog && reported && kept_before && in_progress_kept && marked ? 0 : 1;
 }
 
 int main(void)

@@ -63,10 +63,6 @@ KNOWN_GAPS = {
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
-    "watchdog: reset mid-event": "firmware/record: an event exists only in RAM (recorder_t, store queue) from its time "
-                                 "zero until its record is committed (~0.7-1 s), so a watchdog reset in that span "
-                                 "loses it; keeping it needs the recorder state in RAM that survives a reset "
-                                 "(.noinit, checked at boot) or an early flash marker (docs/robustness.md)",
     "mag-frozen": "firmware/app counts it now (ibb_app_stats_t.mag_stale: epochs beyond what the magnetometer's "
                   "ODR allows without a new sample, flagged once through diag), but host_sim/replay.c does not yet "
                   "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead; with "
@@ -632,8 +628,9 @@ def cases() -> List[Case]:
                  "console status reports 'reset cause: watchdog', every event record committed before the hang is "
                  "still in flash", qemu="reset")
     add(name="watchdog: reset mid-event", scenario=None,
-        expected="the event being measured when the loop hung (triggered, record not committed yet) is recorded "
-                 "after the reset", qemu="event")
+        expected="the event being measured when the loop hung (triggered, record not committed yet) is in flash "
+                 "after the reset, finished from the recorder's sealed .noinit RAM and marked recovered (reset cause "
+                 "watchdog, complete file recorded: no)", qemu="event")
     return C
 
 
@@ -712,7 +709,9 @@ def wdt_row(case: Case, qemu_dir: Path):
     trig = line("second event triggered")
     if got is None:
         return "FAIL", f"exit {rc}: no report of the event in progress"
-    return ("PASS" if got.endswith("KEPT") else "FAIL"), f"{trig}; after the reset: {got.split(': ')[-1]}"
+    kept = got.split(": ", 1)[-1]
+    ok = kept.startswith("KEPT") and "NOT" not in kept and rc == 0
+    return ("PASS" if ok else "FAIL"), f"{trig}; after the reset: {kept}"
 
 
 # ---- the campaign --------------------------------------------------------------------------------
