@@ -365,8 +365,15 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
             (unsigned)s->app->gnss.sentences, (unsigned)s->app->gnss.rejected);
     fprintf(f, "  \"sensor_errors\": {\"accel\": %u, \"gyro\": %u, \"mag\": %u},\n", (unsigned)a->accel_errors,
             (unsigned)a->gyro_errors, (unsigned)a->mag_errors);
-    fprintf(f, "  \"stale_samples\": {\"accel\": %u, \"gyro\": %u},\n", (unsigned)a->accel_stale,
-            (unsigned)a->gyro_stale);
+    fprintf(f, "  \"stale_samples\": {\"accel\": %u, \"gyro\": %u, \"mag\": %u},\n", (unsigned)a->accel_stale,
+            (unsigned)a->gyro_stale, (unsigned)a->mag_stale);
+    fprintf(f, "  \"parts_missing\": [%s%s%s%s%s],\n", (a->parts_missing & IBB_APP_MISSING_ACCEL) ? "\"accel\"" : "",
+            (a->parts_missing & IBB_APP_MISSING_ACCEL) && (a->parts_missing & (IBB_APP_MISSING_MAG | IBB_APP_MISSING_GYRO))
+                ? ", "
+                : "",
+            (a->parts_missing & IBB_APP_MISSING_MAG) ? "\"mag\"" : "",
+            (a->parts_missing & IBB_APP_MISSING_MAG) && (a->parts_missing & IBB_APP_MISSING_GYRO) ? ", " : "",
+            (a->parts_missing & IBB_APP_MISSING_GYRO) ? "\"gyro\"" : "");
     fprintf(f, "  \"clipped_accel_samples\": %u,\n  \"events\": %u,\n  \"dropped_events\": %u,\n",
             (unsigned)a->clipped_accel_samples, (unsigned)s->n_events, (unsigned)s->dropped_events);
     {

@@ -286,6 +286,7 @@ void write_event_json_ex(FILE *f, const deltav_event_t *ev, const nav_output_t *
     fprintf(f, ",\n%s  \"pulse_lat_kmh\": ", ind);
     json_pulse(f, ev->pulse_lat_kmh);
     fprintf(f, ",\n%s  \"clipped_samples\": %u,\n", ind, (unsigned)ev->clipped_samples);
+    fprintf(f, "%s  \"gaps\": %u,\n", ind, (unsigned)ev->gaps);
     fprintf(f, "%s  \"since_prev_s\": ", ind);
     json_num(f, ev->since_prev_s < 0.0f ? NAN : (double)ev->since_prev_s, 3);
     fprintf(f, ",\n%s  \"utc\": ", ind);

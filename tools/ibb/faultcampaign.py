@@ -63,11 +63,6 @@ KNOWN_GAPS = {
     "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
                        "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
                        "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
-    "mag-frozen": "firmware/app counts it now (ibb_app_stats_t.mag_stale: epochs beyond what the magnetometer's "
-                  "ODR allows without a new sample, flagged once through diag), but host_sim/replay.c does not yet "
-                  "write it to summary.json stale_samples (not this campaign owner's file: asked of the lead; with "
-                  "that one line, tried locally, the row gives mag stale 998 for a 1000-epoch window and passes); the "
-                  "EKF does not use the magnetometer, so nothing else changes",
 }
 
 
@@ -341,8 +336,10 @@ def cases() -> List[Case]:
             pos = sum(s != "NONE" for s in run.track["state"])
             pos_b = sum(s != "NONE" for s in sc.base.track["state"])
             nav_ok = pos >= 0.95 * pos_b and (emax <= bmax + 10.0 or not math.isfinite(emax))
-            return (ident and e >= n - 1 and e_ok and nav_ok,
-                    f"{key} errors {e}/{n} epochs, identity {'reported' if ident else 'NOT reported'}; {e_txt}; "
+            pm = run.summary.get("parts_missing")
+            return (ident and e >= n - 1 and e_ok and nav_ok and pm == [key],
+                    f"{key} errors {e}/{n} epochs, identity {'reported' if ident else 'NOT reported'}, "
+                    f"parts_missing {pm}; {e_txt}; "
                     f"positions on {pos}/{pos_b} rows, max error in GNSS state {emax:.1f} m (fault-free {bmax:.1f} m)")
         return chk
 
@@ -356,9 +353,11 @@ def cases() -> List[Case]:
                  "same package keeps working, every collision recorded",
         faults=lambda sc: ["mag-id=0x11"],
         check=lambda sc, run, ctx: (
-            lambda ok_txt: (ok_txt[0] and run.summary["sensor_errors"]["accel"] == 0,
+            lambda ok_txt: (ok_txt[0] and run.summary["sensor_errors"]["accel"] == 0 and
+                            run.summary.get("parts_missing") == ["mag"],
                             f"accel errors {run.summary['sensor_errors']['accel']}, mag errors "
-                            f"{run.summary['sensor_errors']['mag']}; {ok_txt[1]}"))(ev_same(sc, run)))
+                            f"{run.summary['sensor_errors']['mag']}, parts_missing {run.summary.get('parts_missing')}; "
+                            f"{ok_txt[1]}"))(ev_same(sc, run)))
     add(name="gyro-id", scenario="crash",
         expected="gyro with a wrong identity (an L3GD20H): refused and reported, counted on every epoch; "
                  "collisions still detected on the accelerometer, positions go on (>= 95 % of the rows, error in GNSS "
