@@ -83,6 +83,47 @@ TEST(RecordFormat, EncodeDecodeIsExactAndLengthIsChecked)
     EXPECT_GT(record_encode(&r, b.data(), b.size()), 0);
 }
 
+TEST(RecordFormat, Format3CarriesGapsAndResetCauseAndFormat1StillDecodes)
+{
+    ibb_record_t r = sample_record();
+    r.gaps = 3;
+    r.reset_cause = RECORD_RESET_WATCHDOG;
+    r.flags |= RECORD_F_RECOVERED;
+    std::vector<uint8_t> b(RECORD_MAX_BYTES);
+    const int n = record_encode(&r, b.data(), b.size());
+    ASSERT_GT(n, 4);
+    // the 4 bytes after the raw window (3 samples of 14 B): gaps, reset cause, 2 reserved zeros
+    EXPECT_EQ(b[static_cast<size_t>(n) - 4], 3);
+    EXPECT_EQ(b[static_cast<size_t>(n) - 3], RECORD_RESET_WATCHDOG);
+    EXPECT_EQ(b[static_cast<size_t>(n) - 2], 0);
+    EXPECT_EQ(b[static_cast<size_t>(n) - 1], 0);
+    ibb_record_t d;
+    ASSERT_EQ(record_decode(b.data(), static_cast<size_t>(n), &d), IBB_OK);
+    EXPECT_EQ(d.gaps, 3);
+    EXPECT_EQ(d.reset_cause, RECORD_RESET_WATCHDOG);
+    EXPECT_TRUE(d.flags & RECORD_F_RECOVERED);
+    // A format 1 payload of older firmware: the same bytes without the last 4.
+    std::vector<uint8_t> old(b.begin(), b.begin() + (n - 4));
+    old[0] = RECORD_FORMAT_V1;
+    ASSERT_EQ(record_decode(old.data(), old.size(), &d), IBB_OK);
+    EXPECT_EQ(d.gaps, 0);
+    EXPECT_EQ(d.reset_cause, RECORD_RESET_NONE);
+    EXPECT_EQ(d.raw_n, 3);
+    EXPECT_EQ(d.cal_id, 99u);
+    // ... but a format 3 byte on format 1 bytes (4 missing), or format 1 with 4 extra, is refused
+    old[0] = RECORD_FORMAT;
+    EXPECT_EQ(record_decode(old.data(), old.size(), &d), IBB_EBADMSG);
+    b[0] = RECORD_FORMAT_V1;
+    EXPECT_EQ(record_decode(b.data(), static_cast<size_t>(n), &d), IBB_EBADMSG);
+    b[0] = 5;
+    EXPECT_EQ(record_decode(b.data(), static_cast<size_t>(n), &d), IBB_EBADMSG);
+    char json[4096];
+    ASSERT_GT(record_to_json(&r, json, sizeof(json)), 0);
+    const std::string j(json);
+    for (const char *want : {"\"recovered\":true", "\"reset_cause\":\"watchdog\"", "\"gaps\":3"})
+        EXPECT_NE(j.find(want), std::string::npos) << want << " in " << j;
+}
+
 TEST(RecordFormat, JsonAndSummaryCarryTheValues)
 {
     const ibb_record_t r = sample_record();
@@ -130,6 +171,7 @@ TEST(Recorder, PreCrashRingRawWindowAndCompleteFlag)
     ev.event_no = 1;
     ev.t0_us = 6000000;
     ev.end_us = 6300000;
+    ev.gaps = 2;
     for (int i = 0; i < 5; i++, k++) {
         imu.accel[0] = static_cast<int16_t>(k);
         recorder_epoch(&r, &imu, 0.5f, 0.1f, &nav);
@@ -150,6 +192,7 @@ TEST(Recorder, PreCrashRingRawWindowAndCompleteFlag)
     }
     ASSERT_EQ(rec->raw_n, 10u);
     EXPECT_EQ(rec->raw_pre, 4u);
+    EXPECT_EQ(rec->gaps, 2u) << "the engine's gap count is carried into the record";
     for (int i = 0; i < 10; i++) EXPECT_EQ(rec->raw[i].accel[0], 1196 + i) << i;
     EXPECT_EQ(recorder_take(&r), nullptr);
 }

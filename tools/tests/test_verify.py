@@ -75,7 +75,7 @@ def test_firmware_tags_match_python_hmac(dump):
     k = bytes.fromhex(KEY_HEX)
     for e in recs:
         p = e["payload"]
-        assert p[0] == 2, "a keyed device writes format 2 records"
+        assert p[0] == 4, "a keyed device writes format 4 records (format 3 + tag)"
         want = hmac.new(k, p[:-32] + prev, hashlib.sha256).digest()
         assert p[-32:] == want, f"seq {e['seq']}"
         prev = p[-32:]
@@ -166,3 +166,40 @@ def test_bad_inputs_are_one_line_exit_2(dump, tmp_path):
     badkey.write_text("zz")
     rc, out, err = run_verify(badkey, img, tmp_path)
     assert rc == 2 and "64 hex digits" in err
+
+
+def entry(seq, payload):
+    """One committed journal entry (firmware/record/store.h) around payload."""
+    hdr = struct.pack("<III", ibb_verify.MAGIC, seq, len(payload))
+    hdr += struct.pack("<I", zlib.crc32(hdr))
+    body = payload + b"\xff" * (ibb_verify.pad4(len(payload)) - len(payload))
+    return hdr + body + struct.pack("<II", zlib.crc32(payload), ibb_verify.COMMIT)
+
+
+def test_older_format_2_records_still_verify(dump, tmp_path):
+    """A store written by the firmware before format 3 (format 2: no gaps / reset-cause bytes), then
+    a format 4 record of this firmware chained to it: the chain verifies across the formats."""
+    key, img = dump
+    k = bytes.fromhex(KEY_HEX)
+    recs = committed(img)
+    prev = bytes(32)
+    out = b""
+    for i, e in enumerate(recs):
+        content = e["payload"][:-32]
+        if i < len(recs) - 1:
+            content = bytes([2]) + content[1:-4]  # as format 2: the 4 bytes after the raw window did not exist
+        tag = hmac.new(k, content + prev, hashlib.sha256).digest()
+        out += entry(e["seq"], content + tag)
+        prev = tag
+    img2 = out + b"\xff" * (len(img) - len(out))
+    rc, txt, err = run_verify(key, img2, tmp_path)
+    assert rc == 0, txt + err
+    assert "0 finding(s): chain intact" in txt
+    # and a format 2 record modified (tag kept) is caught like any other
+    bad = bytearray(img2)
+    bad[16 + 60] ^= 1
+    first = recs[0]
+    n = len(first["payload"]) - 4
+    bad[16 + ibb_verify.pad4(n):16 + ibb_verify.pad4(n) + 4] = struct.pack("<I", zlib.crc32(bytes(bad[16:16 + n])))
+    rc, txt, _ = run_verify(key, bytes(bad), tmp_path)
+    assert rc == 1 and f"seq {first['seq']}: tag does not verify" in txt, txt
