@@ -307,6 +307,21 @@ static void load_stored_calibration(ibb_app_t *app)
     }
 }
 
+/* The recorder's configuration of this boot (at init, and again at a recovery: not kept in RAM). */
+static void recorder_config(const ibb_app_t *app, recorder_config_t *rcfg)
+{
+    *rcfg = app->cfg.recorder;
+    rcfg->epoch_hz = app->cfg.epoch_hz;
+    rcfg->accel_mps2_per_count = app->lsm.accel_mps2_per_count;
+    rcfg->gyro_rads_per_count = app->gyro.rads_per_count;
+    const char *fw = "ibb " IBB_FW_VERSION;
+    memset(rcfg->fw_version, 0, sizeof(rcfg->fw_version));
+    for (size_t i = 0; fw[i] != '\0' && i < sizeof(rcfg->fw_version) - 1u; i++) {
+        rcfg->fw_version[i] = fw[i];
+    }
+    rcfg->cal_id = app->cfg.cal_id;
+}
+
 int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
                  const ibb_app_sinks_t *sinks)
 {
@@ -401,17 +416,8 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         diag(app, rc, "collision: bad detector configuration");
         return rc;
     }
-    recorder_config_t rcfg = cfg->recorder;
-    rcfg.epoch_hz = cfg->epoch_hz;
-    rcfg.accel_mps2_per_count = app->lsm.accel_mps2_per_count;
-    rcfg.gyro_rads_per_count = app->gyro.rads_per_count;
-    const char *fw = "ibb " IBB_FW_VERSION;
-    memset(rcfg.fw_version, 0, sizeof(rcfg.fw_version));
-    for (size_t i = 0; fw[i] != '\0' && i < sizeof(rcfg.fw_version) - 1u; i++) {
-        rcfg.fw_version[i] = fw[i];
-    }
-    rcfg.cal_id = app->cfg.cal_id;
-    app->recorder_cfg = rcfg;
+    recorder_config_t rcfg;
+    recorder_config(app, &rcfg);
     if (retained == IBB_OK) {
         rc = recorder_config_check(&rcfg); /* the retained event waits for ibb_app_recover() */
         app->recover_pending = rc == IBB_OK;
@@ -439,11 +445,13 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
     }
     app->recover_pending = false;
     uint32_t queued_seq = 0;
-    ibb_record_t *r = recorder_recover(&app->recorder, &app->recorder_cfg, reset_cause, &queued_seq);
+    recorder_config_t rcfg;
+    recorder_config(app, &rcfg);
+    ibb_record_t *r = recorder_recover(&app->recorder, &rcfg, reset_cause, &queued_seq);
     if (r != NULL && queued_seq != 0u && app->store_ok && store_has_seq(&app->store, queued_seq)) {
         r = NULL; /* it reached flash before the reset */
     }
-    (void)recorder_restart(&app->recorder, &app->recorder_cfg); /* the config was checked at init */
+    (void)recorder_restart(&app->recorder, &rcfg); /* the config was checked at init */
     if (r == NULL) {
         recorder_committed(&app->recorder);
         return 0;

@@ -127,7 +127,6 @@ typedef struct ibb_app {
     int gnss_cfg_reported;     /* last start-up status passed to diag */
     console_t console;         /* serial console on board->console, polled once per epoch */
     bool recover_pending;      /* recorder holds a retained event for ibb_app_recover() */
-    recorder_config_t recorder_cfg; /* this boot's recorder configuration */
 } ibb_app_t;
 
 void ibb_app_config_default(ibb_app_config_t *cfg);
