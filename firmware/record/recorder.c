@@ -21,11 +21,13 @@ uint32_t recorder_retain_layout(void)
            ((uint32_t)RECORD_RAW_MAX << 16);
 }
 
-/* rec without raw_n and the raw window: [0, raw_n) + [raw_pre, raw) + [fw_version, end) */
+/* rec without seq (the store's, kept in the block), raw_n and the raw window:
+ * [event_no, raw_n) + [raw_pre, raw) + [fw_version, end) */
 static uint32_t rec_crc(const ibb_record_t *rec)
 {
     const uint8_t *b = (const uint8_t *)rec;
-    uint32_t c = ibb_crc32(0u, b, offsetof(ibb_record_t, raw_n));
+    const size_t from = offsetof(ibb_record_t, event_no);
+    uint32_t c = ibb_crc32(0u, b + from, offsetof(ibb_record_t, raw_n) - from);
     c = ibb_crc32(c, b + offsetof(ibb_record_t, raw_pre), offsetof(ibb_record_t, raw) - offsetof(ibb_record_t, raw_pre));
     return ibb_crc32(c, b + offsetof(ibb_record_t, fw_version), sizeof(ibb_record_t) - offsetof(ibb_record_t, fw_version));
 }
@@ -52,10 +54,18 @@ void recorder_retain_seal(recorder_t *r)
     seal_block(r);
 }
 
+/* The record's fields changed, not the raw window (whose CRC is kept up to date per sample). */
+static void reseal_fields(recorder_t *r)
+{
+    r->retain.post_left = r->post_left;
+    r->retain.rec_crc = rec_crc(&r->rec);
+    seal_block(r);
+}
+
 static void retain_state(recorder_t *r, recorder_retain_state_t st)
 {
     r->retain.state = (uint8_t)st;
-    recorder_retain_seal(r);
+    reseal_fields(r);
 }
 
 void recorder_progress(recorder_t *r, const deltav_event_t *partial)
@@ -82,14 +92,14 @@ void recorder_progress(recorder_t *r, const deltav_event_t *partial)
     memcpy(rec->pulse_lon_kmh, partial->pulse_lon_kmh, sizeof(rec->pulse_lon_kmh));
     memcpy(rec->pulse_lat_kmh, partial->pulse_lat_kmh, sizeof(rec->pulse_lat_kmh));
     r->retain.triggered = 1u;
-    r->retain.rec_crc = rec_crc(rec);
-    seal_block(r);
+    reseal_fields(r);
 }
 
 void recorder_queued(recorder_t *r, uint32_t store_seq)
 {
     r->retain.store_seq = store_seq;
-    retain_state(r, RECORDER_RETAIN_QUEUED);
+    r->retain.state = (uint8_t)RECORDER_RETAIN_QUEUED;
+    reseal_fields(r); /* the store set RECORD_F_LOCKED (rec->seq is not under the CRC) */
 }
 
 void recorder_committed(recorder_t *r)
@@ -317,7 +327,8 @@ void recorder_t0(recorder_t *r, const nav_output_t *nav_at_t0)
     r->retain.seq = 0u;
     r->retain.store_seq = 0u;
     r->retain.triggered = 0u;
-    retain_state(r, RECORDER_RETAIN_CAPTURING);
+    r->retain.state = (uint8_t)RECORDER_RETAIN_CAPTURING;
+    recorder_retain_seal(r); /* the raw window before time zero enters the raw CRC here */
 }
 
 void recorder_event(recorder_t *r, const deltav_event_t *ev, const nav_output_t *nav_at_t0)
@@ -354,7 +365,7 @@ void recorder_event(recorder_t *r, const deltav_event_t *ev, const nav_output_t 
     if (r->post_left == 0u) {
         finalize(r);
     } else {
-        recorder_retain_seal(r);
+        reseal_fields(r);
     }
 }
 
@@ -369,6 +380,7 @@ ibb_record_t *recorder_take(recorder_t *r)
         rec->end_us != 0u) {
         rec->flags |= RECORD_F_COMPLETE;
     }
-    recorder_retain_seal(r); /* still READY: the caller says queued or committed */
+    /* Not resealed here (the flags changed): the caller says recorder_queued() or
+     * recorder_committed() in the same epoch; until then the block does not match (refused). */
     return rec;
 }

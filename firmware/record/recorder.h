@@ -113,7 +113,9 @@ ibb_record_t *recorder_take(recorder_t *r);
  * deltav_t.cur with the cumulative delta-V so far, numbered as the detector will number it): the
  * record gets the event's fields measured so far, so an interrupted event keeps them. */
 void recorder_progress(recorder_t *r, const deltav_event_t *partial);
-/* The taken record was queued in the store as store_seq (kept until recorder_committed). */
+/* The taken record was queued in the store as store_seq (kept until recorder_committed). Call one
+ * of these two right after recorder_take(): the take changed the record's flags, so the seal does
+ * not match (a reset then loses the record) until one of them runs. */
 void recorder_queued(recorder_t *r, uint32_t store_seq);
 /* The record reached flash, or was dropped on purpose (no store, store full): nothing to keep. */
 void recorder_committed(recorder_t *r);
