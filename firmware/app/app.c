@@ -458,10 +458,10 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
     }
     app->stats.records_recovered++;
     int ret = 1;
-    if (app->sinks.record != NULL) {
-        app->sinks.record(app->sinks.ctx, r);
-    }
     if (!app->store_ok) {
+        if (app->sinks.record != NULL) {
+            app->sinks.record(app->sinks.ctx, r);
+        }
         recorder_committed(&app->recorder);
         diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM (no store: not kept)");
         return ret;
@@ -476,6 +476,9 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
     }
     app->stats.records_stored++;
     recorder_queued(&app->recorder, r->seq);
+    if (app->sinks.record != NULL) {
+        app->sinks.record(app->sinks.ctx, r); /* as in collision_epoch: after the store set its seq */
+    }
     diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM, stored flagged recovered");
     for (uint32_t k = 0; wait && k < APP_RECOVER_MAX_STEPS && !store_idle(&app->store); k++) {
         rc = store_step(&app->store, true);

@@ -130,6 +130,9 @@ TEST_F(AppReset, AnEventCutByAWatchdogResetIsFinishedAndStoredMarkedRecovered)
     EXPECT_EQ(app->stats.records_recovered, 1u);
     EXPECT_EQ(app->recorder.retain.magic, 0u) << "invalidated once in flash";
     EXPECT_TRUE(diag_has("recovered"));
+    ASSERT_EQ(cap.records.size(), 1u) << "the record sink sees the recovered record too";
+    EXPECT_TRUE(cap.records[0].flags & RECORD_F_RECOVERED);
+    EXPECT_EQ(cap.records[0].seq, 1u) << "after the store gave it its sequence number";
 
     const ibb_record_t r = read(0);
     EXPECT_TRUE(r.flags & RECORD_F_RECOVERED);
