@@ -564,6 +564,11 @@ int record_summary(const ibb_record_t *r, char *out, size_t cap)
     t_str(&t, " ");
     t_fix(&t, r->lon_deg, 6);
     t_str(&t, (r->flags & RECORD_F_COMPLETE) ? " complete" : " partial");
+    if (r->flags & RECORD_F_RECOVERED) {
+        t_str(&t, " recovered after reset (");
+        t_str(&t, record_reset_cause_name(r->reset_cause));
+        t_str(&t, ")");
+    }
     if (t.over) {
         return IBB_ENOSPC;
     }

@@ -103,7 +103,8 @@ int record_decode(const uint8_t *in, size_t len, ibb_record_t *r);
 int record_to_json(const ibb_record_t *r, char *out, size_t cap);
 /* "none", "unknown", "watchdog", "fault", "software", "pin", "power-on". */
 const char *record_reset_cause_name(uint8_t cause);
-/* One line: "#seq event N crash C t0 ... dv ... km/h mode state lat lon". */
+/* One line: "#seq event N crash C t0 ... dv ... km/h mode state lat lon complete|partial", then
+ * " recovered after reset (CAUSE)" for a RECORD_F_RECOVERED record. */
 int record_summary(const ibb_record_t *r, char *out, size_t cap);
 
 #ifdef __cplusplus

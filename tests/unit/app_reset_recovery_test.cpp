@@ -158,6 +158,8 @@ TEST_F(AppReset, AnEventCutByAWatchdogResetIsFinishedAndStoredMarkedRecovered)
     ASSERT_GT(record_to_json(&r, json, sizeof(json)), 0);
     EXPECT_NE(std::strstr(json, "\"recovered\":true"), nullptr) << json;
     EXPECT_NE(std::strstr(json, "\"reset_cause\":\"watchdog\""), nullptr) << json;
+    ASSERT_GT(record_summary(&r, json, sizeof(json)), 0);
+    EXPECT_NE(std::strstr(json, " partial recovered after reset (watchdog)"), nullptr) << json;
 
     // The application goes on: the next crash is an ordinary record after the recovered one.
     for (int i = 0; i < 1200; i++) epoch(0.0f);
