@@ -1,9 +1,8 @@
 #include "record/recorder.h"
 
 #include <math.h>
-#include <string.h>
-
 #include <stddef.h>
+#include <string.h>
 
 #include "hal/err.h"
 #include "log/ibb_log.h"
