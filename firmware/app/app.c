@@ -698,6 +698,12 @@ int ibb_app_epoch(ibb_app_t *app)
         a_b[i] = (float)rec.accel[i] * app->lsm.accel_mps2_per_count;
         w_b[i] = (float)rec.gyro[i] * app->gyro.rads_per_count;
     }
+    float m_ut[3];
+    for (int i = 0; i < 3; i++) {
+        m_ut[i] = (float)rec.mag[i] * app->lsm.mag_ut_per_count[i];
+    }
+    /* a `cal mag` session's input (ignored otherwise); a clipped field is no magnitude to fit */
+    console_sample_mag(&app->console, m_ut, (rec.flags & (IBB_IMU_MAG_ERR | IBB_IMU_MAG_CLIP)) == 0u);
     console_sample(&app->console, a_b, w_b, (rec.flags & (IBB_IMU_ACCEL_ERR | IBB_IMU_GYRO_ERR)) == 0u);
     calib_apply(&app->cfg.cal_accel, a_b, a_cal);
     calib_apply(&app->cfg.cal_gyro, w_b, w_cal);
