@@ -386,6 +386,26 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
     }
     fprintf(f, "  \"nav_state_epochs\": {\"NONE\": %.1f, \"GNSS\": %.1f, \"DR\": %.1f, \"DEGRADED\": %.1f},\n",
             s->state_s[0], s->state_s[1], s->state_s[2], s->state_s[3]);
+    {
+        /* the navigator's own counters and its estimate of the residual mounting (docs/navigation.md) */
+        const nav_t *nv = &s->app->nav;
+        const nav_stats_t *ns = &nv->stats;
+        fprintf(f, "  \"nav\": {\"imu_ok\": %s, \"mount_pitch_deg\": %.3f, \"mount_yaw_deg\": %.3f, \"mount_s\": %.1f,\n",
+                nv->imu_lost ? "false" : "true", nv->mount_pitch_rad * 57.29577951308232,
+                nv->mount_yaw_rad * 57.29577951308232, nv->mount_s);
+        fprintf(f, "          \"fixes_used\": %u, \"fixes_rejected\": %u, \"pos_gated\": %u, \"vel_gated\": %u, "
+                   "\"nhc_gated\": %u, \"zupt_gated\": %u,\n",
+                (unsigned)ns->fixes_used, (unsigned)ns->fixes_rejected, (unsigned)ns->pos_gated,
+                (unsigned)ns->vel_gated, (unsigned)ns->nhc_gated, (unsigned)ns->zupt_gated);
+        fprintf(f, "          \"zupts\": %u, \"nhcs\": %u, \"pos_resets\": %u, \"filter_resets\": %u, \"alignments\": %u, "
+                   "\"bad_samples\": %u,\n",
+                (unsigned)ns->zupts, (unsigned)ns->nhcs, (unsigned)ns->pos_resets, (unsigned)ns->filter_resets,
+                (unsigned)ns->alignments, (unsigned)ns->bad_samples);
+        fprintf(f, "          \"imu_lost\": %u, \"speed_rejected\": %u, \"jump_rejected\": %u, \"far_resets\": %u, "
+                   "\"mount_updates\": %u},\n",
+                (unsigned)ns->imu_lost, (unsigned)ns->speed_rejected, (unsigned)ns->jump_rejected,
+                (unsigned)ns->far_resets, (unsigned)ns->mount_updates);
+    }
     fputs("  \"faults\": [", f);
     for (unsigned i = 0; i < s->faults.n; i++) {
         const sim_fault_t *ft = &s->faults.f[i];
