@@ -1,6 +1,7 @@
 /* Two-slot calibration store in flash. See calib_store.h. */
 #include "calib/calib_store.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "calib/calib.h"
@@ -60,6 +61,36 @@ static void get_triad(const uint8_t **p, ibb_triad_cal_t *t)
     for (int i = 0; i < 3; i++) t->b[i] = get_f32(p);
 }
 
+static void put_f32s(uint8_t **p, const float *v, int n)
+{
+    for (int i = 0; i < n; i++) put_f32(p, v[i]);
+}
+
+static void get_f32s(const uint8_t **p, float *v, int n)
+{
+    for (int i = 0; i < n; i++) v[i] = get_f32(p);
+}
+
+static void fill_nan(float *v, int n)
+{
+    for (int i = 0; i < n; i++) v[i] = NAN;
+}
+
+void calib_record_init(calib_record_t *r)
+{
+    memset(r, 0, sizeof(*r));
+    calib_identity(&r->accel);
+    calib_identity(&r->gyro);
+    calib_identity(&r->mag);
+    fill_nan(r->accel_sigma, 9);
+    fill_nan(r->gyro_bias_sigma, 3);
+    r->rms_before = r->rms_after = r->gravity = NAN;
+    fill_nan(r->mag_sigma, 9);
+    r->mag_rms_before_ut = r->mag_rms_after_ut = r->mag_field_ut = NAN;
+    fill_nan(r->gyro_sm_sigma, 6);
+    r->gyro_rot_rms_before_rad = r->gyro_rot_rms_after_rad = NAN;
+}
+
 void calib_record_encode(const calib_record_t *r, uint8_t *out)
 {
     uint8_t *p = out;
@@ -68,32 +99,58 @@ void calib_record_encode(const calib_record_t *r, uint8_t *out)
     put_triad(&p, &r->accel);
     put_triad(&p, &r->gyro);
     put_triad(&p, &r->mag);
-    for (int i = 0; i < 9; i++) put_f32(&p, r->accel_sigma[i]);
-    for (int i = 0; i < 3; i++) put_f32(&p, r->gyro_bias_sigma[i]);
+    put_f32s(&p, r->accel_sigma, 9);
+    put_f32s(&p, r->gyro_bias_sigma, 3);
     put_f32(&p, r->rms_before);
     put_f32(&p, r->rms_after);
     put_f32(&p, r->gravity);
     put_u16(p, r->poses);
     put_u16(p + 2, r->flags);
     p += 4;
-    memset(p, 0xFF, (size_t)(out + CALIB_STORE_PAYLOAD - p)); /* reserved, erased value */
+    /* version 2 from here (offset CALIB_STORE_PAYLOAD_V1) */
+    put_f32s(&p, r->mag_sigma, 9);
+    put_f32(&p, r->mag_rms_before_ut);
+    put_f32(&p, r->mag_rms_after_ut);
+    put_f32(&p, r->mag_field_ut);
+    put_f32s(&p, r->gyro_sm_sigma, 6);
+    put_f32(&p, r->gyro_rot_rms_before_rad);
+    put_f32(&p, r->gyro_rot_rms_after_rad);
+    put_u16(p, r->mag_poses);
+    put_u16(p + 2, r->gyro_segments);
+    p += 4;
+    memset(p, 0xFF, (size_t)(out + CALIB_STORE_PAYLOAD - p)); /* reserved (none now), erased value */
 }
 
-void calib_record_decode(const uint8_t *in, calib_record_t *r)
+void calib_record_decode(const uint8_t *in, uint16_t version, calib_record_t *r)
 {
+    calib_record_init(r); /* what version 1 does not carry: not available */
     const uint8_t *p = in;
     r->cal_id = get_u32(p);
     p += 4;
     get_triad(&p, &r->accel);
     get_triad(&p, &r->gyro);
     get_triad(&p, &r->mag);
-    for (int i = 0; i < 9; i++) r->accel_sigma[i] = get_f32(&p);
-    for (int i = 0; i < 3; i++) r->gyro_bias_sigma[i] = get_f32(&p);
+    get_f32s(&p, r->accel_sigma, 9);
+    get_f32s(&p, r->gyro_bias_sigma, 3);
     r->rms_before = get_f32(&p);
     r->rms_after = get_f32(&p);
     r->gravity = get_f32(&p);
     r->poses = get_u16(p);
     r->flags = get_u16(p + 2);
+    p += 4;
+    if (version < 2u) {
+        r->flags &= (uint16_t)~CALIB_REC_GYRO_SM; /* not defined in version 1 */
+        return;
+    }
+    get_f32s(&p, r->mag_sigma, 9);
+    r->mag_rms_before_ut = get_f32(&p);
+    r->mag_rms_after_ut = get_f32(&p);
+    r->mag_field_ut = get_f32(&p);
+    get_f32s(&p, r->gyro_sm_sigma, 6);
+    r->gyro_rot_rms_before_rad = get_f32(&p);
+    r->gyro_rot_rms_after_rad = get_f32(&p);
+    r->mag_poses = get_u16(p);
+    r->gyro_segments = get_u16(p + 2);
 }
 
 uint32_t calib_store_default_offset(const hal_flash_t *f)
@@ -111,23 +168,36 @@ static bool flash_usable(const hal_flash_t *f, uint32_t offset)
            offset % f->page_size == 0u && offset <= f->size && f->size - offset >= 2u * f->page_size;
 }
 
-/* 0 and the record when slot holds a valid one; IBB_ENOENT when not; or a read error */
+/* payload length of a version this firmware reads, 0 for any other */
+static uint16_t payload_of(uint16_t version)
+{
+    return version == CALIB_STORE_VERSION ? CALIB_STORE_PAYLOAD : (version == 1u ? CALIB_STORE_PAYLOAD_V1 : 0u);
+}
+
+/* 0 and the record (decoded into *r) when the slot holds a valid one; IBB_ENOENT when not; or a
+ * read error. The slot is read in two parts (header, then the rest) so that only the larger
+ * version's image is on the stack. */
 static int read_slot(const hal_flash_t *f, uint32_t off, calib_record_t *r, uint32_t *seq)
 {
     uint8_t img[CALIB_STORE_HDR + CALIB_STORE_PAYLOAD + 4u];
-    const int rc = f->read(f->ctx, off, img, sizeof(img));
+    int rc = f->read(f->ctx, off, img, CALIB_STORE_HDR);
     if (rc != IBB_OK) {
         return rc;
     }
-    if (get_u32(img) != CALIB_STORE_MAGIC || get_u16(img + 4) != CALIB_STORE_VERSION ||
-        get_u16(img + 6) != CALIB_STORE_PAYLOAD) {
+    const uint16_t version = get_u16(img + 4);
+    const uint16_t len = payload_of(version);
+    if (get_u32(img) != CALIB_STORE_MAGIC || len == 0u || get_u16(img + 6) != len) {
         return IBB_ENOENT; /* blank, torn header, or a version this firmware does not read */
     }
-    const uint32_t crc = ibb_crc32(0, img, CALIB_STORE_HDR + CALIB_STORE_PAYLOAD);
-    if (crc != get_u32(img + CALIB_STORE_HDR + CALIB_STORE_PAYLOAD)) {
+    rc = f->read(f->ctx, off + CALIB_STORE_HDR, img + CALIB_STORE_HDR, (size_t)len + 4u);
+    if (rc != IBB_OK) {
+        return rc;
+    }
+    const uint32_t crc = ibb_crc32(0, img, (size_t)CALIB_STORE_HDR + len);
+    if (crc != get_u32(img + CALIB_STORE_HDR + len)) {
         return IBB_ENOENT;
     }
-    calib_record_decode(img + CALIB_STORE_HDR, r);
+    calib_record_decode(img + CALIB_STORE_HDR, version, r);
     if (calib_check(&r->accel) != IBB_OK || calib_check(&r->gyro) != IBB_OK || calib_check(&r->mag) != IBB_OK) {
         return IBB_ENOENT; /* a valid CRC over implausible values: never apply it */
     }
@@ -135,15 +205,16 @@ static int read_slot(const hal_flash_t *f, uint32_t off, calib_record_t *r, uint
     return IBB_OK;
 }
 
-/* newest of the two slots: 0/1, or -1 when none; a read error is returned through *err */
+/* Newest of the two slots: 0/1, or -1 when none; a read error is returned through *err. *r is
+ * the caller's record (the newest one's values on return when there is one): a single record is
+ * decoded at a time, and slot 0 is read again when it is the newest, to keep the stack small. */
 static int newest_slot(const hal_flash_t *f, uint32_t offset, calib_record_t *r, uint32_t *seq, int *err)
 {
-    calib_record_t rec[2];
     uint32_t sq[2] = {0, 0};
     bool ok[2];
     *err = IBB_OK;
     for (int i = 0; i < 2; i++) {
-        const int rc = read_slot(f, offset + (uint32_t)i * f->page_size, &rec[i], &sq[i]);
+        const int rc = read_slot(f, offset + (uint32_t)i * f->page_size, r, &sq[i]);
         ok[i] = rc == IBB_OK;
         if (rc != IBB_OK && rc != IBB_ENOENT) {
             *err = rc;
@@ -157,10 +228,15 @@ static int newest_slot(const hal_flash_t *f, uint32_t offset, calib_record_t *r,
     } else if (ok[1]) {
         best = 1;
     }
-    if (best >= 0) {
-        if (r != NULL) {
-            *r = rec[best];
+    if (best == 0) { /* *r may hold slot 1's values (valid or not): read slot 0 again */
+        uint32_t again = 0;
+        const int rc = read_slot(f, offset, r, &again);
+        if (rc != IBB_OK || again != sq[0]) {
+            *err = rc != IBB_OK ? rc : IBB_EIO;
+            return -1; /* the slot changed under us: report, do not guess */
         }
+    }
+    if (best >= 0) {
         *seq = sq[best];
     }
     return best;
@@ -195,7 +271,8 @@ int calib_store_save_begin(calib_store_save_t *s, const hal_flash_t *f, uint32_t
     }
     uint32_t seq = 0;
     int err;
-    const int best = newest_slot(f, offset, NULL, &seq, &err);
+    calib_record_t scratch;
+    const int best = newest_slot(f, offset, &scratch, &seq, &err);
     if (best < 0 && err != IBB_OK) {
         return err; /* cannot tell which slot is live: do not risk erasing it */
     }
@@ -255,7 +332,7 @@ int calib_store_save_step(calib_store_save_t *s)
 
 int calib_store_save(const hal_flash_t *f, uint32_t offset, const calib_record_t *rec)
 {
-    static calib_store_save_t s; /* 200 B: kept off the small stack */
+    static calib_store_save_t s; /* ~290 B: kept off the small stack */
     int rc = calib_store_save_begin(&s, f, offset, rec);
     if (rc != IBB_OK) {
         return rc;

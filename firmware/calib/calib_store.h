@@ -7,9 +7,17 @@
  * incomplete (its CRC missing or wrong), so loading returns the previous parameters.
  *
  * Slot layout (little endian):
- *   0  magic "IBBC"      4  version u16 (1)      6  payload length u16      8  sequence u32
- *   12 payload (CALIB_STORE_PAYLOAD bytes, calib_record_t serialised field by field)
+ *   0  magic "IBBC"      4  version u16 (2; 1 still read)      6  payload length u16      8  sequence u32
+ *   12 payload (CALIB_STORE_PAYLOAD bytes, calib_record_t serialised field by field; version 1:
+ *      CALIB_STORE_PAYLOAD_V1 bytes, the first 176 of version 2's, same offsets)
  *   12 + len  CRC-32 (ibb_crc32, zlib) of bytes 0 .. 12 + len - 1
+ * Payload offsets (docs/calibration.md has the table): 0 cal_id, 4 accel, 40 gyro, 76 mag (each
+ * SF[3] M[3] B[3] float32), 112 accel_sigma[9], 148 gyro_bias_sigma[3], 160 rms_before, 164
+ * rms_after, 168 gravity, 172 poses u16, 174 flags u16 | version 2: 176 mag_sigma[9], 212
+ * mag_rms_before_ut, 216 mag_rms_after_ut, 220 mag_field_ut, 224 gyro_sm_sigma[6], 248
+ * gyro_rot_rms_before_rad, 252 gyro_rot_rms_after_rad, 256 mag_poses u16, 258 gyro_segments u16.
+ * A version 1 record loads with the version 2 fields "not available" (calib_record_init: NaN
+ * statistics, zero counts, CALIB_REC_GYRO_SM clear).
  * The newest valid record is the one with the larger sequence (serial-number arithmetic).
  *
  * Saving never blocks the epoch for more than one flash operation when driven step by step
@@ -30,25 +38,37 @@ extern "C" {
 #endif
 
 #define CALIB_STORE_MAGIC 0x43424249u /* "IBBC" */
-#define CALIB_STORE_VERSION 1u
+#define CALIB_STORE_VERSION 2u
 #define CALIB_STORE_HDR 12u
-#define CALIB_STORE_PAYLOAD 176u
+#define CALIB_STORE_PAYLOAD 260u      /* version 2 */
+#define CALIB_STORE_PAYLOAD_V1 176u   /* version 1 (still loaded) */
 #define CALIB_STORE_CHUNK 32u         /* bytes per program step */
 
 typedef struct calib_record {
     uint32_t cal_id;                  /* written into the native log header */
     ibb_triad_cal_t accel, gyro, mag;
-    float accel_sigma[9];             /* standard deviations of zeta (SF, M, B) */
-    float gyro_bias_sigma[3];
+    /* Statistics of the parameters in use: NaN (counts 0) where not available (never estimated,
+     * or a version 1 record's version 2 fields). */
+    float accel_sigma[9];             /* standard deviations of zeta (SF, M rad, B m/s^2) */
+    float gyro_bias_sigma[3];         /* rad/s */
     float rms_before, rms_after;      /* accelerometer norm error, m/s^2 */
     float gravity;                    /* reference used, m/s^2 */
-    uint16_t poses;                   /* orientations used */
+    uint16_t poses;                   /* orientations used (accelerometer) */
     uint16_t flags;                   /* CALIB_REC_* */
+    /* version 2 */
+    float mag_sigma[9];               /* standard deviations of the mag zeta (SF, M rad, B uT) */
+    float mag_rms_before_ut, mag_rms_after_ut; /* magnetometer norm error |f| - F */
+    float mag_field_ut;               /* field magnitude F used */
+    float gyro_sm_sigma[6];           /* sx sy sz (SF - 1), Mx My Mz (rad): gyro_fit_t.sigma */
+    float gyro_rot_rms_before_rad, gyro_rot_rms_after_rad; /* direction error over the turns */
+    uint16_t mag_poses;               /* orientations used (magnetometer) */
+    uint16_t gyro_segments;           /* turns used by the scale/misalignment fit */
 } calib_record_t;
 
 #define CALIB_REC_ACCEL 0x0001u       /* accel parameters estimated (not identity) */
 #define CALIB_REC_GYRO_BIAS 0x0002u
 #define CALIB_REC_MAG 0x0004u
+#define CALIB_REC_GYRO_SM 0x0008u     /* gyro scale/misalignment estimated and applied (version 2) */
 
 typedef struct calib_store_writer {
     const hal_flash_t *flash;
@@ -75,9 +95,13 @@ int calib_store_save_step(calib_store_save_t *s);
 /* All steps at once (blocking: tools and tests, or a console with the epoch loop paused). */
 int calib_store_save(const hal_flash_t *f, uint32_t offset, const calib_record_t *rec);
 
-/* Serialisation, exposed for tests (out: CALIB_STORE_PAYLOAD bytes). */
+/* Nothing known: identity triads, cal_id 0, every statistic NaN, counts and flags 0. */
+void calib_record_init(calib_record_t *r);
+
+/* Serialisation, exposed for tests. encode writes version 2 (CALIB_STORE_PAYLOAD bytes); decode
+ * reads version 2 or version 1 (CALIB_STORE_PAYLOAD_V1 bytes; the rest as calib_record_init). */
 void calib_record_encode(const calib_record_t *r, uint8_t *out);
-void calib_record_decode(const uint8_t *in, calib_record_t *r);
+void calib_record_decode(const uint8_t *in, uint16_t version, calib_record_t *r);
 
 #ifdef __cplusplus
 }

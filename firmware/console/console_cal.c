@@ -532,6 +532,48 @@ static void copy_sigma(float *dst, const double *src, int n)
     }
 }
 
+static void nan_fill(float *dst, int n)
+{
+    for (int j = 0; j < n; j++) {
+        dst[j] = NAN;
+    }
+}
+
+static bool triad_same(const ibb_triad_cal_t *a, const ibb_triad_cal_t *b)
+{
+    return memcmp(a, b, sizeof(*a)) == 0;
+}
+
+/* The record's statistics describe its parameters: a triad whose parameters in use are not the
+ * stored ones (cal reset, a configured calibration) loses them ("not available"). */
+static void drop_stale_stats(calib_record_t *rec, const ibb_app_t *app)
+{
+    if (!triad_same(&rec->accel, &app->cfg.cal_accel)) {
+        nan_fill(rec->accel_sigma, 9);
+        rec->rms_before = rec->rms_after = rec->gravity = NAN;
+        rec->poses = 0;
+        rec->flags &= (uint16_t)~CALIB_REC_ACCEL;
+    }
+    if (!triad_same(&rec->gyro, &app->cfg.cal_gyro)) {
+        nan_fill(rec->gyro_bias_sigma, 3);
+        nan_fill(rec->gyro_sm_sigma, 6);
+        rec->gyro_rot_rms_before_rad = rec->gyro_rot_rms_after_rad = NAN;
+        rec->gyro_segments = 0;
+        rec->flags &= (uint16_t)~(CALIB_REC_GYRO_BIAS | CALIB_REC_GYRO_SM);
+    }
+    if (!triad_same(&rec->mag, &app->cfg.cal_mag)) {
+        nan_fill(rec->mag_sigma, 9);
+        rec->mag_rms_before_ut = rec->mag_rms_after_ut = rec->mag_field_ut = NAN;
+        rec->mag_poses = 0;
+        rec->flags &= (uint16_t)~CALIB_REC_MAG;
+    }
+}
+
+static uint16_t count16(int n)
+{
+    return (uint16_t)(n < 0 ? 0 : (n > 65535 ? 65535 : n));
+}
+
 static int cmd_cal_save(console_t *c, int argc, char **argv)
 {
     (void)argc;
@@ -548,10 +590,12 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     }
     const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     calib_record_t rec;
-    /* the stored statistics of the sensors not calibrated now are kept; the parameters are those in use */
+    /* the stored statistics of the sensors not calibrated now are kept (when their parameters are
+     * still those in use); the parameters are those in use */
     if (f == NULL || calib_store_load(f, calib_store_default_offset(f), &rec, NULL, NULL) != IBB_OK) {
-        memset(&rec, 0, sizeof(rec));
+        calib_record_init(&rec);
     }
+    drop_stale_stats(&rec, app);
     rec.accel = app->cfg.cal_accel;
     rec.gyro = app->cfg.cal_gyro;
     rec.mag = app->cfg.cal_mag;
@@ -565,16 +609,28 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         rec.rms_before = (float)s_result.accel.rms_before;
         rec.rms_after = (float)s_result.accel.rms_after;
         rec.gravity = (float)s_result.gravity;
-        rec.poses = (uint16_t)s_result.accel.n;
+        rec.poses = count16(s_result.accel.n);
         rec.flags |= CALIB_REC_ACCEL;
     } else if (c->cal_kind == 'm') {
         rec.mag = s_result.mag.cal;
+        copy_sigma(rec.mag_sigma, s_result.mag.sigma, CALIB_NPAR);
+        rec.mag_rms_before_ut = (float)s_result.mag.rms_before;
+        rec.mag_rms_after_ut = (float)s_result.mag.rms_after;
+        rec.mag_field_ut = (float)s_result.mag.ref;
+        rec.mag_poses = count16(s_result.mag.n);
         rec.flags |= CALIB_REC_MAG;
     } else {
-        /* scale/misalignment only when the session applied them (else those in use stay) */
+        /* scale/misalignment only when the session applied them (else those in use stay, with
+         * their stored statistics) */
         if (s_result.gyro_rot_applied) {
+            const gyro_fit_t *g = &s_result.gyro_rot;
             memcpy(rec.gyro.sf, s_result.gyro.sf, sizeof(rec.gyro.sf));
             memcpy(rec.gyro.m, s_result.gyro.m, sizeof(rec.gyro.m));
+            copy_sigma(rec.gyro_sm_sigma, g->sigma, 6);
+            rec.gyro_rot_rms_before_rad = (float)g->rms_before;
+            rec.gyro_rot_rms_after_rad = (float)g->rms_after;
+            rec.gyro_segments = count16(g->segments);
+            rec.flags |= CALIB_REC_GYRO_SM;
         }
         memcpy(rec.gyro.b, s_result.gyro.b, sizeof(rec.gyro.b));
         memcpy(rec.gyro_bias_sigma, s_result.gyro_bias_sigma, sizeof(rec.gyro_bias_sigma));
@@ -621,6 +677,82 @@ void console_cal_tick(console_t *c)
     c->prompt_due = true;
 }
 
+/* a stored statistic: "n/a" when not available (NaN) */
+static void cl_opt(con_line_t *l, float v, float scale, unsigned dec)
+{
+    if (isnan(v)) {
+        cl_str(l, "n/a");
+    } else {
+        cl_fix(l, v * scale, dec);
+    }
+}
+
+/* `cal show` lines 5 .. 16: per stored triad (accel, gyro, mag) SF, M, B with their sigmas, then
+ * the residual before/after; from the stored record r */
+static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k)
+{
+    static const char *const tname[3] = {"  flash accel ", "  flash gyro  ", "  flash mag   "};
+    static const char *const bunit[3] = {" m/s^2", " mrad/s", " uT"};
+    const unsigned t = k / 4u, row = k % 4u;
+    const ibb_triad_cal_t *p[3] = {&r->accel, &r->gyro, &r->mag};
+    const float *sig_sf[3] = {&r->accel_sigma[0], &r->gyro_sm_sigma[0], &r->mag_sigma[0]};
+    const float *sig_m[3] = {&r->accel_sigma[3], &r->gyro_sm_sigma[3], &r->mag_sigma[3]};
+    const float *sig_b[3] = {&r->accel_sigma[6], &r->gyro_bias_sigma[0], &r->mag_sigma[6]};
+    cl_str(l, tname[t]);
+    if (row < 3u) {
+        static const char *const rname[3] = {"SF", "M ", "B "};
+        const float *v = row == 0u ? p[t]->sf : (row == 1u ? p[t]->m : p[t]->b);
+        const float *sg = row == 0u ? sig_sf[t] : (row == 1u ? sig_m[t] : sig_b[t]);
+        const float scale = row == 1u || (row == 2u && t == 1u) ? 1e3f : 1.0f;
+        const unsigned dec = row == 0u ? 6u : (row == 1u ? 4u : (t == 2u ? 3u : 5u));
+        cl_str(l, rname[row]);
+        for (int j = 0; j < 3; j++) {
+            cl_str(l, j ? ", " : " ");
+            cl_fix(l, v[j] * scale, dec);
+            cl_str(l, " +- ");
+            cl_opt(l, sg[j], scale, dec);
+        }
+        cl_str(l, row == 0u ? "" : (row == 1u ? " mrad" : bunit[t]));
+        return;
+    }
+    if (t == 0u) {
+        cl_str(l, (r->flags & CALIB_REC_ACCEL) ? "residual |f| - g RMS: before " : "(not calibrated) residual: before ");
+        cl_opt(l, r->rms_before, 1.0f, 5);
+        cl_str(l, ", after ");
+        cl_opt(l, r->rms_after, 1.0f, 5);
+        cl_str(l, " m/s^2 (");
+        cl_u32(l, r->poses);
+        cl_str(l, " orientations, g ");
+        cl_opt(l, r->gravity, 1.0f, 5);
+        cl_char(l, ')');
+    } else if (t == 1u) {
+        cl_str(l, (r->flags & CALIB_REC_GYRO_BIAS) ? "bias estimated; " : "bias not estimated; ");
+        if (r->flags & CALIB_REC_GYRO_SM) {
+            cl_str(l, "scale/misalignment from ");
+            cl_u32(l, r->gyro_segments);
+            cl_str(l, " turns, direction error RMS: before ");
+            cl_opt(l, r->gyro_rot_rms_before_rad, 1e3f, 2);
+            cl_str(l, ", after ");
+            cl_opt(l, r->gyro_rot_rms_after_rad, 1e3f, 2);
+            cl_str(l, " mrad");
+        } else {
+            cl_str(l, "scale/misalignment not estimated");
+        }
+    } else {
+        cl_str(l, (r->flags & CALIB_REC_MAG) ? "residual |f| - F RMS: before " : "(not calibrated) residual: before ");
+        cl_opt(l, r->mag_rms_before_ut, 1.0f, 5);
+        cl_str(l, ", after ");
+        cl_opt(l, r->mag_rms_after_ut, 1.0f, 5);
+        cl_str(l, " uT (");
+        cl_u32(l, r->mag_poses);
+        cl_str(l, " orientations, F ");
+        cl_opt(l, r->mag_field_ut, 1.0f, 3);
+        cl_str(l, " uT)");
+    }
+}
+
+#define SHOW_STORED_LINES 12u
+
 static bool show_more(console_t *c)
 {
     const ibb_app_t *app = c->app;
@@ -633,26 +765,33 @@ static bool show_more(console_t *c)
         (void)emit_str(c, &l, " in use (X = M SF^-1 (X~ - B); M in mrad)");
         return false;
     }
-    if (i == 4u) {
+    if (i >= 4u) {
+        /* the stored record, loaded again for each line (no copy kept); more_sel keeps the low
+         * bits of its sequence so that a save completing meanwhile is noticed */
         const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
         calib_record_t rec;
         int slot = -1;
         uint32_t seq = 0;
         const int rc = f != NULL ? calib_store_load(f, calib_store_default_offset(f), &rec, &slot, &seq) : IBB_EINVAL;
+        if (i > 4u) {
+            if (rc != IBB_OK || (uint16_t)seq != c->more_sel) {
+                (void)emit_str(c, &l, "flash: the stored record changed meanwhile; cal show again");
+                return true;
+            }
+            stored_triad_line(&l, &rec, (unsigned)(i - 5u));
+            (void)con_emit(c, &l);
+            return i - 4u >= SHOW_STORED_LINES;
+        }
         cl_str(&l, "flash: ");
         if (rc == IBB_OK) {
+            c->more_sel = (uint16_t)seq;
             cl_str(&l, "calibration id ");
             cl_u32(&l, rec.cal_id);
             cl_str(&l, " stored (slot ");
             cl_u32(&l, (uint32_t)slot);
             cl_str(&l, ", sequence ");
             cl_u32(&l, seq);
-            cl_str(&l, ", ");
-            cl_u32(&l, rec.poses);
-            cl_str(&l, " orientations, residual ");
-            cl_fix(&l, rec.rms_after, 5);
-            cl_str(&l, " m/s^2");
-            cl_str(&l, (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
+            cl_str(&l, "; parameter +- sigma, n/a: not stored)");
         } else if (rc == IBB_ENOENT) {
             cl_str(&l, "no stored calibration");
         } else {
@@ -664,7 +803,7 @@ static bool show_more(console_t *c)
             cl_str(&l, "; a save is being written");
         }
         (void)con_emit(c, &l);
-        return true;
+        return rc != IBB_OK;
     }
     static const char *const names[3] = {"  accel SF", "  gyro  SF", "  mag   SF"};
     const ibb_triad_cal_t *t[3] = {&app->cfg.cal_accel, &app->cfg.cal_gyro, &app->cfg.cal_mag};

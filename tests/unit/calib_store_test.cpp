@@ -1,7 +1,10 @@
 // Calibration store: two slots, version, CRC, and a power cut at every flash operation of a save
 // (the previous parameters must survive every one), on a RAM flash with the STM32F3 rules.
+// Version 2 records (magnetometer and gyro scale/misalignment statistics) round trip; a version 1
+// slot written byte by byte here (not by the encoder) still loads, its new fields "not available".
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <vector>
 
@@ -88,7 +91,24 @@ calib_record_t record(float k)
     r.rms_after = 0.004f;
     r.gravity = 9.806667f;
     r.poses = 27;
-    r.flags = CALIB_REC_ACCEL | CALIB_REC_GYRO_BIAS;
+    r.flags = CALIB_REC_ACCEL | CALIB_REC_GYRO_BIAS | CALIB_REC_MAG | CALIB_REC_GYRO_SM;
+    for (int i = 0; i < 3; i++) {
+        r.mag.sf[i] = 1.0f + 0.01f * (float)(i + 1);
+        r.mag.m[i] = -0.002f * (float)(i + 1);
+        r.mag.b[i] = 3.0f * k + (float)i;
+        r.gyro.sf[i] = 1.0f - 0.001f * (float)(i + 1);
+        r.gyro.m[i] = 0.0005f * (float)(i + 1);
+        r.gyro_bias_sigma[i] = 2e-5f * (float)(i + 1);
+    }
+    for (int j = 0; j < 9; j++) r.mag_sigma[j] = 0.001f * (float)(j + 1) + 0.0001f * k;
+    r.mag_rms_before_ut = 9.5f + k;
+    r.mag_rms_after_ut = 0.21f;
+    r.mag_field_ut = 52.5f;
+    for (int j = 0; j < 6; j++) r.gyro_sm_sigma[j] = 1e-4f * (float)(j + 1);
+    r.gyro_rot_rms_before_rad = 0.012f;
+    r.gyro_rot_rms_after_rad = 0.0004f;
+    r.mag_poses = 22;
+    r.gyro_segments = (uint16_t)(19 + (int)k);
     return r;
 }
 
@@ -128,7 +148,7 @@ TEST(CalibStore, BlankFlashHasNothingAndRecordsRoundTrip)
     EXPECT_EQ(seq, 1u);
     // the layout, checked byte by byte with an independent CRC
     EXPECT_EQ(std::memcmp(&f.mem[0], "IBBC", 4), 0);
-    EXPECT_EQ(f.mem[4] | (f.mem[5] << 8), 1);
+    EXPECT_EQ(f.mem[4] | (f.mem[5] << 8), 2);
     EXPECT_EQ(f.mem[6] | (f.mem[7] << 8), (int)CALIB_STORE_PAYLOAD);
     const size_t body = CALIB_STORE_HDR + CALIB_STORE_PAYLOAD;
     uint32_t stored;
@@ -161,7 +181,7 @@ TEST(CalibStore, SavesAlternateSlotsAndTheNewestWins)
     EXPECT_EQ(seq, 4u);
     EXPECT_TRUE(same(out, record(4)));
     // a record of an unknown version is not read either
-    f.mem[kPage + 4] = 2;
+    f.mem[kPage + 4] = 3;
     EXPECT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, nullptr), IBB_ENOENT);
 }
 
@@ -202,7 +222,7 @@ TEST(CalibStore, PowerCutAtEveryFlashOperationKeepsThePreviousParameters)
         ASSERT_EQ(calib_store_save(&f.hal, 0, &b), 0);
         total = f.ops - before;
     }
-    ASSERT_EQ(total, 1 + 6 + 1);  // erase, 188 body bytes in 32-byte chunks, the CRC
+    ASSERT_EQ(total, 1 + 9 + 1);  // erase, 272 body bytes in 32-byte chunks, the CRC
     for (int previous_saves = 1; previous_saves <= 2; previous_saves++) {
         for (long cut = 0; cut < total; cut++) {
             Flash f;
@@ -245,7 +265,7 @@ TEST(CalibStore, StepwiseSaveDoesOneOperationPerStep)
         steps++;
     }
     EXPECT_EQ(rc, 0);
-    EXPECT_EQ(steps + 1, 8);
+    EXPECT_EQ(steps + 1, 11);
     EXPECT_EQ(calib_store_save_step(&s), IBB_EINVAL);  // finished
 }
 
@@ -278,4 +298,257 @@ TEST(CalibStore, WorksOnTheHostBoardFlash)
     EXPECT_TRUE(same(out, a));
     // the event store's region (below off) is untouched
     for (uint32_t i = 0; i < off; i++) ASSERT_EQ(hb.flash[i], 0xFF);
+}
+
+namespace {
+
+// little-endian byte writer of the test's own (independent of calib_record_encode)
+struct Bytes {
+    std::vector<uint8_t> b;
+    void u16(uint32_t v)
+    {
+        b.push_back((uint8_t)v);
+        b.push_back((uint8_t)(v >> 8));
+    }
+    void u32(uint32_t v)
+    {
+        u16(v & 0xFFFFu);
+        u16(v >> 16);
+    }
+    void f32(float v)
+    {
+        uint32_t u;
+        std::memcpy(&u, &v, 4);
+        u32(u);
+    }
+};
+
+// the values of the hand-built version 1 record
+struct V1 {
+    uint32_t cal_id = 77, seq = 5;
+    float accel_sf[3] = {1.0166f, 0.9812f, 1.0021f}, accel_m[3] = {0.0012f, -0.0034f, 0.0066f},
+          accel_b[3] = {0.051f, -0.082f, 0.179f};
+    float gyro_b[3] = {0.0046f, -0.0011f, 0.0023f};
+    float mag_sf[3] = {1.03f, 0.97f, 1.01f}, mag_m[3] = {0.015f, -0.023f, 0.0087f}, mag_b[3] = {12.4f, -7.9f, 4.6f};
+    float accel_sigma[9] = {1e-5f, 2e-5f, 3e-5f, 4e-5f, 5e-5f, 6e-5f, 7e-4f, 8e-4f, 9e-4f};
+    float gyro_bias_sigma[3] = {6e-5f, 7e-5f, 8e-5f};
+    float rms_before = 0.151f, rms_after = 0.0042f, gravity = 9.80619f;
+    uint16_t poses = 27, flags = CALIB_REC_ACCEL | CALIB_REC_GYRO_BIAS | CALIB_REC_MAG;
+};
+
+// a version 1 slot as the version 1 firmware wrote it: header, 176 B payload, CRC
+std::vector<uint8_t> v1_slot(const V1 &v, uint16_t extra_flags = 0)
+{
+    Bytes p;
+    p.u32(v.cal_id);
+    const float one[3] = {1, 1, 1}, zero[3] = {0, 0, 0};
+    const float *tri[3][3] = {{v.accel_sf, v.accel_m, v.accel_b}, {one, zero, v.gyro_b}, {v.mag_sf, v.mag_m, v.mag_b}};
+    for (auto &t : tri)
+        for (auto *a : t)
+            for (int i = 0; i < 3; i++) p.f32(a[i]);
+    for (float x : v.accel_sigma) p.f32(x);
+    for (float x : v.gyro_bias_sigma) p.f32(x);
+    p.f32(v.rms_before);
+    p.f32(v.rms_after);
+    p.f32(v.gravity);
+    p.u16(v.poses);
+    p.u16(v.flags | extra_flags);
+    EXPECT_EQ(p.b.size(), 176u);
+    Bytes s;
+    s.u32(0x43424249u);  // "IBBC"
+    s.u16(1);
+    s.u16(176);
+    s.u32(v.seq);
+    s.b.insert(s.b.end(), p.b.begin(), p.b.end());
+    s.u32(crc32_ref(s.b.data(), s.b.size()));
+    return s.b;
+}
+
+void expect_v1_values(const calib_record_t &r, const V1 &v)
+{
+    EXPECT_EQ(r.cal_id, v.cal_id);
+    for (int i = 0; i < 3; i++) {
+        EXPECT_EQ(r.accel.sf[i], v.accel_sf[i]);
+        EXPECT_EQ(r.accel.m[i], v.accel_m[i]);
+        EXPECT_EQ(r.accel.b[i], v.accel_b[i]);
+        EXPECT_EQ(r.gyro.sf[i], 1.0f);
+        EXPECT_EQ(r.gyro.m[i], 0.0f);
+        EXPECT_EQ(r.gyro.b[i], v.gyro_b[i]);
+        EXPECT_EQ(r.mag.sf[i], v.mag_sf[i]);
+        EXPECT_EQ(r.mag.m[i], v.mag_m[i]);
+        EXPECT_EQ(r.mag.b[i], v.mag_b[i]);
+        EXPECT_EQ(r.gyro_bias_sigma[i], v.gyro_bias_sigma[i]);
+    }
+    for (int j = 0; j < 9; j++) EXPECT_EQ(r.accel_sigma[j], v.accel_sigma[j]);
+    EXPECT_EQ(r.rms_before, v.rms_before);
+    EXPECT_EQ(r.rms_after, v.rms_after);
+    EXPECT_EQ(r.gravity, v.gravity);
+    EXPECT_EQ(r.poses, v.poses);
+    EXPECT_EQ(r.flags, v.flags);  // CALIB_REC_GYRO_SM is not a version 1 flag: clear
+    // what version 1 does not carry: not available
+    for (int j = 0; j < 9; j++) EXPECT_TRUE(std::isnan(r.mag_sigma[j])) << j;
+    for (int j = 0; j < 6; j++) EXPECT_TRUE(std::isnan(r.gyro_sm_sigma[j])) << j;
+    EXPECT_TRUE(std::isnan(r.mag_rms_before_ut));
+    EXPECT_TRUE(std::isnan(r.mag_rms_after_ut));
+    EXPECT_TRUE(std::isnan(r.mag_field_ut));
+    EXPECT_TRUE(std::isnan(r.gyro_rot_rms_before_rad));
+    EXPECT_TRUE(std::isnan(r.gyro_rot_rms_after_rad));
+    EXPECT_EQ(r.mag_poses, 0);
+    EXPECT_EQ(r.gyro_segments, 0);
+}
+
+float f32_at(const uint8_t *p)
+{
+    float v;
+    const uint32_t u = (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+    std::memcpy(&v, &u, 4);
+    return v;
+}
+
+}  // namespace
+
+TEST(CalibStore, Version2RoundTripsEveryFieldAtItsDocumentedOffset)
+{
+    const calib_record_t a = record(3);
+    uint8_t buf[CALIB_STORE_PAYLOAD];
+    std::memset(buf, 0, sizeof(buf));
+    calib_record_encode(&a, buf);
+    // offsets as docs/calibration.md gives them
+    EXPECT_EQ(f32_at(buf + 4), a.accel.sf[0]);
+    EXPECT_EQ(f32_at(buf + 40 + 12), a.gyro.m[0]);
+    EXPECT_EQ(f32_at(buf + 76 + 24 + 8), a.mag.b[2]);
+    EXPECT_EQ(f32_at(buf + 112 + 32), a.accel_sigma[8]);
+    EXPECT_EQ(f32_at(buf + 148), a.gyro_bias_sigma[0]);
+    EXPECT_EQ(f32_at(buf + 168), a.gravity);
+    EXPECT_EQ(buf[172] | (buf[173] << 8), a.poses);
+    EXPECT_EQ(buf[174] | (buf[175] << 8), a.flags);
+    for (int j = 0; j < 9; j++) EXPECT_EQ(f32_at(buf + 176 + 4 * j), a.mag_sigma[j]);
+    EXPECT_EQ(f32_at(buf + 212), a.mag_rms_before_ut);
+    EXPECT_EQ(f32_at(buf + 216), a.mag_rms_after_ut);
+    EXPECT_EQ(f32_at(buf + 220), a.mag_field_ut);
+    for (int j = 0; j < 6; j++) EXPECT_EQ(f32_at(buf + 224 + 4 * j), a.gyro_sm_sigma[j]);
+    EXPECT_EQ(f32_at(buf + 248), a.gyro_rot_rms_before_rad);
+    EXPECT_EQ(f32_at(buf + 252), a.gyro_rot_rms_after_rad);
+    EXPECT_EQ(buf[256] | (buf[257] << 8), a.mag_poses);
+    EXPECT_EQ(buf[258] | (buf[259] << 8), a.gyro_segments);
+    // decode gives every field back (compared field by field, not through the encoder)
+    calib_record_t b;
+    calib_record_decode(buf, CALIB_STORE_VERSION, &b);
+    EXPECT_EQ(b.cal_id, a.cal_id);
+    EXPECT_EQ(std::memcmp(&b.accel, &a.accel, sizeof(a.accel)), 0);
+    EXPECT_EQ(std::memcmp(&b.gyro, &a.gyro, sizeof(a.gyro)), 0);
+    EXPECT_EQ(std::memcmp(&b.mag, &a.mag, sizeof(a.mag)), 0);
+    for (int j = 0; j < 9; j++) {
+        EXPECT_EQ(b.accel_sigma[j], a.accel_sigma[j]);
+        EXPECT_EQ(b.mag_sigma[j], a.mag_sigma[j]);
+    }
+    for (int j = 0; j < 6; j++) EXPECT_EQ(b.gyro_sm_sigma[j], a.gyro_sm_sigma[j]);
+    for (int j = 0; j < 3; j++) EXPECT_EQ(b.gyro_bias_sigma[j], a.gyro_bias_sigma[j]);
+    EXPECT_EQ(b.rms_before, a.rms_before);
+    EXPECT_EQ(b.rms_after, a.rms_after);
+    EXPECT_EQ(b.gravity, a.gravity);
+    EXPECT_EQ(b.mag_rms_before_ut, a.mag_rms_before_ut);
+    EXPECT_EQ(b.mag_rms_after_ut, a.mag_rms_after_ut);
+    EXPECT_EQ(b.mag_field_ut, a.mag_field_ut);
+    EXPECT_EQ(b.gyro_rot_rms_before_rad, a.gyro_rot_rms_before_rad);
+    EXPECT_EQ(b.gyro_rot_rms_after_rad, a.gyro_rot_rms_after_rad);
+    EXPECT_EQ(b.poses, a.poses);
+    EXPECT_EQ(b.mag_poses, a.mag_poses);
+    EXPECT_EQ(b.gyro_segments, a.gyro_segments);
+    EXPECT_EQ(b.flags, a.flags);
+    // "not available" survives the flash: NaN in, NaN out
+    calib_record_t n;
+    calib_record_init(&n);
+    Flash f;
+    ASSERT_EQ(calib_store_save(&f.hal, 0, &n), 0);
+    calib_record_t out;
+    ASSERT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, nullptr), 0);
+    EXPECT_TRUE(std::isnan(out.mag_sigma[4]));
+    EXPECT_TRUE(std::isnan(out.accel_sigma[0]));
+    EXPECT_TRUE(std::isnan(out.gyro_rot_rms_after_rad));
+    EXPECT_EQ(out.flags, 0);
+}
+
+TEST(CalibStore, AHandBuiltVersion1SlotLoadsWithTheNewFieldsNotAvailable)
+{
+    const V1 v;
+    for (int slot = 0; slot < 2; slot++) {
+        Flash f;
+        const std::vector<uint8_t> img = v1_slot(v, CALIB_REC_GYRO_SM);  // a stray bit 3 is ignored
+        std::memcpy(&f.mem[(size_t)slot * kPage], img.data(), img.size());
+        calib_record_t out;
+        int got_slot = -1;
+        uint32_t seq = 0;
+        ASSERT_EQ(calib_store_load(&f.hal, 0, &out, &got_slot, &seq), 0) << slot;
+        EXPECT_EQ(got_slot, slot);
+        EXPECT_EQ(seq, v.seq);
+        expect_v1_values(out, v);
+        // a torn version 1 slot (CRC wrong) is not loaded
+        f.mem[(size_t)slot * kPage + 100] ^= 0x10;
+        EXPECT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, nullptr), IBB_ENOENT);
+    }
+    // a version 1 header claiming the version 2 length is not read as either
+    Flash f;
+    std::vector<uint8_t> img = v1_slot(v);
+    img[6] = (uint8_t)CALIB_STORE_PAYLOAD;
+    img[7] = (uint8_t)(CALIB_STORE_PAYLOAD >> 8);
+    std::memcpy(&f.mem[0], img.data(), img.size());
+    calib_record_t out;
+    EXPECT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, nullptr), IBB_ENOENT);
+}
+
+TEST(CalibStore, AVersion2SaveOverAVersion1RecordGoesToTheOtherSlotAndWins)
+{
+    const V1 v;
+    Flash f;
+    const std::vector<uint8_t> img = v1_slot(v);
+    std::memcpy(&f.mem[0], img.data(), img.size());
+    const calib_record_t b = record(2);
+    ASSERT_EQ(calib_store_save(&f.hal, 0, &b), 0);
+    for (size_t i = 0; i < img.size(); i++) ASSERT_EQ(f.mem[i], img[i]) << i;  // untouched
+    calib_record_t out;
+    int slot;
+    uint32_t seq;
+    ASSERT_EQ(calib_store_load(&f.hal, 0, &out, &slot, &seq), 0);
+    EXPECT_EQ(slot, 1);
+    EXPECT_EQ(seq, v.seq + 1u);
+    EXPECT_TRUE(same(out, b));
+    // the next save replaces the version 1 record (slot 0): the version 2 one stays
+    const calib_record_t c = record(3);
+    ASSERT_EQ(calib_store_save(&f.hal, 0, &c), 0);
+    ASSERT_EQ(calib_store_load(&f.hal, 0, &out, &slot, &seq), 0);
+    EXPECT_EQ(slot, 0);
+    EXPECT_TRUE(same(out, c));
+}
+
+TEST(CalibStore, PowerCutAtEveryStepOfAVersion2SaveOverAVersion1RecordKeepsIt)
+{
+    const V1 v;
+    const std::vector<uint8_t> img = v1_slot(v);
+    const calib_record_t next = record(9);
+    long total = -1;
+    for (long cut = 0; total < 0 || cut < total; cut++) {
+        Flash f;
+        std::memcpy(&f.mem[0], img.data(), img.size());
+        if (total < 0) {  // count the operations of one save first
+            ASSERT_EQ(calib_store_save(&f.hal, 0, &next), 0);
+            total = f.ops;
+            ASSERT_EQ(total, 1 + 9 + 1);
+            cut = -1;
+            continue;
+        }
+        f.cut_at = cut;
+        EXPECT_LT(calib_store_save(&f.hal, 0, &next), 0) << "cut " << cut;
+        f.dead = false;
+        f.cut_at = -1;
+        calib_record_t out;
+        uint32_t seq;
+        ASSERT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, &seq), 0) << "cut " << cut;
+        EXPECT_EQ(seq, v.seq);
+        expect_v1_values(out, v);
+        ASSERT_EQ(calib_store_save(&f.hal, 0, &next), 0) << "cut " << cut;
+        ASSERT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, &seq), 0);
+        EXPECT_TRUE(same(out, next));
+        EXPECT_EQ(seq, v.seq + 1u);
+    }
 }
