@@ -20,7 +20,13 @@
  * `cal save` puts the parameters in the running configuration at once (a raw log started afterwards
  * carries them in its header) and writes them to the calibration flash store (calib/calib_store.h),
  * one flash operation per epoch; a power cut during the save leaves the previous record valid. The
- * record keeps the other sensors' parameters in use and their stored statistics. Loading the stored
+ * record (version 2) carries, per triad, the parameters' standard deviations and the residual
+ * before/after (accelerometer: norm error against gravity; magnetometer: against the field
+ * magnitude, which is stored too; gyro: bias sigmas, and the scale/misalignment sigmas and turn
+ * direction error when they were applied, CALIB_REC_GYRO_SM). It keeps the other sensors'
+ * parameters in use and their stored statistics, the latter only while those parameters are still
+ * the stored ones (after `cal reset` they read "not available"). `cal show` prints the stored
+ * record triad by triad (n/a where a statistic is not available). Loading the stored
  * record at boot is the application's start-up (not done by the console). A page erase stops the
  * STM32F303's CPU for 20-40 ms, so the save costs a few missed epochs: it is an operator action
  * with the unit on the bench, stated in docs/console.md.
@@ -791,7 +797,12 @@ static bool show_more(console_t *c)
             cl_u32(&l, (uint32_t)slot);
             cl_str(&l, ", sequence ");
             cl_u32(&l, seq);
-            cl_str(&l, "; parameter +- sigma, n/a: not stored)");
+            cl_str(&l, ", ");
+            cl_u32(&l, rec.poses);
+            cl_str(&l, " orientations, residual ");
+            cl_opt(&l, rec.rms_after, 1.0f, 5);
+            cl_str(&l, " m/s^2");
+            cl_str(&l, (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
         } else if (rc == IBB_ENOENT) {
             cl_str(&l, "no stored calibration");
         } else {

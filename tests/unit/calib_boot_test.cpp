@@ -251,7 +251,7 @@ TEST(CalibBoot, CalSaveThenRebootBringsBackEveryTriadWithItsStatistics)
     // and `cal show` prints them from the stored record
     const std::string show = R.answer("cal show");
     for (const char *line : {
-             "flash: calibration id 3 stored (slot 0, sequence 3; parameter +- sigma, n/a: not stored)\r\n",
+             "flash: calibration id 3 stored (slot 0, sequence 3, 27 orientations, residual 0.00420 m/s^2, mag calibrated)\r\n",
              "  flash accel SF 1.016600 +- 0.000010, 0.981200 +- 0.000020, 1.002100 +- 0.000030\r\n",
              "  flash accel M  1.2000 +- 0.0400, -3.4000 +- 0.0500, 6.6000 +- 0.0600 mrad\r\n",
              "  flash accel B  0.05100 +- 0.00007, -0.08200 +- 0.00008, 0.17900 +- 0.00009 m/s^2\r\n",
