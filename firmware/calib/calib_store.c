@@ -332,7 +332,7 @@ int calib_store_save_step(calib_store_save_t *s)
 
 int calib_store_save(const hal_flash_t *f, uint32_t offset, const calib_record_t *rec)
 {
-    static calib_store_save_t s; /* ~290 B: kept off the small stack */
+    static calib_store_save_t s; /* 296 B: kept off the small stack */
     int rc = calib_store_save_begin(&s, f, offset, rec);
     if (rc != IBB_OK) {
         return rc;
