@@ -4,10 +4,14 @@
 // console's `cal save` -> reboot -> the parameters and every triad's statistics are back.
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstring>
 #include <memory>
+#include <random>
 #include <string>
+#include <vector>
 
 #include "console_harness.h"
 
@@ -325,4 +329,104 @@ TEST(CalibBoot, StatisticsOfParametersNoLongerInUseAreNotKept)
     EXPECT_TRUE(std::isnan(r.mag_field_ut));
     EXPECT_EQ(r.mag_poses, 0);
     EXPECT_EQ(r.gyro_sm_sigma[0], (float)2e-4);
+}
+
+namespace {
+
+// A unit turned from orientation to orientation and held still (as tests/unit/calib_mag_test.cpp
+// drives the console's cal mag): accel with LSM303-class noise, gyro from the attitude change, and
+// a magnetometer with hard and soft iron errors (raw = SF M^-1 X + B), in the 52.5 uT field.
+struct Turns {
+    double sf[3] = {1.0312, 0.9724, 1.0155}, m[3] = {0.0151, -0.0233, 0.0087}, b[3] = {12.4, -7.9, 4.6};
+    std::mt19937 rng{5};
+    Eigen::Matrix3d cur = Eigen::Matrix3d::Identity();
+    std::normal_distribution<double> na{0.0, 0.03}, ng{0.0, 0.007}, nm{0.0, 0.25};
+
+    Eigen::Vector3d raw_mag(const Eigen::Vector3d &X) const
+    {
+        Eigen::Matrix3d M;
+        M << 1, -m[2], m[1], 0, 1, -m[0], 0, 0, 1;
+        const Eigen::Vector3d d = M.inverse() * X;
+        return Eigen::Vector3d(sf[0] * d[0] + b[0], sf[1] * d[1] + b[1], sf[2] * d[2] + b[2]);
+    }
+    template <class Feed> void run(const Eigen::Matrix3d &to, double turn_s, double hold_s, Feed feed)
+    {
+        const double f = 52.5, inc = 69.5 * M_PI / 180, dec = -13.5 * M_PI / 180;
+        const Eigen::Vector3d field(f * std::cos(inc) * std::cos(dec), f * std::cos(inc) * std::sin(dec), f * std::sin(inc));
+        const Eigen::Quaterniond q0(cur), q1(to);
+        const int nt = (int)std::lround(turn_s * 200), nh = (int)std::lround(hold_s * 200);
+        Eigen::Quaterniond prev = q0;
+        for (int k = 0; k < nt + nh; k++) {
+            double u = k < nt ? (k + 1.0) / nt : 1.0;
+            u = 0.5 - 0.5 * std::cos(M_PI * u);
+            const Eigen::Quaterniond q = q0.slerp(u, q1);
+            const Eigen::AngleAxisd d(q * prev.inverse());
+            Eigen::Vector3d w = d.axis() * d.angle() * 200.0;
+            if (d.angle() < 1e-12) w.setZero();
+            prev = q;
+            const Eigen::Matrix3d C = q.toRotationMatrix();
+            const Eigen::Vector3d a = C * Eigen::Vector3d(0, 0, -9.80665), mg = raw_mag(C * field);
+            float af[3], gf[3], mf[3];
+            for (int i = 0; i < 3; i++) {
+                af[i] = (float)(a[i] + na(rng));
+                gf[i] = (float)(-w[i] + ng(rng));
+                mf[i] = (float)(mg[i] + nm(rng));
+            }
+            feed(af, gf, mf);
+        }
+        cur = to;
+    }
+};
+
+}  // namespace
+
+TEST(CalibBoot, ARealCalMagSessionSavedIsBackAfterTheReboot)
+{
+    auto rig = make_rig();
+    ConsoleRig &R = *rig;
+    ASSERT_EQ(R.answer("cal mag 52.5").rfind("cal mag: field 52.50 uT as given", 0), 0u);
+    Turns st;
+    auto feed = [&](const float *a, const float *g, const float *m) {
+        console_sample_mag(&R.app.console, m, true);  // what the application does each epoch
+        host_lsm303_set_accel(&R.hb, a);
+        host_l3gd20_set_rate(&R.hb, g);
+        host_clock_set_us(&R.hb, R.t_us);
+        (void)ibb_app_epoch(&R.app);
+        R.t_us += 5000;
+    };
+    st.run(Eigen::Matrix3d::Identity(), 0.0, 6.0, feed);
+    std::mt19937 rng(12);
+    std::normal_distribution<double> n01;
+    for (int k = 0; k < 20; k++) {
+        const Eigen::Quaterniond q(n01(rng), n01(rng), n01(rng), n01(rng));
+        st.run(q.normalized().toRotationMatrix(), 2.0, 3.0, feed);
+    }
+    const std::string out = R.answer("cal solve");
+    ASSERT_NE(out.find("cal: magnetometer from "), std::string::npos) << out;
+    const calib_fit_result_t fit = g_console_scratch.cal.result.mag;  // what cal solve printed
+    ASSERT_GE(fit.n, 12);
+    save(R, 1);
+    reboot(R);
+    calib_record_t r;
+    ASSERT_EQ(calib_store_load(&R.hb.hal.flash, calib_store_default_offset(&R.hb.hal.flash), &r, nullptr, nullptr), 0);
+    EXPECT_EQ(R.app.cfg.cal_id, 1u);
+    EXPECT_TRUE(triad_eq(R.app.cfg.cal_mag, fit.cal));
+    EXPECT_TRUE(triad_eq(r.mag, fit.cal));
+    EXPECT_EQ(r.flags, CALIB_REC_MAG);
+    EXPECT_EQ(r.mag_poses, fit.n);
+    EXPECT_EQ(r.mag_field_ut, 52.5f);
+    EXPECT_EQ(r.mag_rms_before_ut, (float)fit.rms_before);
+    EXPECT_EQ(r.mag_rms_after_ut, (float)fit.rms_after);
+    for (int j = 0; j < 9; j++) EXPECT_EQ(r.mag_sigma[j], (float)fit.sigma[j]) << j;
+    // the fit is the truth within a few of its sigmas, and the residual fell to the noise
+    for (int i = 0; i < 3; i++) {
+        EXPECT_NEAR(r.mag.b[i], st.b[i], 5.0 * (double)r.mag_sigma[6 + i] + 0.02) << i;
+        EXPECT_NEAR(r.mag.sf[i], st.sf[i], 5.0 * (double)r.mag_sigma[i] + 1e-4) << i;
+        EXPECT_GT(r.mag_sigma[i], 0.0f);
+    }
+    EXPECT_GT(r.mag_rms_before_ut, 2.0f);  // 15 uT of hard iron
+    EXPECT_LT(r.mag_rms_after_ut, 0.5f);   // 0.25 uT of noise per sample, averaged
+    // the accel statistics were never estimated: not available
+    EXPECT_TRUE(std::isnan(r.accel_sigma[0]));
+    EXPECT_TRUE(std::isnan(r.rms_after));
 }
