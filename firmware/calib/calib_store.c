@@ -321,11 +321,20 @@ int calib_store_save_step(calib_store_save_t *s)
     }
     if (s->done >= sizeof(s->image)) {
         s->active = false;
-        /* read back: a flash that did not take the bits must not pass for saved */
-        calib_record_t r;
-        uint32_t seq;
-        const int v = read_slot(f, s->offset, &r, &seq);
-        return v == IBB_OK ? 0 : IBB_EIO;
+        /* read back, compared byte for byte with the image (a chunk at a time: this runs in the
+         * epoch, so no record or slot image on the stack): a flash that did not take the bits
+         * must not pass for saved */
+        uint8_t back[CALIB_STORE_CHUNK];
+        for (uint16_t o = 0; o < sizeof(s->image); o = (uint16_t)(o + CALIB_STORE_CHUNK)) {
+            size_t n = sizeof(s->image) - o;
+            if (n > CALIB_STORE_CHUNK) {
+                n = CALIB_STORE_CHUNK;
+            }
+            if (f->read(f->ctx, s->offset + o, back, n) != IBB_OK || memcmp(back, s->image + o, n) != 0) {
+                return IBB_EIO;
+            }
+        }
+        return 0;
     }
     return 1;
 }

@@ -25,6 +25,7 @@ constexpr uint32_t kPage = 2048, kSize = 8 * 2048;
 struct Flash {
     std::vector<uint8_t> mem = std::vector<uint8_t>(kSize, 0xFF);
     long ops = 0, cut_at = -1;
+    long ignore_at = -1;  // a byte the programming silently does not take (returns success)
     bool dead = false;
     hal_flash_t hal{};
 
@@ -56,7 +57,8 @@ struct Flash {
             }
             return IBB_EIO;
         }
-        for (size_t i = 0; i < len; i++) f->mem[off + i] &= buf[i];
+        for (size_t i = 0; i < len; i++)
+            if ((long)(off + i) != f->ignore_at) f->mem[off + i] &= buf[i];
         return 0;
     }
     static int erase(void *ctx, uint32_t off)
@@ -550,5 +552,22 @@ TEST(CalibStore, PowerCutAtEveryStepOfAVersion2SaveOverAVersion1RecordKeepsIt)
         ASSERT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, &seq), 0);
         EXPECT_TRUE(same(out, next));
         EXPECT_EQ(seq, v.seq + 1u);
+    }
+}
+
+TEST(CalibStore, AFlashThatDoesNotTakeTheBitsFailsTheReadBack)
+{
+    // a byte of the body (one that is not 0xFF in the image) or of the CRC silently not programmed
+    for (long at : {(long)kPage + 20, (long)(kPage + CALIB_STORE_HDR + CALIB_STORE_PAYLOAD)}) {
+        Flash f;
+        const calib_record_t a = record(1), b = record(2);
+        ASSERT_EQ(calib_store_save(&f.hal, 0, &a), 0);
+        f.ignore_at = at;
+        EXPECT_EQ(calib_store_save(&f.hal, 0, &b), IBB_EIO) << at;
+        calib_record_t out;
+        uint32_t seq;
+        ASSERT_EQ(calib_store_load(&f.hal, 0, &out, nullptr, &seq), 0);
+        EXPECT_EQ(seq, 1u);
+        EXPECT_TRUE(same(out, a));
     }
 }
