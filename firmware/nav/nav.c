@@ -274,6 +274,38 @@ static void lose_alignment(nav_t *n)
     n->tilt_q[1] = n->tilt_q[2] = n->tilt_q[3] = 0.0f;
 }
 
+/* At rest with a filter that contradicts it: tilt again from the mean specific force of the quiet
+ * IMU (less the bias estimate), heading kept (widened: a pulse may have turned it too), velocity
+ * zero, the attitude's and velocity's cross terms cleared. Position and biases stay, so dead
+ * reckoning can go on at once if the receiver drops out when the car moves off. */
+static void relevel(nav_t *n)
+{
+    float fm[3], roll, pitch, r0, p0, yaw;
+    for (int i = 0; i < 3; i++) {
+        fm[i] = n->still.f_mean[i] - n->ins.ba[i];
+    }
+    if (!nav_align_tilt(fm, &roll, &pitch)) {
+        lose_alignment(n);
+        return;
+    }
+    ins_quat_to_euler(n->ins.q, &r0, &p0, &yaw);
+    ins_quat_from_euler(roll, pitch, yaw, n->ins.q);
+    memset(n->ins.v, 0, sizeof(n->ins.v));
+    float (*P)[EKF_N] = n->ekf.P;
+    const float dyaw = P[EKF_IA + 2][EKF_IA + 2] + (10.0f * NAV_DEG) * (10.0f * NAV_DEG);
+    for (int k = EKF_IV; k < EKF_IA + 3; k++) {
+        for (int j = 0; j < EKF_N; j++) {
+            P[k][j] = 0.0f;
+            P[j][k] = 0.0f;
+        }
+    }
+    for (int i = 0; i < 3; i++) {
+        P[EKF_IV + i][EKF_IV + i] = 0.01f;
+    }
+    P[EKF_IA][EKF_IA] = P[EKF_IA + 1][EKF_IA + 1] = (1.0f * NAV_DEG) * (1.0f * NAV_DEG);
+    P[EKF_IA + 2][EKF_IA + 2] = dyaw;
+}
+
 /* ---- alignment -------------------------------------------------------------------------------- */
 
 static void align_epoch(nav_t *n, const float f[3], const float w[3], float dt, bool still)
@@ -451,12 +483,28 @@ static void mount_dcm(const nav_t *n, float r[9])
  * with mount_tau_s of qualifying driving. Used (and reported) once the accelerations spread enough. */
 #define NAV_MOUNT_MIN_SPREAD 0.25f /* (m/s^2)^2: variance of a_f,x over the fitted samples */
 #define NAV_MOUNT_MIN_S 20.0f      /* seconds of qualifying driving */
+#define NAV_STANDING_MPS 0.3f /* a receiver speed below this: the car stands */
+#define NAV_CONTRA_EPOCHS 400u /* 2 s of a quiet IMU and a standing receiver against a moving filter */
+#define NAV_RESET_DIVERGED_MPS 5.0f /* filter vs receiver velocity at a persistent-rejection reset */
+#define NAV_MOUNT_MAX_DV_MPS 1.0f  /* filter vs receiver horizontal velocity for an update */
 static void mount_update(nav_t *n, const float la[3], float dt_aid)
 {
     const gnss_fix_t *f = &n->last_fix;
     if (!n->cfg.estimate_mount || !(n->cfg.mount_tau_s > 0.0f) || !fix_fresh(n, n->last_update_us) ||
         !f->vel_valid || f->speed_mps < NAV_MOUNT_MIN_SPEED_MPS || fabsf(n->w_last[2]) > NAV_MOUNT_MAX_RATE_RADS ||
         !isfinite(la[0] + la[1] + la[2])) {
+        return;
+    }
+    /* Only while the filter agrees with the receiver: a filter that is off (just re-aligned, or dead
+     * reckoning between sparse, damaged fixes) turns its own tilt and velocity errors into a
+     * "mounting" that the NHC then enforces (the fault campaign's i2c-nack + uart-noise drove the yaw
+     * to its 10 deg limit and the dead reckoning away by hundreds of metres). The fix's velocity is
+     * up to a latency old, hence the margin for accelerations. */
+    if (!n->aligned || !n->healthy || !n->fix_v_ok) {
+        return;
+    }
+    const float dvn = n->ins.v[0] - n->fix_v_ne[0], dve = n->ins.v[1] - n->fix_v_ne[1];
+    if (!(dvn * dvn + dve * dve <= NAV_MOUNT_MAX_DV_MPS * NAV_MOUNT_MAX_DV_MPS)) {
         return;
     }
     float *m = n->mreg;
@@ -609,7 +657,21 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
         if (e2 > NAV_STILL_GRAVITY_TOL * NAV_STILL_GRAVITY_TOL || speed_h(n->ins.v) > 1.0f) {
             still = false;
+            /* The IMU is quiet and a fresh fix says the car stands, yet the filter moves or its tilt
+             * disagrees with gravity: a filter thrown off (e.g. by a collision pulse its attitude
+             * absorbed) that no standstill update can reach, since those need it to agree. Past
+             * NAV_CONTRA_EPOCHS of this, align again from rest (tilt now, heading from the course). */
+            if (!n->hold_gravity && n->rx_standing_us != 0u && t_us >= n->rx_standing_us &&
+                t_us - n->rx_standing_us <= NAV_FIX_FRESH_US && ++n->contra_epochs >= NAV_CONTRA_EPOCHS) {
+                n->contra_epochs = 0;
+                n->stats.standstill_realigns++;
+                relevel(n);
+            }
+        } else {
+            n->contra_epochs = 0;
         }
+    } else {
+        n->contra_epochs = 0;
     }
 
     if (!n->aligned) {
@@ -709,8 +771,15 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
 {
     float (*P)[EKF_N] = n->ekf.P;
     const bool vel = fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f;
+    bool diverged = false;
     if (vel) {
         const float cr = fix->course_deg * NAV_DEG;
+        const float dvn = n->ins.v[0] - fix->speed_mps * ibb_cosf(cr), dve = n->ins.v[1] - fix->speed_mps * ibb_sinf(cr);
+        /* A velocity this far off was not walked there by noise: a tilt or accelerometer-bias
+         * estimate gone wrong (e.g. one that absorbed a collision pulse) drove it. Keeping them would
+         * drive it away again (the fault campaign's i2c-nack + uart-noise ran off at 3.7 m/s^2 after
+         * each reset): the accelerometer bias restarts from zero with its initial uncertainty. */
+        diverged = dvn * dvn + dve * dve > NAV_RESET_DIVERGED_MPS * NAV_RESET_DIVERGED_MPS;
         n->ins.v[0] = fix->speed_mps * ibb_cosf(cr);
         n->ins.v[1] = fix->speed_mps * ibb_sinf(cr);
         n->ins.v[2] = 0.0f;
@@ -729,6 +798,15 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
         d[EKF_IA + i] += (2.0f * NAV_DEG) * (2.0f * NAV_DEG);
     }
     d[EKF_IA + 2] += (5.0f * NAV_DEG) * (5.0f * NAV_DEG);
+    if (diverged) {
+        static const float ba_sig0[3] = {0.15f, 0.15f, 0.25f}; /* as at alignment */
+        for (int i = 0; i < 3; i++) {
+            n->ins.ba[i] = 0.0f;
+            d[EKF_IBA + i] = ba_sig0[i] * ba_sig0[i];
+            d[EKF_IA + i] += (3.0f * NAV_DEG) * (3.0f * NAV_DEG);
+        }
+        n->stats.diverged_resets++;
+    }
     for (int i = 0; i < EKF_N; i++) {
         P[i][i] = d[i];
     }
@@ -875,6 +953,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     }
     if (fix->course_valid && !isfinite(fix->course_deg)) {
         return refuse(n, IBB_EINVAL);
+    }
+    if (fix->vel_valid && fix->speed_mps < NAV_STANDING_MPS) {
+        n->rx_standing_us = fix->t_us; /* accepted or not below: what the receiver says of the car */
     }
     const double lat = (double)fix->lat_e7 * 1e-7 * NAV_PI / 180.0;
     const double lon = (double)fix->lon_e7 * 1e-7 * NAV_PI / 180.0;

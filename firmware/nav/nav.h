@@ -94,6 +94,8 @@ typedef struct nav_stats {
     uint32_t jump_rejected;    /* fixes refused as unreachable from the last accepted fix */
     uint32_t far_resets;       /* an unreachable position believed after a consistent run of fixes */
     uint32_t mount_updates;    /* NHC epochs that refined the mounting estimate */
+    uint32_t standstill_realigns; /* re-alignments at rest of a filter that contradicted a standing car */
+    uint32_t diverged_resets;  /* persistent-rejection resets with the velocity > 5 m/s off: accel bias restarted */
 } nav_stats_t;
 
 /* Valid IMU samples missing for more than this many epochs: the IMU is lost (GNSS-only mode). */
@@ -151,6 +153,8 @@ typedef struct nav {
     uint64_t far_us;
     uint16_t far_run;
     uint16_t imu_bad_run;      /* consecutive epochs without a valid IMU sample */
+    uint64_t rx_standing_us;   /* latest fix (accepted or gated) reporting a standing car */
+    uint16_t contra_epochs;    /* quiet IMU + standing receiver + moving filter, consecutive epochs */
     bool imu_lost;
     /* residual mounting estimate (see nav_output_t) */
     float mount_pitch_rad, mount_yaw_rad, mount_s;

@@ -44,25 +44,14 @@ EPOCH_HZ = 200
 # pass is reported as FAIL("known gap now passes") so the list is kept true. Rows named in
 # KNOWN_WHOLE_ONLY fail on the whole campaign only (the --quick cut passes them): there they are
 # ordinary rows.
-KNOWN_WHOLE_ONLY = {"accel-id", "gyro-id"}
+KNOWN_WHOLE_ONLY = {"i2c-nack + uart-noise"}
 KNOWN_GAPS = {
-    "accel-id": "firmware/nav (whole crash-suite only): the app now passes NaN for the missing triad (zeros were "
-                "integrated as a real force); nav skips every such sample, so with no IMU at all its covariance "
-                "stops growing, fixes get gated and it claims GNSS while 523.4 m off (18.0 m with zeros at 89bbbcf). "
-                "The nav branch's GNSS-only mode for a persistently non-finite IMU is meant to fix it: should pass "
-                "after the merge",
-    "gyro-id": "firmware/nav (whole crash-suite only): as accel-id, with the gyro missing: 523.4 m in GNSS state "
-               "(34.2 m with zeros at 89bbbcf); collisions are all recorded (11/11, on the accelerometer alone). "
-               "Should pass after the nav branch's merge",
-    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped (two flips of one bit keep the XOR "
-                  "checksum: about 2 % of sentences) the driver now refuses out-of-range fields and GGA/RMC or "
-                  "RMC/VTG disagreement, but a GGA-only epoch with a damaged digit still reaches the navigator (a fix "
-                  "111 km off at 09:02:25 of seed 1, rejected by nav); with few fixes the navigator's dead reckoning "
-                  "runs away and it claims GNSS while off (116.3 m quick at h/robust; 31.2 m before it, 128.5 m at "
-                  "89bbbcf whole crash-suite): nav side (gating and resets with sparse fixes)",
-    "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
-                       "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
-                       "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
+    "i2c-nack + uart-noise": "firmware/nav (whole crash-suite only): with fixes thinned by 0.5 % flipped bytes, the "
+                             "fix taken at the 193 s collision of seed 1 is 22.3 m off while the state says GNSS "
+                             "(fault-free 6.7 m, allowed +10). Was 85.6 m: after that collision the filter's tilt "
+                             "stayed wrong at rest and dead reckoning ran away between resets; the re-levelling at "
+                             "rest (nav.c relevel) and the accelerometer-bias restart of a diverged reset fixed the "
+                             "run-away, not this first fix",
 }
 
 
