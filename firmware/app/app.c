@@ -531,6 +531,7 @@ int ibb_app_epoch(ibb_app_t *app)
     if (ls.flags & LSM303_F_TEMP_VALID) {
         rec.temp = ls.temp_raw;
         rec.flags |= IBB_IMU_TEMP_VALID;
+        nav_set_temp_c(&app->nav, (float)ls.temp_raw / 8.0f);
     }
 
     l3gd20_sample_t gs;

@@ -12,6 +12,7 @@
 #define EKF_V_MAX 200.0f  /* m/s */
 #define EKF_BG_MAX 0.5f   /* rad/s (29 deg/s) */
 #define EKF_BA_MAX 3.0f   /* m/s^2 */
+#define EKF_KT_MAX 0.01f  /* rad/s per degC (0.57 deg/s/degC, 19x the L3GD20 datasheet class) */
 
 void ekf_init_diag(ekf_t *k, const float sigma[EKF_N])
 {
@@ -21,7 +22,7 @@ void ekf_init_diag(ekf_t *k, const float sigma[EKF_N])
     }
 }
 
-/* rows [r0, r0+3) of P += a * M * rows [s0, s0+3) of P   (M 3x3 row-major, all 15 columns) */
+/* rows [r0, r0+3) of P += a * M * rows [s0, s0+3) of P   (M 3x3 row-major, all EKF_N columns) */
 static void rows_add(float P[EKF_N][EKF_N], int r0, const float m[9], int s0, float a)
 {
     for (int j = 0; j < EKF_N; j++) {
@@ -73,7 +74,36 @@ static void symmetrize(ekf_t *k)
     }
 }
 
-void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag, float dt, const ekf_noise_t *q)
+/* rows (and then columns) EKF_IBG+EKF_KT_AXIS0+i += a * rows EKF_IKT+i: the dbg' = T' E dk block */
+static void kt_rows_add(float P[EKF_N][EKF_N], float a)
+{
+    for (int i = 0; i < EKF_NKT; i++) {
+        float *dst = P[EKF_IBG + EKF_KT_AXIS0 + i];
+        const float *src = P[EKF_IKT + i];
+        for (int j = 0; j < EKF_N; j++) {
+            dst[j] += a * src[j];
+        }
+    }
+}
+
+static void kt_cols_add(float P[EKF_N][EKF_N], float a)
+{
+    for (int j = 0; j < EKF_N; j++) {
+        for (int i = 0; i < EKF_NKT; i++) {
+            P[j][EKF_IBG + EKF_KT_AXIS0 + i] += a * P[j][EKF_IKT + i];
+        }
+    }
+}
+
+void ekf_temp_drift(ins_state_t *s, float dtemp_c)
+{
+    for (int i = 0; i < EKF_NKT; i++) {
+        s->bg[EKF_KT_AXIS0 + i] += s->kt[i] * dtemp_c;
+    }
+}
+
+void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag, float dt, float dtemp_c,
+                   const ekf_noise_t *q)
 {
     static const float eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     float fx[9];
@@ -83,11 +113,18 @@ void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag
     rows_add(k->P, EKF_IV, fx, EKF_IA, dt);
     rows_add(k->P, EKF_IV, c, EKF_IBA, -dt);
     rows_add(k->P, EKF_IA, c, EKF_IBG, dt);
+    const bool temp = dtemp_c != 0.0f;
+    if (temp) {
+        kt_rows_add(k->P, dtemp_c); /* after the attitude rows, which read the old bias rows */
+    }
     /* P = A Phi^T, columns in the same order */
     cols_add(k->P, EKF_IP, eye, EKF_IV, dt);
     cols_add(k->P, EKF_IV, fx, EKF_IA, dt);
     cols_add(k->P, EKF_IV, c, EKF_IBA, -dt);
     cols_add(k->P, EKF_IA, c, EKF_IBG, dt);
+    if (temp) {
+        kt_cols_add(k->P, dtemp_c);
+    }
     const float qv = q->vrw * q->vrw * dt;
     const float sf = q->gyro_sf * rate_mag;
     const float qa = (q->arw * q->arw + sf * sf) * dt;
@@ -209,6 +246,9 @@ void ekf_inject(ins_state_t *s, float dx[EKF_N])
         s->bg[i] -= dx[EKF_IBG + i];
         s->ba[i] -= dx[EKF_IBA + i];
     }
+    for (int i = 0; i < EKF_NKT; i++) {
+        s->kt[i] -= dx[EKF_IKT + i];
+    }
     /* C_true = (I + [phi x]) C_hat: rotate by +phi in the navigation frame */
     float qphi[4], qn[4];
     ins_quat_from_rotvec(&dx[EKF_IA], qphi);
@@ -235,6 +275,11 @@ bool ekf_healthy(const ekf_t *k, const ins_state_t *s)
         /* finite, and within what a car and a MEMS unit can do (a diverged filter is unhealthy) */
         if (!(fabsf(s->v[i]) < EKF_V_MAX && fabsf(s->bg[i]) < EKF_BG_MAX && fabsf(s->ba[i]) < EKF_BA_MAX) ||
             !isfinite(s->p[i])) {
+            return false;
+        }
+    }
+    for (int i = 0; i < EKF_NKT; i++) {
+        if (!(fabsf(s->kt[i]) < EKF_KT_MAX)) {
             return false;
         }
     }

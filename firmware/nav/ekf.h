@@ -1,22 +1,30 @@
 /*
- * 15-state error-state EKF around the strapdown INS (ins.h), closed loop, float32.
+ * 17-state error-state EKF around the strapdown INS (ins.h), closed loop, float32.
  *
  * Error state dx = x_hat - x (estimate minus truth), in this order:
  *   0-2  dp    position error, NED, m
  *   3-5  dv    velocity error, NED, m/s
  *   6-8  phi   attitude error, NED, rad:  C_hat = (I - [phi x]) C_true
- *   9-11 dbg   gyro bias error, body, rad/s
+ *   9-11 dbg   gyro bias error, body, rad/s (the bias at the current temperature)
  *   12-14 dba  accelerometer bias error, body, m/s^2
+ *   15-16 dk   error of the gyro bias temperature coefficient of body axes y and z, rad/s per degC
  *
- * Continuous error model (biases as random walks):
+ * Continuous error model (biases as random walks, the gyro bias also following the temperature):
  *   dp'  = dv
  *   dv'  = [f^n x] phi - C_nb dba
  *   phi' = C_nb dbg
- *   dbg' = w_g,  dba' = w_a
+ *   dbg' = T' E dk + w_g,  dba' = w_a,  dk' = 0
+ * with T' the rate of change of the (low-passed) sensor temperature and E (3x2) selecting body y and
+ * z: b_g = b_g0 + k (T - T_ref) differentiated, so only temperature differences enter (the LSM303DLHC
+ * offset is unreliable) and T_ref drops out. The nominal bias moves by k_hat dT with every propagation
+ * (ekf_temp_drift). Only y (pitch) and z (yaw) have a coefficient: a roll-axis bias tilts gravity into
+ * the lateral axis, which the lateral non-holonomic constraint observes directly; pitch and yaw are
+ * what dead reckoning in a tunnel loses (docs/navigation.md). Without a temperature dT = 0: the dk
+ * states stay uncorrelated and untouched, and the other 15 evolve exactly as in the 15-state filter.
  * The Earth-rate and transport-rate couplings (-[w_in x] phi, -(2 w_ie + w_en) x dv) are left out
  * of F: they are below 1.5e-4 1/s for a car, against the 1e-2 deg/s class gyro bias they sit next to.
  * Phi = I + F dt over the propagation interval; Phi P Phi^T is computed by 3x3 blocks on the
- * non-zero blocks of F only (about 900 multiply-adds instead of 6750 for the dense product), in
+ * non-zero blocks of F only (about 1300 multiply-adds instead of 9800 for the dense product), in
  * place, then symmetrised exactly (mirror of the upper triangle).
  *
  * Measurements are fused one scalar at a time (R diagonal, so this equals the batch update):
@@ -39,12 +47,15 @@
 extern "C" {
 #endif
 
-#define EKF_N 15
+#define EKF_N 17
 #define EKF_IP 0
 #define EKF_IV 3
 #define EKF_IA 6
 #define EKF_IBG 9
 #define EKF_IBA 12
+#define EKF_IKT 15 /* temperature coefficients (EKF_NKT of them) */
+#define EKF_NKT 2
+#define EKF_KT_AXIS0 1 /* first body axis with a coefficient (y; then z) */
 #define EKF_P_FLOOR 1e-12f
 #define EKF_ROW_MAX 8
 
@@ -71,9 +82,13 @@ typedef struct ekf_row {
 
 void ekf_init_diag(ekf_t *k, const float sigma[EKF_N]);
 /* P <- Phi P Phi^T + Q dt. c_nb row-major, fn the mean specific force in NED over dt, rate_mag
- * the body rate magnitude (for the scale-factor term). */
-void ekf_propagate(ekf_t *k, const float c_nb[9], const float fn[3], float rate_mag, float dt,
+ * the body rate magnitude (for the scale-factor term), dtemp_c the change of the low-passed sensor
+ * temperature over dt (degC; 0 without a temperature). */
+void ekf_propagate(ekf_t *k, const float c_nb[9], const float fn[3], float rate_mag, float dt, float dtemp_c,
                    const ekf_noise_t *q);
+/* The nominal side of the temperature model: s->bg (axes y, z) += s->kt * dtemp_c. Call with the
+ * same dtemp_c as ekf_propagate. */
+void ekf_temp_drift(ins_state_t *s, float dtemp_c);
 /* Chi-square statistic y^T (H P H^T + R)^-1 y of an m-row measurement (m <= 3); negative when S
  * is not positive definite. */
 float ekf_chi2(const ekf_t *k, const ekf_row_t *rows, const float *y, const float *r, int m);

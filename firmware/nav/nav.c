@@ -110,6 +110,9 @@ void nav_config_default(nav_config_t *c)
     c->estimate_mount = true;
     c->mount_tau_s = 300.0f;
     c->max_speed_mps = 100.0f;
+    c->use_temp = true;
+    c->kt_sigma0 = 0.01f * NAV_DEG; /* L3GD20: +-0.03 dps/degC (datasheet class) as a 3-sigma bound */
+    c->temp_tau_s = 5.0f;
     c->cov_decim = 2u;
     c->aid_decim = 20u;
 }
@@ -382,7 +385,7 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
     const float tilt_sig = (n->tilt_static ? 0.3f : 3.0f) * NAV_DEG;
     const float bg_sig = (n->tilt_static ? 0.05f : 0.5f) * NAV_DEG;
     const float sigma[EKF_N] = {sig[0], sig[1], sig[2], 0.3f, 0.3f, 0.3f, tilt_sig, tilt_sig, 5.0f * NAV_DEG,
-                                bg_sig, bg_sig, bg_sig, 0.15f, 0.15f, 0.25f};
+                                bg_sig, bg_sig, bg_sig, 0.15f, 0.15f, 0.25f, n->cfg.kt_sigma0, n->cfg.kt_sigma0};
     ekf_init_diag(&n->ekf, sigma);
     if (n->tilt_static) {
         /* The static tilt absorbed the horizontal accelerometer bias: the tilt error and the bias are
@@ -556,6 +559,50 @@ static void update_state(nav_t *n, uint64_t t_us)
     }
 }
 
+void nav_set_temp_c(nav_t *n, float temp_c)
+{
+    if (!(temp_c > -60.0f && temp_c < 150.0f)) {
+        return; /* not finite or not a temperature: ignored (the states are then frozen) */
+    }
+    n->temp_in_c = temp_c;
+    n->temp_new = true;
+}
+
+#define NAV_TEMP_MAX_AGE 200u /* epochs (1 s) */
+
+/* Per epoch: low-pass the newest temperature (the sensor is quantised to 1/8 degC). A reading after
+ * a gap longer than NAV_TEMP_MAX_AGE restarts the low-pass; the change over the gap is kept. */
+static void temp_epoch(nav_t *n, float dt)
+{
+    if (n->temp_new) {
+        if (!n->have_temp || n->temp_age > NAV_TEMP_MAX_AGE) {
+            n->temp_lp_c = n->temp_in_c;
+            if (!n->have_temp) {
+                n->temp_prop_c = n->temp_in_c;
+            }
+            n->have_temp = true;
+        } else {
+            const float dt_t = (float)(n->temp_age + 1u) * dt; /* since the previous reading */
+            n->temp_lp_c += dt_t / (n->cfg.temp_tau_s + dt_t) * (n->temp_in_c - n->temp_lp_c);
+        }
+        n->temp_age = 0;
+        n->temp_new = false;
+    } else if (n->temp_age < UINT16_MAX) {
+        n->temp_age++;
+    }
+}
+
+/* The low-passed temperature change since the last propagation (0 without a fresh temperature). */
+static float temp_step(nav_t *n)
+{
+    if (!n->cfg.use_temp || !n->have_temp || n->temp_age > NAV_TEMP_MAX_AGE) {
+        return 0.0f;
+    }
+    const float d = n->temp_lp_c - n->temp_prop_c;
+    n->temp_prop_c = n->temp_lp_c;
+    return d;
+}
+
 void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
 {
     float dt = 0.0f;
@@ -592,6 +639,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         }
         return;
     }
+    temp_epoch(n, dt);
     const bool imu_still = nav_still_update(&n->still, &n->cfg.still, f, w, dt);
     bool still = imu_still;
     if (fix_fresh(n, t_us) && n->last_fix.vel_valid && n->last_fix.speed_mps > 0.3f) {
@@ -613,6 +661,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
     }
 
     if (!n->aligned) {
+        n->temp_prop_c = n->temp_lp_c; /* the temperature model starts at the alignment */
         align_epoch(n, f, w, dt, still);
         for (int i = 0; i < 3; i++) {
             n->lin_acc[i] = f[i] - n->g_lp[i];
@@ -643,7 +692,9 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
                 fm[i] = n->fn_acc[i] / n->dt_cov;
                 n->fn_acc[i] = 0.0f;
             }
-            ekf_propagate(&n->ekf, c, fm, n->rate_acc / n->dt_cov, n->dt_cov, &n->cfg.noise);
+            const float dtemp = temp_step(n);
+            ekf_temp_drift(&n->ins, dtemp);
+            ekf_propagate(&n->ekf, c, fm, n->rate_acc / n->dt_cov, n->dt_cov, dtemp, &n->cfg.noise);
             n->rate_acc = 0.0f;
             n->dt_cov = 0.0f;
             n->n_cov = 0;

@@ -80,6 +80,9 @@ typedef struct nav_config {
     bool estimate_mount;       /* estimate the residual mounting pitch and yaw and apply it to the NHC */
     float mount_tau_s;         /* memory of that estimate, in seconds of qualifying driving */
     float max_speed_mps;       /* a fix reporting a faster speed is refused outright */
+    bool use_temp;             /* drive the gyro bias temperature coefficients (ekf.h) with nav_set_temp_c */
+    float kt_sigma0;           /* their initial 1-sigma, rad/s per degC */
+    float temp_tau_s;          /* low-pass of the sensor temperature (quantised to 1/8 degC) */
     uint8_t cov_decim;         /* covariance propagation every N epochs */
     uint8_t aid_decim;         /* ZUPT / ZARU / NHC every N epochs */
 } nav_config_t;
@@ -156,6 +159,10 @@ typedef struct nav {
     float mount_pitch_rad, mount_yaw_rad, mount_s;
     float mreg[10];            /* regression sums: n, x, x^2, x^3, x^4, y, xy, z, xz, x^2 z (forgotten) */
     float la_sum[3];           /* gravity-compensated acceleration summed over the aiding interval */
+    /* IMU temperature (nav_set_temp_c): low-passed, and its value at the last propagation */
+    bool have_temp, temp_new;
+    float temp_in_c, temp_lp_c, temp_prop_c;
+    uint16_t temp_age;         /* epochs since the last temperature (more than 200, 1 s: not used) */
     nav_state_t state;
     bool healthy;
     nav_stats_t stats;
@@ -169,6 +176,9 @@ void nav_init_config(nav_t *n, const nav_config_t *cfg);
 void nav_init(nav_t *n);
 /* One IMU epoch (rates and specific force in the vehicle frame, SI). */
 void nav_predict(nav_t *n, uint64_t t_us, const float accel_mps2[3], const float rate_rads[3]);
+/* The IMU temperature of this epoch (degC; only differences matter: any constant offset is fine).
+ * Call before nav_predict of the same epoch. Without it the temperature states are not used. */
+void nav_set_temp_c(nav_t *n, float temp_c);
 /* A GNSS fix. Returns 0 if used, IBB_EINVAL if rejected (no fix / absurd values). */
 int nav_gnss_update(nav_t *n, const gnss_fix_t *fix);
 void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out);

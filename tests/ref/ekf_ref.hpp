@@ -1,7 +1,8 @@
 // Independent host reference of the navigation filter (firmware/nav/ins.c + ekf.c), written from
 // the equations in ins.h / ekf.h with Eigen, in double precision:
 //   - mechanization with Eigen quaternions and angle-axis rotations,
-//   - dense 15x15 transition Phi = I + F dt and P = Phi P Phi^T + Q (the C code works on 3x3 blocks),
+//   - dense 17x17 transition Phi = I + F dt and P = Phi P Phi^T + Q (the C code works on 3x3 blocks),
+//     including the gyro bias temperature coefficients of body y and z (states 15-16, dbg' = T' dk),
 //   - batch measurement updates K = P H^T S^-1 with the Joseph form (the C code fuses one scalar at a
 //     time with the symmetric form P -= (P h)(P h)^T / s).
 // Fed the same inputs, the C filter (float32) must agree with it to float tolerance.
@@ -16,8 +17,9 @@ using Eigen::Matrix;
 using Eigen::Matrix3d;
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
-using Mat15 = Matrix<double, 15, 15>;
-using Vec15 = Matrix<double, 15, 1>;
+constexpr int kN = 17;
+using Mat15 = Matrix<double, kN, kN>;  // (named for the 15 states it started with)
+using Vec15 = Matrix<double, kN, 1>;
 
 constexpr double kOmega = 7.292115e-5;
 constexpr double kA = 6378137.0;
@@ -71,6 +73,7 @@ struct Noise {
 
 struct Filter {
     Vector3d p = Vector3d::Zero(), v = Vector3d::Zero(), bg = Vector3d::Zero(), ba = Vector3d::Zero();
+    Eigen::Vector2d kt = Eigen::Vector2d::Zero();  // gyro bias per degC, body y and z
     Quaterniond q = Quaterniond::Identity();
     Vector3d dth_prev = Vector3d::Zero(), dv_prev = Vector3d::Zero();
     bool have_prev = false;
@@ -103,13 +106,16 @@ struct Filter {
         return dvn / dt;
     }
 
-    void propagate(const Matrix3d &c, const Vector3d &fn, double rate, double dt, const Noise &n)
+    // dtemp: change of the temperature over dt; the nominal bias follows it (b_g = b_g0 + k (T - T_ref))
+    void propagate(const Matrix3d &c, const Vector3d &fn, double rate, double dt, const Noise &n, double dtemp = 0)
     {
+        bg.tail<2>() += kt * dtemp;
         Mat15 F = Mat15::Zero();
         F.block<3, 3>(0, 3) = Matrix3d::Identity();
         F.block<3, 3>(3, 6) = skew(fn);
         F.block<3, 3>(3, 12) = -c;
         F.block<3, 3>(6, 9) = c;
+        F.block<2, 2>(10, 15) = (dtemp / dt) * Eigen::Matrix2d::Identity();  // dbg_yz' = T' dk
         const Mat15 Phi = Mat15::Identity() + F * dt;
         Vec15 qd = Vec15::Zero();
         qd.segment<3>(3).setConstant(n.vrw * n.vrw * dt);
@@ -127,11 +133,12 @@ struct Filter {
         q = (rotvec(dx.segment<3>(6)) * q).normalized();
         bg -= dx.segment<3>(9);
         ba -= dx.segment<3>(12);
+        kt -= dx.segment<2>(15);
     }
 
     // Gate, Joseph update, inject. Returns false when gated out; chi2 receives the statistic.
     template <int M>
-    bool update(const Matrix<double, M, 15> &H, const Matrix<double, M, 1> &y, const Matrix<double, M, 1> &r,
+    bool update(const Matrix<double, M, kN> &H, const Matrix<double, M, 1> &y, const Matrix<double, M, 1> &r,
                 double chi2_max, double *chi2 = nullptr)
     {
         const Matrix<double, M, M> R = r.asDiagonal();
@@ -144,7 +151,7 @@ struct Filter {
         if (chi2_max > 0 && c2 > chi2_max) {
             return false;
         }
-        const Matrix<double, 15, M> K = P * H.transpose() * Si;
+        const Matrix<double, kN, M> K = P * H.transpose() * Si;
         const Mat15 IKH = Mat15::Identity() - K * H;
         P = IKH * P * IKH.transpose() + K * R * K.transpose();
         inject(K * y);
@@ -154,7 +161,7 @@ struct Filter {
     bool gnss_pos(const Vector3d &z, const Vector3d &sig, const Vector3d &lever, double tau, double chi2_max)
     {
         const Vector3d l = C() * lever;
-        Matrix<double, 3, 15> H = Matrix<double, 3, 15>::Zero();
+        Matrix<double, 3, kN> H = Matrix<double, 3, kN>::Zero();
         H.block<3, 3>(0, 0) = Matrix3d::Identity();
         H.block<3, 3>(0, 3) = -tau * Matrix3d::Identity();
         H.block<3, 3>(0, 6) = skew(l);
@@ -164,7 +171,7 @@ struct Filter {
 
     bool gnss_vel(const Eigen::Vector2d &z, double sig, const Vector3d &acc, double tau, double chi2_max)
     {
-        Matrix<double, 2, 15> H = Matrix<double, 2, 15>::Zero();
+        Matrix<double, 2, kN> H = Matrix<double, 2, kN>::Zero();
         H(0, 3) = 1;
         H(1, 4) = 1;
         const Eigen::Vector2d y = (v - acc * tau).head<2>() - z;
@@ -177,7 +184,7 @@ struct Filter {
         const Matrix3d ct = r_vb * C().transpose();
         const Vector3d vb = ct * v;
         const Matrix3d ha = -ct * skew(v);
-        Matrix<double, 2, 15> H = Matrix<double, 2, 15>::Zero();
+        Matrix<double, 2, kN> H = Matrix<double, 2, kN>::Zero();
         H.block<2, 3>(0, 3) = ct.block<2, 3>(1, 0);
         H.block<2, 3>(0, 6) = ha.block<2, 3>(1, 0);
         return update<2>(H, vb.tail<2>(), Eigen::Vector2d(s_lat * s_lat, s_vert * s_vert), chi2_max);
@@ -185,14 +192,14 @@ struct Filter {
 
     bool zupt(double sig)
     {
-        Matrix<double, 3, 15> H = Matrix<double, 3, 15>::Zero();
+        Matrix<double, 3, kN> H = Matrix<double, 3, kN>::Zero();
         H.block<3, 3>(0, 3) = Matrix3d::Identity();
         return update<3>(H, v, Vector3d::Constant(sig * sig), 0.0);
     }
 
     bool zaru(const Vector3d &w_meas, const Vector3d &w_true, double sig)
     {
-        Matrix<double, 3, 15> H = Matrix<double, 3, 15>::Zero();
+        Matrix<double, 3, kN> H = Matrix<double, 3, kN>::Zero();
         H.block<3, 3>(0, 9) = -Matrix3d::Identity();
         return update<3>(H, Vector3d(w_meas - bg - w_true), Vector3d::Constant(sig * sig), 0.0);
     }

@@ -4,6 +4,9 @@
 // a standstill with ZUPT/ZARU, the non-holonomic constraint at 10 Hz and 1 Hz GNSS position and
 // velocity with a lever arm and latency, one multipath jump that both must gate out. The IMU is
 // mounted 1.5 deg pitch / 2.5 deg yaw off the vehicle frame and the NHC is given that rotation.
+// Run twice: with a warming unit (10 degC, 40 s time constant, the y and z gyro biases following it)
+// fed to both filters' temperature states, and without a temperature (those states must stay as
+// initialised, uncorrelated, and the estimate zero).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -61,12 +64,19 @@ void to_float(const Vector3d &v, float o[3])
     }
 }
 
-TEST(NavEkfReference, CFilterAgreesWithEigenReference)
+double temp_c(double t)
+{
+    return 25.0 + 10.0 * (1.0 - std::exp(-t / 40.0));
+}
+
+void run_agreement(bool with_temp)
 {
     const double lat0 = 45.5 * M_PI / 180.0, h0 = 30.0, dt = 0.005;
     const ekf_noise_t qn = {0.005f, 1.0e-3f, 0.02f, 2.0e-5f, 1.0e-3f};
     const ref::Noise qr = {0.005, 1.0e-3, 0.02, 2.0e-5, 1.0e-3};
     const Vector3d bg_true(0.004, -0.006, 0.003), ba_true(0.05, -0.08, 0.1), lever(0.5, -0.2, -1.0);
+    const Vector3d kt_true(0.0, 2.0e-4, -1.5e-4);  // rad/s per degC (x has none in the model)
+    double temp_prop = temp_c(0.0);
     std::mt19937 rng(7);
     std::normal_distribution<double> nd(0.0, 1.0);
 
@@ -87,7 +97,7 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
     s.v[1] = static_cast<float>(5.0 * std::sin(0.3));
     ekf_t k;
     const float sig0[EKF_N] = {2, 2, 3, 0.3f, 0.3f, 0.3f, 0.01f, 0.01f, 0.09f, 0.005f, 0.005f, 0.005f,
-                               0.15f, 0.15f, 0.25f};
+                               0.15f, 0.15f, 0.25f, 1.7e-4f, 1.7e-4f};
     ekf_init_diag(&k, sig0);
     k.P[EKF_IA][EKF_IBA + 1] = k.P[EKF_IBA + 1][EKF_IA] = 0.5f * 0.01f * 0.15f;  // a correlation
     ref::Filter r;
@@ -122,6 +132,9 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
         w = R.transpose() * w;
         f += ba_true + 0.02 * Vector3d(nd(rng), nd(rng), nd(rng));
         w += bg_true + 0.005 * Vector3d(nd(rng), nd(rng), nd(rng));
+        if (with_temp) {
+            w += kt_true * (temp_c(t) - temp_c(0.0));
+        }
         tr.step(t, dt);
 
         // C filter
@@ -148,8 +161,11 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
                 fm[i] = fn_acc[i] / 2.0f;
                 fn_acc[i] = 0;
             }
-            ekf_propagate(&k, c, fm, rate_acc / 2.0f, static_cast<float>(2 * dt), &qn);
-            r.propagate(r.C(), fnr_acc / 2.0, rater_acc / 2.0, 2 * dt, qr);
+            const double dtemp = with_temp ? temp_c(t) - temp_prop : 0.0;
+            temp_prop = temp_c(t);
+            ekf_temp_drift(&s, static_cast<float>(dtemp));
+            ekf_propagate(&k, c, fm, rate_acc / 2.0f, static_cast<float>(2 * dt), static_cast<float>(dtemp), &qn);
+            r.propagate(r.C(), fnr_acc / 2.0, rater_acc / 2.0, 2 * dt, qr, dtemp);
             fnr_acc.setZero();
             rate_acc = 0;
             rater_acc = 0;
@@ -219,6 +235,15 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
         EXPECT_NEAR(static_cast<double>(s.bg[i]), r.bg[i], 2e-6) << "gyro bias " << i;
         EXPECT_NEAR(static_cast<double>(s.ba[i]), r.ba[i], 2e-4) << "accel bias " << i;
     }
+    for (int i = 0; i < EKF_NKT; i++) {
+        EXPECT_NEAR(static_cast<double>(s.kt[i]), r.kt[i], 2e-6) << "temperature coefficient " << i;
+        if (!with_temp) {  // frozen: exactly as initialised
+            EXPECT_EQ(s.kt[i], 0.0f);
+            for (int j = 0; j < EKF_N; j++) {
+                EXPECT_EQ(k.P[EKF_IKT + i][j], j == EKF_IKT + i ? sig0[j] * sig0[j] : 0.0f) << i << "," << j;
+            }
+        }
+    }
     // the whole covariance, element by element, relative to the diagonal scale
     double worst = 0;
     for (int i = 0; i < EKF_N; i++) {
@@ -229,10 +254,27 @@ TEST(NavEkfReference, CFilterAgreesWithEigenReference)
     }
     EXPECT_LT(worst, 5e-3) << "covariance (relative to sqrt(Pii Pjj))";
     // and the filter worked: the biases were estimated
-    EXPECT_NEAR(static_cast<double>(s.bg[2]), bg_true.z(), 3e-4);
+    const double bgz_now = bg_true.z() + (with_temp ? kt_true.z() * (temp_c(90.0) - temp_c(0.0)) : 0.0);
+    EXPECT_NEAR(static_cast<double>(s.bg[2]), bgz_now, 3e-4);
     EXPECT_NEAR(static_cast<double>(s.ba[2]), ba_true.z(), 0.03);
-    std::printf("max |dp| %.2e m, |dv| %.2e m/s, |datt| %.2e rad, sigma_p rel %.2e, P rel %.2e\n", max_dp, max_dv,
-                max_datt, max_dp_rel, worst);
+    if (with_temp) {  // and the coefficients were learnt: closer to the truth than the prior (1.7e-4)
+        EXPECT_LT(std::abs(static_cast<double>(s.kt[0]) - kt_true.y()), 1.0e-4);
+        EXPECT_LT(std::abs(static_cast<double>(s.kt[1]) - kt_true.z()), 1.0e-4);
+    }
+    std::printf("temp %d: max |dp| %.2e m, |dv| %.2e m/s, |datt| %.2e rad, sigma_p rel %.2e, P rel %.2e, kt %.3g %.3g"
+                " (truth %.3g %.3g)\n",
+                with_temp, max_dp, max_dv, max_datt, max_dp_rel, worst, static_cast<double>(s.kt[0]),
+                static_cast<double>(s.kt[1]), kt_true.y(), kt_true.z());
+}
+
+TEST(NavEkfReference, CFilterAgreesWithEigenReference)
+{
+    run_agreement(false);
+}
+
+TEST(NavEkfReference, CFilterAgreesWithEigenReferenceWithTemperature)
+{
+    run_agreement(true);
 }
 
 }  // namespace
