@@ -3,7 +3,8 @@
  *
  *   ins.c    strapdown mechanization in NED (quaternion, coning/sculling, Earth and transport
  *            rate, normal gravity); position as float offsets from a double origin (nav_t)
- *   ekf.c    15 error states (position, velocity, attitude, gyro bias, accel bias), closed loop,
+ *   ekf.c    17 error states (position, velocity, attitude, gyro bias, accel bias, gyro bias
+ *            temperature coefficients of body y and z), closed loop,
  *            block-sparse covariance propagation, sparse sequential updates, chi-square gating
  *   align.c  standstill detector, tilt from averaged static specific force, magnetic heading
  *   nav.c    this facade: alignment (tilt at standstill, heading from the GNSS course once moving),
