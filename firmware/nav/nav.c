@@ -1165,6 +1165,7 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     n->fix_sigma_v = sig[2];
     n->last_fix = *fix;
     n->last_fix_us = fix->t_us;
+    n->last_fix_tau_s = tau;
     n->have_fix = true;
     n->state = NAV_STATE_GNSS;
     n->stats.fixes_used++;
@@ -1286,8 +1287,11 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
         out->utc_day = f->utc_date.day;
         out->utc_hour = f->utc_time.hour;
         out->utc_min = f->utc_time.min;
-        /* seconds since that fix are added by the writer from t_us - fix t_us */
-        out->utc_sec = (float)f->utc_time.sec + (float)f->utc_time.ms * 1e-3f +
+        /* the fix's UTC is its time of validity, tau (its latency: the mean plus this fix's deviation
+         * of arrival - UTC from the slow average) before it arrived at f->t_us; so UTC now = fix UTC +
+         * tau + (t_us - arrival) = t_us - smoothed offset + mean latency, without the sentence
+         * timing's jitter. Seconds beyond 59 are carried into minutes by the writer. */
+        out->utc_sec = (float)f->utc_time.sec + (float)f->utc_time.ms * 1e-3f + n->last_fix_tau_s +
                        (float)(t_us > f->t_us ? t_us - f->t_us : 0) * 1e-6f;
     }
 }

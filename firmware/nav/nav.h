@@ -145,6 +145,7 @@ typedef struct nav {
     float fix_v_ne[2];         /* the last fix's horizontal velocity (its own, or from the fix before) */
     bool fix_v_ok;
     uint64_t last_fix_us, last_update_us;
+    float last_fix_tau_s;      /* the latency applied to the last accepted fix (its UTC is that much older) */
     float latency_s;
     bool have_tod;
     double tod_offset_s;       /* EMA of (arrival time - UTC time of day) */
