@@ -486,6 +486,7 @@ static void mount_dcm(const nav_t *n, float r[9])
  * with mount_tau_s of qualifying driving. Used (and reported) once the accelerations spread enough. */
 #define NAV_MOUNT_MIN_SPREAD 0.25f /* (m/s^2)^2: variance of a_f,x over the fitted samples */
 #define NAV_MOUNT_MIN_S 20.0f      /* seconds of qualifying driving */
+#define NAV_CLOCK_STEP_S 0.5 /* arrival - UTC deviating more than this from its average: a clock step */
 #define NAV_STANDING_MPS 0.3f /* a receiver speed below this: the car stands */
 #define NAV_CONTRA_EPOCHS 400u /* 2 s of a quiet IMU and a standing receiver against a moving filter */
 #define NAV_RESET_DIVERGED_MPS 5.0f /* filter vs receiver velocity at a persistent-rejection reset */
@@ -889,7 +890,9 @@ static float fix_latency(nav_t *n, const gnss_fix_t *fix)
         d += 86400.0;
     }
     double dev = d - n->tod_offset_s;
-    if (dev > 2.0 || dev < -2.0) { /* a clock step: start over */
+    if (dev > NAV_CLOCK_STEP_S || dev < -NAV_CLOCK_STEP_S) {
+        /* a clock step, not latency (its spread is 0.2 s): start over, or the latency compensation
+         * and the output UTC would carry the step for the EMA's ~50 fixes */
         n->tod_offset_s = d;
         return n->latency_s;
     }

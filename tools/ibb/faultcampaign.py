@@ -59,6 +59,12 @@ class CampaignError(Exception):
     pass
 
 
+def _utc_s(text):
+    """Seconds since the epoch of an events.json UTC string (2024-05-14T09:01:46.685Z)."""
+    from datetime import datetime, timezone
+    return datetime.strptime(text, "%Y-%m-%dT%H:%M:%S.%fZ").replace(tzinfo=timezone.utc).timestamp()
+
+
 def _log(msg):
     print(f"ibb-faults: {msg}", file=sys.stderr, flush=True)
 
@@ -468,15 +474,19 @@ def cases() -> List[Case]:
         T = ctx["T"]
         s = run.summary
         e_ok, e_txt = ev_same(sc, run, shift_after=(T, 1.0))
-        utc_ok = all(a.get("utc") == b.get("utc") for a, b in zip(sc.base.events, run.events)) \
+        # the UTC of an event is the receiver's time carried forward by the smoothed log-to-UTC offset
+        # (firmware/nav fix_latency), which restarts at the step: within the sentence timing's 0.1 s
+        utc_ok = all(a.get("utc") is not None and b.get("utc") is not None and
+                     abs(_utc_s(a["utc"]) - _utc_s(b["utc"])) <= 0.1
+                     for a, b in zip(sc.base.events, run.events)) \
             if len(sc.base.events) == len(run.events) else False
         return (abs(s["missed_epochs"] - 200) <= 1 and e_ok and utc_ok,
                 f"missed {s['missed_epochs']} (1 s = 200 epochs); device-time events after the jump 1 s later; "
-                f"{e_txt}; UTC of every event {'unchanged' if utc_ok else 'CHANGED'}")
+                f"{e_txt}; UTC of every event {'unchanged (within 0.1 s)' if utc_ok else 'CHANGED'}")
 
     add(name="clock-jump", scenario="crash",
         expected="device clock jumps +1 s mid-drive: the span is counted as missed epochs, events keep their "
-                 "receiver UTC, device-time stamps after the jump move by the jump, collisions recorded",
+                 "receiver UTC (within 0.1 s), device-time stamps after the jump move by the jump, collisions recorded",
         faults=lambda sc: [f"clock-jump=1000000@{round(sc.duration * 0.45, 1)}"], check=cjump,
         ctx={"Tf": lambda sc: round(sc.duration * 0.45, 1)})
 
