@@ -703,8 +703,10 @@ int ibb_app_epoch(ibb_app_t *app)
     for (int i = 0; i < 3; i++) {
         m_ut[i] = (float)rec.mag[i] * app->lsm.mag_ut_per_count[i];
     }
-    /* a `cal mag` session's input (ignored otherwise); a clipped field is no magnitude to fit */
-    console_sample_mag(&app->console, m_ut, (rec.flags & (IBB_IMU_MAG_ERR | IBB_IMU_MAG_CLIP)) == 0u);
+    /* a `cal mag` session's input (ignored otherwise): new samples only (a frozen part repeats its
+     * last one), and a clipped field is no magnitude to fit */
+    console_sample_mag(&app->console, m_ut,
+                       (rec.flags & (IBB_IMU_MAG_ERR | IBB_IMU_MAG_CLIP | IBB_IMU_MAG_NEW)) == IBB_IMU_MAG_NEW);
     console_sample(&app->console, a_b, w_b, (rec.flags & (IBB_IMU_ACCEL_ERR | IBB_IMU_GYRO_ERR)) == 0u);
     calib_apply(&app->cfg.cal_accel, a_b, a_cal);
     calib_apply(&app->cfg.cal_gyro, w_b, w_cal);

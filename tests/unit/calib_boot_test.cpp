@@ -387,7 +387,7 @@ TEST(CalibBoot, ARealCalMagSessionSavedIsBackAfterTheReboot)
     ASSERT_EQ(R.answer("cal mag 52.5").rfind("cal mag: field 52.50 uT as given", 0), 0u);
     Turns st;
     auto feed = [&](const float *a, const float *g, const float *m) {
-        console_sample_mag(&R.app.console, m, true);  // what the application does each epoch
+        host_lsm303_set_mag(&R.hb, m);  // read by the application's epoch, which feeds the session
         host_lsm303_set_accel(&R.hb, a);
         host_l3gd20_set_rate(&R.hb, g);
         host_clock_set_us(&R.hb, R.t_us);

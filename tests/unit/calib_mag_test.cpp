@@ -244,9 +244,9 @@ TEST(CalibMag, ConsoleCalMagSolvesSavesAndReportsWhatIsMissing)
     st.g = 9.80665;
     const size_t from = R.tx.size();
     auto feed = [&](const float *a, const float *g, const float *m) {
-        // what the application does each epoch: the magnetometer sample first, then the epoch
-        // (whose console_sample feeds the session)
-        console_sample_mag(&R.app.console, m, true);
+        // the field at the magnetometer's register model: the application reads it and feeds the
+        // session in its epoch (console_sample_mag, then console_sample)
+        host_lsm303_set_mag(&R.hb, m);
         host_lsm303_set_accel(&R.hb, a);
         host_l3gd20_set_rate(&R.hb, g);
         host_clock_set_us(&R.hb, R.t_us);
@@ -302,6 +302,7 @@ TEST(CalibMag, ConsoleSaysWhenNoMagnetometerSamplesArrive)
     auto rig = make_rig();
     ConsoleRig &R = *rig;
     (void)R.answer("cal mag");
+    R.hb.faults.mag_frozen = true;  // the part answers but never has a new sample
     MagStream st;
     st.g = 9.80665;
     auto feed = [&](const float *a, const float *g, const float *) {
