@@ -5,6 +5,13 @@ target_include_directories(ibb_hal_iface INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/i
 add_library(ibb_hal_common STATIC err.c)
 target_link_libraries(ibb_hal_common PUBLIC ibb_hal_iface)
 
+# The write-once device-key slot (one flash page, any hal_flash_t): portable C, built for every
+# target; the STM32F303 image uses it on its key page, the host tests on a simulated flash
+# (tests/unit/key_slot_test.cpp, through ibb_hal_linux_portable which links it).
+add_library(ibb_key_slot STATIC stm32f303/key_slot.c)
+target_include_directories(ibb_key_slot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/stm32f303/include)
+target_link_libraries(ibb_key_slot PUBLIC ibb_hal_common)
+
 # The board for this build. Each board folder owns its CMakeLists.txt.
 # The host build also compiles hal/linux's portable parts (termios, file I/O) so tests can run them
 # against a pseudo-terminal.

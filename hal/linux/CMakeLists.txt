@@ -8,9 +8,10 @@ add_library(ibb_hal_linux_portable STATIC
   linux_uart.c
   linux_flash.c
   linux_clock.c
+  linux_key.c
 )
 target_include_directories(ibb_hal_linux_portable PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ibb_hal_linux_portable PUBLIC ibb_hal_common)
+target_link_libraries(ibb_hal_linux_portable PUBLIC ibb_hal_common ibb_key_slot)
 
 if(IBB_TARGET STREQUAL "linux")
   find_package(PkgConfig QUIET)

@@ -155,7 +155,7 @@ void stm32_system_reset(void)
  * xpsr) and the IPSR. The frame is only read when it lies inside the stack: after a stack
  * overflow it does not, and reading it would fault again. */
 void stm32_fault_capture(const uint32_t *frame, uint32_t ipsr);
-void stm32_fault_capture(const uint32_t *frame, uint32_t ipsr)
+__attribute__((used)) void stm32_fault_capture(const uint32_t *frame, uint32_t ipsr)
 {
     const uint32_t count = (s_fault.magic == FAULT_MAGIC && s_fault.check == fault_check(&s_fault))
                                ? s_fault.count + 1u
