@@ -17,12 +17,13 @@ add_executable(ibb-firmware.elf
   spi.c
   uart.c
   flash.c
+  entropy.c
   board.c
   fmt.c
   main.c
 )
 target_include_directories(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ibb-firmware.elf PRIVATE ibb_firmware ibb_drivers ibb_hal_common m)
+target_link_libraries(ibb-firmware.elf PRIVATE ibb_firmware ibb_drivers ibb_key_slot ibb_hal_common m)
 target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 set_source_files_properties(startup.c PROPERTIES

@@ -15,15 +15,29 @@
 #include "stm32f303/board.h"
 #include "stm32f303/regs.h"
 
-stm32_board_t g_stm32_board;
+stm32_board_t g_stm32_board STM32_CCM_BSS(g_stm32_board);
 
-/* Ring sizes: the receiver at 115200 baud delivers ~58 bytes per 5 ms epoch, so 1 KB holds
- * ~90 ms (e.g. a flash page erase); at the default 9600 baud it holds ~1 s. The console ring
- * takes a burst of several status lines. */
-static uint8_t s_gnss_rx[1024];
-static uint8_t s_gnss_tx[256];
-static uint8_t s_con_rx[64];
-static uint8_t s_con_tx[2048];
+/* Ring sizes (powers of two; full rings drop bytes and count them: rx_dropped, and the console
+ * lines main.c could not queue, con_drop):
+ *  - GNSS RX 1024 B. The application empties it every epoch (up to 2 KB per epoch), so it must hold
+ *    what arrives during the longest gap between two epochs. The receiver is switched to 115200
+ *    baud at start-up (ublox.h defaults; 9600 until then): 11.5 B/ms, 58 B per 5 ms epoch. The
+ *    longest designed gap is a flash page erase, 40 ms at most (datasheet; the CPU stalls, the
+ *    SRAM-resident UART handler keeps filling the ring) plus the rest of that epoch: ~45 ms,
+ *    ~520 B, more than 512 B: 1024 B holds 89 ms at 115200 (1.07 s at 9600).
+ *  - GNSS TX 128 B: the largest UBX message the driver sends is CFG-PRT (28 B), one at a time.
+ *  - Console RX 64 B: the console takes up to 64 B per epoch; at 115200 a 5 ms epoch brings 58 B.
+ *  - Console TX 512 B: the console keeps its own 2 KB output queue (console_t.outq) and hands the
+ *    UART only what fits, so this ring need not hold a long answer; at 115200 it drains 58 B per
+ *    epoch and holds 44 ms. main.c queues whole lines of at most 192 B (fmt.h) or counts them as
+ *    dropped; before the epoch loop starts it waits for room (bounded), so the boot lines are not
+ *    lost.
+ * All four are touched only by the CPU (the UART handlers and the HAL functions): they live in
+ * CCM, above the stack (STM32_CCM_BSS). */
+static uint8_t s_gnss_rx[1024] STM32_CCM_BSS(s_gnss_rx);
+static uint8_t s_gnss_tx[128] STM32_CCM_BSS(s_gnss_tx);
+static uint8_t s_con_rx[64] STM32_CCM_BSS(s_con_rx);
+static uint8_t s_con_tx[512] STM32_CCM_BSS(s_con_tx);
 
 static const stm32_i2c_config_t k_i2c = {
     .regs = I2C1,

@@ -1,5 +1,9 @@
 /*
- * Program and erase of the reserved flash pages (linker symbols __ibb_nv_*, stm32f303.ld).
+ * Program and erase of the reserved flash pages (stm32f303.ld): the data region (linker symbols
+ * __ibb_nv_*: event records and calibration; hal_flash_t ctx NULL) and the device-key page
+ * (__ibb_key_*; ctx = stm32_flash_key_region(), used only by the key slot, hal/stm32f303/main.c).
+ * Each region is its own hal_flash_t with offsets from its start, so code given one region cannot
+ * address the other.
  *
  * STM32F3 flash (RM0316 section 4): 2 KB pages, erased state 0xFF, programmed one 16-bit
  * half-word at a time with CR.PG set; page erase with CR.PER + AR + STRT. The controller is
@@ -22,6 +26,7 @@
 extern uint32_t __ibb_nv_start[], __ibb_nv_end[];
 extern uint32_t __ibb_nv_events_start[], __ibb_nv_events_end[];
 extern uint32_t __ibb_nv_calib_start[], __ibb_nv_calib_end[];
+extern uint32_t __ibb_key_start[], __ibb_key_end[];
 
 #define PROGRAM_TIMEOUT_US 1000u    /* datasheet: 40-70 us per half-word */
 #define ERASE_TIMEOUT_US 100000u    /* datasheet: 20-40 ms per page */
@@ -33,9 +38,31 @@ uint32_t stm32_nv_events_size(void) { return (uint32_t)__ibb_nv_events_end - (ui
 uint32_t stm32_nv_calib_offset(void) { return (uint32_t)__ibb_nv_calib_start - (uint32_t)__ibb_nv_start; }
 uint32_t stm32_nv_calib_size(void) { return (uint32_t)__ibb_nv_calib_end - (uint32_t)__ibb_nv_calib_start; }
 
-static bool in_range(uint32_t offset, size_t len)
+uint32_t stm32_key_base(void) { return (uint32_t)__ibb_key_start; }
+uint32_t stm32_key_size(void) { return (uint32_t)__ibb_key_end - (uint32_t)__ibb_key_start; }
+
+static stm32_flash_region_t s_key_region;
+
+const stm32_flash_region_t *stm32_flash_key_region(void)
 {
-    const uint32_t size = stm32_nv_size();
+    s_key_region.base = stm32_key_base();
+    s_key_region.size = stm32_key_size();
+    return &s_key_region;
+}
+
+/* ctx NULL: the data region; else the region it points to. */
+static void region_of(const void *ctx, uint32_t *base, uint32_t *size)
+{
+    const stm32_flash_region_t *r = ctx;
+    *base = r != NULL ? r->base : stm32_nv_base();
+    *size = r != NULL ? r->size : stm32_nv_size();
+}
+
+static bool in_range(const void *ctx, uint32_t offset, size_t len, uint32_t *addr)
+{
+    uint32_t base, size;
+    region_of(ctx, &base, &size);
+    *addr = base + offset;
     return offset <= size && len <= (size_t)(size - offset);
 }
 
@@ -99,11 +126,11 @@ static void lock(void)
 
 int stm32_flash_read(void *ctx, uint32_t offset, uint8_t *buf, size_t len)
 {
-    (void)ctx;
-    if ((buf == NULL && len > 0u) || !in_range(offset, len)) {
+    uint32_t addr;
+    if ((buf == NULL && len > 0u) || !in_range(ctx, offset, len, &addr)) {
         return IBB_EINVAL;
     }
-    const volatile uint8_t *src = (const volatile uint8_t *)(stm32_nv_base() + offset);
+    const volatile uint8_t *src = (const volatile uint8_t *)addr;
     for (size_t i = 0; i < len; i++) {
         buf[i] = src[i];
     }
@@ -112,11 +139,11 @@ int stm32_flash_read(void *ctx, uint32_t offset, uint8_t *buf, size_t len)
 
 int stm32_flash_program(void *ctx, uint32_t offset, const uint8_t *buf, size_t len)
 {
-    (void)ctx;
-    if ((buf == NULL && len > 0u) || !in_range(offset, len) || (offset & 1u) != 0u || (len & 1u) != 0u) {
+    uint32_t addr;
+    if ((buf == NULL && len > 0u) || !in_range(ctx, offset, len, &addr) || (offset & 1u) != 0u || (len & 1u) != 0u) {
         return IBB_EINVAL;
     }
-    volatile uint16_t *dst = (volatile uint16_t *)(stm32_nv_base() + offset);
+    volatile uint16_t *dst = (volatile uint16_t *)addr;
     /* Check everything first, so a refused call leaves the flash untouched. */
     for (size_t i = 0; i < len / 2u; i++) {
         const uint16_t v = (uint16_t)(buf[2u * i] | ((uint16_t)buf[2u * i + 1u] << 8));
@@ -144,11 +171,10 @@ int stm32_flash_program(void *ctx, uint32_t offset, const uint8_t *buf, size_t l
 
 int stm32_flash_erase_page(void *ctx, uint32_t offset)
 {
-    (void)ctx;
-    if (offset % FLASH_PAGE_SIZE != 0u || !in_range(offset, FLASH_PAGE_SIZE)) {
+    uint32_t addr;
+    if (offset % FLASH_PAGE_SIZE != 0u || !in_range(ctx, offset, FLASH_PAGE_SIZE, &addr)) {
         return IBB_EINVAL;
     }
-    const uint32_t addr = stm32_nv_base() + offset;
     int rc = unlock();
     if (rc != IBB_OK) {
         return rc;

@@ -16,6 +16,9 @@
  *    and resets, and the record is printed at the next boot.
  * Console (USART1, 115200 8N1) is text only: the raw native log needs a binary channel and more
  * bandwidth than this console has, so stream_raw_log stays off on this board.
+ * Device key (docs/security.md): a write-once slot in its own flash page (key_slot.c, stm32f303.ld).
+ * The console's key_load / key_store hooks use it (`key provision`, `auth`); at boot a provisioned
+ * key keys the event-record chain. The console's random hook is stm32_entropy (ADC noise).
  */
 #include <stdint.h>
 #include <string.h>
@@ -23,7 +26,9 @@
 #include "app/app.h"
 #include "fmt.h"
 #include "hal/err.h"
+#include "record/record_mac.h"
 #include "stm32f303/board.h"
+#include "stm32f303/key_slot.h"
 #include "stm32f303/regs.h"
 
 #define EPOCH_HZ 200u
@@ -33,11 +38,18 @@
 #define DIAG_LINES_PER_S 8u
 #define WATCHDOG_MS 500u
 #define WATCHDOG_INIT_MS 3000u
+#define BOOT_LINE_WAIT_US 50000u   /* a 192-byte line takes 17 ms at 115200 baud */
 
 static ibb_app_t s_app;
-static ibb_app_config_t s_cfg;
+static ibb_app_config_t s_cfg STM32_CCM_BSS(s_cfg);
 
 static uint32_t s_epoch;
+static bool s_looping;             /* the epoch loop runs: never wait for the console UART */
+
+/* The device-key slot: one flash page of its own (stm32f303.ld), write-once (key_slot.h). */
+static hal_flash_t s_key_flash;
+static key_slot_t s_key_slot;
+static int s_key_slot_rc = IBB_ENOTSUP;
 
 static struct {
     uint32_t diag_in_window, diag_suppressed, lines_dropped, nav_calls;
@@ -50,6 +62,12 @@ static void con_line(fmt_line_t *l)
 {
     fmt_end(l);
     stm32_uart_t *u = &g_stm32_board.console;
+    if (!s_looping && u->ready) {
+        /* Before the epoch loop (boot lines, init diagnostics) waiting is allowed: bounded. */
+        const uint64_t t0 = stm32_now_us();
+        while (stm32_uart_tx_free(u) < l->n && stm32_now_us() - t0 < BOOT_LINE_WAIT_US) {
+        }
+    }
     if (!u->ready || stm32_uart_tx_free(u) < l->n) {
         s_con.lines_dropped++; /* whole lines or nothing: no half lines on the console */
         return;
@@ -218,6 +236,59 @@ static void board_reboot(void *ctx)
 {
     (void)ctx;
     stm32_system_reset();
+}
+
+static int board_key_load(void *ctx, uint8_t key[CONSOLE_KEY_LEN])
+{
+    (void)ctx;
+    return s_key_slot_rc != IBB_OK ? s_key_slot_rc : key_slot_load(&s_key_slot, key);
+}
+
+/* Once, at manufacturing (`key provision`). One page erase (20-40 ms: the epoch loop stalls that
+ * long, the UART and tick handlers keep running) only if the page is not blank. */
+static int board_key_store(void *ctx, const uint8_t key[CONSOLE_KEY_LEN])
+{
+    (void)ctx;
+    return s_key_slot_rc != IBB_OK ? s_key_slot_rc : key_slot_store(&s_key_slot, key);
+}
+
+static void wipe(void *p, size_t n)
+{
+    volatile uint8_t *b = p;
+    for (size_t i = 0; i < n; i++) {
+        b[i] = 0u;
+    }
+}
+
+/* The key page as a hal_flash_t of its own, and the key (if provisioned) into the record chain. */
+static void key_setup(void)
+{
+    s_key_flash = (hal_flash_t){
+        .read = stm32_flash_read,
+        .program = stm32_flash_program,
+        .erase_page = stm32_flash_erase_page,
+        .page_size = FLASH_PAGE_SIZE,
+        .size = stm32_key_size(),
+        .ctx = (void *)stm32_flash_key_region(),
+    };
+    s_key_slot_rc = key_slot_init(&s_key_slot, &s_key_flash, 0);
+    key_slot_state_t st = KEY_SLOT_INVALID;
+    const int rc = s_key_slot_rc == IBB_OK ? key_slot_state(&s_key_slot, &st) : s_key_slot_rc;
+    if (rc != IBB_OK) {
+        sink_diag(NULL, rc, "key: the key page cannot be read; no device key");
+        return;
+    }
+    if (st == KEY_SLOT_VALID) {
+        uint8_t key[CONSOLE_KEY_LEN];
+        if (key_slot_load(&s_key_slot, key) == IBB_OK) {
+            record_mac_set_key(&s_app.store.mac, key); /* records from now on carry the chain tag */
+        }
+        wipe(key, sizeof(key));
+        info("key: provisioned; event records are chained");
+    } else {
+        info(st == KEY_SLOT_EMPTY ? "key: not provisioned (key provision); records are not chained"
+                                  : "key: key page holds no valid key (interrupted provisioning?); not provisioned");
+    }
 }
 
 static void print_boot(const stm32_clocks_t *clk)
@@ -427,12 +498,19 @@ int main(void)
         note_error(rc);
     }
     s_con.last_err_epoch = 0;
-    /* What only the board gives the console. Not yet: a device-key slot in flash (so `auth` and
-     * `key provision` answer "not supported" on this board) and a hardware entropy source. */
-    const console_hooks_t hooks = {.reboot = board_reboot, .reset_cause = s_reset_cause};
+    key_setup();
+    /* What only the board gives the console: reboot, the key slot, ADC noise for challenges. */
+    const console_hooks_t hooks = {
+        .reboot = board_reboot,
+        .key_load = board_key_load,
+        .key_store = board_key_store,
+        .random = stm32_entropy,
+        .reset_cause = s_reset_cause,
+    };
     console_set_hooks(&s_app.console, &hooks);
 
     stm32_iwdg_start(WATCHDOG_MS);
+    s_looping = true;
     uint32_t second = 0, last_retry_s = 0, accel_err_prev = 0, gyro_err_prev = 0;
     for (;;) {
         (void)stm32_tick_wait();

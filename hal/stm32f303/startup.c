@@ -9,7 +9,8 @@
  *     this file itself uses none.
  *  2. Paint the unused stack (CCM) with a pattern, so stm32_stack_unused() can report the
  *     high-water mark.
- *  3. Copy .data (which includes .ramfunc, the code that must run from SRAM) and zero .bss.
+ *  3. Copy .data (which includes .ramfunc, the code that must run from SRAM), zero .bss and
+ *     .ccm_bss (the CPU-only data above the stack in CCM).
  *  4. Copy the vector table to SRAM and point VTOR at it: during a flash page erase every fetch
  *     from flash stalls for 20-40 ms, including vector fetches; with the table and the tick/UART
  *     handlers in SRAM those interrupts keep being served and no receiver byte is lost.
@@ -30,6 +31,7 @@ int main(void);
 /* Linker script symbols (stm32f303.ld). */
 extern uint32_t __data_start[], __data_end[], __data_load[];
 extern uint32_t __bss_start[], __bss_end[];
+extern uint32_t __ccm_bss_start[], __ccm_bss_end[];
 extern uint32_t __stack_bottom[], __stack_top[];
 
 #define STACK_PAINT 0xA5A5A5A5u
@@ -117,6 +119,9 @@ void Reset_Handler(void)
     }
     for (uint32_t *dst = __bss_start; dst < __bss_end; dst++) {
         *dst = 0u;
+    }
+    for (uint32_t *dst = __ccm_bss_start; dst < __ccm_bss_end; dst++) {
+        *dst = 0u; /* CPU-only data above the stack in CCM (stm32f303.ld) */
     }
 
     s_ram_vectors.initial_sp = s_vectors.initial_sp;

@@ -51,7 +51,7 @@ KINDS = ("imu", "gnss", "flash", "erase")  # flash: programmed flash in the epoc
 HEAP_SYMBOLS = ("malloc", "free", "calloc", "realloc", "_sbrk", "_sbrk_r", "_malloc_r", "_free_r", "_calloc_r",
                 "_realloc_r")
 # STM32F303VC regions (hal/stm32f303/stm32f303.ld)
-FLASH_RANGE = (0x08000000, 0x08038000)
+FLASH_RANGE = (0x08000000, 0x08037800)  # program region; the key page and NV data follow
 SRAM_RANGE = (0x20000000, 0x2000A000)
 CCM_RANGE = (0x10000000, 0x10002000)
 EARTH_R = 6378137.0
@@ -284,7 +284,7 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
     """Flash / SRAM / CCM use of ibb-firmware.elf per section and per module, from its map file
     (so that the figures exist, and show what overflows, even when the link failed)."""
     sections = {}
-    flash = sram = ccm = data = 0
+    flash = sram = ccm = data = ccm_data = stack_region = 0
     for name, (addr, size) in output_sections(map_path).items():
         if size == 0 or name == ".init_array":
             continue
@@ -299,7 +299,13 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
         elif CCM_RANGE[0] <= addr < CCM_RANGE[1]:
             ccm += size
             sections[name] = {"region": "ccm", "bytes": size}
+            if name == ".stack":
+                stack_region = size
+            else:
+                ccm_data += size  # CPU-only data above the stack: static RAM like .bss
     flash += data  # the initial values of .data are stored in flash
+    sram_only = sram
+    sram += ccm_data
     per_mod: dict[str, dict] = {}
     biggest: list = []
     for s in parse_map(map_path):
@@ -311,7 +317,7 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
             d["rodata" if s["name"].startswith(".rodata") else "text"] += s["size"]
         elif s["out"] == ".data":
             d["data"] += s["size"]
-        elif s["out"] in (".bss", ".noinit", ".ram_vectors"):
+        elif s["out"] in (".bss", ".noinit", ".ram_vectors", ".ccm_bss"):
             d["bss"] += s["size"]
             biggest.append((s["size"], f"{mod}:{s['name'].replace('.bss.', '')}"))
     for d in per_mod.values():
@@ -323,7 +329,8 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
     else:  # from the map: a linked allocator has its input sections in the memory map
         names = {s["name"] for s in parse_map(map_path)}
         heap = sorted({h for h in HEAP_SYMBOLS if f".text.{h}" in names})
-    return {"flash_bytes": flash, "ram_static_bytes": sram, "ccm_bytes": ccm, "sections": sections,
+    return {"flash_bytes": flash, "ram_static_bytes": sram, "ram_sram_bytes": sram_only, "ram_ccm_data_bytes": ccm_data,
+            "stack_region_bytes": stack_region, "ccm_bytes": ccm, "sections": sections,
             "modules": per_mod, "heap_symbols": heap,
             "ram_biggest_objects": {n: sz for sz, n in sorted(biggest, reverse=True)[:8]}}
 
@@ -817,7 +824,10 @@ def suite(seed: int, quick: bool) -> dict:
     fig["ram_biggest_objects"] = mem["ram_biggest_objects"]
     fig["flash_bytes"] = mem["flash_bytes"]
     fig["ram_static_bytes"] = mem["ram_static_bytes"]
-    fig["ccm_stack_reserved_bytes"] = mem["ccm_bytes"]
+    fig["ram_sram_bytes"] = mem["ram_sram_bytes"]            # SRAM part of ram_static_bytes
+    fig["ram_ccm_data_bytes"] = mem["ram_ccm_data_bytes"]    # CCM data part (above the stack)
+    fig["stack_region_bytes"] = mem["stack_region_bytes"]    # the stack's reserved CCM
+    fig["ccm_bytes"] = mem["ccm_bytes"]
     fig["heap_linked"] = bool(mem["heap_symbols"])
     fig["heap_symbols"] = mem["heap_symbols"]
     fig["sections"] = {k: v["bytes"] for k, v in mem["sections"].items()}
@@ -835,6 +845,9 @@ def suite(seed: int, quick: bool) -> dict:
     fig.update(st)
     fig["stack_peak_bytes"] = max(v for v in (st["stack_static_bound_bytes"], fig["stack_qemu_epoch_peak_bytes"],
                                               fig["stack_qemu_init_peak_bytes"]) if v is not None)
+    # the stack region must hold the peak (an overflow runs off the bottom of CCM and faults)
+    fig["stack_region_margin_bytes"] = (fig["stack_region_bytes"] - fig["stack_peak_bytes"]
+                                        if fig["stack_region_bytes"] else None)
 
     # 5. host speed: wall clock (the replay suite, best of 3) and CPU time of the process (best of
     # 3), which is what one core does even when other jobs share the machine

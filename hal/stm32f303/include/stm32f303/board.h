@@ -24,6 +24,9 @@ extern "C" {
  * every fetch from flash for 20-40 ms) live in SRAM: the tick and UART interrupt handlers and
  * their helpers, and the flash program/erase wait loops themselves. */
 #define STM32_RAMFUNC __attribute__((section(".ramfunc"), noinline, long_call))
+/* Zero-initialised data in CCM, above the stack (stm32f303.ld, at most 3 KB). CCM is reachable by
+ * the CPU only (not by DMA, which this firmware does not use): only CPU-only data goes there. */
+#define STM32_CCM_BSS(name) __attribute__((section(".ccm_bss." #name)))
 
 /* ------------------------------------------------------------------ clocks (system.c) ------ */
 typedef struct stm32_clocks {
@@ -170,6 +173,22 @@ uint32_t stm32_nv_events_offset(void);
 uint32_t stm32_nv_events_size(void);
 uint32_t stm32_nv_calib_offset(void);
 uint32_t stm32_nv_calib_size(void);
+/* The device-key page (__ibb_key_*, one 2 KB page below the data region; stm32f303.ld). Its own
+ * region: pass stm32_flash_key_region() as ctx to the three functions above (NULL = data region). */
+typedef struct stm32_flash_region {
+    uint32_t base, size;
+} stm32_flash_region_t;
+const stm32_flash_region_t *stm32_flash_key_region(void);
+uint32_t stm32_key_base(void);
+uint32_t stm32_key_size(void);
+
+/* ------------------------------------------------------------------ entropy (entropy.c) ---- */
+/* Noise for the console's challenges (console_hooks_t.random): the low bits of fast conversions
+ * of the internal temperature sensor on ADC1 (channel 16), each mixed with the TIM2 microsecond
+ * counter. Not a TRNG (the F303 has none): docs/security.md says what it is worth. Bounded waits;
+ * IBB_ETIMEDOUT / IBB_EIO when the ADC does not start or convert (the console then relies on its
+ * own timing sources). About 1.5 us per conversion, 4 conversions per output byte. */
+int stm32_entropy(void *ctx, uint8_t *buf, size_t n);
 
 /* ------------------------------------------------------------------ board (board.c) ------- */
 typedef struct stm32_board {

@@ -111,6 +111,7 @@ typedef struct {
 #define RCC_AHBENR_GPIOC (1u << 19)
 #define RCC_AHBENR_GPIOD (1u << 20)
 #define RCC_AHBENR_GPIOE (1u << 21)
+#define RCC_AHBENR_ADC12 (1u << 28)
 
 #define RCC_APB2_SYSCFG (1u << 0)
 #define RCC_APB2_SPI1 (1u << 12)
@@ -265,6 +266,30 @@ typedef struct {
 #define IWDG_KEY_RELOAD 0xAAAAu
 #define IWDG_KEY_UNLOCK 0x5555u
 #define IWDG_KEY_START 0xCCCCu
+
+/* ---------------------------------------------------------------- ADC1 (RM0316 15.6) -------- */
+typedef struct {
+    STM32_REG ISR, IER, CR, CFGR, RESERVED0, SMPR1, SMPR2, RESERVED1, TR1, TR2, TR3, RESERVED2;
+    STM32_REG SQR1, SQR2, SQR3, SQR4, DR;
+} stm32_adc_t;
+#define ADC1 ((stm32_adc_t *)0x50000000u)
+#define ADC12_CCR (*(STM32_REG *)0x50000308u) /* ADC1/ADC2 common control register */
+#define ADC_ISR_ADRDY (1u << 0)
+#define ADC_ISR_EOC (1u << 2)
+#define ADC_ISR_OVR (1u << 4)
+#define ADC_CR_ADEN (1u << 0)
+#define ADC_CR_ADSTART (1u << 2)
+#define ADC_CR_ADVREGEN_MASK (3u << 28)
+#define ADC_CR_ADVREGEN_ON (1u << 28)
+#define ADC_CR_ADCALDIF (1u << 30)
+#define ADC_CR_ADCAL (1u << 31)
+#define ADC_CFGR_OVRMOD (1u << 12)
+#define ADC_SMPR2_SMP16_SHIFT 18u        /* sampling time of channel 16 (temperature sensor) */
+#define ADC_SQR1_SQ1_SHIFT 6u
+#define ADC12_CCR_CKMODE_HCLK_DIV2 (2u << 16)
+#define ADC12_CCR_CKMODE_MASK (3u << 16)
+#define ADC12_CCR_TSEN (1u << 23)
+#define ADC_CH_TEMPSENSOR 16u
 
 /* ---------------------------------------------------------------- intrinsics ----------------- */
 static inline void stm32_dsb(void) { __asm__ volatile("dsb" ::: "memory"); }
