@@ -9,6 +9,9 @@
  *
  * stdout: one line per navigation output and per collision event (format in docs/bringup.md).
  * stderr: start-up, diagnostics (rate-limited), a status line every 10 s, and a summary at exit.
+ * Device key (docs/security.md): --key-file names a write-once file (mode 0600, 64 hex digits,
+ * hal_linux/linux_key.h); when it holds a key, event records carry the record chain's tag.
+ * `--key-file FILE --key-provision` reads the key from stdin, stores it once and exits.
  * Exit status: 0 clean stop (--epochs reached, SIGINT, SIGTERM); 1 stopped with a runtime
  * problem (raw log could not be written, timer failed); 2 could not start (bad option, a device
  * or file that cannot be opened, sensors not found).
@@ -35,11 +38,13 @@
 #include "hal/hal.h"
 #include "hal_linux/linux_clock.h"
 #include "hal_linux/linux_flash.h"
+#include "hal_linux/linux_key.h"
 #include "hal_linux/linux_gpio.h"
 #include "hal_linux/linux_i2c.h"
 #include "hal_linux/linux_spi.h"
 #include "hal_linux/linux_uart.h"
 #include "log/ibb_log.h"
+#include "record/record_mac.h"
 
 #define PROG "ibb-linux"
 #define EXIT_RUNTIME 1
@@ -63,6 +68,8 @@ typedef struct options {
     const char *device_id;
     uint64_t epochs; /* 0: until a signal */
     bool rt;
+    const char *key_file;
+    bool key_provision;
 } options_t;
 
 /* Everything lives in static storage: no heap, and ibb_app_t is too big for a comfortable stack. */
@@ -73,6 +80,7 @@ static linux_gpio_t g_gpio;
 static linux_flash_t g_flash;
 static uint8_t g_flash_ram[LINUX_FLASH_DEFAULT_SIZE];
 static linux_clock_t g_clock;
+static linux_key_t g_key;
 static hal_board_t g_board;
 static ibb_app_t g_app;
 static char g_raw_buf[64 * 1024];
@@ -123,6 +131,8 @@ static void usage(FILE *f)
             "  --device-id TEXT     device id in the log header, up to 15 chars (default: host name)\n"
             "  --epochs N           stop after N epochs (default: run until SIGINT/SIGTERM)\n"
             "  --rt                 lock memory and run SCHED_FIFO 50 (needs CAP_SYS_NICE)\n"
+            "  --key-file FILE      device key (64 hex digits, mode 0600); records are chained when it exists\n"
+            "  --key-provision      read the key (64 hex digits) from stdin, store it in --key-file once, exit\n"
             "  --help               this text\n",
             LINUX_SPI_MAX_HZ, LINUX_SPI_DEFAULT_HZ, LINUX_FLASH_DEFAULT_SIZE);
 }
@@ -152,7 +162,8 @@ static int parse_u64(const char *opt, const char *text, uint64_t lo, uint64_t hi
 enum {
     OPT_I2C = 1000, OPT_SPI, OPT_SPI_HZ, OPT_GNSS, OPT_GNSS_BAUD, OPT_GNSS_SWITCH, OPT_GNSS_NOCFG, OPT_GPIOCHIP,
     OPT_L_ACCEL, OPT_L_MAG, OPT_L_GYRO, OPT_L_LED, OPT_L_LED_EVENT,
-    OPT_STORE, OPT_STORE_SYNC, OPT_RAW, OPT_DEVID, OPT_EPOCHS, OPT_RT, OPT_HELP
+    OPT_STORE, OPT_STORE_SYNC, OPT_RAW, OPT_DEVID, OPT_EPOCHS, OPT_RT, OPT_HELP, OPT_KEY_FILE,
+    OPT_KEY_PROVISION
 };
 
 /* Returns 0 to run, 1 for --help, -1 on a bad command line (message printed). */
@@ -178,6 +189,8 @@ static int parse_options(int argc, char **argv, options_t *o)
         {"device-id", required_argument, NULL, OPT_DEVID},
         {"epochs", required_argument, NULL, OPT_EPOCHS},
         {"rt", no_argument, NULL, OPT_RT},
+        {"key-file", required_argument, NULL, OPT_KEY_FILE},
+        {"key-provision", no_argument, NULL, OPT_KEY_PROVISION},
         {"help", no_argument, NULL, OPT_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -198,6 +211,8 @@ static int parse_options(int argc, char **argv, options_t *o)
     o->device_id = NULL;
     o->epochs = 0;
     o->rt = false;
+    o->key_file = NULL;
+    o->key_provision = false;
 
     opterr = 0; /* our own messages */
     for (;;) {
@@ -265,6 +280,14 @@ static int parse_options(int argc, char **argv, options_t *o)
             o->epochs = v;
             break;
         case OPT_RT: o->rt = true; break;
+        case OPT_KEY_FILE:
+            if (linux_key_init(&g_key, optarg) != IBB_OK) {
+                fprintf(stderr, PROG ": --key-file: path must be 1..%u characters\n", LINUX_KEY_PATH_MAX - 5u);
+                return -1;
+            }
+            o->key_file = optarg;
+            break;
+        case OPT_KEY_PROVISION: o->key_provision = true; break;
         case OPT_HELP: return 1;
         case ':':
             fprintf(stderr, PROG ": %s needs a value (see --help)\n", argv[optind - 1]);
@@ -282,6 +305,10 @@ static int parse_options(int argc, char **argv, options_t *o)
     }
     if (optind < argc) {
         fprintf(stderr, PROG ": unexpected argument '%s' (see --help)\n", argv[optind]);
+        return -1;
+    }
+    if (o->key_provision && o->key_file == NULL) {
+        fprintf(stderr, PROG ": --key-provision needs --key-file FILE\n");
         return -1;
     }
     return 0;
@@ -570,6 +597,68 @@ static void print_status(const char *what, uint64_t epochs, uint64_t timer_misse
             s->gnss_fixes, s->events, s->clipped_accel_samples);
 }
 
+/* --key-provision: one line of 64 hex digits on stdin (not on the command line, where other users
+ * could see it), stored once. 0 or EXIT_START with one line of error. */
+static int provision_key(const char *path)
+{
+    char line[160];
+    if (fgets(line, sizeof line, stdin) == NULL) {
+        fprintf(stderr, PROG ": --key-provision: no key on stdin (64 hex digits expected)\n");
+        return EXIT_START;
+    }
+    size_t n = strlen(line);
+    while (n > 0u && (line[n - 1u] == '\n' || line[n - 1u] == '\r')) {
+        line[--n] = '\0';
+    }
+    uint8_t key[LINUX_KEY_LEN];
+    int rc = n == 2u * LINUX_KEY_LEN ? console_parse_hex(line, key, sizeof key) : IBB_EINVAL;
+    secure_zero(line, sizeof line);
+    if (rc != IBB_OK) {
+        fprintf(stderr, PROG ": --key-provision: expected 64 hex digits on stdin\n");
+        return EXIT_START;
+    }
+    rc = linux_key_store(&g_key, key);
+    uint8_t back[LINUX_KEY_LEN];
+    const int rb = rc == IBB_OK ? linux_key_load(&g_key, back) : rc;
+    const bool same = rb == IBB_OK && memcmp(back, key, sizeof key) == 0;
+    secure_zero(key, sizeof key);
+    secure_zero(back, sizeof back);
+    if (rc == IBB_EBUSY) {
+        fprintf(stderr, PROG ": %s: a key is already provisioned; it is never replaced\n", path);
+        return EXIT_START;
+    }
+    if (rc == IBB_EINVAL) {
+        fprintf(stderr, PROG ": --key-provision: refusing an all-zero or all-ones key\n");
+        return EXIT_START;
+    }
+    if (rc != IBB_OK || !same) {
+        fprintf(stderr, PROG ": %s: storing the key failed: %s\n", path,
+                g_key.sys_errno != 0 ? strerror(g_key.sys_errno) : "it does not read back");
+        return EXIT_START;
+    }
+    fprintf(stderr, PROG ": %s: key provisioned (mode 0600, write-once)\n", path);
+    return 0;
+}
+
+/* --key-file at start-up: IBB_OK with the key, IBB_ENOENT (none yet: records not chained), or a
+ * message and EXIT_START. */
+static int load_key(const char *path, uint8_t key[LINUX_KEY_LEN], bool *have)
+{
+    *have = false;
+    const int rc = linux_key_load(&g_key, key);
+    if (rc == IBB_OK) {
+        *have = true;
+        return 0;
+    }
+    if (rc == IBB_ENOENT) {
+        fprintf(stderr, PROG ": %s: no device key yet (--key-provision); records are not chained\n", path);
+        return 0;
+    }
+    fprintf(stderr, PROG ": %s: %s\n", path,
+            g_key.why != NULL ? g_key.why : (g_key.sys_errno != 0 ? strerror(g_key.sys_errno) : ibb_strerror(rc)));
+    return EXIT_START;
+}
+
 int main(int argc, char **argv)
 {
     options_t o;
@@ -579,6 +668,14 @@ int main(int argc, char **argv)
         return 0;
     }
     if (pr != 0) {
+        return EXIT_START;
+    }
+    if (o.key_provision) {
+        return provision_key(o.key_file);
+    }
+    uint8_t key[LINUX_KEY_LEN];
+    bool have_key = false;
+    if (o.key_file != NULL && load_key(o.key_file, key, &have_key) != 0) {
         return EXIT_START;
     }
     (void)setvbuf(stdout, NULL, _IOLBF, 0); /* one line at a time into a pipe */
@@ -647,6 +744,17 @@ int main(int argc, char **argv)
         (void)close_raw_log(&rs);
         close_devices();
         return EXIT_START;
+    }
+    if (o.key_file != NULL) {
+        /* The key store for the application (it keys the chain from key_load when a record is
+         * stored) and, with a key, the chain keyed now. No console on this board: no random hook. */
+        const console_hooks_t hooks = {.key_load = linux_key_load, .key_store = linux_key_store, .ctx = &g_key};
+        console_set_hooks(&g_app.console, &hooks);
+        if (have_key) {
+            record_mac_set_key(&g_app.store.mac, key);
+            fprintf(stderr, PROG ": %s: device key loaded; event records are chained\n", o.key_file);
+        }
+        secure_zero(key, sizeof key);
     }
     fprintf(stderr, PROG ": sensors ready, running\n");
     if (o.rt) {
