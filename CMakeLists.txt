@@ -26,6 +26,8 @@ set(IBB_FW_VERSION "${PROJECT_VERSION}")
 add_subdirectory(hal)        # interface + common, and the board implementation for IBB_TARGET
 add_subdirectory(drivers)
 add_subdirectory(firmware)
+# ARM images: LTO of the project's libraries (cmake/flags.cmake; a no-op on other targets).
+ibb_arm_lto(ibb_firmware ibb_drivers ibb_hal_common ibb_key_slot ibb_hal_host ibb-firmware.elf)
 
 if(IBB_TARGET STREQUAL "host")
   add_subdirectory(host_sim)

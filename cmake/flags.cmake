@@ -23,3 +23,27 @@ if(IBB_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
+
+# ARM images (stm32f303, qemu-m4): code size. Link-time optimisation of the project's own libraries
+# (firmware, drivers, HAL common and models, the key slot) and of the board's sources: cross-module
+# inlining and dead-code removal, measured -2.9 KB of flash (docs/performance.md). The float
+# semantics do not change (no -ffast-math; -ffp-contract=off above holds at link time too).
+# -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
+# errno); results are the same correctly rounded values. -g: debug information only (no change to
+# the code), so tools/ibb/bench_perf.py can name the source file of each function after LTO.
+if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
+  option(IBB_LTO "Link-time optimisation of the ARM images" ON)
+  add_compile_options(-fno-math-errno -g)
+  function(ibb_arm_lto)
+    if(IBB_LTO)
+      foreach(t ${ARGN})
+        if(TARGET ${t})
+          set_property(TARGET ${t} PROPERTY INTERPROCEDURAL_OPTIMIZATION ON)
+        endif()
+      endforeach()
+    endif()
+  endfunction()
+else()
+  function(ibb_arm_lto)
+  endfunction()
+endif()

@@ -5,10 +5,11 @@ target_include_directories(ibb_hal_iface INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/i
 add_library(ibb_hal_common STATIC err.c)
 target_link_libraries(ibb_hal_common PUBLIC ibb_hal_iface)
 
-# The write-once device-key slot (one flash page, any hal_flash_t): portable C, built for every
-# target; the STM32F303 image uses it on its key page, the host tests on a simulated flash
-# (tests/unit/key_slot_test.cpp, through ibb_hal_linux_portable which links it).
-add_library(ibb_key_slot STATIC stm32f303/key_slot.c)
+# The write-once device-key slot (one flash page, any hal_flash_t) and the small strcmp: portable C,
+# built for every target; the STM32F303 image uses the slot on its key page and the strcmp as its
+# strcmp, the host tests run both (tests/unit/key_slot_test.cpp, through ibb_hal_linux_portable
+# which links this library).
+add_library(ibb_key_slot STATIC stm32f303/key_slot.c stm32f303/strcmp_small.c)
 target_include_directories(ibb_key_slot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/stm32f303/include)
 target_link_libraries(ibb_key_slot PUBLIC ibb_hal_common)
 

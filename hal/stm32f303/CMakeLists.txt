@@ -25,6 +25,12 @@ add_executable(ibb-firmware.elf
 target_include_directories(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ibb-firmware.elf PRIVATE ibb_firmware ibb_drivers ibb_key_slot ibb_hal_common m)
 target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
+# The small strcmp is the image's strcmp (strcmp_small.c): an object of the executable, linked
+# before libc, so newlib's 732-byte version is not pulled in. -fno-builtin: gcc must not see the
+# loop as strcmp and call itself.
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/strcmp_small.c)
+set_source_files_properties(strcmp_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-ffreestanding"
+                            COMPILE_DEFINITIONS IBB_STRCMP_SMALL_IS_STRCMP)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 set_source_files_properties(startup.c PROPERTIES
   COMPILE_OPTIONS "-ffreestanding;-fno-tree-loop-distribute-patterns")

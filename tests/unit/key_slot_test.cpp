@@ -420,3 +420,25 @@ TEST_F(LinuxKey, BadContentAndStaleTemporary)
 }
 
 }  // namespace
+
+// The STM32 image's strcmp (hal/stm32f303/strcmp_small.c) against the C library's: same sign.
+extern "C" {
+#include "stm32f303/strcmp_small.h"
+}
+
+namespace {
+
+int sign(int v) { return (v > 0) - (v < 0); }
+
+TEST(StrcmpSmall, SameSignAsTheCLibrary)
+{
+    const char *s[] = {"", "a", "b", "ab", "abc", "abd", "params set", "params get", "params", "\x80", "\x7f",
+                       "\xff\xfe", "key provision", "key status", "cal", "cal solve"};
+    for (const char *a : s) {
+        for (const char *b : s) {
+            EXPECT_EQ(sign(ibb_strcmp_small(a, b)), sign(std::strcmp(a, b))) << '"' << a << "\" \"" << b << '"';
+        }
+    }
+}
+
+}  // namespace
