@@ -32,8 +32,10 @@ target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/strcmp_small
 set_source_files_properties(strcmp_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-ffreestanding"
                             COMPILE_DEFINITIONS IBB_STRCMP_SMALL_IS_STRCMP)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
+# -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
+# copy and zero loops must stay loops and run before anything else).
 set_source_files_properties(startup.c PROPERTIES
-  COMPILE_OPTIONS "-ffreestanding;-fno-tree-loop-distribute-patterns")
+  COMPILE_OPTIONS "-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto")
 target_link_options(ibb-firmware.elf PRIVATE
   -T${IBB_STM32_LD}
   -nostartfiles

@@ -220,6 +220,107 @@ def module_group(src: str) -> str:
     return "board"
 
 
+def group_of_path(path: str) -> str:
+    """A source path (from DWARF) -> the group module_group() gives its object."""
+    p = path.replace("\\", "/")
+    if "/firmware/" in p:
+        return "firmware"
+    if "/drivers/" in p:
+        return "drivers"
+    if "/hal/host/" in p:
+        return "hal_host_models"
+    if p.endswith("/hal/err.c"):
+        return "hal_common"
+    return "board"
+
+
+_LTO_SUFFIX = re.compile(r"(\.(lto_priv|part|constprop|isra|cold)\.\d+)+$")
+
+
+def dwarf_symbol_files(elf: Path) -> dict:
+    """name -> set of source files that define a function or file-scope variable of that name, from
+    the DWARF of the image (the compile units of the original sources, which LTO keeps; declarations
+    are skipped). Empty without -g."""
+    if not elf.exists():
+        return {}
+    r = subprocess.run(["arm-none-eabi-readelf", "--debug-dump=info", str(elf)], capture_output=True, text=True)
+    out: dict = {}
+    cu = None
+    die = None  # [depth, tag, name, is_declaration]
+    rx_die = re.compile(r"^\s*<(\d+)><[0-9a-f]+>: Abbrev Number: \d+ \((DW_TAG_\w+)\)")
+    rx_name = re.compile(r"^\s*<[0-9a-f]+>\s+DW_AT_name\s*:\s*(?:\([^)]*\):\s*)?(.+?)\s*$")
+
+    def close(d):
+        nonlocal cu
+        if d is None or d[2] is None:
+            return
+        if d[1] == "DW_TAG_compile_unit":
+            cu = d[2] if d[2].endswith(".c") else None  # "<artificial>": an LTO partition
+        elif d[0] == 1 and cu and not d[3] and d[1] in ("DW_TAG_subprogram", "DW_TAG_variable"):
+            out.setdefault(d[2], set()).add(cu)
+
+    for line in r.stdout.splitlines():
+        m = rx_die.match(line)
+        if m:
+            close(die)
+            die = [int(m.group(1)), m.group(2), None, False]
+            continue
+        if die is None:
+            continue
+        if "DW_AT_name" in line and die[2] is None:
+            m = rx_name.match(line)
+            if m:
+                die[2] = m.group(1)
+        elif "DW_AT_declaration" in line:
+            die[3] = True
+    close(die)
+    return out
+
+
+class Attributor:
+    """Address -> (module, group) of an image, from its map file; for code and data that link-time
+    optimisation moved into ltrans partitions (the map then names /tmp/...ltrans0.ltrans.o), from
+    the symbol at that address and the DWARF of its source file. A name declared in several files
+    (static functions of the same name) is attributed to "a.c|b.c"; what has no symbol (merged string
+    literals) to "?". Code inlined by LTO counts for the function it was inlined into."""
+
+    def __init__(self, map_path: Path, elf: Path):
+        self.secs = sorted((s for s in parse_map(map_path) if s["out"] is not None), key=lambda s: s["addr"])
+        self.starts = [s["addr"] for s in self.secs]
+        self.lto = any(".ltrans" in s["src"] for s in self.secs)
+        self.files = dwarf_symbol_files(elf) if self.lto else {}
+        syms = sorted((a, sz, n) for n, (a, sz, t) in (nm_symbols(elf).items() if elf.exists() else ())
+                      if sz > 0 and t in "TtWwDdBbRr")
+        self.sym_starts = [a for a, _, _ in syms]
+        self.syms = syms
+        self.text = [s for s in self.secs if s["out"] == ".text" and s["name"].startswith(".text")]
+        self.text_starts = [s["addr"] for s in self.text]
+
+    def symbol_at(self, addr: int) -> str | None:
+        j = bisect.bisect_right(self.sym_starts, addr) - 1
+        if j >= 0 and addr < self.syms[j][0] + max(1, self.syms[j][1]):
+            return self.syms[j][2]
+        return None
+
+    def of_section(self, sec: dict, addr: int | None = None) -> tuple[str, str]:
+        if ".ltrans" not in sec["src"]:
+            return module_name(sec["src"]), module_group(sec["src"])
+        m = re.match(r"^\.rodata\.(.+)\.str1\.\d+$", sec["name"])  # a function's string literals
+        name = m.group(1) if m else self.symbol_at(sec["addr"] if addr is None else addr)
+        files = self.files.get(_LTO_SUFFIX.sub("", name), set()) if name else set()
+        if files:  # several: static functions of one name in several files, shown as "a.c|b.c"
+            groups = {group_of_path(f) for f in files}
+            return "|".join(sorted(f.rsplit("/", 1)[-1] for f in files)), groups.pop() if len(groups) == 1 else "?"
+        return "?", "?"
+
+    def of_addr(self, addr: int) -> tuple[str, str]:
+        """Of the code at addr (input sections of .text)."""
+        i = bisect.bisect_right(self.text_starts, addr) - 1
+        if i >= 0 and addr < self.text[i]["addr"] + self.text[i]["size"]:
+            return self.of_section(self.text[i], addr)
+        return "?", "?"
+
+
 def parse_map(path: Path) -> list[dict]:
     """Input sections of a GNU ld map: dicts with out (output section), name, addr, size, src."""
     text = path.read_text(errors="replace")
@@ -308,11 +409,12 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
     sram += ccm_data
     per_mod: dict[str, dict] = {}
     biggest: list = []
+    at = Attributor(map_path, elf)
     for s in parse_map(map_path):
         if s["out"] is None or s["out"].startswith((".debug", ".comment", ".ARM.attr")):
             continue
-        mod = module_name(s["src"])
-        d = per_mod.setdefault(mod, {"group": module_group(s["src"]), "text": 0, "rodata": 0, "data": 0, "bss": 0})
+        mod, grp = at.of_section(s)
+        d = per_mod.setdefault(mod, {"group": grp, "text": 0, "rodata": 0, "data": 0, "bss": 0})
         if s["out"] in (".text", ".isr_vector", ".ARM.exidx"):
             d["rodata" if s["name"].startswith(".rodata") else "text"] += s["size"]
         elif s["out"] == ".data":
@@ -342,9 +444,7 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int, pick=lambda
                       ) -> tuple[dict, dict, dict]:
     """Instructions per module, per group and per function, divided by n_epochs; pick(tb) selects
     the executions (default: all epochs; tb[2][k]: epochs of kind k; tb[3][k]: worst epoch of kind k)."""
-    secs = sorted((s for s in parse_map(qemu_map) if s["out"] == ".text" and s["name"].startswith(".text")),
-                  key=lambda s: s["addr"])
-    starts = [s["addr"] for s in secs]
+    at = Attributor(qemu_map, elf)
     funcs = sorted((a, n) for n, (a, sz, t) in nm_symbols(elf).items() if t in "Tt" and sz > 0)
     fstarts = [a for a, _ in funcs]
     by_mod: dict[str, float] = {}
@@ -355,11 +455,7 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int, pick=lambda
         ins = n * pick(tb)
         if ins == 0:
             continue
-        i = bisect.bisect_right(starts, vaddr) - 1
-        if i >= 0 and vaddr < secs[i]["addr"] + secs[i]["size"]:
-            mod, grp = module_name(secs[i]["src"]), module_group(secs[i]["src"])
-        else:
-            mod, grp = "?", "?"
+        mod, grp = at.of_addr(vaddr)
         by_mod[mod] = by_mod.get(mod, 0) + ins
         by_group[grp] = by_group.get(grp, 0) + ins
         j = bisect.bisect_right(fstarts, vaddr) - 1
@@ -496,13 +592,12 @@ def static_stack(elf: Path, build: Path, map_path: Path | None = None) -> dict:
     mod_of: dict = {}
     grp_of: dict = {}
     if map_path is not None and map_path.exists():
-        secs = sorted((x for x in parse_map(map_path) if x["out"] == ".text"), key=lambda x: x["addr"])
-        starts = [x["addr"] for x in secs]
+        at = Attributor(map_path, elf)
         for fn, f in funcs.items():
-            i = bisect.bisect_right(starts, f["addr"]) - 1
-            if i >= 0 and f["addr"] < secs[i]["addr"] + secs[i]["size"]:
-                mod_of[fn] = module_name(secs[i]["src"])
-                grp_of[fn] = module_group(secs[i]["src"])
+            mod, grp = at.of_addr(f["addr"])
+            if mod != "?":
+                mod_of[fn] = mod
+                grp_of[fn] = grp
 
     def targets(caller: str) -> set:
         if not mod_of:
