@@ -637,23 +637,32 @@ def static_stack(elf: Path, build: Path, map_path: Path | None = None) -> dict:
         return memo[key]
 
     res = {}
+
+    def named(root: str) -> str | None:
+        """The function of that source name (LTO may have renamed it: ibb_app_epoch.constprop.0)."""
+        if root in funcs:
+            return root
+        return next((fn for fn in funcs if _LTO_SUFFIX.sub("", fn) == root), None)
+
+    epoch_fn = named("ibb_app_epoch")
     # the epoch without the console (its commands run inside the epoch when a line arrives)
     saved = {fn: set(f["calls"]) for fn, f in funcs.items()}
     console_fns = {fn for fn in funcs if _family(mod_of.get(fn, "")) == "console"}
-    if console_fns and "ibb_app_epoch" in funcs:
+    if console_fns and epoch_fn is not None:
         for f in funcs.values():
             f["calls"] -= console_fns
         keep_targets = targets
         targets = lambda caller: keep_targets(caller) - console_fns  # noqa: E731
-        res["stack_static_epoch_without_console_bytes"] = depth("ibb_app_epoch", frozenset())[0]
-        res["stack_static_epoch_without_console_path"] = depth("ibb_app_epoch", frozenset())[1]
+        res["stack_static_epoch_without_console_bytes"] = depth(epoch_fn, frozenset())[0]
+        res["stack_static_epoch_without_console_path"] = depth(epoch_fn, frozenset())[1]
         targets = keep_targets
         for fn, c in saved.items():
             funcs[fn]["calls"] = c
         memo.clear()
     for root in ("ibb_app_epoch", "ibb_app_init", "main"):
-        if root in funcs:
-            d, p = depth(root, frozenset())
+        fn = named(root)
+        if fn is not None:
+            d, p = depth(fn, frozenset())
             res[f"stack_static_{root}_bytes"] = d
             if root == "main":
                 res["stack_static_main_path"] = p
