@@ -984,6 +984,7 @@ TARGETS = (  # key, target, unit, comparison
     ("flash_bytes", 96 * 1024, "B", "<="),
     ("ram_static_bytes", 24 * 1024, "B", "<="),
     ("stack_peak_bytes", 4096, "B", "<="),
+    ("stack_region_margin_bytes", 0, "B", ">="),
     ("heap_linked", False, "", "=="),
     ("host_epochs_per_s", None, "epochs/s", ""),
     ("host_realtime_factor", 5000, "x", ">="),
@@ -1021,7 +1022,34 @@ def markdown_table(fig: dict) -> str:
     return "\n".join(rows)
 
 
-if __name__ == "__main__":  # .venv/bin/python tools/ibb/bench_perf.py PERF.json  -> the markdown table
+def memory_report(build: Path, top: int = 30) -> str:
+    """Flash and static RAM of the ibb-firmware.elf in a build directory, per module (text)."""
+    elf, mp = build / "ibb-firmware.elf", build / "ibb-firmware.map"
+    if not mp.exists():
+        raise BenchError(f"{mp}: no map file (build the stm32f303 preset there first)")
+    m = memory_figures(elf, mp)
+    lines = [f"flash_bytes {m['flash_bytes']}  ram_static_bytes {m['ram_static_bytes']} (SRAM {m['ram_sram_bytes']}"
+             f" + CCM data {m['ram_ccm_data_bytes']})  stack region {m['stack_region_bytes']}",
+             f"{'module':32s} {'group':16s} {'flash':>7s} {'text':>7s} {'rodata':>7s} {'ram':>7s}"]
+    for k, d in sorted(m["modules"].items(), key=lambda kv: -kv[1]["flash"])[:top]:
+        lines.append(f"{k:32s} {d['group']:16s} {d['flash']:7d} {d['text']:7d} {d['rodata']:7d} {d['ram']:7d}")
+    lines.append("largest static RAM objects: " + ", ".join(f"{n} {sz}" for n, sz in m["ram_biggest_objects"].items()))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    # .venv/bin/python tools/ibb/bench_perf.py PERF.json          -> the markdown table of that run
+    # .venv/bin/python tools/ibb/bench_perf.py --memory BUILD_DIR  -> flash/RAM per module of its image
     import sys
 
-    print(markdown_table(json.loads(Path(sys.argv[1]).read_text())))
+    if len(sys.argv) == 3 and sys.argv[1] == "--memory":
+        try:
+            print(memory_report(Path(sys.argv[2])))
+        except BenchError as e:
+            print(f"bench_perf: {e}", file=sys.stderr)
+            sys.exit(2)
+    elif len(sys.argv) == 2 and not sys.argv[1].startswith("-"):
+        print(markdown_table(json.loads(Path(sys.argv[1]).read_text())))
+    else:
+        print("usage: bench_perf.py PERF.json | --memory BUILD_DIR", file=sys.stderr)
+        sys.exit(2)
