@@ -41,7 +41,6 @@
 #define BOOT_LINE_WAIT_US 50000u   /* a 192-byte line takes 17 ms at 115200 baud */
 
 static ibb_app_t s_app;
-static ibb_app_config_t s_cfg STM32_CCM_BSS(s_cfg);
 
 static uint32_t s_epoch;
 static bool s_looping;             /* the epoch loop runs: never wait for the console UART */
@@ -291,14 +290,14 @@ static void key_setup(void)
     }
 }
 
-static void print_boot(const stm32_clocks_t *clk)
+static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
 {
     fmt_line_t l;
     fmt_init(&l);
     fmt_str(&l, "Micro-iBB ");
     fmt_str(&l, IBB_FW_VERSION);
     fmt_str(&l, " stm32f303 id=");
-    fmt_str(&l, s_cfg.device_id);
+    fmt_str(&l, cfg->device_id);
     fmt_str(&l, " sysclk=");
     fmt_u32(&l, clk->sysclk_hz);
     fmt_str(&l, clk->hse_ok ? " hse=bypass" : " hse=FAILED(hsi)");
@@ -471,16 +470,17 @@ static void leds(uint32_t epoch)
     (void)stm32_line_write(STM32_LINE_LED_ERROR, on);
 }
 
-int main(void)
+/* Configuration, boot lines and the application's start. Its own frame, never inlined: the
+ * configuration (ibb_app_config_t, ~400 B) lives on the stack only until ibb_app_init() has copied
+ * it into s_app.cfg, instead of in static RAM for good; this frame is gone before the epoch loop
+ * (the start-up path's stack need stays well below the epoch's). */
+__attribute__((noinline)) static void app_start(const stm32_clocks_t *clk)
 {
-    stm32_clocks_t clk;
-    stm32_clock_init(&clk);
-    stm32_board_init(&g_stm32_board, EPOCH_HZ);
-
-    ibb_app_config_default(&s_cfg);
-    s_cfg.stream_raw_log = false;
-    stm32_device_id(s_cfg.device_id);
-    print_boot(&clk);
+    ibb_app_config_t cfg;
+    ibb_app_config_default(&cfg);
+    cfg.stream_raw_log = false;
+    stm32_device_id(cfg.device_id);
+    print_boot(clk, &cfg);
 
     const ibb_app_sinks_t sinks = {
         .raw_log = NULL,
@@ -492,11 +492,19 @@ int main(void)
     /* A generous watchdog while the chips are probed (a stuck bus costs bounded timeouts, but
      * several of them), the epoch-sized one from the first epoch on. */
     stm32_iwdg_start(WATCHDOG_INIT_MS);
-    int rc = ibb_app_init(&s_app, &g_stm32_board.hal, &s_cfg, &sinks);
+    const int rc = ibb_app_init(&s_app, &g_stm32_board.hal, &cfg, &sinks);
     if (rc != IBB_OK) {
         sink_diag(NULL, rc, "app: init incomplete, running with what works");
         note_error(rc);
     }
+}
+
+int main(void)
+{
+    stm32_clocks_t clk;
+    stm32_clock_init(&clk);
+    stm32_board_init(&g_stm32_board, EPOCH_HZ);
+    app_start(&clk);
     s_con.last_err_epoch = 0;
     key_setup();
     /* What only the board gives the console: reboot, the key slot, ADC noise for challenges. */
@@ -515,7 +523,7 @@ int main(void)
     for (;;) {
         (void)stm32_tick_wait();
         stm32_iwdg_kick();
-        rc = ibb_app_epoch(&s_app);
+        const int rc = ibb_app_epoch(&s_app);
         if (rc != IBB_OK) {
             note_error(rc);
         }
