@@ -30,10 +30,14 @@
 
 static int s_adc_rc = 1;   /* 1: not started yet; then IBB_OK or the start-up error */
 
+/* Also bounded by a loop count, should TIM2 not run (its start-up failed): at 72 MHz a loop pass
+ * takes more than 50 ns, so the cap is above 1 ms. */
+#define SPIN_CAP 20000u
+
 static void delay_us(uint32_t us)
 {
     const uint32_t t0 = TIM2->CNT;
-    while ((uint32_t)(TIM2->CNT - t0) <= us) {
+    for (uint32_t n = 0; (uint32_t)(TIM2->CNT - t0) <= us && n < SPIN_CAP; n++) {
     }
 }
 
@@ -41,8 +45,8 @@ static void delay_us(uint32_t us)
 static int wait_bits(volatile uint32_t *reg, uint32_t mask, uint32_t want)
 {
     const uint32_t t0 = TIM2->CNT;
-    while ((*reg & mask) != want) {
-        if ((uint32_t)(TIM2->CNT - t0) > ADC_WAIT_US) {
+    for (uint32_t n = 0; (*reg & mask) != want; n++) {
+        if ((uint32_t)(TIM2->CNT - t0) > ADC_WAIT_US || n >= SPIN_CAP) {
             return IBB_ETIMEDOUT;
         }
     }

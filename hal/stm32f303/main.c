@@ -64,7 +64,9 @@ static void con_line(fmt_line_t *l)
     if (!s_looping && u->ready) {
         /* Before the epoch loop (boot lines, init diagnostics) waiting is allowed: bounded. */
         const uint64_t t0 = stm32_now_us();
-        while (stm32_uart_tx_free(u) < l->n && stm32_now_us() - t0 < BOOT_LINE_WAIT_US) {
+        for (uint32_t n = 0; stm32_uart_tx_free(u) < l->n && stm32_now_us() - t0 < BOOT_LINE_WAIT_US && n < 1000000u;
+             n++) {
+            /* the count bounds it too, should TIM2 not run */
         }
     }
     if (!u->ready || stm32_uart_tx_free(u) < l->n) {
