@@ -42,6 +42,7 @@ target_link_options(ibb-firmware.elf PRIVATE
   -Wl,-Map=${IBB_FW_OUT}/ibb-firmware.map
   -Wl,--cref
   -Wl,--print-memory-usage
+  -Wl,--sort-section=alignment   # less padding between input sections (-124 B measured)
 )
 set_target_properties(ibb-firmware.elf PROPERTIES
   OUTPUT_NAME ibb-firmware
