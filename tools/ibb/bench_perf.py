@@ -239,31 +239,41 @@ _LTO_SUFFIX = re.compile(r"(\.(lto_priv|part|constprop|isra|cold)\.\d+)+$")
 
 def dwarf_symbol_files(elf: Path) -> dict:
     """name -> set of source files that define a function or file-scope variable of that name, from
-    the DWARF of the image (the compile units of the original sources, which LTO keeps; declarations
-    are skipped). Empty without -g."""
+    the DWARF of the image (the compile units of the original sources, which LTO keeps). A definition
+    is a DIE with a name and no DW_AT_declaration, or one whose DW_AT_specification points at a
+    declaration (a global also declared in a header). Empty without -g."""
     if not elf.exists():
         return {}
     r = subprocess.run(["arm-none-eabi-readelf", "--debug-dump=info", str(elf)], capture_output=True, text=True)
     out: dict = {}
+    decl_names: dict = {}
     cu = None
-    die = None  # [depth, tag, name, is_declaration]
-    rx_die = re.compile(r"^\s*<(\d+)><[0-9a-f]+>: Abbrev Number: \d+ \((DW_TAG_\w+)\)")
+    die = None  # [depth, tag, name, is_declaration, offset, specification offset]
+    rx_die = re.compile(r"^\s*<(\d+)><([0-9a-f]+)>: Abbrev Number: \d+ \((DW_TAG_\w+)\)")
     rx_name = re.compile(r"^\s*<[0-9a-f]+>\s+DW_AT_name\s*:\s*(?:\([^)]*\):\s*)?(.+?)\s*$")
+    rx_spec = re.compile(r"DW_AT_specification\s*:\s*<0x([0-9a-f]+)>")
 
     def close(d):
         nonlocal cu
-        if d is None or d[2] is None:
+        if d is None:
             return
-        if d[1] == "DW_TAG_compile_unit":
-            cu = d[2] if d[2].endswith(".c") else None  # "<artificial>": an LTO partition
-        elif d[0] == 1 and cu and not d[3] and d[1] in ("DW_TAG_subprogram", "DW_TAG_variable"):
-            out.setdefault(d[2], set()).add(cu)
+        depth, tag, name, is_decl, off, spec = d
+        if tag == "DW_TAG_compile_unit":
+            cu = name if name and name.endswith(".c") else None  # "<artificial>": an LTO partition
+            return
+        if is_decl and name:
+            decl_names[off] = name
+            return
+        if spec is not None and name is None:
+            name = decl_names.get(spec)
+        if depth == 1 and cu and name and tag in ("DW_TAG_subprogram", "DW_TAG_variable"):
+            out.setdefault(name, set()).add(cu)
 
     for line in r.stdout.splitlines():
         m = rx_die.match(line)
         if m:
             close(die)
-            die = [int(m.group(1)), m.group(2), None, False]
+            die = [int(m.group(1)), m.group(3), None, False, int(m.group(2), 16), None]
             continue
         if die is None:
             continue
@@ -273,6 +283,10 @@ def dwarf_symbol_files(elf: Path) -> dict:
                 die[2] = m.group(1)
         elif "DW_AT_declaration" in line:
             die[3] = True
+        elif "DW_AT_specification" in line:
+            m = rx_spec.search(line)
+            if m:
+                die[5] = int(m.group(1), 16)
     close(die)
     return out
 
