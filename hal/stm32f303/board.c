@@ -15,7 +15,7 @@
 #include "stm32f303/board.h"
 #include "stm32f303/regs.h"
 
-stm32_board_t g_stm32_board STM32_CCM_BSS(g_stm32_board);
+stm32_board_t g_stm32_board;
 
 /* Ring sizes (powers of two; full rings drop bytes and count them: rx_dropped, and the console
  * lines main.c could not queue, con_drop):
@@ -32,11 +32,13 @@ stm32_board_t g_stm32_board STM32_CCM_BSS(g_stm32_board);
  *    epoch and holds 44 ms. main.c queues whole lines of at most 192 B (fmt.h) or counts them as
  *    dropped; before the epoch loop starts it waits for room (bounded), so the boot lines are not
  *    lost.
- * All four are touched only by the CPU (the UART handlers and the HAL functions): they live in
- * CCM, above the stack (STM32_CCM_BSS). */
+ * All four are touched only by the CPU (the UART handlers and the HAL functions); the two large
+ * ones live in CCM, above the stack (STM32_CCM_BSS). Each byte moved there is a byte less of stack
+ * (stm32f303.ld), so only these 1.5 KB are: the stack keeps 6.5 KB, above the static bound of the
+ * deepest path (docs/performance.md, "Stack"). */
 static uint8_t s_gnss_rx[1024] STM32_CCM_BSS(s_gnss_rx);
-static uint8_t s_gnss_tx[128] STM32_CCM_BSS(s_gnss_tx);
-static uint8_t s_con_rx[64] STM32_CCM_BSS(s_con_rx);
+static uint8_t s_gnss_tx[128];
+static uint8_t s_con_rx[64];
 static uint8_t s_con_tx[512] STM32_CCM_BSS(s_con_tx);
 
 static const stm32_i2c_config_t k_i2c = {

@@ -14,8 +14,8 @@
  *                                               loss during an erase
  * hal_flash_t (board.c) covers the whole reserved region, offset 0 = __ibb_nv_start.
  *
- * CCM (8 KB): the stack at the bottom, 5 KB (IBB_STACK_BYTES), growing down to 0x10000000; CPU-only
- * data above it (.ccm_bss, at most 3 KB: the board's UART rings and state, hal/stm32f303).
+ * CCM (8 KB): CPU-only data at the top (.ccm_bss: the two large UART rings, hal/stm32f303/board.c),
+ * the stack below it, taking all the rest (at least 4 KB, checked), growing down to 0x10000000.
  * Why the stack in CCM, and at its bottom:
  *   - an overflow runs off the bottom of CCM into unmapped address space and faults (a bus
  *     fault on the stacking that escalates to a lock-up; the watchdog then resets the box)
@@ -23,7 +23,8 @@
  *   - CCM is zero-wait and on its own bus, and it cannot be reached by DMA, which this firmware
  *     does not use: neither the stack nor .ccm_bss ever needs DMA (keep it that way: only data
  *     that the CPU alone touches may go to .ccm_bss);
- *   - the static stack bound (docs/performance.md) must stay below IBB_STACK_BYTES.
+ *   - the static stack bound (docs/performance.md) must stay below the stack's size (the bench
+ *     reports the margin, stack_region_margin_bytes); data moved into CCM shrinks the stack.
  * .ccm_bss is zeroed by Reset_Handler like .bss; it is static RAM and counted as such
  * (ram_static_bytes in docs/performance.md).
  * No heap: there is no heap region, and the build fails if malloc/free/_sbrk are linked
@@ -41,7 +42,7 @@ MEMORY
 
 ENTRY(Reset_Handler)
 
-IBB_STACK_BYTES = 5K;
+IBB_STACK_MIN_BYTES = 4K;
 
 __ibb_nv_start = ORIGIN(NVDATA);
 __ibb_nv_end = ORIGIN(NVDATA) + LENGTH(NVDATA);
@@ -122,10 +123,11 @@ SECTIONS
     {
         . = ALIGN(8);
         __stack_bottom = .;
-        . = . + IBB_STACK_BYTES;
+        . = (ORIGIN(CCM) + LENGTH(CCM) - SIZEOF(.ccm_bss)) & ~7;   /* all CCM below the data, 8-aligned */
         __stack_top = .;
     } > CCM
     ASSERT(__stack_bottom == ORIGIN(CCM), "the stack must start at the bottom of CCM (overflow faults)")
+    ASSERT(__stack_top - __stack_bottom >= IBB_STACK_MIN_BYTES, "CCM data leaves less than 4 KB of stack")
 
     .ccm_bss (NOLOAD) :
     {
@@ -135,6 +137,7 @@ SECTIONS
         . = ALIGN(4);
         __ccm_bss_end = .;
     } > CCM
+    ASSERT(__ccm_bss_end <= ORIGIN(CCM) + LENGTH(CCM), "CCM data overflows CCM")
 
     /DISCARD/ :
     {

@@ -24,8 +24,9 @@ extern "C" {
  * every fetch from flash for 20-40 ms) live in SRAM: the tick and UART interrupt handlers and
  * their helpers, and the flash program/erase wait loops themselves. */
 #define STM32_RAMFUNC __attribute__((section(".ramfunc"), noinline, long_call))
-/* Zero-initialised data in CCM, above the stack (stm32f303.ld, at most 3 KB). CCM is reachable by
- * the CPU only (not by DMA, which this firmware does not use): only CPU-only data goes there. */
+/* Zero-initialised data in CCM, above the stack (stm32f303.ld; every byte there is taken from the
+ * stack). CCM is reachable by the CPU only (not by DMA, which this firmware does not use): only
+ * CPU-only data goes there. */
 #define STM32_CCM_BSS(name) __attribute__((section(".ccm_bss." #name)))
 
 /* ------------------------------------------------------------------ clocks (system.c) ------ */
