@@ -14,6 +14,7 @@
 #include "app/app.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "calib/calib.h"
@@ -187,6 +188,29 @@ static void key_record_chain(ibb_app_t *app)
     secure_zero(key, sizeof(key));
 }
 
+/* The delta-V event being measured after its trigger, as the detector will report it (numbered as
+ * number_event() in collision/detector.c does), sealed into the recorder each epoch so a reset
+ * before its end keeps what was measured (recorder_progress). */
+static void retain_progress(ibb_app_t *app)
+{
+    const detector_t *d = &app->detector;
+    deltav_event_t ev = d->dv->cur;
+    deltav_current(d->dv, &ev.dv_lon_kmh, &ev.dv_lat_kmh);
+    ev.dv_vert_kmh = d->dv->cum_vert;
+    ev.mode = DETECTOR_DELTA_V;
+    ev.tier = ev.max_dv_kmh >= d->cfg.tier_kmh ? 0u : 1u;
+    ev.event_no = d->events + 1u;
+    ev.crash_no = d->crashes + 1u;
+    ev.since_prev_s = -1.0f;
+    if (d->have_prev) {
+        ev.since_prev_s = (float)(ev.t0_us - d->last_t0_us) * 1e-6f;
+        if (ev.since_prev_s <= d->dv->cfg.multi_event_s) {
+            ev.crash_no = d->crashes;
+        }
+    }
+    recorder_progress(&app->recorder, &ev);
+}
+
 /* Collision detection, event capture and the record store, once per epoch (after nav_predict). */
 static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t now_us, const float lin[3],
                             const float a_v[3], const float w_v[3])
@@ -219,6 +243,9 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
             app->sinks.event(app->sinks.ctx, &ev, &app->nav_at_t0);
         }
         recorder_event(&app->recorder, &ev, &app->nav_at_t0);
+    } else if (app->detector.cfg.mode == DETECTOR_DELTA_V && app->detector.dv->phase == DELTAV_TRIGGERED &&
+               !app->detector.veto_cur) {
+        retain_progress(app);
     }
     /* The store queues one record; a record finished while the previous one is still being
      * written waits in the recorder (taken in a later epoch). */
@@ -228,10 +255,14 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
         const int rc = store_append(&app->store, r);
         if (rc == IBB_OK) {
             app->stats.records_stored++;
+            recorder_queued(&app->recorder, r->seq);
         } else {
             app->stats.records_dropped++;
+            recorder_committed(&app->recorder); /* dropped: nothing left to keep */
             diag(app, rc, "record: store queue full, record dropped");
         }
+    } else if (r != NULL) {
+        recorder_committed(&app->recorder); /* no store: the record goes to the sink only */
     }
     if (r != NULL && app->sinks.record != NULL) {
         app->sinks.record(app->sinks.ctx, r);
@@ -248,6 +279,9 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
     }
     if (rc < 0) {
         app->store_last_err = rc;
+    }
+    if (app->recorder.retain.state == RECORDER_RETAIN_QUEUED && store_idle(&app->store)) {
+        recorder_committed(&app->recorder); /* in flash (or dropped by a full store) */
     }
 }
 
@@ -273,14 +307,45 @@ static void load_stored_calibration(ibb_app_t *app)
     }
 }
 
+/* The recorder's configuration of this boot (at init, and again at a recovery: not kept in RAM). */
+static void recorder_config(const ibb_app_t *app, recorder_config_t *rcfg)
+{
+    *rcfg = app->cfg.recorder;
+    rcfg->epoch_hz = app->cfg.epoch_hz;
+    rcfg->accel_mps2_per_count = app->lsm.accel_mps2_per_count;
+    rcfg->gyro_rads_per_count = app->gyro.rads_per_count;
+    const char *fw = "ibb " IBB_FW_VERSION;
+    memset(rcfg->fw_version, 0, sizeof(rcfg->fw_version));
+    for (size_t i = 0; fw[i] != '\0' && i < sizeof(rcfg->fw_version) - 1u; i++) {
+        rcfg->fw_version[i] = fw[i];
+    }
+    rcfg->cal_id = app->cfg.cal_id;
+}
+
 int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_t *cfg,
                  const ibb_app_sinks_t *sinks)
 {
-    memset(app, 0, sizeof(*app));
+    /* An event kept over a reset (recorder.h) is kept only when the board asks for it and its seal
+     * is right; everything else starts from zero as always. */
+    const int retained = cfg->recover_event ? recorder_retained_check(&app->recorder) : 1;
+    if (retained == IBB_OK) {
+        uint8_t *b = (uint8_t *)app;
+        const size_t off = offsetof(ibb_app_t, recorder), end = off + sizeof(app->recorder);
+        memset(b, 0, off);
+        memset(b + end, 0, sizeof(*app) - end);
+    } else {
+        memset(app, 0, sizeof(*app));
+    }
     app->board = board;
     app->cfg = *cfg;
     if (sinks != NULL) {
         app->sinks = *sinks;
+    }
+    app->stats.retained = (int8_t)retained;
+    if (retained == IBB_EBADMSG) {
+        diag(app, retained, "record: RAM kept over the reset fails its CRC: refused (no event taken from it)");
+    } else if (retained == IBB_ENOTSUP) {
+        diag(app, retained, "record: RAM kept over the reset is of another firmware layout: refused");
     }
     load_stored_calibration(app);
     console_init(&app->console, app, &board->console);
@@ -303,17 +368,37 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     uint8_t ids[2] = {0, 0};
     int rc = lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids);
     if (rc != IBB_OK) {
-        diag(app, rc, rc == IBB_ENODEV ? "lsm303dlhc: identity mismatch (expected accel 0x33, mag 0x3C)"
-                                       : "lsm303dlhc: init failed");
+        /* the two parts are independent (drivers/lsm303dlhc.h): say which one is missing */
+        if (!app->lsm.accel_ready) {
+            app->stats.parts_missing |= IBB_APP_MISSING_ACCEL;
+            diag(app, rc, ids[0] != 0x33u ? "lsm303dlhc: accelerometer identity mismatch (expected 0x33): accelerometer "
+                                            "missing, no collision can be detected"
+                                          : "lsm303dlhc: accelerometer init failed: accelerometer missing");
+        }
+        if (!app->lsm.mag_ready) {
+            app->stats.parts_missing |= IBB_APP_MISSING_MAG;
+            diag(app, rc, ids[1] != 0x3Cu ? "lsm303dlhc: magnetometer identity mismatch (expected 0x3C): magnetometer "
+                                            "missing, the accelerometer is kept"
+                                          : "lsm303dlhc: magnetometer init failed: magnetometer missing");
+        }
         first_err = rc;
     }
     uint8_t gid = 0;
     rc = l3gd20_init(&app->gyro, &app->gyro_cfg, &gid);
     if (rc != IBB_OK) {
-        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4)" : "l3gd20: init failed");
+        app->stats.parts_missing |= IBB_APP_MISSING_GYRO;
+        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4): gyro missing, navigation without "
+                                         "it, collisions on the accelerometer alone"
+                                       : "l3gd20: init failed: gyro missing");
         if (first_err == IBB_OK) {
             first_err = rc;
         }
+    }
+    /* one magnetometer sample lasts epoch_hz / ODR epochs; one more is allowed for the phase */
+    {
+        const uint32_t odr_dhz = cfg->mag_odr_dhz != 0u ? cfg->mag_odr_dhz : 1u;
+        const uint32_t per = ((uint32_t)cfg->epoch_hz * 10u + odr_dhz - 1u) / odr_dhz;
+        app->mag_max_epochs = (uint16_t)(per + 1u > 0xFFFFu ? 0xFFFFu : per + 1u);
     }
     ublox_init(&app->gnss, &board->gnss);
     app->gnss_cfg_reported = IBB_ENOENT;
@@ -331,17 +416,14 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         diag(app, rc, "collision: bad detector configuration");
         return rc;
     }
-    recorder_config_t rcfg = cfg->recorder;
-    rcfg.epoch_hz = cfg->epoch_hz;
-    rcfg.accel_mps2_per_count = app->lsm.accel_mps2_per_count;
-    rcfg.gyro_rads_per_count = app->gyro.rads_per_count;
-    const char *fw = "ibb " IBB_FW_VERSION;
-    memset(rcfg.fw_version, 0, sizeof(rcfg.fw_version));
-    for (size_t i = 0; fw[i] != '\0' && i < sizeof(rcfg.fw_version) - 1u; i++) {
-        rcfg.fw_version[i] = fw[i];
+    recorder_config_t rcfg;
+    recorder_config(app, &rcfg);
+    if (retained == IBB_OK) {
+        rc = recorder_config_check(&rcfg); /* the retained event waits for ibb_app_recover() */
+        app->recover_pending = rc == IBB_OK;
+    } else {
+        rc = recorder_init(&app->recorder, &rcfg);
     }
-    rcfg.cal_id = app->cfg.cal_id;
-    rc = recorder_init(&app->recorder, &rcfg);
     if (rc != IBB_OK) {
         diag(app, rc, "record: bad recorder configuration");
         return rc;
@@ -350,6 +432,103 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         mount_store(app);
     }
     return first_err;
+}
+
+/* The retained event (ibb_app_recover, or the first epoch when the board did not call it). wait:
+ * program it into flash now (boot time), else leave it queued for the epochs' store_step. */
+#define APP_RECOVER_MAX_STEPS 4096u
+
+static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
+{
+    if (!app->recover_pending) {
+        return 0;
+    }
+    app->recover_pending = false;
+    uint32_t queued_seq = 0;
+    recorder_config_t rcfg;
+    recorder_config(app, &rcfg);
+    ibb_record_t *r = recorder_recover(&app->recorder, &rcfg, reset_cause, &queued_seq);
+    if (r != NULL && queued_seq != 0u && app->store_ok && store_has_seq(&app->store, queued_seq)) {
+        r = NULL; /* it reached flash before the reset */
+    }
+    (void)recorder_restart(&app->recorder, &rcfg); /* the config was checked at init */
+    if (r == NULL) {
+        recorder_committed(&app->recorder);
+        return 0;
+    }
+    app->stats.records_recovered++;
+    int ret = 1;
+    if (!app->store_ok) {
+        if (app->sinks.record != NULL) {
+            app->sinks.record(app->sinks.ctx, r);
+        }
+        recorder_committed(&app->recorder);
+        diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM (no store: not kept)");
+        return ret;
+    }
+    key_record_chain(app);
+    int rc = store_append(&app->store, r);
+    if (rc != IBB_OK) {
+        app->stats.records_dropped++;
+        recorder_committed(&app->recorder);
+        diag(app, rc, "record: event recovered after a reset, but the store refused it");
+        return rc;
+    }
+    app->stats.records_stored++;
+    recorder_queued(&app->recorder, r->seq);
+    if (app->sinks.record != NULL) {
+        app->sinks.record(app->sinks.ctx, r); /* as in collision_epoch: after the store set its seq */
+    }
+    diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM, stored flagged recovered");
+    for (uint32_t k = 0; wait && k < APP_RECOVER_MAX_STEPS && !store_idle(&app->store); k++) {
+        rc = store_step(&app->store, true);
+        if (rc < 0) {
+            diag(app, rc, "record: writing the recovered event failed");
+            ret = rc;
+            break;
+        }
+    }
+    if (store_idle(&app->store)) {
+        recorder_committed(&app->recorder);
+    }
+    return ret;
+}
+
+int ibb_app_recover(ibb_app_t *app, uint8_t reset_cause)
+{
+    return recover_event(app, reset_cause, true);
+}
+
+/* The collision path's input: the navigator's gravity-compensated acceleration when it took this
+ * epoch's sample; with the gyro missing the navigator skips the sample, so the accelerometer alone
+ * is compensated with its own slow gravity estimate (a first-order low-pass, 2 s as the
+ * navigator's before alignment), frozen while a pulse is measured; with no accelerometer there
+ * is no acceleration to integrate (0: no event can be detected). */
+#define APP_GRAVITY_TAU_S 2.0f
+
+static void collision_input(ibb_app_t *app, bool accel_valid, bool gyro_valid, const float a_v[3], float lin[3])
+{
+    if (!accel_valid) {
+        lin[0] = lin[1] = lin[2] = 0.0f;
+        return;
+    }
+    const float dt_s = 1.0f / (float)app->cfg.epoch_hz;
+    if (!app->g_fb_init) {
+        memcpy(app->g_fb_mps2, a_v, sizeof(app->g_fb_mps2));
+        app->g_fb_init = true;
+    } else if (app->detector.dv->phase == DELTAV_IDLE) {
+        const float k = dt_s / (APP_GRAVITY_TAU_S + dt_s);
+        for (int i = 0; i < 3; i++) {
+            app->g_fb_mps2[i] += k * (a_v[i] - app->g_fb_mps2[i]);
+        }
+    }
+    if (gyro_valid) {
+        nav_linear_accel(&app->nav, lin);
+        return;
+    }
+    for (int i = 0; i < 3; i++) {
+        lin[i] = a_v[i] - app->g_fb_mps2[i];
+    }
 }
 
 static void rotate(const float c[9], const float in[3], float out[3])
@@ -390,8 +569,12 @@ static void poll_gnss(ibb_app_t *app, uint64_t now_us)
         }
     }
     if (total == 0) {
-        gnss_fix_t none;
-        (void)ublox_feed(&app->gnss, NULL, 0, now_us, &none); /* start-up step timeouts */
+        /* start-up step timeouts, and an epoch whose last sentences were lost is closed once the
+         * line has been quiet (drivers/ublox.h UBLOX_QUIET_CLOSE_US) */
+        gnss_fix_t fix;
+        if (ublox_feed(&app->gnss, NULL, 0, now_us, &fix) == 1 && nav_gnss_update(&app->nav, &fix) == IBB_OK) {
+            app->stats.gnss_fixes++;
+        }
     }
     const int st = ublox_configure_status(&app->gnss);
     if (st != app->gnss_cfg_reported && st != IBB_EBUSY) {
@@ -411,6 +594,9 @@ int ibb_app_epoch(ibb_app_t *app)
     const uint64_t now_us = clk->now_us(clk->ctx);
     const uint64_t period_us = 1000000u / app->cfg.epoch_hz;
     int ret = IBB_OK;
+    if (app->recover_pending) {
+        (void)recover_event(app, RECORD_RESET_UNKNOWN, false); /* queued: no flash wait here */
+    }
 
     if (app->started && now_us > app->last_epoch_us + period_us + period_us / 2u) {
         /* rounded: with the wake-up jitter of a real loop a gap of two periods is often a few us
@@ -458,6 +644,15 @@ int ibb_app_epoch(ibb_app_t *app)
         memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
         if (ls.flags & LSM303_F_MAG_NEW) {
             rec.flags |= IBB_IMU_MAG_NEW;
+            app->mag_epochs_since_new = 0;
+            app->mag_frozen = false;
+        } else if (++app->mag_epochs_since_new > app->mag_max_epochs) {
+            /* no new sample for longer than its ODR allows: a frozen magnetometer */
+            app->stats.mag_stale++;
+            if (!app->mag_frozen) {
+                app->mag_frozen = true;
+                diag(app, IBB_EIO, "lsm303dlhc: magnetometer frozen (no new sample within its output period)");
+            }
         }
         if (ls.flags & LSM303_F_MAG_CLIP) {
             rec.flags |= IBB_IMU_MAG_CLIP;
@@ -466,6 +661,7 @@ int ibb_app_epoch(ibb_app_t *app)
     if (ls.flags & LSM303_F_TEMP_VALID) {
         rec.temp = ls.temp_raw;
         rec.flags |= IBB_IMU_TEMP_VALID;
+        nav_set_temp_c(&app->nav, (float)ls.temp_raw / 8.0f);
     }
 
     l3gd20_sample_t gs;
@@ -503,17 +699,49 @@ int ibb_app_epoch(ibb_app_t *app)
         a_b[i] = (float)rec.accel[i] * app->lsm.accel_mps2_per_count;
         w_b[i] = (float)rec.gyro[i] * app->gyro.rads_per_count;
     }
+    float m_ut[3];
+    for (int i = 0; i < 3; i++) {
+        m_ut[i] = (float)rec.mag[i] * app->lsm.mag_ut_per_count[i];
+    }
+    /* a `cal mag` session's input (ignored otherwise): new samples only (a frozen part repeats its
+     * last one), and a clipped field is no magnitude to fit */
+    console_sample_mag(&app->console, m_ut,
+                       (rec.flags & (IBB_IMU_MAG_ERR | IBB_IMU_MAG_CLIP | IBB_IMU_MAG_NEW)) == IBB_IMU_MAG_NEW);
     console_sample(&app->console, a_b, w_b, (rec.flags & (IBB_IMU_ACCEL_ERR | IBB_IMU_GYRO_ERR)) == 0u);
     calib_apply(&app->cfg.cal_accel, a_b, a_cal);
     calib_apply(&app->cfg.cal_gyro, w_b, w_cal);
     rotate(app->cfg.mount_c_vb, a_cal, a_v);
     rotate(app->cfg.mount_c_vb, w_cal, w_v);
 
-    nav_predict(&app->nav, now_us, a_v, w_v);
+    /* A triad that failed or is missing this epoch goes to the navigator as NaN (never as zeros,
+     * which it would integrate as a real rate or force): nav skips the sample, and treats a lasting
+     * run of them as "no IMU" (firmware/nav). */
+    const bool accel_valid = (rec.flags & IBB_IMU_ACCEL_ERR) == 0u;
+    const bool gyro_valid = (rec.flags & IBB_IMU_GYRO_ERR) == 0u;
+    float a_nav[3], w_nav[3];
+    for (int i = 0; i < 3; i++) {
+        a_nav[i] = accel_valid ? a_v[i] : NAN;
+        w_nav[i] = gyro_valid ? w_v[i] : NAN;
+    }
+    if (!accel_valid) {
+        app->stats.accel_missing_epochs++;
+    }
+    if (!gyro_valid) {
+        app->stats.gyro_missing_epochs++;
+    }
+    nav_predict(&app->nav, now_us, a_nav, w_nav);
 
     float lin[3];
-    nav_linear_accel(&app->nav, lin);
-    collision_epoch(app, &rec, now_us, lin, a_v, w_v);
+    collision_input(app, accel_valid, gyro_valid, a_v, lin);
+    float w_det[3] = {w_v[0], w_v[1], w_v[2]};
+    if (!gyro_valid) {
+        w_det[0] = w_det[1] = w_det[2] = 0.0f; /* no rate: the paper rule's yaw test cannot fire */
+    }
+    float a_det[3] = {a_v[0], a_v[1], a_v[2]};
+    if (!accel_valid) {
+        a_det[0] = a_det[1] = a_det[2] = NAN; /* no specific force: no free-fall veto either */
+    }
+    collision_epoch(app, &rec, now_us, lin, a_det, w_det);
 
     if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
         nav_get_output(&app->nav, now_us, &app->last_nav);

@@ -63,84 +63,84 @@ void gyro_rot_step(gyro_rot_t *g, const float w[3], float dt)
 }
 
 /* rows of one segment: M (3 x 6) and y (3) with M p = y; w = R' u_to */
-static void seg_rows(const calib_gyro_seg_t *s, const double uf[3], const double ut[3], double M[18], double y[3])
+static void seg_rows(const calib_gyro_seg_t *s, const float uf[3], const float ut[3], float M[18], float y[3])
 {
-    double w[3];
+    /* float: y = R' u_to - u_from is ~1e-2, its float error ~1e-7 (the turns' noise is ~1e-3) */
+    float w[3];
     for (int i = 0; i < 3; i++) {
-        w[i] = (double)s->R[3 * i] * ut[0] + (double)s->R[3 * i + 1] * ut[1] + (double)s->R[3 * i + 2] * ut[2];
+        w[i] = s->R[3 * i] * ut[0] + s->R[3 * i + 1] * ut[1] + s->R[3 * i + 2] * ut[2];
     }
-    const double W[9] = {0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0};
+    const float W[9] = {0.0f, -w[2], w[1], w[2], 0.0f, -w[0], -w[1], w[0], 0.0f};
     for (int i = 0; i < 3; i++) {
         y[i] = w[i] - uf[i];
         for (int j = 0; j < 6; j++) {
-            M[6 * i + j] = W[3 * i] * (double)s->G[j] + W[3 * i + 1] * (double)s->G[6 + j] +
-                           W[3 * i + 2] * (double)s->G[12 + j];
+            M[6 * i + j] = W[3 * i] * s->G[j] + W[3 * i + 1] * s->G[6 + j] + W[3 * i + 2] * s->G[12 + j];
         }
     }
 }
 
-int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
-                 gyro_fit_t *out)
+void gyro_rot_acc_reset(gyro_rot_acc_t *a)
 {
-    memset(out, 0, sizeof(*out));
-    double A[36] = {0}, b[6] = {0}, before = 0.0;
-    int used = 0;
-    for (int k = 0; k < n_segs; k++) {
-        const calib_gyro_seg_t *s = &segs[k];
-        if (s->from < 0 || s->to < 0 || s->from >= n || s->to >= n || (double)s->angle < min_angle) {
-            continue;
-        }
-        double M[18], y[3];
-        seg_rows(s, u[s->from], u[s->to], M, y);
-        for (int i = 0; i < 3; i++) {
-            before += y[i] * y[i];
-            for (int a = 0; a < 6; a++) {
-                b[a] += M[6 * i + a] * y[i];
-                for (int c = 0; c < 6; c++) {
-                    A[6 * a + c] += M[6 * i + a] * M[6 * i + c];
-                }
+    memset(a, 0, sizeof(*a));
+}
+
+bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *s, const float uf[3], const float ut[3],
+                      float max_cos)
+{
+    if (!(s->cos_angle <= max_cos)) {
+        return false;
+    }
+    float M[18], y[3];
+    seg_rows(s, uf, ut, M, y);
+    /* products in float, sums in double (the SSR is y'y - 2 p'b + p'A p: cancellation) */
+    for (int i = 0; i < 3; i++) {
+        a->yy += (double)(y[i] * y[i]);
+        for (int r = 0; r < 6; r++) {
+            a->b[r] += (double)(M[6 * i + r] * y[i]);
+            for (int c = 0; c < 6; c++) {
+                a->A[6 * r + c] += (double)(M[6 * i + r] * M[6 * i + c]);
             }
         }
-        used++;
     }
-    out->segments = used;
-    if (used > 0) {
-        out->rms_before = sqrt(before / (double)used);
+    a->used++;
+    return true;
+}
+
+int gyro_rot_acc_solve(const gyro_rot_acc_t *a, gyro_fit_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    out->segments = a->used;
+    if (a->used > 0) {
+        out->rms_before = sqrt(a->yy / (double)a->used);
     }
-    if (used < 3) {
+    if (a->used < 3) {
         return IBB_ERANGE;
     }
     double L[36];
-    memcpy(L, A, sizeof(L));
+    memcpy(L, a->A, sizeof(L));
     if (dl_cholesky(L, 6) != IBB_OK) {
         return IBB_ERANGE;
     }
-    memcpy(out->p, b, sizeof(b));
+    memcpy(out->p, a->b, sizeof(a->b));
     dl_cholesky_solve(L, 6, out->p);
-    double after = 0.0;
-    for (int k = 0; k < n_segs; k++) {
-        const calib_gyro_seg_t *s = &segs[k];
-        if (s->from < 0 || s->to < 0 || s->from >= n || s->to >= n || (double)s->angle < min_angle) {
-            continue;
-        }
-        double M[18], y[3];
-        seg_rows(s, u[s->from], u[s->to], M, y);
-        for (int i = 0; i < 3; i++) {
-            double e = y[i];
-            for (int j = 0; j < 6; j++) {
-                e -= M[6 * i + j] * out->p[j];
-            }
-            after += e * e;
+    /* SSR = y'y - 2 p'b + p'A p */
+    double after = a->yy;
+    for (int r = 0; r < 6; r++) {
+        after -= 2.0 * out->p[r] * a->b[r];
+        for (int c = 0; c < 6; c++) {
+            after += out->p[r] * a->A[6 * r + c] * out->p[c];
         }
     }
-    out->rms_after = sqrt(after / (double)used);
+    after = after > 0.0 ? after : 0.0;
+    out->rms_after = sqrt(after / (double)a->used);
     /* 2 independent rows per segment (the component along w is second order) */
-    const int dof = 2 * used - 6;
+    const int dof = 2 * a->used - 6;
     const double s2 = dof > 0 ? after / (double)dof : 0.0;
-    double inv[36];
-    dl_cholesky_inverse(L, 6, inv);
     for (int j = 0; j < 6; j++) {
-        out->sigma[j] = sqrt(s2 * inv[6 * j + j]);
+        double col[6] = {0};
+        col[j] = 1.0;
+        dl_cholesky_solve(L, 6, col);
+        out->sigma[j] = sqrt(s2 * col[j]);
         if (!(out->sigma[j] < 0.05)) { /* a parameter the rotations do not pin down */
             return IBB_ERANGE;
         }

@@ -28,7 +28,7 @@ typedef struct calib_gyro_seg {
     float R[9];      /* raw rotation end -> start frame (row-major) */
     float G[18];     /* d = G p, 3 x 6 row-major */
     int8_t from, to; /* pose indices */
-    float angle;     /* rotation angle, rad */
+    float cos_angle; /* cosine of the rotation angle ((trace R - 1) / 2) */
 } calib_gyro_seg_t;
 
 typedef struct gyro_rot {
@@ -49,12 +49,23 @@ typedef struct gyro_fit {
     int segments;
 } gyro_fit_t;
 
-/* u[k]: unit gravity directions of the poses (calibrated accelerometer), n poses. Segments whose
- * turn is below min_angle (rad) are skipped (they carry no scale information). Returns 0, or
- * IBB_ERANGE when the rotations do not determine all six parameters (fewer than 3 usable
- * segments, or no rotation about some axis). */
-int gyro_rot_fit(const calib_gyro_seg_t *segs, int n_segs, const double (*u)[3], int n, double min_angle,
-                 gyro_fit_t *out);
+/* The normal equations of the fit, accumulated one segment at a time (so a session that knows
+ * the calibrated gravity directions while it runs keeps no segments: 344 bytes instead of 116
+ * per segment). */
+typedef struct gyro_rot_acc {
+    double A[36], b[6], yy;
+    int used;
+} gyro_rot_acc_t;
+
+void gyro_rot_acc_reset(gyro_rot_acc_t *a);
+/* One segment between unit gravity directions uf (start) and ut (end); skipped (false) when its
+ * turn is below the angle whose cosine is max_cos (compared as cosines: no acos). */
+bool gyro_rot_acc_add(gyro_rot_acc_t *a, const calib_gyro_seg_t *seg, const float uf[3], const float ut[3],
+                      float max_cos);
+/* Solve the accumulated equations: linear least squares, sigmas from the residual variance (2
+ * independent rows per segment). IBB_ERANGE when the rotations do not determine all six
+ * parameters (fewer than 3 usable segments, no rotation about some axis: a sigma above 0.05). */
+int gyro_rot_acc_solve(const gyro_rot_acc_t *a, gyro_fit_t *out);
 
 #ifdef __cplusplus
 }

@@ -74,7 +74,7 @@ class Stream {
                 acc[i] = (float)(raw[i] + na(rng_));
                 gyr[i] = (float)(t_.gb[i] + ng(rng_) + w[i]);
             }
-            const int ev = calib_session_feed(s_, acc, gyr);
+            const int ev = calib_session_feed(s_, acc, gyr, nullptr);
             if (ev > 0) events.push_back(ev);
         }
         cur = b;
@@ -139,8 +139,9 @@ TEST(CalibSession, CapturesAllOrientationsAndRecoversTheParameters)
     ASSERT_EQ(calib_session_solve(&s, &r), 0);
     EXPECT_EQ(r.accel.n, 27);
     for (int k = 1; k < 27; k++) {
-        const calib_pose_t *q = calib_session_pose(&s, k);
-        ASSERT_NE(q, nullptr);
+        calib_pose_t qq;
+        ASSERT_TRUE(calib_session_pose(&s, k, &qq));
+        const calib_pose_t *q = &qq;
         // 4 s holds plus the nearly still ends of the turns, minus the trimmed motion window
         EXPECT_GT(q->samples, 700u);
         EXPECT_LE(q->samples, 950u);
@@ -163,18 +164,24 @@ TEST(CalibSession, CapturesAllOrientationsAndRecoversTheParameters)
     EXPECT_NEAR(r.gravity, 9.806667, 1e-5);
 }
 
-// Gyro scale factors and misalignments from the turns between orientations: a physically
+// Gyro scale factors and misalignments from the turns between orientations (accumulated turn by
+// turn against the accelerometer calibration in use, as the console's cal gyro): a physically
 // consistent stream (slerp of the down direction, body rate -dtheta/dt (a x b) / |a x b|, gyro raw =
 // SF M^-1 w + b, the eq. 5 inverse), visiting the 26 orientations nearest-first (no antipodal jumps).
 TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
 {
     static calib_session_t s;
-    static calib_gyro_seg_t segs[CALIB_MAX_POSES];
     calib_session_config_t c = config();
-    c.gyro_segs = segs;
-    c.gyro_segs_max = CALIB_MAX_POSES;
-    ASSERT_EQ(calib_session_init(&s, &c), 0);
     Truth t;
+    // the accelerometer calibration in use (as after cal accel): the gravity directions' reference
+    static ibb_triad_cal_t ac;
+    for (int i = 0; i < 3; i++) {
+        ac.sf[i] = (float)t.sf[i];
+        ac.m[i] = (float)t.m[i];
+        ac.b[i] = (float)t.b[i];
+    }
+    c.accel_cal = &ac;
+    ASSERT_EQ(calib_session_init(&s, &c), 0);
     const double g = calib_normal_gravity(c.lat_rad, c.h_m);
     const double gsf[3] = {0.983, 1.012, 0.995}, gm[3] = {-0.0073, 0.0050, 0.0030};
     Eigen::Matrix3d GM;
@@ -190,7 +197,7 @@ TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
             acc[i] = (float)(raw[i] + na(rng));
             gyr[i] = (float)(gsf[i] * gw[i] + t.gb[i] + ng(rng));
         }
-        (void)calib_session_feed(&s, acc, gyr);
+        (void)calib_session_feed(&s, acc, gyr, nullptr);
     };
     Eigen::Vector3d cur(0, 0, 1);
     for (int k = 0; k < 6 * 200; k++) feed(cur, Eigen::Vector3d::Zero());
@@ -218,21 +225,22 @@ TEST(CalibSession, GyroScaleAndMisalignmentFromTheRotations)
     static calib_session_result_t r;
     ASSERT_EQ(calib_session_solve(&s, &r), 0);
     ASSERT_TRUE(r.gyro_rot.ok);
+    ASSERT_TRUE(r.gyro_rot_applied);
     EXPECT_EQ(r.gyro_rot.segments, 25);
     for (int i = 0; i < 3; i++) {
         EXPECT_NEAR(r.gyro.sf[i], gsf[i], std::max(4 * r.gyro_rot.sigma[i], 5e-4)) << i;
         EXPECT_NEAR(r.gyro.m[i], gm[i], std::max(4 * r.gyro_rot.sigma[3 + i], 5e-4)) << i;
         EXPECT_LT(r.gyro_rot.sigma[i], 2e-3);
         // white noise 0.0072 rad/s over ~22000 static samples: sigma ~5e-5 (reported ~ the same)
-        EXPECT_NEAR(r.gyro.b[i], t.gb[i], 4 * r.gyro_bias_sigma[i] + 2e-5);
-        EXPECT_LT(r.gyro_bias_sigma[i], 1e-4);
+        EXPECT_NEAR(r.gyro.b[i], t.gb[i], 4.0 * (double)r.gyro_bias_sigma[i] + 2e-5);
+        EXPECT_LT(r.gyro_bias_sigma[i], 1e-4f);
     }
     EXPECT_LT(r.gyro_rot.rms_after, r.gyro_rot.rms_before / 3);
-    // without a segment buffer: bias only (the default)
+    // without an accelerometer calibration in use: bias only (the default)
     static calib_session_t s2;
     calib_session_config_t c2 = config();
     ASSERT_EQ(calib_session_init(&s2, &c2), 0);
-    EXPECT_EQ(s2.cfg.gyro_segs, nullptr);
+    EXPECT_EQ(s2.cfg.accel_cal, nullptr);
 }
 
 TEST(CalibSession, FacesOnlyAreRefusedWithTheMissingOrientations)
@@ -332,8 +340,8 @@ TEST(CalibSession, BadConfigurationAndSamples)
     c = config();
     ASSERT_EQ(calib_session_init(&s, &c), 0);
     const float bad[3] = {0.0f, NAN, 9.8f}, ok[3] = {0, 0, 0};
-    EXPECT_EQ(calib_session_feed(&s, bad, ok), IBB_EINVAL);
-    EXPECT_EQ(calib_session_feed(&s, ok, bad), IBB_EINVAL);
+    EXPECT_EQ(calib_session_feed(&s, bad, ok, nullptr), IBB_EINVAL);
+    EXPECT_EQ(calib_session_feed(&s, ok, bad, nullptr), IBB_EINVAL);
     EXPECT_STREQ(calib_param_name(3), "Mx");
     EXPECT_STREQ(calib_param_name(9), "?");
 }

@@ -65,14 +65,15 @@ TEST(Nav, FixIsReproducedToTheMillimetre)
 TEST(Nav, SecondFixTenKmAwayKeepsMillimetres)
 {
     // float32 offsets from a double origin: 10 km away the position still resolves to < 5 mm.
+    // (200 s later: 10 km in one second is unreachable and refused, see UnreachableFix...)
     nav_t n;
     nav_init(&n);
     gnss_fix_t f = fix_at(1000000, 45.0, -73.0, 0, 0);
     ASSERT_EQ(nav_gnss_update(&n, &f), 0);
-    f = fix_at(2000000, 45.09, -73.0000001, 0, 0);
+    f = fix_at(201000000, 45.09, -73.0000001, 0, 0);
     ASSERT_EQ(nav_gnss_update(&n, &f), 0);
     nav_output_t o;
-    nav_get_output(&n, 2000000, &o);
+    nav_get_output(&n, 201000000, &o);
     EXPECT_NEAR(o.lat_deg, 45.09, 5e-8);
     EXPECT_NEAR(o.lon_deg, -73.0000001, 5e-8);
 }
@@ -243,8 +244,11 @@ TEST(NavEkf, MultipathJumpIsGatedAndCounted)
     nav_get_output(&d.n, d.t, &o);
     EXPECT_NEAR((o.lat_deg - d.lat()) * 111132.95, 0.0, 1.0) << "the jump must not be absorbed";
     // a receiver that stays 150 m off for longer than pos_reject_reset fixes is believed in the end
+    // (driving on between them: the offset fixes agree with each other at the reported speed, which
+    // a run must do before it resets the position)
+    d.gnss = false;
     for (unsigned i = 0; i < d.n.cfg.pos_reject_reset; i++) {
-        d.t += 1000000;
+        d.epochs(200, 0.0);
         bad = fix_at(d.t, d.lat() + 150.0 / 111132.95, -73.0, 10.0f, 0.0f);
         (void)nav_gnss_update(&d.n, &bad);
     }

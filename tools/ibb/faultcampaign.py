@@ -41,35 +41,28 @@ TOOLS = ROOT / "tools"
 EPOCH_HZ = 200
 
 # name -> why it fails (found by this campaign; the owners were told). A KNOWN row that starts to
-# pass is reported as FAIL("known gap now passes") so the list is kept true.
+# pass is reported as FAIL("known gap now passes") so the list is kept true. Rows named in
+# KNOWN_WHOLE_ONLY fail on the whole campaign only (the --quick cut passes them): there they are
+# ordinary rows.
+KNOWN_WHOLE_ONLY = {"i2c-nack + uart-noise"}
 KNOWN_GAPS = {
-    "mag-id": "drivers/lsm303dlhc: a wrong magnetometer identity fails the whole part at init, "
-              "so the accelerometer (the crash sensor) is lost with it",
-    "gyro-id": "firmware/nav: with the gyro refused at boot the navigator keeps integrating and claims GNSS state "
-               "while well off (no rate-less mode; at 89bbbcf 18.7 m quick / 34.2 m whole crash-suite, at 2225269 "
-               "24.9 m / 374.5 m)",
-    "uart-noise": "firmware/nav: with 2 % of the receiver's bytes bit-flipped a wrong fix is taken in GNSS state "
-                  "(at 89bbbcf 26.3 m quick / 128.5 m whole crash-suite; at 2225269 245 m / 445 km, and dead "
-                  "reckoning ran away to 9.1 km while sigma_h said 584 m)",
-    "uart-loss": "firmware/nav + drivers/ublox: with 2 % of the receiver's bytes lost a fix 10-20 m off is taken in "
-                 "GNSS state (17.4 m quick after e247b4e; 171.8 m before it, when the state said GNSS while the output "
-                 "still showed the smoothed-out dead-reckoning error). A lost byte cannot keep an XOR checksum valid; "
-                 "suspected: fix grouping pairing a GGA with another second's time when sentences are lost, so the "
-                 "latency compensation moves the position by speed x 1 s (not confirmed)",
-    "gnss-absurd-speed": "firmware/nav: a reported speed of 9999 kn is not refused outright: the track follows it "
-                         "for a while (at 89bbbcf 13.3 m quick / 15.0 m whole crash-suite; 27.6 km at a13ea7d)",
-    "gnss-absurd-far": "firmware/nav: after 10 consecutive gated fixes (pos_reject_reset) the position is reset to the "
-                       "receiver's, so 10 s of fixes at 89.99 N 179.99 E move the track there, and track.csv then holds "
-                       "longitudes beyond 180 (no wrap); it comes back 10 s after the receiver does",
-    "drop-epochs": "firmware/collision/deltav.c integrates a fixed 1/epoch_hz per sample, so a missed epoch's share "
-                   "of the pulse is lost: delta-V low by up to 11.9 % (quick) / 12.7 % (crash-suite) with 5 % dropped",
-    "mag-frozen": "no magnetometer stale counter (summary.json stale_samples has accel and gyro only); "
-                  "the EKF does not use the magnetometer, so nothing else changes",
+    "i2c-nack + uart-noise": "firmware/nav (whole crash-suite only): with fixes thinned by 0.5 % flipped bytes, the "
+                             "fix taken at the 193 s collision of seed 1 is 22.3 m off while the state says GNSS "
+                             "(fault-free 6.7 m, allowed +10). Was 85.6 m: after that collision the filter's tilt "
+                             "stayed wrong at rest and dead reckoning ran away between resets; the re-levelling at "
+                             "rest (nav.c relevel) and the accelerometer-bias restart of a diverged reset fixed the "
+                             "run-away, not this first fix",
 }
 
 
 class CampaignError(Exception):
     pass
+
+
+def _utc_s(text):
+    """Seconds since the epoch of an events.json UTC string (2024-05-14T09:01:46.685Z)."""
+    from datetime import datetime, timezone
+    return datetime.strptime(text, "%Y-%m-%dT%H:%M:%S.%fZ").replace(tzinfo=timezone.utc).timestamp()
 
 
 def _log(msg):
@@ -146,7 +139,8 @@ class Scenario:
 
 
 def generate(work: Path, sc: Scenario, seed: int) -> None:
-    sc.log = work / f"{sc.name}-s{seed}.ibb"
+    # the length is part of the name: a --quick log must not be reused by the whole campaign
+    sc.log = work / (f"{sc.name}-s{seed}" + (f"-m{sc.minutes:g}" if sc.minutes else "") + ".ibb")
     if not sc.log.exists() or not Path(f"{sc.log}.truth.csv").exists():
         cmd = [sys.executable, str(TOOLS / "ibb-scenario"), sc.gen, "--out", str(sc.log), "--seed", str(seed)]
         if sc.minutes:
@@ -282,6 +276,7 @@ class Case:
     check: Callable = None       # (sc, run, ctx) -> (ok, measured)
     quick: bool = True
     gtest: str = None            # gtest filter for the power-cut rows
+    qemu: str = None             # the watchdog rows: which line of the QEMU test image's report
     ctx: dict = field(default_factory=dict)
 
 
@@ -336,8 +331,10 @@ def cases() -> List[Case]:
             pos = sum(s != "NONE" for s in run.track["state"])
             pos_b = sum(s != "NONE" for s in sc.base.track["state"])
             nav_ok = pos >= 0.95 * pos_b and (emax <= bmax + 10.0 or not math.isfinite(emax))
-            return (ident and e >= n - 1 and e_ok and nav_ok,
-                    f"{key} errors {e}/{n} epochs, identity {'reported' if ident else 'NOT reported'}; {e_txt}; "
+            pm = run.summary.get("parts_missing")
+            return (ident and e >= n - 1 and e_ok and nav_ok and pm == [key],
+                    f"{key} errors {e}/{n} epochs, identity {'reported' if ident else 'NOT reported'}, "
+                    f"parts_missing {pm}; {e_txt}; "
                     f"positions on {pos}/{pos_b} rows, max error in GNSS state {emax:.1f} m (fault-free {bmax:.1f} m)")
         return chk
 
@@ -351,9 +348,11 @@ def cases() -> List[Case]:
                  "same package keeps working, every collision recorded",
         faults=lambda sc: ["mag-id=0x11"],
         check=lambda sc, run, ctx: (
-            lambda ok_txt: (ok_txt[0] and run.summary["sensor_errors"]["accel"] == 0,
+            lambda ok_txt: (ok_txt[0] and run.summary["sensor_errors"]["accel"] == 0 and
+                            run.summary.get("parts_missing") == ["mag"],
                             f"accel errors {run.summary['sensor_errors']['accel']}, mag errors "
-                            f"{run.summary['sensor_errors']['mag']}; {ok_txt[1]}"))(ev_same(sc, run)))
+                            f"{run.summary['sensor_errors']['mag']}, parts_missing {run.summary.get('parts_missing')}; "
+                            f"{ok_txt[1]}"))(ev_same(sc, run)))
     add(name="gyro-id", scenario="crash",
         expected="gyro with a wrong identity (an L3GD20H): refused and reported, counted on every epoch; "
                  "collisions still detected on the accelerometer, positions go on (>= 95 % of the rows, error in GNSS "
@@ -475,15 +474,19 @@ def cases() -> List[Case]:
         T = ctx["T"]
         s = run.summary
         e_ok, e_txt = ev_same(sc, run, shift_after=(T, 1.0))
-        utc_ok = all(a.get("utc") == b.get("utc") for a, b in zip(sc.base.events, run.events)) \
+        # the UTC of an event is the receiver's time carried forward by the smoothed log-to-UTC offset
+        # (firmware/nav fix_latency), which restarts at the step: within the sentence timing's 0.1 s
+        utc_ok = all(a.get("utc") is not None and b.get("utc") is not None and
+                     abs(_utc_s(a["utc"]) - _utc_s(b["utc"])) <= 0.1
+                     for a, b in zip(sc.base.events, run.events)) \
             if len(sc.base.events) == len(run.events) else False
         return (abs(s["missed_epochs"] - 200) <= 1 and e_ok and utc_ok,
                 f"missed {s['missed_epochs']} (1 s = 200 epochs); device-time events after the jump 1 s later; "
-                f"{e_txt}; UTC of every event {'unchanged' if utc_ok else 'CHANGED'}")
+                f"{e_txt}; UTC of every event {'unchanged (within 0.1 s)' if utc_ok else 'CHANGED'}")
 
     add(name="clock-jump", scenario="crash",
         expected="device clock jumps +1 s mid-drive: the span is counted as missed epochs, events keep their "
-                 "receiver UTC, device-time stamps after the jump move by the jump, collisions recorded",
+                 "receiver UTC (within 0.1 s), device-time stamps after the jump move by the jump, collisions recorded",
         faults=lambda sc: [f"clock-jump=1000000@{round(sc.duration * 0.45, 1)}"], check=cjump,
         ctx={"Tf": lambda sc: round(sc.duration * 0.45, 1)})
 
@@ -615,6 +618,17 @@ def cases() -> List[Case]:
         expected="power lost at every step of a calibration save: the previous or the new calibration loads, never "
                  "a mix (owner's test, firmware/calib)", gtest="*PowerCut*:*Powercut*:*power_cut*:*PowerLoss*",
         ctx={"binary": "calib"})
+
+    # ---- watchdog: the QEMU test image (hal/qemu_m4/wdt_test.c) ----
+    add(name="watchdog: hung loop (QEMU)", scenario=None,
+        expected="the application's loop hangs on purpose after a crash pulse (test-only image ibb-qemu-wdt under "
+                 "QEMU mps2-an386): the CMSDK watchdog's interrupt records the cause, its reset reboots the image, "
+                 "console status reports 'reset cause: watchdog', every event record committed before the hang is "
+                 "still in flash", qemu="reset")
+    add(name="watchdog: reset mid-event", scenario=None,
+        expected="the event being measured when the loop hung (triggered, record not committed yet) is in flash "
+                 "after the reset, finished from the recorder's sealed .noinit RAM and marked recovered (reset cause "
+                 "watchdog, complete file recorded: no)", qemu="event")
     return C
 
 
@@ -652,6 +666,52 @@ def run_gtest_rows(case: Case, test_dir: Path):
     return ("PASS" if passed == found else "FAIL"), f"{passed}/{found} power-cut test cases pass ({', '.join(names)})"
 
 
+# ---- the watchdog rows ---------------------------------------------------------------------------
+
+QEMU_CMD = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+            "-icount", "shift=0", "-semihosting-config", "enable=on,target=native", "-kernel"]
+_wdt_cache = {}
+
+
+def run_wdt_image(qemu_dir: Path):
+    """Run the watchdog test image once (cached): (returncode, output lines) or (None, why skipped)."""
+    if qemu_dir in _wdt_cache:
+        return _wdt_cache[qemu_dir]
+    elf = qemu_dir / "ibb-qemu-wdt.elf"
+    if shutil.which(QEMU_CMD[0]) is None:
+        res = (None, f"{QEMU_CMD[0]} not installed")
+    elif not elf.exists():
+        res = (None, f"no {elf.name} in {qemu_dir} (cmake --preset qemu-m4 && cmake --build --preset qemu-m4)")
+    else:
+        try:
+            r = subprocess.run(QEMU_CMD + [str(elf)], capture_output=True, text=True, timeout=120)
+            res = (r.returncode, [ln for ln in (r.stdout + r.stderr).splitlines() if ln.startswith("wdt:")])
+        except subprocess.TimeoutExpired:
+            res = (-1, ["wdt: timed out after 120 s (no reset?)"])
+    _wdt_cache[qemu_dir] = res
+    return res
+
+
+def wdt_row(case: Case, qemu_dir: Path):
+    rc, lines = run_wdt_image(qemu_dir)
+    if rc is None:
+        return "SKIP", lines
+    def line(key):
+        return next((ln[5:] for ln in lines if key in ln), None)
+    if case.qemu == "reset":
+        parts = [line("reset cause recorded"), line("status says") or line("status printed"),
+                 line("records in flash after the reset")]
+        txt = "; ".join(p for p in parts if p) or "no report (" + "; ".join(lines[-2:]) + ")"
+        return ("PASS" if rc == 0 else "FAIL"), f"exit {rc}: {txt}"
+    got = line("the event being measured")
+    trig = line("second event triggered")
+    if got is None:
+        return "FAIL", f"exit {rc}: no report of the event in progress"
+    kept = got.split(": ", 1)[-1]
+    ok = kept.startswith("KEPT") and "NOT" not in kept and rc == 0
+    return ("PASS" if ok else "FAIL"), f"{trig}; after the reset: {kept}"
+
+
 # ---- the campaign --------------------------------------------------------------------------------
 
 def flip_bytes(src: Path, dst: Path, n: int, seed: int) -> int:
@@ -664,7 +724,8 @@ def flip_bytes(src: Path, dst: Path, n: int, seed: int) -> int:
     return n
 
 
-def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, only=None) -> List[dict]:
+def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, only=None,
+                 qemu_dir: Path = ROOT / "build" / "qemu-m4") -> List[dict]:
     work.mkdir(parents=True, exist_ok=True)
     scen_spec = SCENARIOS_QUICK if quick else SCENARIOS_FULL
     chosen = [c for c in cases() if (c.quick or not quick) and (c.scenario is None or c.scenario in scen_spec)]
@@ -674,6 +735,17 @@ def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, 
     rows = []
     for c in chosen:
         t_start = time.monotonic()
+        if c.qemu:
+            status, measured = wdt_row(c, qemu_dir)
+            if c.name in KNOWN_GAPS and status != "SKIP":
+                if status == "FAIL":
+                    status, measured = "KNOWN", measured + f" [known: {KNOWN_GAPS[c.name]}]"
+                else:
+                    status, measured = "FAIL", measured + " [listed in KNOWN_GAPS but passes now: update the list]"
+            rows.append(dict(fault=c.name, expected=c.expected, result=status, measured=measured,
+                             command=" ".join(QEMU_CMD + [str(qemu_dir / "ibb-qemu-wdt.elf")])))
+            _log(f"{c.name}: {status}")
+            continue
         if c.scenario is None:
             status, measured = run_gtest_rows(c, test_dir)
             rows.append(dict(fault=c.name, expected=c.expected, result=status, measured=measured, command=
@@ -712,7 +784,7 @@ def run_campaign(quick: bool, seed: int, work: Path, sim: Path, test_dir: Path, 
             status = "PASS" if ok else "FAIL"
         except (CampaignError, logmutate.MutateError, ibbeval.InputError, KeyError, ValueError) as e:
             status, measured = "FAIL", f"could not run: {e}"
-        if c.name in KNOWN_GAPS:
+        if c.name in KNOWN_GAPS and not (quick and c.name in KNOWN_WHOLE_ONLY):
             if status == "FAIL":
                 status = "KNOWN"
                 measured += f" [known: {KNOWN_GAPS[c.name]}]"
@@ -750,6 +822,8 @@ def main(argv=None) -> int:
     ap.add_argument("--test-dir", type=Path, default=ROOT / "build" / "host",
                     help="host test build with the power-cut tests (default build/host)")
     ap.add_argument("--work", type=Path, default=ROOT / "build" / "faults", help="scratch directory (default build/faults)")
+    ap.add_argument("--qemu-dir", type=Path, default=ROOT / "build" / "qemu-m4",
+                    help="qemu-m4 build with ibb-qemu-wdt.elf for the watchdog rows (default build/qemu-m4)")
     ap.add_argument("--only", nargs="*", help="run only the rows whose name contains one of these")
     ap.add_argument("--list", action="store_true", help="list the rows and exit")
     a = ap.parse_args(argv)
@@ -762,7 +836,7 @@ def main(argv=None) -> int:
         if not sim.exists():
             raise CampaignError(f"{sim}: no such ibb-sim binary")
         t0 = time.monotonic()
-        rows = run_campaign(a.quick, a.seed, a.work, sim, a.test_dir, a.only)
+        rows = run_campaign(a.quick, a.seed, a.work, sim, a.test_dir, a.only, a.qemu_dir)
     except CampaignError as e:
         print(f"ibb-faults: {e}", file=sys.stderr)
         return 2

@@ -10,19 +10,14 @@ import hashlib
 import hmac
 import importlib.machinery
 import importlib.util
-import os
 import struct
 import subprocess
 import sys
 import zlib
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
-from ibb.scenario import run as scenario_run, write_outputs  # noqa: E402
-from test_sim_cli import sim_path  # noqa: E402  (one locator for ibb-sim)
+from test_sim_cli import ROOT, collision_segments, replay_quiet  # noqa: E402  (shared helpers)
 
 VERIFY = ROOT / "tools" / "ibb-verify"
 _loader = importlib.machinery.SourceFileLoader("ibb_verify", str(VERIFY))
@@ -35,32 +30,21 @@ SCENARIO = {
     "name": "verify-test",
     "segments": [
         {"type": "stop", "duration_s": 12},
-        {"type": "accelerate", "to_kmh": 30},
-        {"type": "cruise", "duration_s": 5},
-        {"type": "collision", "delta_v_kmh": 12, "angle_deg": 0, "duration_ms": 100, "then": "stop", "rest_s": 8},
-        {"type": "accelerate", "to_kmh": 30},
-        {"type": "cruise", "duration_s": 5},
-        {"type": "collision", "delta_v_kmh": 14, "angle_deg": 180, "duration_ms": 100, "then": "stop",
-         "rest_s": 8},
-        {"type": "accelerate", "to_kmh": 30},
-        {"type": "cruise", "duration_s": 5},
-        {"type": "collision", "delta_v_kmh": 16, "angle_deg": 90, "duration_ms": 100, "then": "stop",
-         "rest_s": 8},
+        *collision_segments(12, 0),
+        *collision_segments(14, 180),
+        *collision_segments(16, 90),
     ],
 }
 
 
 @pytest.fixture(scope="module")
-def dump(tmp_path_factory):
-    d = tmp_path_factory.mktemp("verify")
-    log = d / "drive.ibb"
-    write_outputs(scenario_run(scenario=SCENARIO, seed=5), str(log))
+def dump(scenario_log):
+    log = scenario_log(SCENARIO, seed=5)
+    d = log.parent
     key = d / "key.hex"
     key.write_text(KEY_HEX + "\n")
-    out = d / "out"
     dmp = d / "store.bin"
-    r = subprocess.run([str(sim_path()), "replay", str(log), "--out", str(out), "--quiet", "--no-progress",
-                        "--key-file", str(key), "--store-dump", str(dmp)], capture_output=True, text=True)
+    r = replay_quiet(log, d / "out", "--key-file", str(key), "--store-dump", str(dmp))
     assert r.returncode == 0, r.stderr
     return key, dmp.read_bytes()
 
@@ -91,7 +75,7 @@ def test_firmware_tags_match_python_hmac(dump):
     k = bytes.fromhex(KEY_HEX)
     for e in recs:
         p = e["payload"]
-        assert p[0] == 2, "a keyed device writes format 2 records"
+        assert p[0] == 4, "a keyed device writes format 4 records (format 3 + tag)"
         want = hmac.new(k, p[:-32] + prev, hashlib.sha256).digest()
         assert p[-32:] == want, f"seq {e['seq']}"
         prev = p[-32:]
@@ -182,3 +166,40 @@ def test_bad_inputs_are_one_line_exit_2(dump, tmp_path):
     badkey.write_text("zz")
     rc, out, err = run_verify(badkey, img, tmp_path)
     assert rc == 2 and "64 hex digits" in err
+
+
+def entry(seq, payload):
+    """One committed journal entry (firmware/record/store.h) around payload."""
+    hdr = struct.pack("<III", ibb_verify.MAGIC, seq, len(payload))
+    hdr += struct.pack("<I", zlib.crc32(hdr))
+    body = payload + b"\xff" * (ibb_verify.pad4(len(payload)) - len(payload))
+    return hdr + body + struct.pack("<II", zlib.crc32(payload), ibb_verify.COMMIT)
+
+
+def test_older_format_2_records_still_verify(dump, tmp_path):
+    """A store written by the firmware before format 3 (format 2: no gaps / reset-cause bytes), then
+    a format 4 record of this firmware chained to it: the chain verifies across the formats."""
+    key, img = dump
+    k = bytes.fromhex(KEY_HEX)
+    recs = committed(img)
+    prev = bytes(32)
+    out = b""
+    for i, e in enumerate(recs):
+        content = e["payload"][:-32]
+        if i < len(recs) - 1:
+            content = bytes([2]) + content[1:-4]  # as format 2: the 4 bytes after the raw window did not exist
+        tag = hmac.new(k, content + prev, hashlib.sha256).digest()
+        out += entry(e["seq"], content + tag)
+        prev = tag
+    img2 = out + b"\xff" * (len(img) - len(out))
+    rc, txt, err = run_verify(key, img2, tmp_path)
+    assert rc == 0, txt + err
+    assert "0 finding(s): chain intact" in txt
+    # and a format 2 record modified (tag kept) is caught like any other
+    bad = bytearray(img2)
+    bad[16 + 60] ^= 1
+    first = recs[0]
+    n = len(first["payload"]) - 4
+    bad[16 + ibb_verify.pad4(n):16 + ibb_verify.pad4(n) + 4] = struct.pack("<I", zlib.crc32(bytes(bad[16:16 + n])))
+    rc, txt, _ = run_verify(key, bytes(bad), tmp_path)
+    assert rc == 1 and f"seq {first['seq']}: tag does not verify" in txt, txt
