@@ -51,7 +51,7 @@ KINDS = ("imu", "gnss", "flash", "erase")  # flash: programmed flash in the epoc
 HEAP_SYMBOLS = ("malloc", "free", "calloc", "realloc", "_sbrk", "_sbrk_r", "_malloc_r", "_free_r", "_calloc_r",
                 "_realloc_r")
 # STM32F303VC regions (hal/stm32f303/stm32f303.ld)
-FLASH_RANGE = (0x08000000, 0x08038000)
+FLASH_RANGE = (0x08000000, 0x08037800)  # program region; the key page and NV data follow
 SRAM_RANGE = (0x20000000, 0x2000A000)
 CCM_RANGE = (0x10000000, 0x10002000)
 EARTH_R = 6378137.0
@@ -220,6 +220,121 @@ def module_group(src: str) -> str:
     return "board"
 
 
+def group_of_path(path: str) -> str:
+    """A source path (from DWARF) -> the group module_group() gives its object."""
+    p = path.replace("\\", "/")
+    if "/firmware/" in p:
+        return "firmware"
+    if "/drivers/" in p:
+        return "drivers"
+    if "/hal/host/" in p:
+        return "hal_host_models"
+    if p.endswith("/hal/err.c"):
+        return "hal_common"
+    return "board"
+
+
+_LTO_SUFFIX = re.compile(r"(\.(lto_priv|part|constprop|isra|cold)\.\d+)+$")
+
+
+def dwarf_symbol_files(elf: Path) -> dict:
+    """name -> set of source files that define a function or file-scope variable of that name, from
+    the DWARF of the image (the compile units of the original sources, which LTO keeps). A definition
+    is a DIE with a name and no DW_AT_declaration, or one whose DW_AT_specification points at a
+    declaration (a global also declared in a header). Empty without -g."""
+    if not elf.exists():
+        return {}
+    r = subprocess.run(["arm-none-eabi-readelf", "--debug-dump=info", str(elf)], capture_output=True, text=True)
+    out: dict = {}
+    decl_names: dict = {}
+    cu = None
+    die = None  # [depth, tag, name, is_declaration, offset, specification offset]
+    rx_die = re.compile(r"^\s*<(\d+)><([0-9a-f]+)>: Abbrev Number: \d+ \((DW_TAG_\w+)\)")
+    rx_name = re.compile(r"^\s*<[0-9a-f]+>\s+DW_AT_name\s*:\s*(?:\([^)]*\):\s*)?(.+?)\s*$")
+    rx_spec = re.compile(r"DW_AT_specification\s*:\s*<0x([0-9a-f]+)>")
+
+    def close(d):
+        nonlocal cu
+        if d is None:
+            return
+        depth, tag, name, is_decl, off, spec = d
+        if tag == "DW_TAG_compile_unit":
+            cu = name if name and name.endswith(".c") else None  # "<artificial>": an LTO partition
+            return
+        if is_decl and name:
+            decl_names[off] = name
+            return
+        if spec is not None and name is None:
+            name = decl_names.get(spec)
+        if depth == 1 and cu and name and tag in ("DW_TAG_subprogram", "DW_TAG_variable"):
+            out.setdefault(name, set()).add(cu)
+
+    for line in r.stdout.splitlines():
+        m = rx_die.match(line)
+        if m:
+            close(die)
+            die = [int(m.group(1)), m.group(3), None, False, int(m.group(2), 16), None]
+            continue
+        if die is None:
+            continue
+        if "DW_AT_name" in line and die[2] is None:
+            m = rx_name.match(line)
+            if m:
+                die[2] = m.group(1)
+        elif "DW_AT_declaration" in line:
+            die[3] = True
+        elif "DW_AT_specification" in line:
+            m = rx_spec.search(line)
+            if m:
+                die[5] = int(m.group(1), 16)
+    close(die)
+    return out
+
+
+class Attributor:
+    """Address -> (module, group) of an image, from its map file; for code and data that link-time
+    optimisation moved into ltrans partitions (the map then names /tmp/...ltrans0.ltrans.o), from
+    the symbol at that address and the DWARF of its source file. A name declared in several files
+    (static functions of the same name) is attributed to "a.c|b.c"; what has no symbol (merged string
+    literals) to "?". Code inlined by LTO counts for the function it was inlined into."""
+
+    def __init__(self, map_path: Path, elf: Path):
+        self.secs = sorted((s for s in parse_map(map_path) if s["out"] is not None), key=lambda s: s["addr"])
+        self.starts = [s["addr"] for s in self.secs]
+        self.lto = any(".ltrans" in s["src"] for s in self.secs)
+        self.files = dwarf_symbol_files(elf) if self.lto else {}
+        syms = sorted((a, sz, n) for n, (a, sz, t) in (nm_symbols(elf).items() if elf.exists() else ())
+                      if sz > 0 and t in "TtWwDdBbRr")
+        self.sym_starts = [a for a, _, _ in syms]
+        self.syms = syms
+        self.text = [s for s in self.secs if s["out"] == ".text" and s["name"].startswith(".text")]
+        self.text_starts = [s["addr"] for s in self.text]
+
+    def symbol_at(self, addr: int) -> str | None:
+        j = bisect.bisect_right(self.sym_starts, addr) - 1
+        if j >= 0 and addr < self.syms[j][0] + max(1, self.syms[j][1]):
+            return self.syms[j][2]
+        return None
+
+    def of_section(self, sec: dict, addr: int | None = None) -> tuple[str, str]:
+        if ".ltrans" not in sec["src"]:
+            return module_name(sec["src"]), module_group(sec["src"])
+        m = re.match(r"^\.rodata\.(.+)\.str1\.\d+$", sec["name"])  # a function's string literals
+        name = m.group(1) if m else self.symbol_at(sec["addr"] if addr is None else addr)
+        files = self.files.get(_LTO_SUFFIX.sub("", name), set()) if name else set()
+        if files:  # several: static functions of one name in several files, shown as "a.c|b.c"
+            groups = {group_of_path(f) for f in files}
+            return "|".join(sorted(f.rsplit("/", 1)[-1] for f in files)), groups.pop() if len(groups) == 1 else "?"
+        return "?", "?"
+
+    def of_addr(self, addr: int) -> tuple[str, str]:
+        """Of the code at addr (input sections of .text)."""
+        i = bisect.bisect_right(self.text_starts, addr) - 1
+        if i >= 0 and addr < self.text[i]["addr"] + self.text[i]["size"]:
+            return self.of_section(self.text[i], addr)
+        return "?", "?"
+
+
 def parse_map(path: Path) -> list[dict]:
     """Input sections of a GNU ld map: dicts with out (output section), name, addr, size, src."""
     text = path.read_text(errors="replace")
@@ -284,7 +399,7 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
     """Flash / SRAM / CCM use of ibb-firmware.elf per section and per module, from its map file
     (so that the figures exist, and show what overflows, even when the link failed)."""
     sections = {}
-    flash = sram = ccm = data = 0
+    flash = sram = ccm = data = ccm_data = stack_region = 0
     for name, (addr, size) in output_sections(map_path).items():
         if size == 0 or name == ".init_array":
             continue
@@ -299,19 +414,26 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
         elif CCM_RANGE[0] <= addr < CCM_RANGE[1]:
             ccm += size
             sections[name] = {"region": "ccm", "bytes": size}
+            if name == ".stack":
+                stack_region = size
+            else:
+                ccm_data += size  # CPU-only data above the stack: static RAM like .bss
     flash += data  # the initial values of .data are stored in flash
+    sram_only = sram
+    sram += ccm_data
     per_mod: dict[str, dict] = {}
     biggest: list = []
+    at = Attributor(map_path, elf)
     for s in parse_map(map_path):
         if s["out"] is None or s["out"].startswith((".debug", ".comment", ".ARM.attr")):
             continue
-        mod = module_name(s["src"])
-        d = per_mod.setdefault(mod, {"group": module_group(s["src"]), "text": 0, "rodata": 0, "data": 0, "bss": 0})
+        mod, grp = at.of_section(s)
+        d = per_mod.setdefault(mod, {"group": grp, "text": 0, "rodata": 0, "data": 0, "bss": 0})
         if s["out"] in (".text", ".isr_vector", ".ARM.exidx"):
             d["rodata" if s["name"].startswith(".rodata") else "text"] += s["size"]
         elif s["out"] == ".data":
             d["data"] += s["size"]
-        elif s["out"] in (".bss", ".noinit", ".ram_vectors"):
+        elif s["out"] in (".bss", ".noinit", ".ram_vectors", ".ccm_bss"):
             d["bss"] += s["size"]
             biggest.append((s["size"], f"{mod}:{s['name'].replace('.bss.', '')}"))
     for d in per_mod.values():
@@ -323,7 +445,8 @@ def memory_figures(elf: Path, map_path: Path) -> dict:
     else:  # from the map: a linked allocator has its input sections in the memory map
         names = {s["name"] for s in parse_map(map_path)}
         heap = sorted({h for h in HEAP_SYMBOLS if f".text.{h}" in names})
-    return {"flash_bytes": flash, "ram_static_bytes": sram, "ccm_bytes": ccm, "sections": sections,
+    return {"flash_bytes": flash, "ram_static_bytes": sram, "ram_sram_bytes": sram_only, "ram_ccm_data_bytes": ccm_data,
+            "stack_region_bytes": stack_region, "ccm_bytes": ccm, "sections": sections,
             "modules": per_mod, "heap_symbols": heap,
             "ram_biggest_objects": {n: sz for sz, n in sorted(biggest, reverse=True)[:8]}}
 
@@ -335,9 +458,7 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int, pick=lambda
                       ) -> tuple[dict, dict, dict]:
     """Instructions per module, per group and per function, divided by n_epochs; pick(tb) selects
     the executions (default: all epochs; tb[2][k]: epochs of kind k; tb[3][k]: worst epoch of kind k)."""
-    secs = sorted((s for s in parse_map(qemu_map) if s["out"] == ".text" and s["name"].startswith(".text")),
-                  key=lambda s: s["addr"])
-    starts = [s["addr"] for s in secs]
+    at = Attributor(qemu_map, elf)
     funcs = sorted((a, n) for n, (a, sz, t) in nm_symbols(elf).items() if t in "Tt" and sz > 0)
     fstarts = [a for a, _ in funcs]
     by_mod: dict[str, float] = {}
@@ -348,11 +469,7 @@ def profile_by_module(tbs, qemu_map: Path, elf: Path, n_epochs: int, pick=lambda
         ins = n * pick(tb)
         if ins == 0:
             continue
-        i = bisect.bisect_right(starts, vaddr) - 1
-        if i >= 0 and vaddr < secs[i]["addr"] + secs[i]["size"]:
-            mod, grp = module_name(secs[i]["src"]), module_group(secs[i]["src"])
-        else:
-            mod, grp = "?", "?"
+        mod, grp = at.of_addr(vaddr)
         by_mod[mod] = by_mod.get(mod, 0) + ins
         by_group[grp] = by_group.get(grp, 0) + ins
         j = bisect.bisect_right(fstarts, vaddr) - 1
@@ -489,13 +606,12 @@ def static_stack(elf: Path, build: Path, map_path: Path | None = None) -> dict:
     mod_of: dict = {}
     grp_of: dict = {}
     if map_path is not None and map_path.exists():
-        secs = sorted((x for x in parse_map(map_path) if x["out"] == ".text"), key=lambda x: x["addr"])
-        starts = [x["addr"] for x in secs]
+        at = Attributor(map_path, elf)
         for fn, f in funcs.items():
-            i = bisect.bisect_right(starts, f["addr"]) - 1
-            if i >= 0 and f["addr"] < secs[i]["addr"] + secs[i]["size"]:
-                mod_of[fn] = module_name(secs[i]["src"])
-                grp_of[fn] = module_group(secs[i]["src"])
+            mod, grp = at.of_addr(f["addr"])
+            if mod != "?":
+                mod_of[fn] = mod
+                grp_of[fn] = grp
 
     def targets(caller: str) -> set:
         if not mod_of:
@@ -535,23 +651,32 @@ def static_stack(elf: Path, build: Path, map_path: Path | None = None) -> dict:
         return memo[key]
 
     res = {}
+
+    def named(root: str) -> str | None:
+        """The function of that source name (LTO may have renamed it: ibb_app_epoch.constprop.0)."""
+        if root in funcs:
+            return root
+        return next((fn for fn in funcs if _LTO_SUFFIX.sub("", fn) == root), None)
+
+    epoch_fn = named("ibb_app_epoch")
     # the epoch without the console (its commands run inside the epoch when a line arrives)
     saved = {fn: set(f["calls"]) for fn, f in funcs.items()}
     console_fns = {fn for fn in funcs if _family(mod_of.get(fn, "")) == "console"}
-    if console_fns and "ibb_app_epoch" in funcs:
+    if console_fns and epoch_fn is not None:
         for f in funcs.values():
             f["calls"] -= console_fns
         keep_targets = targets
         targets = lambda caller: keep_targets(caller) - console_fns  # noqa: E731
-        res["stack_static_epoch_without_console_bytes"] = depth("ibb_app_epoch", frozenset())[0]
-        res["stack_static_epoch_without_console_path"] = depth("ibb_app_epoch", frozenset())[1]
+        res["stack_static_epoch_without_console_bytes"] = depth(epoch_fn, frozenset())[0]
+        res["stack_static_epoch_without_console_path"] = depth(epoch_fn, frozenset())[1]
         targets = keep_targets
         for fn, c in saved.items():
             funcs[fn]["calls"] = c
         memo.clear()
     for root in ("ibb_app_epoch", "ibb_app_init", "main"):
-        if root in funcs:
-            d, p = depth(root, frozenset())
+        fn = named(root)
+        if fn is not None:
+            d, p = depth(fn, frozenset())
             res[f"stack_static_{root}_bytes"] = d
             if root == "main":
                 res["stack_static_main_path"] = p
@@ -817,7 +942,10 @@ def suite(seed: int, quick: bool) -> dict:
     fig["ram_biggest_objects"] = mem["ram_biggest_objects"]
     fig["flash_bytes"] = mem["flash_bytes"]
     fig["ram_static_bytes"] = mem["ram_static_bytes"]
-    fig["ccm_stack_reserved_bytes"] = mem["ccm_bytes"]
+    fig["ram_sram_bytes"] = mem["ram_sram_bytes"]            # SRAM part of ram_static_bytes
+    fig["ram_ccm_data_bytes"] = mem["ram_ccm_data_bytes"]    # CCM data part (above the stack)
+    fig["stack_region_bytes"] = mem["stack_region_bytes"]    # the stack's reserved CCM
+    fig["ccm_bytes"] = mem["ccm_bytes"]
     fig["heap_linked"] = bool(mem["heap_symbols"])
     fig["heap_symbols"] = mem["heap_symbols"]
     fig["sections"] = {k: v["bytes"] for k, v in mem["sections"].items()}
@@ -835,6 +963,9 @@ def suite(seed: int, quick: bool) -> dict:
     fig.update(st)
     fig["stack_peak_bytes"] = max(v for v in (st["stack_static_bound_bytes"], fig["stack_qemu_epoch_peak_bytes"],
                                               fig["stack_qemu_init_peak_bytes"]) if v is not None)
+    # the stack region must hold the peak (an overflow runs off the bottom of CCM and faults)
+    fig["stack_region_margin_bytes"] = (fig["stack_region_bytes"] - fig["stack_peak_bytes"]
+                                        if fig["stack_region_bytes"] else None)
 
     # 5. host speed: wall clock (the replay suite, best of 3) and CPU time of the process (best of
     # 3), which is what one core does even when other jobs share the machine
@@ -867,6 +998,7 @@ TARGETS = (  # key, target, unit, comparison
     ("flash_bytes", 96 * 1024, "B", "<="),
     ("ram_static_bytes", 24 * 1024, "B", "<="),
     ("stack_peak_bytes", 4096, "B", "<="),
+    ("stack_region_margin_bytes", 0, "B", ">="),
     ("heap_linked", False, "", "=="),
     ("host_epochs_per_s", None, "epochs/s", ""),
     ("host_realtime_factor", 5000, "x", ">="),
@@ -904,7 +1036,34 @@ def markdown_table(fig: dict) -> str:
     return "\n".join(rows)
 
 
-if __name__ == "__main__":  # .venv/bin/python tools/ibb/bench_perf.py PERF.json  -> the markdown table
+def memory_report(build: Path, top: int = 30) -> str:
+    """Flash and static RAM of the ibb-firmware.elf in a build directory, per module (text)."""
+    elf, mp = build / "ibb-firmware.elf", build / "ibb-firmware.map"
+    if not mp.exists():
+        raise BenchError(f"{mp}: no map file (build the stm32f303 preset there first)")
+    m = memory_figures(elf, mp)
+    lines = [f"flash_bytes {m['flash_bytes']}  ram_static_bytes {m['ram_static_bytes']} (SRAM {m['ram_sram_bytes']}"
+             f" + CCM data {m['ram_ccm_data_bytes']})  stack region {m['stack_region_bytes']}",
+             f"{'module':32s} {'group':16s} {'flash':>7s} {'text':>7s} {'rodata':>7s} {'ram':>7s}"]
+    for k, d in sorted(m["modules"].items(), key=lambda kv: -kv[1]["flash"])[:top]:
+        lines.append(f"{k:32s} {d['group']:16s} {d['flash']:7d} {d['text']:7d} {d['rodata']:7d} {d['ram']:7d}")
+    lines.append("largest static RAM objects: " + ", ".join(f"{n} {sz}" for n, sz in m["ram_biggest_objects"].items()))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    # .venv/bin/python tools/ibb/bench_perf.py PERF.json          -> the markdown table of that run
+    # .venv/bin/python tools/ibb/bench_perf.py --memory BUILD_DIR  -> flash/RAM per module of its image
     import sys
 
-    print(markdown_table(json.loads(Path(sys.argv[1]).read_text())))
+    if len(sys.argv) == 3 and sys.argv[1] == "--memory":
+        try:
+            print(memory_report(Path(sys.argv[2])))
+        except BenchError as e:
+            print(f"bench_perf: {e}", file=sys.stderr)
+            sys.exit(2)
+    elif len(sys.argv) == 2 and not sys.argv[1].startswith("-"):
+        print(markdown_table(json.loads(Path(sys.argv[1]).read_text())))
+    else:
+        print("usage: bench_perf.py PERF.json | --memory BUILD_DIR", file=sys.stderr)
+        sys.exit(2)
