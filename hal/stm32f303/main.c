@@ -40,7 +40,11 @@
 #define WATCHDOG_INIT_MS 3000u
 #define BOOT_LINE_WAIT_US 50000u   /* a 192-byte line takes 17 ms at 115200 baud */
 
-static ibb_app_t s_app;
+/* In .noinit: startup does not zero it, so an event the recorder had sealed when a watchdog or
+ * fault reset came is still there for ibb_app_recover() (firmware/app/app.h). ibb_app_init()
+ * initialises everything else; nothing touches s_app before it. A power cut loses the content. */
+static ibb_app_t s_app __attribute__((section(".noinit")));
+static bool s_had_fault; /* the fault handler left a record before this reset */
 
 static uint32_t s_epoch;
 static bool s_looping;             /* the epoch loop runs: never wait for the console UART */
@@ -329,6 +333,7 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
 
     stm32_fault_record_t f;
     const bool had_fault = stm32_fault_take(&f);
+    s_had_fault = had_fault;
     reset_cause_text(stm32_reset_flags(), had_fault);
     if (had_fault) {
         fmt_init(&l);
@@ -415,7 +420,7 @@ static void health_check(uint32_t *last_retry_s, uint32_t now_s, uint32_t *accel
                          uint32_t *gyro_err_prev)
 {
     const ibb_app_stats_t *st = &s_app.stats;
-    const bool lsm_down = !s_app.lsm.ready || st->accel_errors - *accel_err_prev > EPOCH_HZ / 2u;
+    const bool lsm_down = !s_app.lsm.accel_ready || st->accel_errors - *accel_err_prev > EPOCH_HZ / 2u;
     const bool gyro_down = !s_app.gyro.ready || st->gyro_errors - *gyro_err_prev > EPOCH_HZ / 2u;
     *accel_err_prev = st->accel_errors;
     *gyro_err_prev = st->gyro_errors;
@@ -481,6 +486,7 @@ __attribute__((noinline)) static void app_start(const stm32_clocks_t *clk)
     ibb_app_config_t cfg;
     ibb_app_config_default(&cfg);
     cfg.stream_raw_log = false;
+    cfg.recover_event = true; /* s_app is in .noinit */
     stm32_device_id(cfg.device_id);
     print_boot(clk, &cfg);
 
@@ -518,6 +524,21 @@ int main(void)
         .reset_cause = s_reset_cause,
     };
     console_set_hooks(&s_app.console, &hooks);
+
+    /* An event cut by the reset is finished and written now (still under the init watchdog, and
+     * after the key is set so its record joins the chain). PIN is tested last: the F3 sets PINRSTF
+     * on most resets. */
+    const uint32_t csr = stm32_reset_flags();
+    const uint8_t cause = s_had_fault ? RECORD_RESET_FAULT
+                          : (csr & (RCC_CSR_IWDGRSTF | RCC_CSR_WWDGRSTF)) ? RECORD_RESET_WATCHDOG
+                          : (csr & RCC_CSR_SFTRSTF)                       ? RECORD_RESET_SOFTWARE
+                          : (csr & RCC_CSR_PORRSTF)                       ? RECORD_RESET_POWER_ON
+                          : (csr & RCC_CSR_PINRSTF)                       ? RECORD_RESET_PIN
+                                                                          : RECORD_RESET_UNKNOWN;
+    const int rrc = ibb_app_recover(&s_app, cause);
+    if (rrc < 0) {
+        note_error(rrc);
+    }
 
     stm32_iwdg_start(WATCHDOG_MS);
     s_looping = true;
