@@ -7,6 +7,8 @@
 #include <cstring>
 #include <random>
 
+#include "nav_fixtures.h"
+
 extern "C" {
 #include "hal/err.h"
 #include "nav/ins.h"
@@ -15,29 +17,12 @@ extern "C" {
 
 namespace {
 
+using nav_fixtures::kNoRate;
+
 constexpr double kMPerDegLat = 111132.95;  // at 45 N (what the drives below use for their truth)
 
-gnss_fix_t fix_at(uint64_t t_us, double lat, double lon, float speed, float course)
-{
-    gnss_fix_t f;
-    std::memset(&f, 0, sizeof(f));
-    f.t_us = t_us;
-    f.fix_quality = 1;
-    f.num_sv = 9;
-    f.lat_e7 = static_cast<int32_t>(std::lround(lat * 1e7));
-    f.lon_e7 = static_cast<int32_t>(std::lround(lon * 1e7));
-    f.alt_msl_mm = 50000;
-    f.geoid_sep_mm = -30000;
-    f.hdop_valid = true;
-    f.hdop = 0.9f;
-    f.vel_valid = true;
-    f.speed_mps = speed;
-    f.course_deg = course;
-    f.course_valid = speed > 0.1f;
-    return f;
-}
+using nav_fixtures::fix_at;
 
-const float kNoRate[3] = {0.0f, 0.0f, 0.0f};
 
 // Straight drive north from 45 N, 1 Hz exact fixes, no latency. The IMU sees the vehicle's specific
 // force and rate through R^T (R = vehicle from IMU-as-the-header-says, identity by default).

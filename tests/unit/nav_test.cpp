@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cstring>
 
+#include "nav_fixtures.h"
+
 extern "C" {
 #include "hal/err.h"
 #include "nav/nav.h"
@@ -12,27 +14,17 @@ extern "C" {
 
 namespace {
 
+using nav_fixtures::kLevel;
+using nav_fixtures::kNoRate;
+
+// The shared fix with the course not marked valid: these tests set course_valid where they want it.
 gnss_fix_t fix_at(uint64_t t_us, double lat, double lon, float speed, float course)
 {
-    gnss_fix_t f;
-    std::memset(&f, 0, sizeof(f));
-    f.t_us = t_us;
-    f.fix_quality = 1;
-    f.num_sv = 9;
-    f.lat_e7 = static_cast<int32_t>(std::lround(lat * 1e7));
-    f.lon_e7 = static_cast<int32_t>(std::lround(lon * 1e7));
-    f.alt_msl_mm = 50000;
-    f.geoid_sep_mm = -30000;
-    f.hdop_valid = true;
-    f.hdop = 0.9f;
-    f.vel_valid = true;
-    f.speed_mps = speed;
-    f.course_deg = course;
+    gnss_fix_t f = nav_fixtures::fix_at(t_us, lat, lon, speed, course);
+    f.course_valid = false;
     return f;
 }
 
-const float kLevel[3] = {0.0f, 0.0f, -9.80665f};
-const float kNoRate[3] = {0.0f, 0.0f, 0.0f};
 
 TEST(Nav, NoFixMeansNoPosition)
 {
