@@ -390,9 +390,10 @@ static int write_summary(sim_t *s, const ibb_log_stats_t *st, double wall_s)
         /* the navigator's own counters and its estimate of the residual mounting (docs/navigation.md) */
         const nav_t *nv = &s->app->nav;
         const nav_stats_t *ns = &nv->stats;
+        nav_output_t last;
+        nav_get_output(nv, nv->last_update_us, &last);
         fprintf(f, "  \"nav\": {\"imu_ok\": %s, \"mount_pitch_deg\": %.3f, \"mount_yaw_deg\": %.3f, \"mount_s\": %.1f,\n",
-                nv->imu_lost ? "false" : "true", nv->mount_pitch_rad * 57.29577951308232,
-                nv->mount_yaw_rad * 57.29577951308232, nv->mount_s);
+                last.imu_ok ? "true" : "false", last.mount_pitch_deg, last.mount_yaw_deg, last.mount_s);
         fprintf(f, "          \"fixes_used\": %u, \"fixes_rejected\": %u, \"pos_gated\": %u, \"vel_gated\": %u, "
                    "\"nhc_gated\": %u, \"zupt_gated\": %u,\n",
                 (unsigned)ns->fixes_used, (unsigned)ns->fixes_rejected, (unsigned)ns->pos_gated,

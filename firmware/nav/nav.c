@@ -816,24 +816,26 @@ static void smooth_correction(nav_t *n, const float p_before[3])
     }
 }
 
+static bool fix_vel_ne(const gnss_fix_t *fix, float v[2]);
+
 /* Restart position (and velocity when the fix has one) from the receiver after persistent
  * rejections; attitude and biases are kept, their uncertainty widened, all cross terms cleared. */
 static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const float sig[3], float tau,
                        const float l[3])
 {
     float (*P)[EKF_N] = n->ekf.P;
-    const bool vel = fix->vel_valid && fix->course_valid && fix->speed_mps > 1.0f;
+    float fv[2];
+    const bool vel = fix->speed_mps > 1.0f && fix_vel_ne(fix, fv);
     bool diverged = false;
     if (vel) {
-        const float cr = fix->course_deg * NAV_DEG;
-        const float dvn = n->ins.v[0] - fix->speed_mps * ibb_cosf(cr), dve = n->ins.v[1] - fix->speed_mps * ibb_sinf(cr);
+        const float dvn = n->ins.v[0] - fv[0], dve = n->ins.v[1] - fv[1];
         /* A velocity this far off was not walked there by noise: a tilt or accelerometer-bias
          * estimate gone wrong (e.g. one that absorbed a collision pulse) drove it. Keeping them would
          * drive it away again (the fault campaign's i2c-nack + uart-noise ran off at 3.7 m/s^2 after
          * each reset): the accelerometer bias restarts from zero with its initial uncertainty. */
         diverged = dvn * dvn + dve * dve > NAV_RESET_DIVERGED_MPS * NAV_RESET_DIVERGED_MPS;
-        n->ins.v[0] = fix->speed_mps * ibb_cosf(cr);
-        n->ins.v[1] = fix->speed_mps * ibb_sinf(cr);
+        n->ins.v[0] = fv[0];
+        n->ins.v[1] = fv[1];
         n->ins.v[2] = 0.0f;
     }
     for (int i = 0; i < 3; i++) {
