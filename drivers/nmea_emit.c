@@ -277,6 +277,18 @@ static int finish(emit_buf_t *b)
     return (int)b->n;
 }
 
+/* lat,N|S,lon,E|W (GGA and RMC), or the four fields empty without a position */
+static void put_position(emit_buf_t *b, const nmea_emit_fix_t *f, bool pos)
+{
+    if (pos) {
+        put_angle(b, f->lat_deg, 2u, 'N', 'S');
+        put_c(b, ',');
+        put_angle(b, f->lon_deg, 3u, 'E', 'W');
+    } else {
+        put_s(b, ",,,");
+    }
+}
+
 /* ------------------------------------------------------------------------------ sentences ---- */
 
 int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap)
@@ -292,13 +304,7 @@ int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap)
     put_s(&b, "$GNGGA,");
     put_time(&b, &u);
     put_c(&b, ',');
-    if (pos) {
-        put_angle(&b, f->lat_deg, 2u, 'N', 'S');
-        put_c(&b, ',');
-        put_angle(&b, f->lon_deg, 3u, 'E', 'W');
-    } else {
-        put_s(&b, ",,,");
-    }
+    put_position(&b, f, pos);
     put_c(&b, ',');
     put_c(&b, f->mode == NMEA_EMIT_GNSS ? '1' : pos ? '6' : '0');
     put_c(&b, ',');
@@ -340,13 +346,7 @@ int nmea_emit_rmc(const nmea_emit_fix_t *f, char *buf, size_t cap)
     put_c(&b, ',');
     put_c(&b, f->mode == NMEA_EMIT_GNSS || f->mode == NMEA_EMIT_DR ? 'A' : 'V');
     put_c(&b, ',');
-    if (pos) {
-        put_angle(&b, f->lat_deg, 2u, 'N', 'S');
-        put_c(&b, ',');
-        put_angle(&b, f->lon_deg, 3u, 'E', 'W');
-    } else {
-        put_s(&b, ",,,");
-    }
+    put_position(&b, f, pos);
     put_c(&b, ',');
     if (pos && f->speed_valid) {
         /* knots = m/s * 3600 / 1852 */
