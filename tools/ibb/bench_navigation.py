@@ -36,6 +36,12 @@ from . import log as ibblog
 
 OUTAGE_S = (10, 30, 60)
 OUTAGE_REPEATS = 3
+OUTAGE_TARGET_M = {10: 3.0, 30: 10.0, 60: 30.0}   # issue 5: worst tunnel of each length
+
+
+def tunnel_kmh(rep: int, d: int) -> int:
+    """Speed through the rep-th tunnel of nominal length d s (the scenario below)."""
+    return (50, 80, 65)[(rep + d // 10) % 3]
 
 
 def _outage_scenario() -> dict:
@@ -50,7 +56,7 @@ def _outage_scenario() -> dict:
     k = 0
     for rep in range(OUTAGE_REPEATS):
         for d in OUTAGE_S:
-            kmh = (50, 80, 65)[(rep + d // 10) % 3]
+            kmh = tunnel_kmh(rep, d)
             # open sky before: streets with turns and a stop, so the filter has converged
             block(45, 90 if k % 2 else -90)
             segs.append({"type": "stop", "duration_s": 8})
@@ -206,6 +212,7 @@ def score(log_path: Path, run_dir: Path) -> dict:
                                    np.where(inside, tr["h_m"], 0.0))
         ge = np.where(inside, np.hypot(e, n), np.nan)
         g_any = ibb_eval._in_intervals(fx[:, 0], [iv for k in ibb_eval.ENV_KINDS for iv in env[k]])
+        res["_fix_t"], res["_fix_err"] = fx[:, 0], ge
         res["gnss_only_rms_m"] = _rms(ge[~g_any])
         res["gnss_only_p95_m"] = _p95(ge[~g_any])
         if env["canyon"]:
@@ -217,10 +224,20 @@ def score(log_path: Path, run_dir: Path) -> dict:
         for a, b, closed in env[kind]:
             outs.append((a, b))
     res["_outages"] = []
+    east, north = errs["east_m"], errs["north_m"]
     for a, b in sorted(outs):
         m = ok & (t >= a) & (t <= b)
-        res["_outages"].append({"start_t_s": a, "duration_s": b - a,
-                                "t": t[m] - a, "err": he[m], "sig": track["sigma_h_m"][m]})
+        o = {"start_t_s": a, "duration_s": b - a, "t": t[m] - a, "err": he[m], "sig": track["sigma_h_m"][m]}
+        if m.any():
+            # drift: how far the error moved from its value at the entry (what the INS added)
+            en = np.stack([east[m], north[m]], axis=1)
+            o["entry_err_m"] = float(he[m][0])
+            o["drift_m"] = np.hypot(*(en - en[0]).T)
+        if "_fix_t" in res:
+            before = (res["_fix_t"] <= a) & np.isfinite(res["_fix_err"])
+            if before.any():
+                o["receiver_entry_err_m"] = float(res["_fix_err"][before][-1])
+        res["_outages"].append(o)
     sig = track["sigma_h_m"]
     mc = ok & np.isfinite(sig) & (sig > 0)
     if mc.any():
@@ -232,6 +249,9 @@ def _outage_figures(outs, prefix=""):
     """Each tunnel counts for the longest nominal duration it covers (a bend makes it longer)."""
     fig = {}
     per = {d: [] for d in OUTAGE_S}
+    drift = {d: [] for d in OUTAGE_S}    # max over the window of |error - error at the entry|
+    entry = {d: [] for d in OUTAGE_S}    # the filter's error at the entry
+    recv = {d: [] for d in OUTAGE_S}     # the receiver's error at its last fix before the entry
     for o in outs:
         cover = [d for d in OUTAGE_S if d <= o["duration_s"] + 0.5]
         if not cover:
@@ -240,11 +260,23 @@ def _outage_figures(outs, prefix=""):
         m = o["t"] <= d
         if m.any():
             per[d].append(float(np.nanmax(o["err"][m])))
+            if "drift_m" in o:
+                drift[d].append(float(np.nanmax(o["drift_m"][m])))
+                entry[d].append(o["entry_err_m"])
+            if "receiver_entry_err_m" in o:
+                recv[d].append(o["receiver_entry_err_m"])
     for d in OUTAGE_S:
         if per[d]:
             fig[f"{prefix}outage_{d}s_max_m"] = round(max(per[d]), 3)
             fig[f"{prefix}outage_{d}s_rms_m"] = _rms(per[d])
             fig[f"{prefix}outage_{d}s_n"] = len(per[d])
+            fig[f"{prefix}outage_{d}s_per_tunnel_max_m"] = [round(x, 2) for x in per[d]]
+        if drift[d]:
+            fig[f"{prefix}outage_{d}s_drift_max_m"] = round(max(drift[d]), 3)
+            fig[f"{prefix}outage_{d}s_drift_rms_m"] = _rms(drift[d])
+            fig[f"{prefix}outage_{d}s_entry_max_m"] = round(max(entry[d]), 3)
+        if recv[d]:
+            fig[f"{prefix}outage_{d}s_receiver_entry_max_m"] = round(max(recv[d]), 3)
     return fig
 
 
@@ -295,17 +327,30 @@ def suite(seed: int, quick: bool) -> dict:
     fig.update(_outage_figures(s["_outages"], "mount_error_"))
     fig["mount_error_outages_open_sky_rms_m"] = s["open_sky_rms_m"]
     fig["kf_gins_consumer_rms_of_max_m"] = {"10s": 4.8, "30s": 22.1, "60s": 88.9}
+    fig.update(floor_figures(Path(f"{_scenario_file(seed)}.truth-sensor.json")))
     return fig
 
 
-def _harsh(fig, lp, seed):
-    od = bench.BENCH_DIR / f"nav-harsh-{seed}"
-    replay(lp, od)
-    s = score(lp, od)
-    for k in ("horizontal_rms_m", "horizontal_p95_m", "open_sky_rms_m", "canyon_rms_m", "canyon_p95_m",
-              "gnss_only_rms_m", "gnss_only_canyon_rms_m", "gnss_only_canyon_p95_m", "within_2sigma_fraction"):
-        if k in s:
-            fig[f"harsh_{k}"] = s[k]
-    for i, o in enumerate(s["_outages"], 1):
-        fig[f"harsh_tunnel{i}_s"] = round(o["duration_s"], 1)
-        fig[f"harsh_tunnel{i}_max_m"] = round(float(np.nanmax(o["err"])), 3) if o["err"].size else None
+def floor_figures(truth_sensor, seeds: int = 1) -> dict:
+    """tools/ibb/nav_floor.py for this bench's tunnels (speeds from tunnel_kmh), as flat keys: per
+    length D the 1-sigma along/cross-track error after D s of an optimal filter that knows the exact
+    state at the entry (floor_outage_<D>s_sigma_along_m, one per tunnel speed), and over the tunnels
+    of that length (this seed's, and 4 seeds' as pooled in docs/navigation.md) the probability that
+    even it keeps the worst tunnel within the target (_p_within_target) and the median of its worst
+    tunnel (_worst_median_m)."""
+    from . import nav_floor
+    p = nav_floor.params_from_truth_sensor(truth_sensor)
+    out = {"floor_model": "tools/ibb/nav_floor.py: exact state at the entry, exact vertical NHC "
+                          "(0.01 m/s, 10 Hz), straight level road, the scenario's noise and Gauss-Markov biases"}
+    for d in OUTAGE_S:
+        sig = [nav_floor.outage_sigmas(p, tunnel_kmh(rep, d) / 3.6, [d])[float(d)]
+               for rep in range(OUTAGE_REPEATS)]
+        k = f"floor_outage_{d}s"
+        out[f"{k}_speeds_kmh"] = [tunnel_kmh(r, d) for r in range(OUTAGE_REPEATS)]
+        out[f"{k}_sigma_along_m"] = [round(a, 2) for a, _ in sig]
+        out[f"{k}_sigma_cross_m"] = [round(c, 2) for _, c in sig]
+        for tag, n in (("", seeds), ("_pooled4", 4 * seeds)):
+            w = nav_floor.worst_of(sig * n, OUTAGE_TARGET_M[d])
+            out[f"{k}{tag}_p_within_target"] = w["p_all_within_target"]
+            out[f"{k}{tag}_worst_median_m"] = w["worst_median_m"]
+    return out

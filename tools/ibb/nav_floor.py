@@ -1,0 +1,169 @@
+"""Lower bound of the dead-reckoning error through a GNSS outage, for the scenario's sensor model.
+
+A linear covariance analysis (no firmware code): the error of the *optimal* filter that knows the
+exact state at the tunnel entry and has an exact non-holonomic constraint, on a straight level road
+at constant speed. Any real filter starts the outage with some error and has the same or less
+information inside the tunnel, so its error covariance at time t is at least this one (for the
+linear-Gaussian model); the value at the end of the window is also a lower bound of the window's
+maximum. The bench (tools/ibb/bench_navigation.py) reports it beside the measured outage figures so
+that a target can be compared with what the sensors allow.
+
+Error states (along-track x, u; vertical velocity w; pitch th; y gyro bias bg; x/z accelerometer
+biases ax, az; cross-track y, heading psi, z gyro bias bgz):
+
+    x' = u      u' = -g th + ax + n_a     w' = az + n_a      th' = bg + n_g
+    bg' = -bg/tau_g + w_bg      ax' = -ax/tau_a + w_ax        az' = -az/tau_a + w_az
+    y' = v psi  psi' = bgz + n_g          bgz' = -bgz/tau_g + w_bgz
+
+n_a, n_g: velocity / angle random walk (the scenario's per-sample white noise read at 200 Hz, plus
+the accelerometer's quantization step / sqrt(12)); the biases are the scenario's first-order
+Gauss-Markov bias instability (sigma, tau); w_* their driving noise 2 sigma^2 / tau. The vertical
+non-holonomic constraint observes the body-frame vertical velocity w - v th (sigma `nhc_sigma_mps`,
+at `nhc_hz`); the lateral constraint makes the cross-track velocity error exactly v psi (which the
+model already assumes). Left out, because the bound assumes them known: the temperature drift (a
+known coefficient and a measured temperature make it deterministic), scale factors and
+misalignments (calibrated; they do not act on a straight road at constant speed), roll and the
+lateral accelerometer bias (observed by the lateral constraint).
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from scipy import integrate, linalg, optimize
+
+G = 9.80665
+EPOCH_HZ = 200.0
+ACCEL_STEP_MPS2 = 4e-3 * G  # LSM303DLHC +-8 g, 12-bit: 4 mg per count (docs/drivers.md)
+
+N_STATES = 10
+IX, IU, IW, ITH, IBG, IAX, IAZ, IY, IPSI, IBGZ = range(N_STATES)
+
+
+def default_params() -> dict:
+    """The scenario generator's unit (tools/ibb/scenario/imu_model.py draw_sensors)."""
+    acc_sigma = 220e-6 * G * math.sqrt(400 / 2.0)
+    gyr_sigma = 0.03 * math.pi / 180 * math.sqrt(380 / 2.0)
+    return {"accel_sigma_per_sample": acc_sigma, "gyro_sigma_per_sample": gyr_sigma,
+            "accel_gm_sigma": 0.5e-3 * G, "accel_gm_tau_s": 300.0,
+            "gyro_gm_sigma": 0.01 * math.pi / 180, "gyro_gm_tau_s": 200.0,
+            "accel_step_mps2": ACCEL_STEP_MPS2}
+
+
+def params_from_truth_sensor(path) -> dict:
+    """The same parameters from a scenario's LOG.truth-sensor.json."""
+    with open(path, encoding="utf-8") as f:
+        s = json.load(f)["sensors"]
+    if s.get("perfect_sensors"):
+        return {k: 0.0 for k in default_params()} | {"accel_gm_tau_s": 300.0, "gyro_gm_tau_s": 200.0}
+    p = default_params()
+    p.update(accel_sigma_per_sample=s["accel"]["noise_sigma_per_sample"],
+             gyro_sigma_per_sample=s["gyro"]["noise_sigma_per_sample"],
+             accel_gm_sigma=s["accel"]["bias_gm_sigma"], accel_gm_tau_s=s["accel"]["bias_gm_tau_s"],
+             gyro_gm_sigma=s["gyro"]["bias_gm_sigma"], gyro_gm_tau_s=s["gyro"]["bias_gm_tau_s"])
+    return p
+
+
+def random_walks(p: dict) -> tuple[float, float]:
+    """(velocity random walk m/s/sqrt(s), angle random walk rad/sqrt(s)) of 200 Hz reads."""
+    q_step = p["accel_step_mps2"] / math.sqrt(12.0)
+    vrw = math.hypot(p["accel_sigma_per_sample"], q_step) / math.sqrt(EPOCH_HZ)
+    arw = p["gyro_sigma_per_sample"] / math.sqrt(EPOCH_HZ)
+    return vrw, arw
+
+
+def model(p: dict, speed_mps: float):
+    """Continuous (F, diag Q) of the error model above."""
+    vrw, arw = random_walks(p)
+    tg, ta = p["gyro_gm_tau_s"], p["accel_gm_tau_s"]
+    f = np.zeros((N_STATES, N_STATES))
+    f[IX, IU] = 1.0
+    f[IU, ITH] = -G
+    f[IU, IAX] = 1.0
+    f[IW, IAZ] = 1.0
+    f[ITH, IBG] = 1.0
+    f[IBG, IBG] = -1.0 / tg
+    f[IAX, IAX] = -1.0 / ta
+    f[IAZ, IAZ] = -1.0 / ta
+    f[IY, IPSI] = speed_mps
+    f[IPSI, IBGZ] = 1.0
+    f[IBGZ, IBGZ] = -1.0 / tg
+    q = np.zeros(N_STATES)
+    q[IU] = q[IW] = vrw ** 2
+    q[ITH] = q[IPSI] = arw ** 2
+    q[IBG] = q[IBGZ] = 2.0 * p["gyro_gm_sigma"] ** 2 / tg
+    q[IAX] = q[IAZ] = 2.0 * p["accel_gm_sigma"] ** 2 / ta
+    return f, q
+
+
+def discretize(f: np.ndarray, q: np.ndarray, dt: float):
+    """Exact Phi = expm(F dt) and Qd = int Phi Q Phi^T (Van Loan)."""
+    n = f.shape[0]
+    m = np.zeros((2 * n, 2 * n))
+    m[:n, :n] = -f
+    m[:n, n:] = np.diag(q)
+    m[n:, n:] = f.T
+    e = linalg.expm(m * dt)
+    phi = e[n:, n:].T
+    qd = phi @ e[:n, n:]
+    return phi, 0.5 * (qd + qd.T)
+
+
+def outage_sigmas(p: dict, speed_mps: float, times_s, nhc_sigma_mps: float | None = 0.01,
+                  nhc_hz: float = 10.0) -> dict:
+    """{t: (sigma_along_m, sigma_cross_m)} at the given times from an exact state at t = 0.
+    nhc_sigma_mps None: no vertical constraint (gyro-only pitch)."""
+    times = sorted(float(t) for t in times_s)
+    if not times or times[0] <= 0:
+        raise ValueError("nav_floor: times must be positive")
+    dt = 1.0 / nhc_hz
+    f, q = model(p, speed_mps)
+    phi, qd = discretize(f, q, dt)
+    h = np.zeros(N_STATES)
+    h[IW], h[ITH] = 1.0, -speed_mps
+    pm = np.zeros((N_STATES, N_STATES))
+    out, k, t = {}, 0, 0.0
+    for want in times:
+        while t < want - 1e-9:
+            step = min(dt, want - t)
+            if step < dt - 1e-9:
+                ph, qq = discretize(f, q, step)
+                pm = ph @ pm @ ph.T + qq
+            else:
+                pm = phi @ pm @ phi.T + qd
+                k += 1
+                if nhc_sigma_mps is not None:
+                    ph_t = pm @ h
+                    pm = pm - np.outer(ph_t, ph_t) / (h @ ph_t + nhc_sigma_mps ** 2)
+                    pm = 0.5 * (pm + pm.T)
+            t += step
+        out[want] = (math.sqrt(max(pm[IX, IX], 0.0)), math.sqrt(max(pm[IY, IY], 0.0)))
+    return out
+
+
+def p_within(r: float, sigma_along: float, sigma_cross: float) -> float:
+    """P(sqrt(x^2 + y^2) <= r) for independent zero-mean x ~ N(0, sa^2), y ~ N(0, sc^2)."""
+    if r <= 0:
+        return 0.0
+    sa, sc = max(sigma_along, 1e-12), max(sigma_cross, 1e-12)
+    if sa < sc:
+        sa, sc = sc, sa
+
+    def dens(x):
+        half = math.sqrt(max(r * r - x * x, 0.0))
+        return math.exp(-0.5 * (x / sa) ** 2) / (sa * math.sqrt(2 * math.pi)) * math.erf(half / (sc * math.sqrt(2)))
+
+    val, _ = integrate.quad(dens, -r, r, limit=200, points=[0.0])
+    return min(max(val, 0.0), 1.0)
+
+
+def worst_of(sigmas, target_m: float) -> dict:
+    """For independent tunnels with (sigma_along, sigma_cross) each: the probability that every one
+    ends within target_m, and the median of the worst tunnel's error."""
+    def cdf(r):
+        return math.prod(p_within(r, a, c) for a, c in sigmas)
+
+    hi = 10.0 * max(max(a, c) for a, c in sigmas) + 1e-6
+    median = optimize.brentq(lambda r: cdf(r) - 0.5, 1e-9, hi, xtol=1e-4)
+    return {"p_all_within_target": round(cdf(target_m), 4), "worst_median_m": round(median, 2)}
