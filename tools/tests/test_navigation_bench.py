@@ -6,7 +6,6 @@ receiver-only reference, the calibrated copy of a log).
 Needs the host build (./tools/test builds it first); IBB_SIM overrides the binary."""
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -19,16 +18,11 @@ sys.path.insert(0, str(ROOT / "tools"))
 from ibb import bench_navigation as bn  # noqa: E402
 from ibb import eval as ibb_eval  # noqa: E402
 from ibb import log as ibblog  # noqa: E402
+from test_sim_cli import sim_path as _sim_path  # noqa: E402  (shared locator)
 
 
 def sim_path():
-    env = os.environ.get("IBB_SIM")
-    if env:
-        return Path(env)
-    for p in ("build/host-release/host_sim/ibb-sim", "build/host/host_sim/ibb-sim"):
-        if (ROOT / p).exists():
-            return ROOT / p
-    pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
+    return _sim_path(("host-release", "host"))   # a 3 min drive: the release build first
 
 
 @pytest.fixture(scope="module")

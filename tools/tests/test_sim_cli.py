@@ -17,11 +17,13 @@ sys.path.insert(0, str(ROOT / "tools"))
 from ibb import log, sensors  # noqa: E402
 
 
-def sim_path():
+def sim_path(presets=("host", "host-release")):
+    """IBB_SIM, else the first built ibb-sim of the presets in that order (the sanitised host build
+    first: the CLI tests are about behaviour; long replays ask for host-release first)."""
     env = os.environ.get("IBB_SIM")
     if env:
         return Path(env)
-    for p in ("build/host/host_sim/ibb-sim", "build/host-release/host_sim/ibb-sim"):
+    for p in (f"build/{name}/host_sim/ibb-sim" for name in presets):
         if (ROOT / p).exists():
             return ROOT / p
     pytest.fail("ibb-sim not built: run cmake --preset host && cmake --build --preset host")
