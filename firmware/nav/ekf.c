@@ -13,6 +13,7 @@
 #define EKF_BG_MAX 0.5f   /* rad/s (29 deg/s) */
 #define EKF_BA_MAX 3.0f   /* m/s^2 */
 #define EKF_KT_MAX 0.01f  /* rad/s per degC (0.57 deg/s/degC, 19x the L3GD20 datasheet class) */
+#define EKF_GP_MAX 50.0f  /* receiver error in fix sigmas (a unit process: 50 sigma is a broken filter) */
 
 void ekf_init_diag(ekf_t *k, const float sigma[EKF_N])
 {
@@ -102,6 +103,14 @@ void ekf_temp_drift(ins_state_t *s, float dtemp_c)
     }
 }
 
+void ekf_gp_decay(ins_state_t *s, float dt, float tau_s)
+{
+    const float phi = tau_s > 0.0f ? 1.0f - dt / tau_s : 1.0f;
+    for (int i = 0; i < EKF_NGP; i++) {
+        s->gp[i] *= phi;
+    }
+}
+
 void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag, float dt, float dtemp_c,
                    const ekf_noise_t *q)
 {
@@ -124,6 +133,15 @@ void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag
     cols_add(k->P, EKF_IA, c, EKF_IBG, dt);
     if (temp) {
         kt_cols_add(k->P, dtemp_c);
+    }
+    /* receiver error: Phi = 1 - dt / tau on its diagonal; Q keeps the unit variance */
+    const float phi = q->gp_tau_s > 0.0f ? 1.0f - dt / q->gp_tau_s : 1.0f;
+    for (int g = EKF_IGP; g < EKF_IGP + EKF_NGP; g++) {
+        for (int j = 0; j < EKF_N; j++) {
+            k->P[g][j] *= phi;
+            k->P[j][g] *= phi;
+        }
+        k->P[g][g] += 1.0f - phi * phi;
     }
     const float qv = q->vrw * q->vrw * dt;
     const float sf = q->gyro_sf * rate_mag;
@@ -249,6 +267,9 @@ void ekf_inject(ins_state_t *s, float dx[EKF_N])
     for (int i = 0; i < EKF_NKT; i++) {
         s->kt[i] -= dx[EKF_IKT + i];
     }
+    for (int i = 0; i < EKF_NGP; i++) {
+        s->gp[i] -= dx[EKF_IGP + i];
+    }
     /* C_true = (I + [phi x]) C_hat: rotate by +phi in the navigation frame */
     float qphi[4], qn[4];
     ins_quat_from_rotvec(&dx[EKF_IA], qphi);
@@ -280,6 +301,11 @@ bool ekf_healthy(const ekf_t *k, const ins_state_t *s)
     }
     for (int i = 0; i < EKF_NKT; i++) {
         if (!(fabsf(s->kt[i]) < EKF_KT_MAX)) {
+            return false;
+        }
+    }
+    for (int i = 0; i < EKF_NGP; i++) {
+        if (!(fabsf(s->gp[i]) < EKF_GP_MAX)) {
             return false;
         }
     }
@@ -315,11 +341,11 @@ static bool finite3(const float *v, int n)
     return true;
 }
 
-/* Gate (when chi2_max > 0), update, inject. */
-static int fuse(ekf_t *k, ins_state_t *s, const ekf_row_t *rows, const float *y, const float *r, int m,
-                float chi2_max, float *chi2_out)
+/* Gate (when chi2_max > 0) with the measurement variances r_gate, update with r, inject. */
+static int fuse_gated(ekf_t *k, ins_state_t *s, const ekf_row_t *rows, const float *y, const float *r_gate,
+                      const float *r, int m, float chi2_max, float *chi2_out)
 {
-    float chi2 = ekf_chi2(k, rows, y, r, m);
+    float chi2 = ekf_chi2(k, rows, y, r_gate, m);
     if (chi2_out != NULL) {
         *chi2_out = chi2;
     }
@@ -336,6 +362,12 @@ static int fuse(ekf_t *k, ins_state_t *s, const ekf_row_t *rows, const float *y,
     return IBB_OK;
 }
 
+static int fuse(ekf_t *k, ins_state_t *s, const ekf_row_t *rows, const float *y, const float *r, int m,
+                float chi2_max, float *chi2_out)
+{
+    return fuse_gated(k, s, rows, y, r, r, m, chi2_max, chi2_out);
+}
+
 int ekf_fuse_gnss_pos(ekf_t *k, ins_state_t *s, const float z[3], const float sigma[3], const float lever_b[3],
                       float latency_s, float chi2_max, float *chi2_out)
 {
@@ -350,7 +382,7 @@ int ekf_fuse_gnss_pos(ekf_t *k, ins_state_t *s, const float z[3], const float si
     float lx[9];
     skew(l, lx);
     ekf_row_t rows[3];
-    float y[3], r[3];
+    float y[3], r[3], r_gate[3];
     for (int i = 0; i < 3; i++) {
         row_set(&rows[i]);
         row_put(&rows[i], EKF_IP + i, 1.0f);
@@ -360,8 +392,17 @@ int ekf_fuse_gnss_pos(ekf_t *k, ins_state_t *s, const float z[3], const float si
         }
         y[i] = s->p[i] + l[i] - s->v[i] * latency_s - z[i];
         r[i] = sigma[i] * sigma[i];
+        r_gate[i] = r[i];
+        if (i < EKF_NGP) { /* the receiver's correlated error: EKF_GP_FRAC * sigma * x_r */
+            row_put(&rows[i], EKF_IGP + i, EKF_GP_FRAC * sigma[i]);
+            y[i] += EKF_GP_FRAC * sigma[i] * s->gp[i];
+            r[i] *= 1.0f - EKF_GP_FRAC * EKF_GP_FRAC;
+        }
     }
-    return fuse(k, s, rows, y, r, 3, chi2_max, chi2_out);
+    /* The gate takes the fix's whole sigma as white on top of the receiver-error state: a receiver
+     * whose errors are white after all (or more so than modelled) is not gated for it; a multipath
+     * jump still is. */
+    return fuse_gated(k, s, rows, y, r_gate, r, 3, chi2_max, chi2_out);
 }
 
 int ekf_fuse_gnss_vel(ekf_t *k, ins_state_t *s, const float z[2], float sigma, const float acc_n[3],

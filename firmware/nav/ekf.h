@@ -1,5 +1,5 @@
 /*
- * 17-state error-state EKF around the strapdown INS (ins.h), closed loop, float32.
+ * 19-state error-state EKF around the strapdown INS (ins.h), closed loop, float32.
  *
  * Error state dx = x_hat - x (estimate minus truth), in this order:
  *   0-2  dp    position error, NED, m
@@ -8,12 +8,14 @@
  *   9-11 dbg   gyro bias error, body, rad/s (the bias at the current temperature)
  *   12-14 dba  accelerometer bias error, body, m/s^2
  *   15-16 dk   error of the gyro bias temperature coefficient of body axes y and z, rad/s per degC
+ *   17-18 dx_r error of the receiver's correlated position error, north and east, in units of the
+ *              fix's own sigma (unitless): the receiver's error is EKF_GP_FRAC * sigma_fix * x_r + white
  *
  * Continuous error model (biases as random walks, the gyro bias also following the temperature):
  *   dp'  = dv
  *   dv'  = [f^n x] phi - C_nb dba
  *   phi' = C_nb dbg
- *   dbg' = T' E dk + w_g,  dba' = w_a,  dk' = 0
+ *   dbg' = T' E dk + w_g,  dba' = w_a,  dk' = 0,  dx_r' = -dx_r / tau_r + w_r  (unit variance)
  * with T' the rate of change of the (low-passed) sensor temperature and E (3x2) selecting body y and
  * z: b_g = b_g0 + k (T - T_ref) differentiated, so only temperature differences enter (the LSM303DLHC
  * offset is unreliable) and T_ref drops out. The nominal bias moves by k_hat dT with every propagation
@@ -21,6 +23,12 @@
  * the lateral axis, which the lateral non-holonomic constraint observes directly; pitch and yaw are
  * what dead reckoning in a tunnel loses (docs/navigation.md). Without a temperature dT = 0: the dk
  * states stay uncorrelated and untouched, and the other 15 evolve exactly as in the 15-state filter.
+ * The receiver's position error is correlated over tens of seconds to minutes (satellite geometry,
+ * atmosphere, multipath) while its Doppler velocity is not: taking the fixes as white noise makes the
+ * filter follow that slow error; with x_r the velocity (GNSS and INS) carries the position and the
+ * fixes pin its long-run mean. x_r is a unit process scaled by the sigma each fix reports (GST, else
+ * HDOP), so a receiver that says it got worse (reacquisition, canyon) scales its correlated error
+ * with it. Position fixes: H gets EKF_GP_FRAC * sigma on x_r (N, E), R = (1 - EKF_GP_FRAC^2) sigma^2.
  * The Earth-rate and transport-rate couplings (-[w_in x] phi, -(2 w_ie + w_en) x dv) are left out
  * of F: they are below 1.5e-4 1/s for a car, against the 1e-2 deg/s class gyro bias they sit next to.
  * Phi = I + F dt over the propagation interval; Phi P Phi^T is computed by 3x3 blocks on the
@@ -47,7 +55,7 @@
 extern "C" {
 #endif
 
-#define EKF_N 17
+#define EKF_N 19
 #define EKF_IP 0
 #define EKF_IV 3
 #define EKF_IA 6
@@ -55,6 +63,9 @@ extern "C" {
 #define EKF_IBA 12
 #define EKF_IKT 15 /* temperature coefficients (EKF_NKT of them) */
 #define EKF_NKT 2
+#define EKF_IGP 17 /* receiver position error x_r, N and E (unit first-order Gauss-Markov) */
+#define EKF_NGP 2
+#define EKF_GP_FRAC 0.95f /* share of the fix sigma that is the correlated part (90 % of the variance) */
 #define EKF_KT_AXIS0 1 /* first body axis with a coefficient (y; then z) */
 #define EKF_P_FLOOR 1e-12f
 #define EKF_ROW_MAX 8
@@ -66,6 +77,7 @@ typedef struct ekf_noise {
     float gyro_sf;    /* angle noise per rad/s of body rate (scale factor / misalignment), sqrt(s) */
     float bg_rw;      /* gyro bias random walk, rad/s/sqrt(s) */
     float ba_rw;      /* accelerometer bias random walk, m/s^2/sqrt(s) */
+    float gp_tau_s;   /* correlation time of the receiver position error, s (> 0) */
 } ekf_noise_t;
 
 typedef struct ekf {
@@ -89,6 +101,8 @@ void ekf_propagate(ekf_t *k, const float c_nb[9], const float fn[3], float rate_
 /* The nominal side of the temperature model: s->bg (axes y, z) += s->kt * dtemp_c. Call with the
  * same dtemp_c as ekf_propagate. */
 void ekf_temp_drift(ins_state_t *s, float dtemp_c);
+/* The nominal side of the receiver error model: s->gp *= 1 - dt / tau (its expected decay). */
+void ekf_gp_decay(ins_state_t *s, float dt, float tau_s);
 /* Chi-square statistic y^T (H P H^T + R)^-1 y of an m-row measurement (m <= 3); negative when S
  * is not positive definite. */
 float ekf_chi2(const ekf_t *k, const ekf_row_t *rows, const float *y, const float *r, int m);

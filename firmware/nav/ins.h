@@ -34,6 +34,7 @@ typedef struct ins_state {
     float q[4];        /* q_nb, w x y z */
     float bg[3];       /* gyro bias estimate, rad/s (body) */
     float ba[3];       /* accelerometer bias estimate, m/s^2 (body) */
+    float gp[2];       /* receiver position error estimate x_r, N and E, in units of the fix sigma (ekf.h) */
     float kt[2];       /* gyro bias temperature coefficient estimate, body y and z, rad/s per degC (ekf.h) */
     float dth_prev[3]; /* previous epoch's angle and velocity increments (coning/sculling) */
     float dv_prev[3];

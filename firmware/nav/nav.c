@@ -87,6 +87,7 @@ void nav_config_default(nav_config_t *c)
     c->noise.gyro_sf = 0.02f;
     c->noise.bg_rw = 2.0e-5f;
     c->noise.ba_rw = 1.0e-3f;
+    c->noise.gp_tau_s = 120.0f;
     c->still.tau_s = 0.25f;
     c->still.accel_std = 0.15f;
     c->still.gyro_std = 0.03f;
@@ -392,6 +393,25 @@ static void fix_sigmas(const gnss_fix_t *fix, float s[3])
     }
 }
 
+/* The receiver error state when the position was just taken from a fix (sigmas sig): estimate 0,
+ * unit variance, and the fix's correlated error is in the position error too: dp = e + w with
+ * e = EKF_GP_FRAC sig x_r, dx_r = -x_r, so cov(dp, dx_r) = -EKF_GP_FRAC sig. */
+static void gp_restart(nav_t *n, const float sig[3])
+{
+    float (*P)[EKF_N] = n->ekf.P;
+    for (int i = 0; i < EKF_NGP; i++) {
+        const float sg = EKF_GP_FRAC * sig[i];
+        n->ins.gp[i] = 0.0f;
+        for (int j = 0; j < EKF_N; j++) {
+            P[EKF_IGP + i][j] = 0.0f;
+            P[j][EKF_IGP + i] = 0.0f;
+        }
+        P[EKF_IGP + i][EKF_IGP + i] = 1.0f;
+        P[EKF_IP + i][EKF_IGP + i] = -sg;
+        P[EKF_IGP + i][EKF_IP + i] = -sg;
+    }
+}
+
 /* Heading from the course over ground: start the EKF. */
 static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], const float sig[3], float tau)
 {
@@ -417,8 +437,10 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
     const float tilt_sig = (n->tilt_static ? 0.3f : 3.0f) * NAV_DEG;
     const float bg_sig = (n->tilt_static ? 0.05f : 0.5f) * NAV_DEG;
     const float sigma[EKF_N] = {sig[0], sig[1], sig[2], 0.3f, 0.3f, 0.3f, tilt_sig, tilt_sig, 5.0f * NAV_DEG,
-                                bg_sig, bg_sig, bg_sig, 0.15f, 0.15f, 0.25f, n->cfg.kt_sigma0, n->cfg.kt_sigma0};
+                                bg_sig, bg_sig, bg_sig, 0.15f, 0.15f, 0.25f, n->cfg.kt_sigma0, n->cfg.kt_sigma0,
+                                1.0f, 1.0f};
     ekf_init_diag(&n->ekf, sigma);
+    gp_restart(n, sig);
     if (n->tilt_static) {
         /* The static tilt absorbed the horizontal accelerometer bias: the tilt error and the bias are
          * correlated so that [f^n x] phi = C dba at rest, i.e. phi_N = -(C dba)_E / g and
@@ -757,6 +779,7 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
             }
             const float dtemp = temp_step(n);
             ekf_temp_drift(&n->ins, dtemp);
+            ekf_gp_decay(&n->ins, n->dt_cov, n->cfg.noise.gp_tau_s);
             ekf_propagate(&n->ekf, c, fm, n->rate_acc / n->dt_cov, n->dt_cov, dtemp, &n->cfg.noise);
             n->rate_acc = 0.0f;
             n->dt_cov = 0.0f;
@@ -864,6 +887,7 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
     for (int i = 0; i < EKF_N; i++) {
         P[i][i] = d[i];
     }
+    gp_restart(n, sig);
     n->stats.pos_resets++;
     memset(n->out_offset, 0, sizeof(n->out_offset));
     n->pos_rejected_run = 0;
@@ -1099,9 +1123,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         }
         float zv[2];
         if (fix_vel_ne(fix, zv) && fix->speed_mps > 1.0f && n->aligned) {
-            float sv = 0.05f * sh;
-            if (sv < 0.1f) {
-                sv = 0.1f;
+            float sv = 0.03f * sh;
+            if (sv < 0.05f) {
+                sv = 0.05f;
             }
             if (ekf_fuse_gnss_vel(&n->ekf, &n->ins, zv, sv, n->acc_n, tau, n->cfg.chi2_vel, NULL) == IBB_ERANGE) {
                 n->stats.vel_gated++;

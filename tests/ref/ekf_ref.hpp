@@ -17,7 +17,7 @@ using Eigen::Matrix;
 using Eigen::Matrix3d;
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
-constexpr int kN = 17;
+constexpr int kN = 19;
 using Mat15 = Matrix<double, kN, kN>;  // (named for the 15 states it started with)
 using Vec15 = Matrix<double, kN, 1>;
 
@@ -69,11 +69,15 @@ inline Earth earth(double lat, double h, const Vector3d &v)
 
 struct Noise {
     double vrw, arw, gyro_sf, bg_rw, ba_rw;
+    double gp_tau = 0;  // receiver error correlation time, s (0: a random constant)
 };
 
 struct Filter {
     Vector3d p = Vector3d::Zero(), v = Vector3d::Zero(), bg = Vector3d::Zero(), ba = Vector3d::Zero();
     Eigen::Vector2d kt = Eigen::Vector2d::Zero();  // gyro bias per degC, body y and z
+    // receiver position error N, E = gp_frac * sigma_fix * gp + white; gp a unit Gauss-Markov process
+    Eigen::Vector2d gp = Eigen::Vector2d::Zero();
+    double gp_frac = 0.95;
     Quaterniond q = Quaterniond::Identity();
     Vector3d dth_prev = Vector3d::Zero(), dv_prev = Vector3d::Zero();
     bool have_prev = false;
@@ -116,12 +120,18 @@ struct Filter {
         F.block<3, 3>(3, 12) = -c;
         F.block<3, 3>(6, 9) = c;
         F.block<2, 2>(10, 15) = (dtemp / dt) * Eigen::Matrix2d::Identity();  // dbg_yz' = T' dk
+        if (n.gp_tau > 0) {
+            F.block<2, 2>(17, 17) = (-1.0 / n.gp_tau) * Eigen::Matrix2d::Identity();
+        }
         const Mat15 Phi = Mat15::Identity() + F * dt;
+        const double phi_gp = Phi(17, 17);
+        gp *= phi_gp;
         Vec15 qd = Vec15::Zero();
         qd.segment<3>(3).setConstant(n.vrw * n.vrw * dt);
         qd.segment<3>(6).setConstant((n.arw * n.arw + (n.gyro_sf * rate) * (n.gyro_sf * rate)) * dt);
         qd.segment<3>(9).setConstant(n.bg_rw * n.bg_rw * dt);
         qd.segment<3>(12).setConstant(n.ba_rw * n.ba_rw * dt);
+        qd.segment<2>(17).setConstant(1 - phi_gp * phi_gp);  // keeps the unit variance
         P = Phi * P * Phi.transpose();
         P += qd.asDiagonal();
     }
@@ -134,17 +144,20 @@ struct Filter {
         bg -= dx.segment<3>(9);
         ba -= dx.segment<3>(12);
         kt -= dx.segment<2>(15);
+        gp -= dx.segment<2>(17);
     }
 
     // Gate, Joseph update, inject. Returns false when gated out; chi2 receives the statistic.
+    // r_gate (optional): the variances the chi-square gate uses instead of r
     template <int M>
     bool update(const Matrix<double, M, kN> &H, const Matrix<double, M, 1> &y, const Matrix<double, M, 1> &r,
-                double chi2_max, double *chi2 = nullptr)
+                double chi2_max, double *chi2 = nullptr, const Matrix<double, M, 1> *r_gate = nullptr)
     {
         const Matrix<double, M, M> R = r.asDiagonal();
+        const Matrix<double, M, M> Sg = H * P * H.transpose() + Matrix<double, M, M>((r_gate ? *r_gate : r).asDiagonal());
+        const double c2 = y.dot(Sg.inverse() * y);
         const Matrix<double, M, M> S = H * P * H.transpose() + R;
         const Matrix<double, M, M> Si = S.inverse();
-        const double c2 = y.dot(Si * y);
         if (chi2) {
             *chi2 = c2;
         }
@@ -165,8 +178,15 @@ struct Filter {
         H.block<3, 3>(0, 0) = Matrix3d::Identity();
         H.block<3, 3>(0, 3) = -tau * Matrix3d::Identity();
         H.block<3, 3>(0, 6) = skew(l);
-        const Vector3d y = p + l - v * tau - z;
-        return update<3>(H, y, sig.cwiseProduct(sig), chi2_max);
+        Vector3d y = p + l - v * tau - z;
+        const Vector3d r_gate = sig.cwiseProduct(sig);  // gated on the whole sigma as white
+        Vector3d r = r_gate;
+        for (int i = 0; i < 2; i++) {
+            H(i, 17 + i) = gp_frac * sig[i];
+            y[i] += gp_frac * sig[i] * gp[i];
+            r[i] *= 1 - gp_frac * gp_frac;
+        }
+        return update<3>(H, y, r, chi2_max, nullptr, &r_gate);
     }
 
     bool gnss_vel(const Eigen::Vector2d &z, double sig, const Vector3d &acc, double tau, double chi2_max)

@@ -72,8 +72,8 @@ double temp_c(double t)
 void run_agreement(bool with_temp)
 {
     const double lat0 = 45.5 * M_PI / 180.0, h0 = 30.0, dt = 0.005;
-    const ekf_noise_t qn = {0.005f, 1.0e-3f, 0.02f, 2.0e-5f, 1.0e-3f};
-    const ref::Noise qr = {0.005, 1.0e-3, 0.02, 2.0e-5, 1.0e-3};
+    const ekf_noise_t qn = {0.005f, 1.0e-3f, 0.02f, 2.0e-5f, 1.0e-3f, 120.0f};
+    const ref::Noise qr = {0.005, 1.0e-3, 0.02, 2.0e-5, 1.0e-3, 120.0};
     const Vector3d bg_true(0.004, -0.006, 0.003), ba_true(0.05, -0.08, 0.1), lever(0.5, -0.2, -1.0);
     const Vector3d kt_true(0.0, 2.0e-4, -1.5e-4);  // rad/s per degC (x has none in the model)
     double temp_prop = temp_c(0.0);
@@ -97,10 +97,12 @@ void run_agreement(bool with_temp)
     s.v[1] = static_cast<float>(5.0 * std::sin(0.3));
     ekf_t k;
     const float sig0[EKF_N] = {2, 2, 3, 0.3f, 0.3f, 0.3f, 0.01f, 0.01f, 0.09f, 0.005f, 0.005f, 0.005f,
-                               0.15f, 0.15f, 0.25f, 1.7e-4f, 1.7e-4f};
+                               0.15f, 0.15f, 0.25f, 1.7e-4f, 1.7e-4f, 1.0f, 1.0f};
     ekf_init_diag(&k, sig0);
     k.P[EKF_IA][EKF_IBA + 1] = k.P[EKF_IBA + 1][EKF_IA] = 0.5f * 0.01f * 0.15f;  // a correlation
+    k.P[EKF_IP][EKF_IGP] = k.P[EKF_IGP][EKF_IP] = -0.95f * 2.0f;              // as nav.c starts it
     ref::Filter r;
+    r.gp_frac = EKF_GP_FRAC;
     r.p = Vector3d(s.p[0], s.p[1], s.p[2]);
     r.v = Vector3d(s.v[0], s.v[1], s.v[2]);
     r.q = Eigen::Quaterniond(s.q[0], s.q[1], s.q[2], s.q[3]);
@@ -164,6 +166,7 @@ void run_agreement(bool with_temp)
             const double dtemp = with_temp ? temp_c(t) - temp_prop : 0.0;
             temp_prop = temp_c(t);
             ekf_temp_drift(&s, static_cast<float>(dtemp));
+            ekf_gp_decay(&s, static_cast<float>(2 * dt), qn.gp_tau_s);
             ekf_propagate(&k, c, fm, rate_acc / 2.0f, static_cast<float>(2 * dt), static_cast<float>(dtemp), &qn);
             r.propagate(r.C(), fnr_acc / 2.0, rater_acc / 2.0, 2 * dt, qr, dtemp);
             fnr_acc.setZero();
@@ -235,6 +238,10 @@ void run_agreement(bool with_temp)
         EXPECT_NEAR(static_cast<double>(s.bg[i]), r.bg[i], 2e-6) << "gyro bias " << i;
         EXPECT_NEAR(static_cast<double>(s.ba[i]), r.ba[i], 2e-4) << "accel bias " << i;
     }
+    for (int i = 0; i < EKF_NGP; i++) {
+        // in metres: EKF_GP_FRAC * 1.5 m * dgp, within the 1 cm the positions agree to
+        EXPECT_NEAR(static_cast<double>(s.gp[i]), r.gp[i], 7e-3) << "receiver error " << i;
+    }
     for (int i = 0; i < EKF_NKT; i++) {
         EXPECT_NEAR(static_cast<double>(s.kt[i]), r.kt[i], 2e-6) << "temperature coefficient " << i;
         if (!with_temp) {  // frozen: exactly as initialised
@@ -262,9 +269,10 @@ void run_agreement(bool with_temp)
         EXPECT_LT(std::abs(static_cast<double>(s.kt[1]) - kt_true.z()), 1.0e-4);
     }
     std::printf("temp %d: max |dp| %.2e m, |dv| %.2e m/s, |datt| %.2e rad, sigma_p rel %.2e, P rel %.2e, kt %.3g %.3g"
-                " (truth %.3g %.3g)\n",
+                " (truth %.3g %.3g), receiver error %.3g %.3g (ref %.3g %.3g)\n",
                 with_temp, max_dp, max_dv, max_datt, max_dp_rel, worst, static_cast<double>(s.kt[0]),
-                static_cast<double>(s.kt[1]), kt_true.y(), kt_true.z());
+                static_cast<double>(s.kt[1]), kt_true.y(), kt_true.z(), static_cast<double>(s.gp[0]),
+                static_cast<double>(s.gp[1]), r.gp[0], r.gp[1]);
 }
 
 TEST(NavEkfReference, CFilterAgreesWithEigenReference)
