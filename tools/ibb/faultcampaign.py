@@ -457,17 +457,24 @@ def cases() -> List[Case]:
         faults=lambda sc: ["drop-epochs=50"], check=dropped)
 
     def late(sc, run, ctx):
+        # With a receiver: within 5 m of the fault-free run. Dead reckoning through the crash suite's
+        # 131 s tunnel with three collisions in it reaches 300+ m, and that maximum moves by more than
+        # 5 m with any timing change at all (measured: 0.5 ms of jitter +6 m, 2 ms -1.6 m with the
+        # 17-state filter): there the bound is 10 % of the fault-free maximum.
         s = run.summary
         t, e = horiz_err(sc, run)
         tb, eb = horiz_err(sc, sc.base)
-        d = float(np.nanmax(e)) - float(np.nanmax(eb))
+        m, mb = float(np.nanmax(e)), float(np.nanmax(eb))
+        g, gb = gnss_state_max_err(sc, run), gnss_state_max_err(sc, sc.base)
         e_ok, e_txt = ev_same(sc, run)
-        return (s["missed_epochs"] == 0 and s["late_epochs"] > 0 and d < 5.0 and e_ok,
-                f"{s['late_epochs']} late epochs, {s['missed_epochs']} missed; max error {d:+.1f} m vs fault-free; {e_txt}")
+        ok = g - gb < 5.0 and m - mb < max(5.0, 0.1 * mb)
+        return (s["missed_epochs"] == 0 and s["late_epochs"] > 0 and ok and e_ok,
+                f"{s['late_epochs']} late epochs, {s['missed_epochs']} missed; max error in GNSS state {g - gb:+.1f} m "
+                f"vs fault-free ({g:.1f} m), overall {m - mb:+.1f} m ({m:.1f} m, allowed {max(5.0, 0.1 * mb):.1f}); {e_txt}")
 
     add(name="late-epochs", scenario="crash",
         expected="every epoch up to 2 ms late (jitter below one period): nothing missed, navigation within 5 m of "
-                 "the fault-free run, collisions recorded",
+                 "the fault-free run in GNSS state (and within 10 % of its maximum in dead reckoning), collisions recorded",
         faults=lambda sc: ["late-epochs=2000"], check=late)
 
     def cjump(sc, run, ctx):
