@@ -143,14 +143,17 @@ void nav_init(nav_t *n)
     nav_init_config(n, &c);
 }
 
-/* ---- geodesy (double: once per fix / output / re-base) ---------------------------------------- */
+/* ---- geodesy (once per fix / output / re-base) ----------------------------------------------------
+ * Latitude and longitude are double (float radians have ~0.4 m steps); everything relative to the
+ * origin is float: offsets stay below rebase_m (1 km), where a float radius (6e-8 relative) and a float
+ * quotient cost 0.1 mm. */
 
-static void radii(double lat_rad, double *rm, double *rn)
+static void radii(double lat_rad, float *rm, float *rn)
 {
-    double s = ibb_sin(lat_rad);
-    double w = sqrt(1.0 - WGS84_E2 * s * s);
-    *rn = WGS84_A / w;
-    *rm = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
+    const float s = ibb_sinf((float)lat_rad);
+    const float w = sqrtf(1.0f - (float)WGS84_E2 * s * s);
+    *rn = (float)WGS84_A / w;
+    *rm = (float)(WGS84_A * (1.0 - WGS84_E2)) / (w * w * w);
 }
 
 /* Longitude difference or value wrapped to [-pi, pi). */
@@ -167,21 +170,21 @@ static double wrap_pi(double a)
 
 static void ned_to_geodetic(const nav_t *n, const float p[3], double *lat_rad, double *lon_rad, float *h_m)
 {
-    double rm, rn;
+    float rm, rn;
     radii(n->origin_lat_rad, &rm, &rn);
-    double h0 = (double)n->origin_h_m;
-    *lat_rad = n->origin_lat_rad + (double)p[0] / (rm + h0);
-    *lon_rad = wrap_pi(n->origin_lon_rad + (double)p[1] / ((rn + h0) * ibb_cos(n->origin_lat_rad)));
+    const float h0 = n->origin_h_m;
+    *lat_rad = n->origin_lat_rad + (double)(p[0] / (rm + h0));
+    *lon_rad = wrap_pi(n->origin_lon_rad + (double)(p[1] / ((rn + h0) * ibb_cosf((float)n->origin_lat_rad))));
     *h_m = n->origin_h_m - p[2];
 }
 
 static void geodetic_to_ned(const nav_t *n, double lat, double lon, float h, float p[3])
 {
-    double rm, rn;
+    float rm, rn;
     radii(n->origin_lat_rad, &rm, &rn);
-    double h0 = (double)n->origin_h_m;
-    p[0] = (float)((lat - n->origin_lat_rad) * (rm + h0));
-    p[1] = (float)(wrap_pi(lon - n->origin_lon_rad) * (rn + h0) * ibb_cos(n->origin_lat_rad));
+    const float h0 = n->origin_h_m;
+    p[0] = (float)(lat - n->origin_lat_rad) * (rm + h0);
+    p[1] = (float)wrap_pi(lon - n->origin_lon_rad) * (rn + h0) * ibb_cosf((float)n->origin_lat_rad);
     p[2] = n->origin_h_m - h;
 }
 
@@ -997,10 +1000,10 @@ static bool far_run_believed(nav_t *n, const gnss_fix_t *fix, double lat, double
 {
     bool ok = false;
     if (n->far_run > 0u && fix->t_us > n->far_us) {
-        double rm, rn;
+        float rm, rn;
         radii(n->far_lat_rad, &rm, &rn);
-        const float d[2] = {(float)((lat - n->far_lat_rad) * rm),
-                            (float)(wrap_pi(lon - n->far_lon_rad) * rn * ibb_cos(n->far_lat_rad))};
+        const float d[2] = {(float)(lat - n->far_lat_rad) * rm,
+                            (float)wrap_pi(lon - n->far_lon_rad) * rn * ibb_cosf((float)n->far_lat_rad)};
         ok = motion_agrees(fix, d, (float)(fix->t_us - n->far_us) * 1e-6f, NAV_RUN_MARGIN_M + sh, NAV_RUN_ACCEL_MPS2);
     }
     n->far_run = ok ? (uint16_t)(n->far_run + 1u) : 1u;
