@@ -511,7 +511,8 @@ static void mount_dcm(const nav_t *n, float r[9])
  * with mount_tau_s of qualifying driving. Used (and reported) once the accelerations spread enough. */
 #define NAV_MOUNT_MIN_SPREAD 0.25f /* (m/s^2)^2: variance of a_f,x over the fitted samples */
 #define NAV_MOUNT_MIN_S 20.0f      /* seconds of qualifying driving */
-#define NAV_CLOCK_STEP_S 0.5 /* arrival - UTC deviating more than this from its average: a clock step */
+#define NAV_CLOCK_STEP_S 0.5f /* arrival - UTC deviating more than this from its average: a clock step */
+#define NAV_HALF_DAY_US 43200000000LL
 #define NAV_STANDING_MPS 0.3f /* a receiver speed below this: the car stands */
 #define NAV_CONTRA_EPOCHS 400u /* 2 s of a quiet IMU and a standing receiver against a moving filter */
 #define NAV_RESET_DIVERGED_MPS 5.0f /* filter vs receiver velocity at a persistent-rejection reset */
@@ -903,30 +904,32 @@ static float fix_latency(nav_t *n, const gnss_fix_t *fix)
     if (!fix->utc_time.valid) {
         return n->latency_s;
     }
-    const double tod = (double)fix->utc_time.hour * 3600.0 + (double)fix->utc_time.min * 60.0 +
-                       (double)fix->utc_time.sec + (double)fix->utc_time.ms * 1e-3;
-    double d = (double)fix->t_us * 1e-6 - tod;
+    /* integer microseconds: a day of them needs more than float's 24 bits, not double arithmetic */
+    const int64_t tod_us = ((int64_t)fix->utc_time.hour * 3600 + (int64_t)fix->utc_time.min * 60 +
+                            (int64_t)fix->utc_time.sec) * 1000000 + (int64_t)fix->utc_time.ms * 1000;
+    int64_t d = (int64_t)fix->t_us - tod_us;
     if (!n->have_tod) {
-        n->tod_offset_s = d;
+        n->tod_offset_us = d;
         n->have_tod = true;
         return n->latency_s;
     }
     /* unwrap midnight */
-    while (d - n->tod_offset_s > 43200.0) {
-        d -= 86400.0;
+    while (d - n->tod_offset_us > NAV_HALF_DAY_US) {
+        d -= 2 * NAV_HALF_DAY_US;
     }
-    while (d - n->tod_offset_s < -43200.0) {
-        d += 86400.0;
+    while (d - n->tod_offset_us < -NAV_HALF_DAY_US) {
+        d += 2 * NAV_HALF_DAY_US;
     }
-    double dev = d - n->tod_offset_s;
+    const float dev = (float)(d - n->tod_offset_us) * 1e-6f;
     if (dev > NAV_CLOCK_STEP_S || dev < -NAV_CLOCK_STEP_S) {
         /* a clock step, not latency (its spread is 0.2 s): start over, or the latency compensation
          * and the output UTC would carry the step for the EMA's ~50 fixes */
-        n->tod_offset_s = d;
+        n->tod_offset_us = d;
         return n->latency_s;
     }
-    n->tod_offset_s += 0.02 * dev;
-    float tau = n->latency_s + (float)dev;
+    const float step_us = 0.02f * dev * 1e6f; /* |dev| <= 0.5 s: exact enough in float */
+    n->tod_offset_us += (int64_t)(step_us + (step_us >= 0.0f ? 0.5f : -0.5f));
+    float tau = n->latency_s + dev;
     if (tau < 0.0f) {
         tau = 0.0f;
     }

@@ -148,7 +148,7 @@ typedef struct nav {
     float last_fix_tau_s;      /* the latency applied to the last accepted fix (its UTC is that much older) */
     float latency_s;
     bool have_tod;
-    double tod_offset_s;       /* EMA of (arrival time - UTC time of day) */
+    int64_t tod_offset_us;     /* EMA of (arrival time - UTC time of day), microseconds */
     uint16_t pos_rejected_run, vel_rejected_run;
     /* consistency of rejected fixes: the previous rejected fix (position, time, velocity) */
     float rej_ned[3], rej_v[2];
