@@ -62,6 +62,11 @@
 #define NAV_EXTRAP_MAX_S 2.0f       /* the receiver-only output is carried on at most this long */
 #define NAV_UNKNOWN_SPEED_MPS 15.0f /* sigma growth without the INS when no velocity is known */
 #define NAV_MOUNT_MAX_RATE_RADS 0.05f
+/* GNSS velocity sigma (NMEA carries none): this times sigma_h, at least the floor. The receiver's
+ * velocity noise follows its position noise: open sky 0.05 m/s against ~2.3 m horizontal (the scenario
+ * model; u-blox 7 datasheet 0.1 m/s at 50 %), canyon 0.35 against ~10 m. */
+#define NAV_VEL_SIGMA_PER_H 0.03f
+#define NAV_VEL_SIGMA_MIN_MPS 0.05f
 #define NAV_MOUNT_MAX_RAD 0.1745f   /* 10 deg: a residual beyond that is an installation error to report */
 
 const char *nav_state_str(nav_state_t s)
@@ -85,7 +90,7 @@ void nav_config_default(nav_config_t *c)
     c->noise.vrw = 0.005f;
     c->noise.arw = 5.2e-4f; /* Table 1: 0.03 dps/sqrt(Hz) */
     c->noise.gyro_sf = 0.02f;
-    c->noise.bg_rw = 2.0e-5f;
+    c->noise.bg_rw = 3.0e-5f; /* the GM bias instability (1.75e-5) and what the temperature model leaves */
     c->noise.ba_rw = 1.0e-3f;
     c->still.tau_s = 0.25f;
     c->still.accel_std = 0.15f;
@@ -96,7 +101,12 @@ void nav_config_default(nav_config_t *c)
     c->zupt_sigma_mps = 0.02f;
     c->zaru_sigma_rads = 0.0016f; /* the noise of a 20-sample mean: 0.41 dps per sample / sqrt(20) */
     c->nhc_sigma_lat_mps = 0.1f;
-    c->nhc_sigma_vert_mps = 0.5f; /* loose: see docs/navigation.md "What limits the long outages" */
+    /* vertical NHC: tight while fixes are fresh (the GNSS velocity and heights hold v_D and the z
+     * accelerometer bias, so the constraint gives the pitch), loose in dead reckoning (there the z bias
+     * error drives v_D and a tight constraint turns it into pitch): docs/navigation.md */
+    c->nhc_sigma_vert_mps = 0.1f;
+    c->nhc_sigma_vert_dr_mps = 0.5f;
+    c->nhc_susp_rad_per_mps2 = 0.5f * NAV_DEG; /* 2x the scenarios' 0.25 deg per m/s^2 */
     c->chi2_pos = 16.27f; /* chi-square 3 dof, 0.999 */
     c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
     c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
@@ -565,8 +575,10 @@ static void aid(nav_t *n, bool still, float dt_aid)
     } else if (!still) {
         float r[9];
         mount_dcm(n, r);
-        if (ekf_fuse_nhc(&n->ekf, &n->ins, r, n->cfg.nhc_sigma_lat_mps, n->cfg.nhc_sigma_vert_mps, n->cfg.chi2_nhc,
-                         NULL) == IBB_ERANGE) {
+        const float s0 = fix_fresh(n, n->last_update_us) ? n->cfg.nhc_sigma_vert_mps : n->cfg.nhc_sigma_vert_dr_mps;
+        const float ss = speed_h(n->ins.v) * n->cfg.nhc_susp_rad_per_mps2 * n->la_sum[0] / (float)n->cfg.aid_decim;
+        const float sv = sqrtf(s0 * s0 + ss * ss);
+        if (ekf_fuse_nhc(&n->ekf, &n->ins, r, n->cfg.nhc_sigma_lat_mps, sv, n->cfg.chi2_nhc, NULL) == IBB_ERANGE) {
             n->stats.nhc_gated++;
         } else {
             n->stats.nhcs++;
@@ -1099,9 +1111,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         }
         float zv[2];
         if (fix_vel_ne(fix, zv) && fix->speed_mps > 1.0f && n->aligned) {
-            float sv = 0.05f * sh;
-            if (sv < 0.1f) {
-                sv = 0.1f;
+            float sv = NAV_VEL_SIGMA_PER_H * sh;
+            if (sv < NAV_VEL_SIGMA_MIN_MPS) {
+                sv = NAV_VEL_SIGMA_MIN_MPS;
             }
             if (ekf_fuse_gnss_vel(&n->ekf, &n->ins, zv, sv, n->acc_n, tau, n->cfg.chi2_vel, NULL) == IBB_ERANGE) {
                 n->stats.vel_gated++;

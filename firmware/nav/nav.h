@@ -69,7 +69,11 @@ typedef struct nav_config {
     ekf_noise_t noise;
     nav_still_cfg_t still;
     float zupt_sigma_mps, zaru_sigma_rads;
-    float nhc_sigma_lat_mps, nhc_sigma_vert_mps;
+    float nhc_sigma_lat_mps, nhc_sigma_vert_mps; /* vertical: while the receiver's fixes are fresh */
+    float nhc_sigma_vert_dr_mps; /* vertical, dead reckoning (no fresh fix) */
+    float nhc_susp_rad_per_mps2; /* body pitch on the suspension per m/s^2 of longitudinal acceleration: the
+                                  * vertical NHC sigma grows by speed x this x |a_x| (the sprung body does
+                                  * not point along the wheels' velocity while it accelerates) */
     float chi2_pos, chi2_vel, chi2_nhc; /* gates (0 = off) */
     float gnss_h_scale, gnss_v_scale; /* receiver sigmas are multiplied by these: its errors are
                                        * time-correlated (tens of seconds), the filter takes them white */
