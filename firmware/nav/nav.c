@@ -90,7 +90,8 @@ void nav_config_default(nav_config_t *c)
     c->noise.vrw = 0.005f;
     c->noise.arw = 5.2e-4f; /* Table 1: 0.03 dps/sqrt(Hz) */
     c->noise.gyro_sf = 0.02f;
-    c->noise.bg_rw = 3.0e-5f; /* the GM bias instability (1.75e-5) and what the temperature model leaves */
+    c->noise.bg_rw = 2.0e-5f; /* 3e-5 took the outages' 30 / 60 s worst tunnel 16.1 / 74.3 -> 14.7 / 66.1 m but the
+                               * harsh tunnels 324 -> 414 m summed (seeds 1-4): docs/navigation.md */
     c->noise.ba_rw = 1.0e-3f;
     c->still.tau_s = 0.25f;
     c->still.accel_std = 0.15f;

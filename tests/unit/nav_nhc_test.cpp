@@ -29,7 +29,7 @@ struct SuspensionDrive {
     nav_t n;
     uint64_t t = 1000000;
     double north_m = 0.0, u = 10.0, theta = 0.0;
-    double k_rad_per_mps2 = 0.5 * M_PI / 180.0, tau_s = 0.3;
+    double k_rad_per_mps2 = 0.25 * M_PI / 180.0, tau_s = 0.3;  // the scenarios' suspension
     bool gnss = true;
     double lat() const { return 45.0 + north_m / kMPerDegLat; }
     void start(float susp)
@@ -74,9 +74,9 @@ struct SuspensionDrive {
     double north_err(const nav_output_t &o) const { return (o.lat_deg - lat()) * kMPerDegLat; }
 };
 
-// Accelerate and brake for a while, cruise 15 s, then 30 s without fixes: returns the along-track
-// error at the end of the outage.
-double outage_after_accelerations(float susp, double *pitch_err_deg)
+// Accelerate and brake for a while, cruise 15 s, then outage_s without fixes: returns the
+// along-track error at the end of the outage.
+double outage_after_accelerations(float susp, double *pitch_err_deg, int outage_s)
 {
     SuspensionDrive d;
     d.start(susp);
@@ -92,7 +92,7 @@ double outage_after_accelerations(float susp, double *pitch_err_deg)
     nav_get_output(&d.n, d.t, &o);
     *pitch_err_deg = static_cast<double>(o.pitch_deg) - d.theta * 180.0 / M_PI;
     d.gnss = false;
-    d.epochs(200 * 30, 0.0);
+    d.epochs(200 * outage_s, 0.0);
     nav_get_output(&d.n, d.t, &o);
     return d.north_err(o);
 }
@@ -100,13 +100,16 @@ double outage_after_accelerations(float susp, double *pitch_err_deg)
 TEST(NavNhc, SuspensionPitchDoesNotTiltTheFilter)
 {
     double pitch_with = 0.0, pitch_without = 0.0;
-    const double with = outage_after_accelerations(0.5f * static_cast<float>(M_PI / 180.0), &pitch_with);
-    const double without = outage_after_accelerations(0.0f, &pitch_without);
-    std::printf("30 s outage after accelerations (body pitch 0.5 deg per m/s^2): along-track error %.2f m "
+    // 60 s: the effect is in the accelerometer bias the constraint left behind, it grows as t^2
+    // (measured with a 0.5 deg per m/s^2 body: 20 / 30 / 45 / 60 s outages 0.5 / 0.9 / 1.9 / 3.3 m with
+    // the term, 0.4 / 1.9 / 6.8 / 16.5 m without; with the 0.25 deg here, 60 s: 1.2 against 5.5 m)
+    const double with = outage_after_accelerations(0.5f * static_cast<float>(M_PI / 180.0), &pitch_with, 60);
+    const double without = outage_after_accelerations(0.0f, &pitch_without, 60);
+    std::printf("60 s outage after accelerations (body pitch 0.25 deg per m/s^2, sigma term 0.5): along-track error %.2f m "
                 "with the suspension term, %.2f m without; pitch error at the entry %.3f / %.3f deg\n",
                 with, without, pitch_with, pitch_without);
-    EXPECT_LT(std::fabs(with), 3.0);
-    EXPECT_LT(std::fabs(with), 0.5 * std::fabs(without));
+    EXPECT_LT(std::fabs(with), 5.0);
+    EXPECT_LT(std::fabs(with), 0.4 * std::fabs(without));
 }
 
 }  // namespace
