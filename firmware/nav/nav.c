@@ -102,9 +102,10 @@ void nav_config_default(nav_config_t *c)
     c->zupt_sigma_mps = 0.02f;
     c->zaru_sigma_rads = 0.0016f; /* the noise of a 20-sample mean: 0.41 dps per sample / sqrt(20) */
     c->nhc_sigma_lat_mps = 0.1f;
-    /* vertical NHC: tight while fixes are fresh (the GNSS velocity and heights hold v_D and the z
-     * accelerometer bias, so the constraint gives the pitch), loose in dead reckoning (there the z bias
-     * error drives v_D and a tight constraint turns it into pitch): docs/navigation.md */
+    /* vertical NHC: tight while fixes are fresh (more pitch information at the tunnel entry), loose in
+     * dead reckoning (there the z accelerometer bias error drives v_D and a tight constraint turns it
+     * into pitch: 0.1 m/s throughout made the outages' 60 s worst tunnel 102 m against 66 m). The
+     * suspension term keeps the tight constraint from tilting the filter while the car accelerates. */
     c->nhc_sigma_vert_mps = 0.1f;
     c->nhc_sigma_vert_dr_mps = 0.5f;
     c->nhc_susp_rad_per_mps2 = 0.5f * NAV_DEG; /* 2x the scenarios' 0.25 deg per m/s^2 */
