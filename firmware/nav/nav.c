@@ -104,7 +104,7 @@ void nav_config_default(nav_config_t *c)
     c->nhc_sigma_lat_mps = 0.1f;
     /* vertical NHC: tight while fixes are fresh (more pitch information at the tunnel entry), loose in
      * dead reckoning (there the z accelerometer bias error drives v_D and a tight constraint turns it
-     * into pitch: 0.1 m/s throughout made the outages' 60 s worst tunnel 102 m against 66 m). The
+     * into pitch: 0.1 m/s throughout made the outages' 60 s worst tunnel 85 m against 74 m). The
      * suspension term keeps the tight constraint from tilting the filter while the car accelerates. */
     c->nhc_sigma_vert_mps = 0.1f;
     c->nhc_sigma_vert_dr_mps = 0.5f;
