@@ -202,7 +202,7 @@ void console_set_hooks(console_t *c, const console_hooks_t *hooks)
 
 bool console_idle(const console_t *c)
 {
-    return c->head == c->tail && c->more == NULL && !c->line_ready && !c->prompt_due;
+    return c->head == c->tail && c->more == NULL && !c->line_ready && !c->prompt_due && c->notes == 0u;
 }
 
 /* ---- dispatch ---- */
@@ -410,6 +410,32 @@ static void feed(console_t *c, uint8_t b)
     echo(c, &ch, 1);
 }
 
+/* The notes due, each when its line fits; text waits while the raw stream runs. */
+static void write_notes(console_t *c)
+{
+    if (c->streaming || c->notes == 0u) {
+        return;
+    }
+    if ((c->notes & CON_NOTE_AUTH_END) && con_room(c)) {
+        c->notes &= (uint16_t)~CON_NOTE_AUTH_END;
+        (void)con_puts(c, "auth: session ended after 10 min without a command");
+        c->prompt_due = true;
+    }
+    if ((c->notes & CON_NOTE_STREAM_OFF) && con_room(c)) {
+        c->notes &= (uint16_t)~CON_NOTE_STREAM_OFF;
+        con_line_t l;
+        cl_init(&l);
+        cl_str(&l, "\r\nstream off: ");
+        cl_u32(&l, c->stream_frames);
+        cl_str(&l, " frames, ");
+        cl_u32(&l, c->stream_dropped);
+        cl_str(&l, " dropped (console queue full)");
+        (void)con_emit(c, &l);
+        c->prompt_due = true;
+    }
+    console_cal_notes(c);
+}
+
 void console_poll(console_t *c, uint64_t now_us)
 {
     const hal_uart_t *u = c->uart;
@@ -434,17 +460,21 @@ void console_poll(console_t *c, uint64_t now_us)
     size_t budget = CONSOLE_TX_PER_POLL;
     drain(c, &budget);
 
+    write_notes(c);
     if (c->more != NULL) {
         for (unsigned k = 0; k < CONSOLE_LINES_PER_POLL && c->more != NULL && con_room(c); k++) {
             if (c->more(c)) {
                 c->more = NULL;
             }
         }
-    } else if (c->line_ready) {
+    } else if (c->line_ready && (c->streaming || (c->notes == 0u && con_free(c) >= CONSOLE_ANSWER_ROOM))) {
+        /* a command runs when its answer fits (and after the notes due): nothing it writes at once
+         * is dropped; while the stream runs only `stream off` is taken, and its line is a note */
         run_line(c);
     }
 
-    if (c->more == NULL && !c->line_ready && c->prompt_due && !c->streaming && con_free(c) >= 8u) {
+    if (c->more == NULL && !c->line_ready && c->prompt_due && !c->streaming && c->notes == 0u &&
+        con_free(c) >= 8u) {
         c->prompt_due = false;
         (void)con_push_bytes(c, (const uint8_t *)CONSOLE_PROMPT, sizeof(CONSOLE_PROMPT) - 1u);
     }
@@ -452,7 +482,8 @@ void console_poll(console_t *c, uint64_t now_us)
     /* Input, a byte at a time so that reading stops at the end of a line: the next line stays in
      * the UART's buffer until this one has run and its answer is complete (one command line per
      * poll, and no echo inside an answer). */
-    for (unsigned i = 0; i < CONSOLE_RX_PER_POLL && !c->line_ready && c->more == NULL; i++) {
+    for (unsigned i = 0; i < CONSOLE_RX_PER_POLL && !c->line_ready && c->more == NULL && con_free(c) >= 4u; i++) {
+        /* (4 bytes: room for the longest echo of one byte, so that no echo is lost) */
         uint8_t b;
         const int n = u->read(u->ctx, &b, 1);
         if (n < 0) {
@@ -579,14 +610,8 @@ static int cmd_stream_off(console_t *c, int argc, char **argv)
     if (c->app != NULL) {
         c->app->cfg.stream_raw_log = c->stream_prev_cfg;
     }
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "\r\nstream off: ");
-    cl_u32(&l, c->stream_frames);
-    cl_str(&l, " frames, ");
-    cl_u32(&l, c->stream_dropped);
-    cl_str(&l, " dropped (console queue full)");
-    (void)con_emit(c, &l);
+    /* the queue may be full of frames: the summary follows them when it fits */
+    c->notes |= CON_NOTE_STREAM_OFF;
     c->prompt_due = true;
     return IBB_OK;
 }

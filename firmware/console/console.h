@@ -28,11 +28,14 @@ extern "C" {
 
 #define CONSOLE_LINE_MAX 120u        /* characters of one input line */
 #define CONSOLE_MAX_ARGS 8u
-#define CONSOLE_OUTQ 2048u           /* output queue (text and raw-stream frames) */
+#define CONSOLE_OUTQ 512u            /* output queue (text and raw-stream frames) */
 #define CONSOLE_OUT_LINE 160u        /* longest output line */
 #define CONSOLE_RX_PER_POLL 64u
 #define CONSOLE_TX_PER_POLL 1024u
 #define CONSOLE_LINES_PER_POLL 4u
+/* Free queue bytes a command line waits for before it runs: the most any command answers at once
+ * (two lines; longer answers are continuations, which wait for room line by line). */
+#define CONSOLE_ANSWER_ROOM (2u * (CONSOLE_OUT_LINE + 2u))
 #define CONSOLE_KEY_LEN 32u
 #define CONSOLE_NONCE_LEN 32u
 #define CONSOLE_LOCKOUT_BASE_MS 1000u     /* first failure: 1 s, then doubling */
@@ -89,8 +92,15 @@ typedef struct console {
     /* output queue (ring) */
     uint8_t outq[CONSOLE_OUTQ];
     uint16_t head, tail;         /* head: next write, tail: next byte to the UART */
-    uint32_t text_dropped;       /* lines that did not fit */
+    uint32_t text_dropped;       /* lines that could not be queued (text is never queued while the raw
+                                    stream runs; otherwise every producer waits for room) */
     bool prompt_due;
+    /* Lines due from outside a command (calibration session events, end of a save, of a session, of
+     * the raw stream): CON_NOTE_* bits (console_int.h), written by console_poll when there is room,
+     * so that a full queue delays them instead of dropping them. */
+    uint16_t notes;
+    int16_t save_rc;             /* result of the calibration flash save (CON_NOTE_SAVE) */
+    uint16_t cal_told;           /* captured orientations reported so far */
 
     /* continuation of a long answer */
     console_more_fn more;
@@ -146,7 +156,7 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
 /* This epoch's raw magnetometer sample (uT, body frame; ok false when the read failed or clipped),
  * for a `cal mag` session: app.c calls it before console_sample(). */
 void console_sample_mag(console_t *c, const float mag_ut[3], bool ok);
-/* True while nothing is queued, no answer is being continued and no line waits. */
+/* True while nothing is queued, no answer is being continued, no line and no note waits. */
 bool console_idle(const console_t *c);
 
 /* The command table (for help and tests): every command of every part, in help order. */

@@ -49,8 +49,7 @@ void auth_tick(console_t *c)
 {
     if (c->authed && c->now_us > c->last_cmd_us + CONSOLE_SESSION_IDLE_US) {
         c->authed = false;
-        (void)con_puts(c, "auth: session ended after 10 min without a command");
-        c->prompt_due = true;
+        c->notes |= CON_NOTE_AUTH_END; /* written by console_poll when it fits */
     }
 }
 

@@ -149,15 +149,11 @@ void console_sample_mag(console_t *c, const float mag_ut[3], bool ok)
     }
 }
 
-/* operator messages for the session's events (calib_event_t order) */
-static const char *const k_ev_msg[] = {
-    NULL,
-    "cal: noise measured; hold each orientation still >= 2 s",
-    "cal: moved; keep it still (still period restarts)",
-    NULL,
-    NULL,
-    "cal: not held still >= 2 s; ignored",
-    "cal: no room for more orientations: cal solve",
+/* The note each session event raises (calib_event_t order); the lines are written by
+ * console_cal_notes when the queue has room, so that a full queue delays them, never drops them. */
+static const uint16_t k_ev_note[] = {
+    0u, CON_NOTE_CAL_NOISE | CON_NOTE_CAL_WANTED, CON_NOTE_CAL_MOVED, 0u, CON_NOTE_CAL_CAPT, CON_NOTE_CAL_SHORT,
+    CON_NOTE_CAL_FULL,
 };
 
 void console_sample(console_t *c, const float accel_mps2[3], const float gyro_rads[3], bool ok)
@@ -169,38 +165,81 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
     }
     c->cal_samples++;
     const int ev = calib_session_feed(&s_session, accel_mps2, gyro_rads, mag ? s_mag_ut : NULL);
-    if (ev < 0 || ev >= (int)(sizeof(k_ev_msg) / sizeof(k_ev_msg[0]))) {
+    if (ev < 0 || ev >= (int)(sizeof(k_ev_note) / sizeof(k_ev_note[0]))) {
         return;
     }
-    con_line_t l;
-    cl_init(&l);
-    if (k_ev_msg[ev] != NULL) {
-        (void)emit_str(c, &l, k_ev_msg[ev]);
-        if (ev == CALIB_EV_INIT_DONE) {
-            missing_line(c, "cal: orientations wanted first: ");
-        }
-        return;
-    }
-    if (ev == CALIB_EV_STATIC && s_missing_due) {
+    c->notes |= k_ev_note[ev];
+    if (ev == CALIB_EV_CAPTURED) {
+        s_missing_due = true;
+    } else if (ev == CALIB_EV_STATIC && s_missing_due) {
         /* the progress (an observability check, ~1e5 instructions on the M4, two for cal mag) and
          * the suggestions (~7e5) wait until the unit is still again: a capture is reported when
          * the unit starts to turn, and a stall then would lose gyro samples of the rotation */
         s_missing_due = false;
-        progress_line(c);
-        missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): " : "cal: still missing: ");
-        return;
+        c->notes |= CON_NOTE_CAL_PROGRESS | CON_NOTE_CAL_MISSING;
     }
-    if (ev != CALIB_EV_CAPTURED) {
-        return;
+}
+
+/* one-line notes (bit order of CON_NOTE_CAL_*, from CON_NOTE_CAL_MOVED) */
+static const char *const k_note_msg[] = {
+    "cal: moved; keep it still (still period restarts)",
+    "cal: noise measured; hold each orientation still >= 2 s",
+    NULL, /* wanted */
+    NULL, /* captured */
+    "cal: not held still >= 2 s; ignored",
+    "cal: no room for more orientations: cal solve",
+};
+
+void console_cal_notes(console_t *c)
+{
+    if ((c->notes & CON_NOTES_CAL) != 0u && (!c->cal_active || s_owner != c)) {
+        c->notes &= (uint16_t)~CON_NOTES_CAL; /* the session ended: nothing left to tell */
     }
-    const int k = s_session.n_poses - 1; /* CALIB_EV_CAPTURED: there is one */
-    cl_str(&l, "cal: captured orientation ");
-    cl_u32(&l, (uint32_t)s_session.n_poses);
-    cl_str(&l, " (");
-    cl_str(&l, s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k]) : "between canonical ones");
-    cl_str(&l, (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples)" : ")");
-    (void)con_emit(c, &l);
-    s_missing_due = true;
+    for (unsigned b = 0; b < 8u && (c->notes & CON_NOTES_CAL) != 0u; b++) {
+        const uint16_t bit = (uint16_t)(CON_NOTE_CAL_MOVED << b);
+        while ((c->notes & bit) != 0u && con_room(c)) {
+            con_line_t l;
+            cl_init(&l);
+            if (bit == CON_NOTE_CAL_CAPT) {
+                /* one line per orientation not yet reported */
+                const int k = c->cal_told;
+                if (k >= s_session.n_poses) {
+                    c->notes &= (uint16_t)~bit;
+                    break;
+                }
+                c->cal_told++;
+                cl_str(&l, "cal: captured orientation ");
+                cl_u32(&l, (uint32_t)(k + 1));
+                cl_str(&l, " (");
+                cl_str(&l, s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k])
+                                                     : "between canonical ones");
+                (void)emit_str(c, &l, (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples)"
+                                                                                          : ")");
+                continue;
+            }
+            c->notes &= (uint16_t)~bit;
+            if (bit == CON_NOTE_CAL_WANTED) {
+                missing_line(c, "cal: orientations wanted first: ");
+            } else if (bit == CON_NOTE_CAL_PROGRESS) {
+                progress_line(c);
+            } else if (bit == CON_NOTE_CAL_MISSING) {
+                missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): "
+                                                   : "cal: still missing: ");
+            } else {
+                (void)emit_str(c, &l, k_note_msg[b]);
+            }
+        }
+    }
+    if ((c->notes & CON_NOTE_SAVE) && con_room(c)) {
+        c->notes &= (uint16_t)~CON_NOTE_SAVE;
+        if (c->save_rc == 0) {
+            (void)con_puts(c, "cal: saved to flash (loaded at boot)");
+        } else {
+            (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(c->save_rc),
+                            "); the previous record stays valid");
+        }
+        c->prompt_due = true;
+    }
 }
 
 static const char *const k_start_msg[3] = {"cal accel: ", "cal gyro: ", "cal mag: "};
@@ -262,6 +301,8 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     s_owner = c;
     s_mag_fresh = false;
     s_missing_due = false;
+    c->notes &= (uint16_t)~CON_NOTES_CAL;
+    c->cal_told = 0;
     c->cal_active = true;
     c->cal_solved = false;
     c->cal_kind = kind;
@@ -514,6 +555,7 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     (void)calib_session_flush(&s_session);
+    c->cal_told = (uint16_t)s_session.n_poses; /* a pose the flush closes is not announced (as before) */
     int rc = calib_session_solve(&s_session, &s_result);
     if (c->cal_kind == 'm') {
         rc = s_result.mag_rc;
@@ -674,13 +716,8 @@ void console_cal_tick(console_t *c)
         return;
     }
     s_saver_owner = NULL;
-    if (rc == 0) {
-        (void)con_puts(c, "cal: saved to flash (loaded at boot)");
-    } else {
-        (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(rc),
-                        "); the previous record stays valid");
-    }
-    c->prompt_due = true;
+    c->save_rc = (int16_t)rc;
+    c->notes |= CON_NOTE_SAVE; /* written by console_cal_notes when it fits */
 }
 
 /* a stored statistic: "n/a" when not available (NaN) */

@@ -30,7 +30,8 @@ void cl_pad(con_line_t *l, uint16_t col); /* spaces up to column col */
 
 size_t con_free(const console_t *c);
 /* Queue a line plus CR LF, whole or not at all (IBB_ENOSPC, counted). Text is not queued while the
- * raw stream runs (it would land inside the binary log). */
+ * raw stream runs (it would land inside the binary log). Callers make sure there is room: a command
+ * runs only with CONSOLE_ANSWER_ROOM free, a continuation and a note only when con_room(). */
 int con_emit(console_t *c, const con_line_t *l);
 int con_puts(console_t *c, const char *s);
 /* "error: " + a + b + c (b, c may be NULL); returns IBB_EINVAL so handlers can `return con_error(...)`. */
@@ -40,6 +41,22 @@ int con_push_bytes(console_t *c, const uint8_t *b, size_t n); /* whole or IBB_EN
 void con_continue(console_t *c, console_more_fn fn, uint16_t sel);
 /* True when a line of CONSOLE_OUT_LINE bytes fits now. */
 bool con_room(const console_t *c);
+
+/* console_t.notes: lines due from outside a command, in the order console_poll writes them */
+#define CON_NOTE_AUTH_END 0x0001u   /* the authenticated session timed out */
+#define CON_NOTE_STREAM_OFF 0x0002u /* `stream off`: frames sent and dropped */
+#define CON_NOTE_CAL_MOVED 0x0004u  /* calibration session events (console_cal.c) */
+#define CON_NOTE_CAL_NOISE 0x0008u
+#define CON_NOTE_CAL_WANTED 0x0010u
+#define CON_NOTE_CAL_CAPT 0x0020u   /* orientations cal_told .. n_poses - 1 captured */
+#define CON_NOTE_CAL_SHORT 0x0040u
+#define CON_NOTE_CAL_FULL 0x0080u
+#define CON_NOTE_CAL_PROGRESS 0x0100u
+#define CON_NOTE_CAL_MISSING 0x0200u
+#define CON_NOTE_SAVE 0x0400u       /* the calibration flash save ended (save_rc) */
+#define CON_NOTES_CAL 0x03FCu
+/* Write the calibration notes that fit (console_cal.c). */
+void console_cal_notes(console_t *c);
 
 /* console_auth.c */
 int cmd_auth(console_t *c, int argc, char **argv);

@@ -23,6 +23,8 @@ struct ConsoleRig {
     std::string rx;             // bytes typed, not yet read by the console
     std::string tx;             // everything the console wrote
     size_t write_limit = 0;     // bytes accepted per write() call; 0 = all
+    size_t epoch_budget = 0;    // bytes accepted per epoch (a slow line); 0 = no limit
+    size_t epoch_written = 0;
     size_t max_write_call = 0;  // largest single write() seen
     size_t polls_with_output = 0;
     uint64_t t_us = 0;
@@ -45,6 +47,10 @@ struct ConsoleRig {
         auto *r = static_cast<ConsoleRig *>(ctx);
         size_t n = len;
         if (r->write_limit != 0 && n > r->write_limit) n = r->write_limit;
+        if (r->epoch_budget != 0) {
+            n = std::min(n, r->epoch_budget - std::min(r->epoch_budget, r->epoch_written));
+            r->epoch_written += n;
+        }
         r->tx.append(reinterpret_cast<const char *>(buf), n);
         r->max_write_call = std::max(r->max_write_call, n);
         return (int)n;
@@ -92,6 +98,7 @@ struct ConsoleRig {
         host_l3gd20_set_rate(&hb, w);
         host_clock_set_us(&hb, t_us);
         const size_t before = tx.size();
+        epoch_written = 0;
         (void)ibb_app_epoch(&app);
         if (tx.size() > before) polls_with_output++;
         t_us += 5000;

@@ -55,12 +55,12 @@ TEST(ConsoleOutput, SlowUartGetsEverything)
     EXPECT_EQ(slow->app.console.text_dropped, 0u);
 }
 
-TEST(ConsoleOutput, StalledUartDropsWholeLinesNotTheLoop)
+TEST(ConsoleOutput, StalledUartDelaysAnswersNeverDropsThem)
 {
     auto r = make_rig();
     r->write_limit = 0;
-    // A UART that accepts nothing: the queue fills, the epochs keep running, the console counts
-    // the lines it could not queue instead of blocking.
+    // A UART that accepts nothing: the queue fills, the epochs keep running, and the console waits
+    // (answers resume line by line, input stays in the UART) instead of blocking or dropping text.
     struct Stall {
         static int w(void *, const uint8_t *, size_t) { return 0; }
     };
@@ -72,12 +72,18 @@ TEST(ConsoleOutput, StalledUartDropsWholeLinesNotTheLoop)
     }
     EXPECT_EQ(r->app.stats.epochs, ep0 + 800u);
     EXPECT_EQ(r->app.stats.missed_epochs, 0u);
-    // the answers that did not fit are still pending as continuations at most one at a time
+    // at most one answer is pending, as a continuation; the other lines wait in the UART
     EXPECT_LT(r->app.console.lines, 40u);
-    // once the UART drains again everything that was queued comes out and the console answers
+    EXPECT_FALSE(r->rx.empty());
+    // once the UART drains again every answer that was started comes out whole
+    const size_t from = r->tx.size();
     r->hb.hal.console.write = ConsoleRig::u_write;
     r->rx.clear();
     r->epochs(2000);
+    const std::string late = r->tx.substr(from);
+    EXPECT_EQ(count(late, "firmware: ibb "), (size_t)r->app.console.lines) << late;
+    EXPECT_EQ(count(late, "\r\nconsole: "), (size_t)r->app.console.lines) << late;
+    EXPECT_EQ(r->app.console.text_dropped, 0u);
     const std::string out = r->answer("logout");
     EXPECT_NE(out.find("ok: was not authenticated"), std::string::npos) << out;
 }

@@ -1,0 +1,149 @@
+// The console's output queue is small (CONSOLE_OUTQ, 512 B on the STM32F303): whatever does not fit
+// now must wait, not be lost. Lines that come from outside a command (the calibration session's
+// events, the end of the raw stream) are notes written when there is room; these tests hold the
+// UART back and check that every line still arrives, whole and in order.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <random>
+#include <vector>
+
+#include "console_harness.h"
+
+extern "C" {
+#include "console/console_int.h"
+#include "log/ibb_log.h"
+}
+
+namespace {
+
+std::vector<std::string> lines_with(const std::string &s, const std::string &what)
+{
+    std::vector<std::string> out;
+    for (size_t i = 0; (i = s.find(what, i)) != std::string::npos;) {
+        const size_t e = s.find("\r\n", i);
+        out.push_back(s.substr(i, e - i));
+        i = e == std::string::npos ? s.size() : e;
+    }
+    return out;
+}
+
+// A unit at rest for the noise measurement, then turned between orientations and held still
+// (gravity only; the gyro reads the rotation).
+void drive_session(ConsoleRig &R, int orientations)
+{
+    std::mt19937 rng(7);
+    std::normal_distribution<double> na(0.0, 0.03), ng(0.0, 0.007), n01;
+    Eigen::Quaterniond cur = Eigen::Quaterniond::Identity();
+    auto step = [&](const Eigen::Quaterniond &q, const Eigen::Vector3d &w) {
+        const Eigen::Vector3d a = q.toRotationMatrix() * Eigen::Vector3d(0, 0, -9.80665);
+        float af[3], gf[3];
+        for (int i = 0; i < 3; i++) {
+            af[i] = (float)(a[i] + na(rng));
+            gf[i] = (float)(-w[i] + ng(rng));
+        }
+        host_lsm303_set_accel(&R.hb, af);
+        host_l3gd20_set_rate(&R.hb, gf);
+        host_clock_set_us(&R.hb, R.t_us);
+        R.epoch_written = 0;
+        (void)ibb_app_epoch(&R.app);
+        R.t_us += 5000;
+    };
+    for (int k = 0; k < 1200; k++) step(cur, Eigen::Vector3d::Zero());
+    for (int o = 0; o < orientations; o++) {
+        const Eigen::Quaterniond to = Eigen::Quaterniond(n01(rng), n01(rng), n01(rng), n01(rng)).normalized();
+        Eigen::Quaterniond prev = cur;
+        for (int k = 0; k < 400; k++) {
+            const double u = 0.5 - 0.5 * std::cos(M_PI * (k + 1.0) / 400.0);
+            const Eigen::Quaterniond q = cur.slerp(u, to);
+            const Eigen::AngleAxisd d(q * prev.inverse());
+            step(q, d.angle() < 1e-12 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(d.axis() * d.angle() * 200.0));
+            prev = q;
+        }
+        cur = to;
+        for (int k = 0; k < 600; k++) step(cur, Eigen::Vector3d::Zero());
+    }
+}
+
+struct Stall {
+    static int w(void *, const uint8_t *, size_t) { return 0; }
+};
+
+}  // namespace
+
+TEST(ConsoleQueue, SessionLinesWaitForAStalledUart)
+{
+    // reference: a UART that takes everything
+    auto fast = make_rig();
+    ASSERT_EQ(fast->answer("cal accel 45 0").rfind("cal accel: site lat 45.0000 deg", 0), 0u);
+    drive_session(*fast, 8);
+    fast->epochs(10);
+    const std::vector<std::string> want = lines_with(fast->tx, "cal: captured orientation ");
+    ASSERT_EQ(want.size(), (size_t)g_console_scratch.cal.session.n_poses);
+    ASSERT_GE(want.size(), 6u);
+    ASSERT_EQ(fast->answer("cal abort"), "ok: calibration session ended, nothing changed\r\n");  // one session per unit
+
+    // the same session with the UART stalled throughout: the queue fills within the first lines
+    auto slow = make_rig();
+    ASSERT_EQ(slow->answer("cal accel 45 0").rfind("cal accel: site lat 45.0000 deg", 0), 0u);
+    const size_t from = slow->tx.size();
+    slow->hb.hal.console.write = Stall::w;
+    drive_session(*slow, 8);
+    EXPECT_LT(con_free(&slow->app.console), (size_t)CONSOLE_OUT_LINE + 2u);
+    EXPECT_NE(slow->app.console.notes, 0u);  // what did not fit is still due
+    EXPECT_FALSE(console_idle(&slow->app.console));
+    slow->hb.hal.console.write = ConsoleRig::u_write;
+    slow->epochs(100);
+    EXPECT_TRUE(console_idle(&slow->app.console));
+    const std::string late = slow->tx.substr(from);
+    EXPECT_EQ(lines_with(late, "cal: captured orientation "), want) << late;
+    EXPECT_EQ(lines_with(late, "cal: noise measured").size(), 1u) << late;
+    EXPECT_EQ(lines_with(late, "cal: orientations wanted first: ").size(), 1u) << late;
+    EXPECT_GE(lines_with(late, "cal: still missing: ").size(), 1u) << late;
+    EXPECT_EQ(slow->app.console.text_dropped, 0u);
+    // the session is intact and answers
+    EXPECT_NE(slow->answer("cal status").find(" orientations ("), std::string::npos);
+    EXPECT_EQ(slow->answer("cal abort"), "ok: calibration session ended, nothing changed\r\n");
+}
+
+TEST(ConsoleQueue, StreamOffSummaryFollowsTheFramesOnASlowLine)
+{
+    // 40 bytes per epoch (8 kB/s): less than the stream needs, so frames are dropped and counted,
+    // while the summary line of `stream off` waits for the frames queued before it
+    auto r = make_rig();
+    r->epoch_budget = 40;
+    const std::string on = r->cmd("stream raw");
+    ASSERT_NE(on.find("ok: raw stream on"), std::string::npos) << on;
+    r->epochs(200);
+    r->rx += "stream off\r";
+    r->epochs(100);
+    const size_t end = r->tx.find("\r\nstream off: ");
+    ASSERT_NE(end, std::string::npos);
+    EXPECT_EQ(r->tx.compare(r->tx.size() - 5, 5, CONSOLE_PROMPT), 0);
+    const std::string tail = r->tx.substr(end);
+    EXPECT_EQ(lines_with(tail, "stream off: ").size(), 1u);
+    const console_t &c = r->app.console;
+    EXPECT_GT(c.stream_dropped, 0u);
+    EXPECT_NE(tail.find("stream off: " + std::to_string(c.stream_frames) + " frames, " +
+                        std::to_string(c.stream_dropped) + " dropped"),
+              std::string::npos)
+        << tail;
+    // every frame counted as sent is in the bytes before the summary
+    const size_t start = r->tx.find("(native log follows; type `stream off` to stop)\r\n");
+    ASSERT_NE(start, std::string::npos);
+    const size_t log0 = start + std::strlen("(native log follows; type `stream off` to stop)\r\n");
+    const std::string log = r->tx.substr(log0, end - log0);
+    struct Count {
+        uint32_t frames = 0;
+        static void cb(void *u, uint8_t, const uint8_t *, size_t, uint64_t) { static_cast<Count *>(u)->frames++; }
+    } cnt;
+    ASSERT_EQ(ibb_log_check_prologue(reinterpret_cast<const uint8_t *>(log.data()), log.size(), nullptr), IBB_OK);
+    ibb_log_reader_t rd;
+    ibb_log_reader_init(&rd, IBB_LOG_FILE_HDR_LEN, Count::cb, &cnt);
+    ibb_log_reader_feed(&rd, reinterpret_cast<const uint8_t *>(log.data()) + IBB_LOG_FILE_HDR_LEN,
+                        log.size() - IBB_LOG_FILE_HDR_LEN);
+    ibb_log_reader_finish(&rd);
+    EXPECT_EQ(cnt.frames, c.stream_frames + 1u);  // + the HEADER record
+    EXPECT_EQ(rd.stats.bad_records, 0u);
+    EXPECT_EQ(r->app.console.text_dropped, 0u);
+}
