@@ -2,7 +2,9 @@
  * Event records on the console (read-only, open to anyone at the console, docs/security.md):
  *   events              one line per stored record (the journal's sequence number first)
  *   event N             record #N in readable lines
- *   event export N      record #N as one JSON object (record_to_json), sent in pieces
+ *   event export N      record #N's stored bytes in hex on one line (`record HEX`, sent in pieces);
+ *                       tools/ibb-console prints them as record_to_json's JSON object (the
+ *                       rendering is the PC's job: it kept record_to_json, ~1.5 KB, off the device)
  * N is the journal sequence number `events` prints (stable across reboots, unlike the event number
  * since boot). Records are read from flash (store_read checks the CRC) one per poll; the scratch
  * buffers are statics here (a record is ~2.7 KB, too large for the 8 KB stack).
@@ -15,13 +17,12 @@
 #include "record/record.h"
 #include "record/store.h"
 
-#define JSON_PIECE 120u
+#define HEX_PIECE 60u /* bytes of the record per line-sized step (120 hex digits) */
 
 /* In the console's shared scratch (console_int.h). */
 #define s_rec (g_console_scratch.ev.rec)
-#define s_buf (g_console_scratch.ev.io.buf)
-#define s_json (g_console_scratch.ev.io.json)
-#define s_json_len (g_console_scratch.ev.json_len)
+#define s_buf (g_console_scratch.ev.buf)
+#define s_buf_len (g_console_scratch.ev.len)
 
 static bool have_store(console_t *c)
 {
@@ -254,23 +255,21 @@ static int cmd_event(console_t *c, int argc, char **argv)
     return IBB_OK;
 }
 
-/* The JSON text in pieces of JSON_PIECE characters, one piece per line-sized step; the pieces are
- * joined without separators and the object ends with CR LF (a client reads up to the prompt and
- * drops the CR LFs between pieces: there are none, pieces are pushed raw). */
+/* The stored bytes (format, fields, the chain tag) as `record HEX`, in pieces of HEX_PIECE bytes
+ * pushed without line ends, then CR LF: one line. */
 static bool export_more(console_t *c)
 {
-    const uint32_t off = (uint32_t)c->more_i * JSON_PIECE;
-    if (off >= s_json_len) {
+    const uint32_t off = (uint32_t)c->more_i * HEX_PIECE;
+    if (off >= s_buf_len) {
         (void)con_push_bytes(c, (const uint8_t *)"\r\n", 2);
         return true;
     }
-    uint32_t n = s_json_len - off;
-    if (n > JSON_PIECE) {
-        n = JSON_PIECE;
-    }
-    if (con_push_bytes(c, (const uint8_t *)&s_json[off], n) != IBB_OK) {
-        return false; /* no room this poll: con_room() said there was, so this does not happen */
-    }
+    const uint32_t n = s_buf_len - off > HEX_PIECE ? HEX_PIECE : s_buf_len - off;
+    con_line_t l;
+    cl_init(&l);
+    cl_str(&l, off == 0u ? "record " : "");
+    cl_hex(&l, &s_buf[off], n);
+    (void)con_push_bytes(c, (const uint8_t *)l.buf, l.n); /* fits: the poll checked con_room() */
     c->more_i++;
     return false;
 }
@@ -278,21 +277,18 @@ static bool export_more(console_t *c)
 static int cmd_event_export(console_t *c, int argc, char **argv)
 {
     (void)argc;
-    if (find_record(c, argv[0], "event export") < 0) {
+    const int i = find_record(c, argv[0], "event export");
+    if (i < 0) {
         return IBB_EINVAL;
     }
-    const int n = record_to_json(&s_rec, s_json, sizeof(s_json));
-    if (n < 0) {
-        return con_error(c, "event export: the record's JSON is larger than the console's buffer", NULL, NULL);
-    }
-    s_json_len = (uint32_t)n;
+    s_buf_len = c->app->store.index[i].len; /* store_read left the checked bytes in s_buf */
     con_continue(c, export_more, 0);
     return IBB_OK;
 }
 
 static const console_cmd_t k_event_cmds[] = {
     {"events", "", "list the stored event records (#N is the record number)", false, 0, 0, cmd_events},
-    {"event export", "N", "record #N as one JSON object", false, 1, 1, cmd_event_export},
+    {"event export", "N", "record #N's bytes in hex (ibb-console shows its JSON)", false, 1, 1, cmd_event_export},
     {"event", "N", "print record #N", false, 1, 1, cmd_event},
 };
 

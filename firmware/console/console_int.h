@@ -98,9 +98,8 @@ void console_cal_tick(console_t *c);
 
 /* Large scratch shared by the calibration session and the record commands, which never run at the
  * same time (the record commands refuse while a session is open): a session and its result are
- * 5.9 KB on the Cortex-M4, the record commands' buffers (a decoded record plus the encoded bytes or
- * its JSON, which take turns) about as much, and the STM32F303 has 40 KB of SRAM for everything. */
-#define CONSOLE_JSON_MAX 3072u   /* record_to_json of a full record is ~1.3 KB */
+ * 5.9 KB on the Cortex-M4, the record commands' buffers (a decoded record plus its encoded bytes)
+ * about as much, and the STM32F303 has 40 KB of SRAM for everything. */
 typedef union console_scratch {
     struct {
         calib_session_t session;
@@ -108,14 +107,10 @@ typedef union console_scratch {
     } cal;
     struct {
         ibb_record_t rec;
-        /* buf holds store_read()'s encoded bytes only until rec is decoded; json is built from rec
-         * afterwards and sent while no other command line can run (console_poll runs no line while
-         * a continuation is pending), so the two share their bytes. */
-        union {
-            uint8_t buf[RECORD_MAX_BYTES];
-            char json[CONSOLE_JSON_MAX];
-        } io;
-        uint32_t json_len;
+        /* store_read()'s checked bytes: `event export` sends them while no other command line can
+         * run (console_poll runs no line while a continuation is pending) */
+        uint8_t buf[RECORD_MAX_BYTES];
+        uint32_t len;
     } ev;
 } console_scratch_t;
 extern console_scratch_t g_console_scratch;

@@ -1,8 +1,11 @@
 // Console record commands on the application's flash store: `events` lists what store_read gives,
-// `event N` finds records by their journal sequence number, `event export N` delivers
-// record_to_json's text intact across polls, and the record commands stay out of a calibration
-// session's way.
+// `event N` finds records by their journal sequence number, `event export N` delivers the stored
+// bytes intact across polls (tools/ibb-console turns them into record_to_json's text, checked here
+// against the C function), and the record commands stay out of a calibration session's way.
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
 
 #include "console_harness.h"
 
@@ -66,7 +69,80 @@ void store_records(ConsoleRig &r, int n)
     ASSERT_EQ(store_count(&r.app.store), (uint32_t)n);
 }
 
+// tools/ibb-console --record-json HEX (the PC side of `event export`)
+std::string pc_json(const std::string &hex)
+{
+    const std::string cmd = std::string(IBB_SOURCE_DIR) + "/tools/ibb-console --record-json " + hex;
+    FILE *p = popen(cmd.c_str(), "r");
+    if (p == nullptr) return "(popen failed)";
+    std::string out;
+    char b[4096];
+    size_t n;
+    while ((n = fread(b, 1, sizeof(b), p)) > 0) out.append(b, n);
+    const int rc = pclose(p);
+    if (!out.empty() && out.back() == '\n') out.pop_back();
+    return rc == 0 ? out : "(exit " + std::to_string(rc) + ") " + out;
+}
+
 }  // namespace
+
+TEST(ConsoleEvents, PcRenderingMatchesRecordToJson)
+{
+    // records that exercise every branch of record_to_json: no position, UTC, negative and
+    // non-finite values, a recovered record with its reset cause, odd firmware text, both formats
+    static ibb_record_t rec;
+    static uint8_t buf[RECORD_MAX_BYTES];
+    static char json[8192];
+    for (int k = 0; k < 6; k++) {
+        fill(&rec, k);
+        rec.seq = 40u + (uint32_t)k;
+        if (k == 1) rec.nav_state = NAV_STATE_NONE;
+        if (k == 2) {
+            rec.flags |= RECORD_F_UTC_VALID | RECORD_F_RECOVERED;
+            rec.utc_year = 2026, rec.utc_month = 12, rec.utc_day = 14, rec.utc_hour = 7, rec.utc_min = 5;
+            rec.utc_sec = 59.9996f;
+            rec.reset_cause = RECORD_RESET_WATCHDOG;
+            rec.gaps = 3;
+        }
+        if (k == 3) {
+            rec.heading_deg = NAN;
+            rec.dv_vert_kmh = -0.004f;
+            rec.speed_mps = 1e30f;
+            rec.pre_n = 4;
+            rec.mode = 1;
+            rec.tier = 2;
+            std::strcpy(rec.fw_version, "a\"b\\c\x01d");
+        }
+        if (k == 4) {
+            rec.flags = 0;
+            rec.lat_deg = -33.123456789123;
+            rec.lon_deg = 151.987654321;
+            rec.raw_n = 0;
+            rec.raw_pre = 0;
+        }
+        if (k == 5) {
+            rec.raw_n = RECORD_RAW_MAX;
+            rec.raw_pre = 40;
+            rec.t0_us = 123456789012345ull;
+            rec.utc_sec = -1.0f;
+            rec.flags |= RECORD_F_UTC_VALID;
+        }
+        const int n = record_encode(&rec, buf, sizeof(buf));
+        ASSERT_GT(n, 0) << k;
+        ibb_record_t back;
+        ASSERT_EQ(record_decode(buf, (size_t)n, &back), IBB_OK) << k;
+        const int jl = record_to_json(&back, json, sizeof(json));
+        ASSERT_GT(jl, 0) << k;
+        EXPECT_EQ(pc_json(to_hex(buf, (size_t)n)), std::string(json, (size_t)jl)) << k;
+        // with a chain tag (format 4): the tag is skipped
+        buf[0] = RECORD_FORMAT_MAC;
+        std::memset(buf + n, 0xA5, 32);
+        EXPECT_EQ(pc_json(to_hex(buf, (size_t)n + 32u)), std::string(json, (size_t)jl)) << k;
+    }
+    // a damaged record is one line of error and a non-zero exit
+    EXPECT_EQ(pc_json("0301").rfind("(exit ", 0), 0u);
+    EXPECT_EQ(pc_json("zz").rfind("(exit ", 0), 0u);
+}
 
 TEST(ConsoleEvents, ListMatchesTheStore)
 {
@@ -101,13 +177,16 @@ TEST(ConsoleEvents, EventAndExportBySequenceNumber)
     EXPECT_NE(ev.find("delta-V lon -12.50 lat 0.50"), std::string::npos) << ev;
     EXPECT_NE(ev.find("max 12.60 km/h at 90 ms"), std::string::npos) << ev;
     EXPECT_NE(ev.find("complete, locked; firmware ibb test, calibration id 7"), std::string::npos) << ev;
-    // the JSON arrives whole, in one line, exactly as the record module writes it
-    static char json[8192];
-    const int len = record_to_json(&rec, json, sizeof(json));
-    ASSERT_GT(len, 0);
-    ASSERT_GT(len, 120) << "the JSON should need several pieces";
+    // the stored bytes arrive whole, in hex on one line, exactly as the store holds them
+    const uint32_t len = r->app.store.index[1].len;
+    ASSERT_GT(len, 60u) << "the record should need several pieces";
     const std::string ex = r->answer("event export " + n);
-    EXPECT_EQ(ex, std::string(json, (size_t)len) + "\r\n");
+    EXPECT_EQ(ex, "record " + to_hex(buf, len) + "\r\n");
+    // and tools/ibb-console makes record_to_json's text of them, character for character
+    static char json[8192];
+    const int jl = record_to_json(&rec, json, sizeof(json));
+    ASSERT_GT(jl, 0);
+    EXPECT_EQ(pc_json(to_hex(buf, len)), std::string(json, (size_t)jl));
     // errors
     EXPECT_EQ(r->answer("event 999"), "error: event: no record #999\r\n");
     EXPECT_EQ(r->answer("event export x1"), "error: event export: N is the record number `events` lists, got x1\r\n");
