@@ -24,22 +24,22 @@ static int cmd_reboot(console_t *c, int argc, char **argv);
 /* The command table. `cal ...` and `events`/`event N` join it when the calibration session and the
  * record journal expose their APIs (see docs/console.md). */
 static const console_cmd_t k_cmds[] = {
-    {"help", "[COMMAND]", "list the commands, or describe one", false, 0, 2, cmd_help},
-    {"status", "", "sensors, rates, missed epochs, GNSS fix, calibration, firmware version", false, 0, 0, cmd_status},
-    {"params", "", "list every parameter with its value, range and unit", false, 0, 0, cmd_params},
+    {"help", "[COMMAND]", "list commands, or one", false, 0, 2, cmd_help},
+    {"status", "", "sensors, epochs, GNSS, calibration, version", false, 0, 0, cmd_status},
+    {"params", "", "every parameter: value, range", false, 0, 0, cmd_params},
     {"params get", "NAME", "print one parameter", false, 1, 1, cmd_params_get},
-    {"params set", "NAME VALUE", "change a parameter (range-checked; detection and range parameters need auth)",
+    {"params set", "NAME VALUE", "change one (range-checked; some need auth)",
      false, 2, 2, cmd_params_set},
-    {"stream raw", "", "send the native log (binary frames) over this port until `stream off`", false, 0, 0,
+    {"stream raw", "", "send the native log until stream off", false, 0, 0,
      cmd_stream_raw},
     {"stream off", "", "stop the raw stream", false, 0, 0, cmd_stream_off},
     {"reboot", "", "restart the device", true, 0, 0, cmd_reboot},
-    {"auth", "[RESPONSE]", "no argument: get a challenge; RESPONSE: HMAC-SHA256(device key, challenge) in hex",
+    {"auth", "[RESPONSE]", "get a challenge; answer HMAC-SHA256 hex",
      false, 0, 1, cmd_auth},
     {"logout", "", "end the authenticated session", false, 0, 0, cmd_logout},
-    {"key status", "", "say whether a device key is provisioned (the key is never shown)", false, 0, 0,
+    {"key status", "", "is a device key provisioned", false, 0, 0,
      cmd_key_status},
-    {"key provision", "HEX64", "store the 32-byte device key once (refused when a key exists)", false, 1, 1,
+    {"key provision", "HEX64", "store the device key, once", false, 1, 1,
      cmd_key_provision},
 };
 

@@ -899,18 +899,18 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
 }
 
 static const console_cmd_t k_cal_cmds[] = {
-    {"cal accel", "[LAT_DEG H_M]", "start an accelerometer calibration", false, 0, 2,
+    {"cal accel", "[LAT_DEG H_M]", "accelerometer calibration", false, 0, 2,
      cmd_cal_accel},
-    {"cal gyro", "[LAT_DEG H_M]", "start a gyro calibration", false, 0, 2,
+    {"cal gyro", "[LAT_DEG H_M]", "gyroscope calibration", false, 0, 2,
      cmd_cal_gyro},
-    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration", false, 0, 1, cmd_cal_mag},
-    {"cal status", "", "session progress, missing orientations", false, 0, 0, cmd_cal_status},
-    {"cal solve", "", "fit; print parameters, sigmas, residual before/after", false, 0, 0,
+    {"cal mag", "[FIELD_UT]", "magnetometer calibration", false, 0, 1, cmd_cal_mag},
+    {"cal status", "", "progress, missing orientations", false, 0, 0, cmd_cal_status},
+    {"cal solve", "", "fit and print the parameters", false, 0, 0,
      cmd_cal_solve},
-    {"cal save", "", "put the solved parameters in use and in flash", true, 0, 0, cmd_cal_save},
-    {"cal abort", "", "end the session without changing anything", false, 0, 0, cmd_cal_abort},
-    {"cal show", "", "calibration in use and in flash", false, 0, 0, cmd_cal_show},
-    {"cal reset", "", "back to the identity calibration", true, 0, 0, cmd_cal_reset},
+    {"cal save", "", "use and store the solved ones", true, 0, 0, cmd_cal_save},
+    {"cal abort", "", "end the session, no change", false, 0, 0, cmd_cal_abort},
+    {"cal show", "", "calibration in use, in flash", false, 0, 0, cmd_cal_show},
+    {"cal reset", "", "identity calibration in use", true, 0, 0, cmd_cal_reset},
 };
 
 const console_cmd_t *console_cal_commands(size_t *n)

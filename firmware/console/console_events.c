@@ -287,8 +287,8 @@ static int cmd_event_export(console_t *c, int argc, char **argv)
 }
 
 static const console_cmd_t k_event_cmds[] = {
-    {"events", "", "list the stored event records (#N is the record number)", false, 0, 0, cmd_events},
-    {"event export", "N", "record #N's bytes in hex (ibb-console shows its JSON)", false, 1, 1, cmd_event_export},
+    {"events", "", "list the stored records (#N)", false, 0, 0, cmd_events},
+    {"event export", "N", "record #N in hex (ibb-console: JSON)", false, 1, 1, cmd_event_export},
     {"event", "N", "print record #N", false, 1, 1, cmd_event},
 };
 

@@ -85,6 +85,7 @@ typedef struct console_param {
     float (*get)(const struct ibb_app *app);
     /* Apply a validated value; returns NULL, or a one-line reason the value cannot be applied now. */
     const char *(*set)(struct ibb_app *app, console_t *c, float v);
+    uint8_t dv_off;              /* get/set NULL: the float at this offset in the delta-V config */
 } console_param_t;
 
 const console_param_t *console_params(size_t *n);

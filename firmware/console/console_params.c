@@ -6,6 +6,7 @@
  * configuration in RAM: they are not persisted across a reboot (docs/console.md).
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "app/app.h"
@@ -33,23 +34,23 @@ static const char *apply_deltav(ibb_app_t *app, const deltav_config_t *nc)
     return NULL;
 }
 
-#define DV_PARAM(field)                                                                                      \
-    static float get_##field(const ibb_app_t *app) { return app->cfg.deltav.field; }                        \
-    static const char *set_##field(ibb_app_t *app, console_t *c, float v)                                    \
-    {                                                                                                        \
-        (void)c;                                                                                             \
-        deltav_config_t nc = app->cfg.deltav;                                                                \
-        nc.field = v;                                                                                        \
-        return apply_deltav(app, &nc);                                                                       \
-    }
+/* The delta-V parameters are float fields of deltav_config_t: one getter and one setter through
+ * the field's offset (console_param_t.dv_off) instead of a pair of functions per field. */
+#define DV(field) ((uint8_t)offsetof(deltav_config_t, field))
 
-DV_PARAM(trigger_kmh)
-DV_PARAM(trigger_window_ms)
-DV_PARAM(t0_kmh)
-DV_PARAM(t0_window_ms)
-DV_PARAM(end_kmh)
-DV_PARAM(max_event_ms)
-DV_PARAM(multi_event_s)
+static float dv_get(const ibb_app_t *app, const console_param_t *p)
+{
+    float v;
+    memcpy(&v, (const uint8_t *)&app->cfg.deltav + p->dv_off, sizeof(v));
+    return v;
+}
+
+static const char *dv_set(ibb_app_t *app, const console_param_t *p, float v)
+{
+    deltav_config_t nc = app->cfg.deltav;
+    memcpy((uint8_t *)&nc + p->dv_off, &v, sizeof(v));
+    return apply_deltav(app, &nc);
+}
 
 /* ---- navigation output rate ---- */
 
@@ -129,26 +130,26 @@ static const char *set_gyro_range(ibb_app_t *app, console_t *c, float v)
 }
 
 static const console_param_t k_params[] = {
-    {"trigger_kmh", "km/h", "delta-V trigger threshold within trigger_window_ms", 2.0f, 50.0f, 2, false, true,
-     NULL, 0, get_trigger_kmh, set_trigger_kmh},
-    {"trigger_window_ms", "ms", "window of the trigger threshold (Part 563: 150)", 20.0f, 300.0f, 0, false, true,
-     NULL, 0, get_trigger_window_ms, set_trigger_window_ms},
-    {"t0_kmh", "km/h", "time zero: cumulative delta-V within t0_window_ms", 0.1f, 5.0f, 2, false, true, NULL, 0,
-     get_t0_kmh, set_t0_kmh},
-    {"t0_window_ms", "ms", "window of time zero and of the end test (Part 563: 20)", 5.0f, 100.0f, 0, false, true,
-     NULL, 0, get_t0_window_ms, set_t0_window_ms},
-    {"end_kmh", "km/h", "end of event: delta-V per t0_window_ms at or below this", 0.1f, 5.0f, 2, false, true,
-     NULL, 0, get_end_kmh, set_end_kmh},
-    {"max_event_ms", "ms", "longest event record (maximum delta-V search)", 100.0f, 1000.0f, 0, false, true, NULL,
-     0, get_max_event_ms, set_max_event_ms},
-    {"multi_event_s", "s", "events closer than this belong to one crash", 0.5f, 60.0f, 1, false, true, NULL, 0,
-     get_multi_event_s, set_multi_event_s},
+    {"trigger_kmh", "km/h", "delta-V trigger threshold", 2.0f, 50.0f, 2, false, true,
+     NULL, 0, NULL, NULL, DV(trigger_kmh)},
+    {"trigger_window_ms", "ms", "trigger window (Part 563: 150)", 20.0f, 300.0f, 0, false, true,
+     NULL, 0, NULL, NULL, DV(trigger_window_ms)},
+    {"t0_kmh", "km/h", "time zero delta-V", 0.1f, 5.0f, 2, false, true, NULL, 0,
+     NULL, NULL, DV(t0_kmh)},
+    {"t0_window_ms", "ms", "t0 and end window (Part 563: 20)", 5.0f, 100.0f, 0, false, true,
+     NULL, 0, NULL, NULL, DV(t0_window_ms)},
+    {"end_kmh", "km/h", "end of event delta-V", 0.1f, 5.0f, 2, false, true,
+     NULL, 0, NULL, NULL, DV(end_kmh)},
+    {"max_event_ms", "ms", "longest event", 100.0f, 1000.0f, 0, false, true, NULL,
+     0, NULL, NULL, DV(max_event_ms)},
+    {"multi_event_s", "s", "one crash within this", 0.5f, 60.0f, 1, false, true, NULL, 0,
+     NULL, NULL, DV(multi_event_s)},
     {"accel_range_g", "g", "accelerometer full scale", 2.0f, 16.0f, 0, true, true, k_accel_g,
-     (uint8_t)(sizeof(k_accel_g) / sizeof(k_accel_g[0])), get_accel_range, set_accel_range},
+     (uint8_t)(sizeof(k_accel_g) / sizeof(k_accel_g[0])), get_accel_range, set_accel_range, 0},
     {"gyro_range_dps", "dps", "gyroscope full scale", 250.0f, 2000.0f, 0, true, true, k_gyro_dps,
-     (uint8_t)(sizeof(k_gyro_dps) / sizeof(k_gyro_dps[0])), get_gyro_range, set_gyro_range},
-    {"track_hz", "Hz", "navigation output (track) rate; the epoch rate divided by a whole number", 0.1f, 200.0f, 2,
-     false, false, NULL, 0, get_track_hz, set_track_hz},
+     (uint8_t)(sizeof(k_gyro_dps) / sizeof(k_gyro_dps[0])), get_gyro_range, set_gyro_range, 0},
+    {"track_hz", "Hz", "track rate (epoch rate / N)", 0.1f, 200.0f, 2,
+     false, false, NULL, 0, get_track_hz, set_track_hz, 0},
 };
 
 const console_param_t *console_params(size_t *n)
@@ -171,7 +172,7 @@ static void param_line(con_line_t *l, const ibb_app_t *app, const console_param_
 {
     cl_str(l, p->name);
     cl_str(l, " = ");
-    cl_fix(l, p->get(app), p->decimals);
+    cl_fix(l, p->get != NULL ? p->get(app) : dv_get(app, p), p->decimals);
     cl_char(l, ' ');
     cl_str(l, p->unit);
 }
@@ -290,7 +291,7 @@ int cmd_params_set(console_t *c, int argc, char **argv)
             range_text(&l, p);
             cl_char(&l, ')');
         } else {
-            const char *why = p->set(c->app, c, v);
+            const char *why = p->set != NULL ? p->set(c->app, c, v) : dv_set(c->app, p, v);
             if (why == NULL) {
                 cl_init(&l);
                 cl_str(&l, "ok: ");
