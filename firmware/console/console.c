@@ -129,6 +129,17 @@ int con_puts(console_t *c, const char *s)
     return con_emit(c, &l);
 }
 
+int con_fmt(console_t *c, const char *f, ...)
+{
+    con_line_t l;
+    cl_init(&l);
+    va_list ap;
+    va_start(ap, f);
+    cl_vfmt(&l, f, ap);
+    va_end(ap);
+    return con_emit(c, &l);
+}
+
 int con_error(console_t *c, const char *a, const char *b, const char *d)
 {
     con_line_t l;

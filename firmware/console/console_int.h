@@ -2,6 +2,7 @@
 #ifndef IBB_CONSOLE_INT_H
 #define IBB_CONSOLE_INT_H
 
+#include <stdarg.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -27,6 +28,11 @@ void cl_i32(con_line_t *l, int32_t v);
 void cl_fix(con_line_t *l, float v, unsigned decimals);
 void cl_hex(con_line_t *l, const uint8_t *b, size_t n);
 void cl_pad(con_line_t *l, uint16_t col); /* spaces up to column col */
+/* Formatted text, in place of chains of the calls above (one call and one string per line is
+ * what keeps the console small): %s string, %u unsigned, %d int, %c char, %0 .. %6 the float
+ * *pointed to* with that many decimals (a pointer: no promotion to double), %% a '%'. */
+void cl_fmt(con_line_t *l, const char *fmt, ...);
+void cl_vfmt(con_line_t *l, const char *fmt, va_list ap);
 
 size_t con_free(const console_t *c);
 /* Queue a line plus CR LF, whole or not at all (IBB_ENOSPC, counted). Text is not queued while the
@@ -34,6 +40,8 @@ size_t con_free(const console_t *c);
  * runs only with CONSOLE_ANSWER_ROOM free, a continuation and a note only when con_room(). */
 int con_emit(console_t *c, const con_line_t *l);
 int con_puts(console_t *c, const char *s);
+/* cl_fmt into a fresh line, queued (con_emit's result) */
+int con_fmt(console_t *c, const char *fmt, ...);
 /* "error: " + a + b + c (b, c may be NULL); returns IBB_EINVAL so handlers can `return con_error(...)`. */
 int con_error(console_t *c, const char *a, const char *b, const char *d);
 int con_push_bytes(console_t *c, const uint8_t *b, size_t n); /* whole or IBB_ENOSPC */

@@ -30,103 +30,67 @@ static void seconds(con_line_t *l, uint64_t us, unsigned dec)
     cl_str(l, " s");
 }
 
+static const char *found(bool ok)
+{
+    return ok ? "found" : "NOT FOUND";
+}
+
 static void line_fw(console_t *c, con_line_t *l)
 {
     const ibb_app_t *a = c->app;
-    cl_str(l, "firmware: ibb " IBB_FW_VERSION "  board: ");
-    cl_str(l, a->board != NULL && a->board->name != NULL ? a->board->name : "?");
-    cl_str(l, "  device: ");
+    cl_fmt(l, "firmware: ibb " IBB_FW_VERSION "  board: %s  device: ",
+           a->board != NULL && a->board->name != NULL ? a->board->name : "?");
     cl_strn(l, a->cfg.device_id, sizeof(a->cfg.device_id));
-    if (a->cfg.device_id[0] == '\0') {
-        cl_str(l, "(none)");
-    }
-    cl_str(l, "  reset cause: ");
-    cl_str(l, c->hooks.reset_cause != NULL ? c->hooks.reset_cause : "unknown");
+    cl_fmt(l, "%s  reset cause: %s", a->cfg.device_id[0] == '\0' ? "(none)" : "",
+           c->hooks.reset_cause != NULL ? c->hooks.reset_cause : "unknown");
 }
 
 static void line_epochs(console_t *c, con_line_t *l)
 {
     const ibb_app_t *a = c->app;
-    cl_str(l, "epochs: ");
-    cl_u32(l, a->stats.epochs);
-    cl_str(l, "  missed: ");
-    cl_u32(l, a->stats.missed_epochs);
-    cl_str(l, "  rate: ");
+    cl_fmt(l, "epochs: %u  missed: %u  rate: ", a->stats.epochs, a->stats.missed_epochs);
     if (c->rate_hz > 0.0f) {
-        cl_fix(l, c->rate_hz, 1);
-        cl_str(l, " Hz measured");
+        cl_fmt(l, "%1 Hz measured", &c->rate_hz);
     } else {
         cl_str(l, "(measuring)");
     }
-    cl_str(l, ", ");
-    cl_u32(l, a->cfg.epoch_hz);
-    cl_str(l, " Hz nominal  clock: ");
+    cl_fmt(l, ", %u Hz nominal  clock: ", a->cfg.epoch_hz);
     seconds(l, c->now_us, 3);
 }
 
 static void line_accel(console_t *c, con_line_t *l)
 {
-    static const unsigned g[] = {2, 4, 8, 16};
+    static const uint8_t g[] = {2, 4, 8, 16};
     const ibb_app_t *a = c->app;
-    cl_str(l, "accel: LSM303DLHC ");
-    cl_str(l, a->lsm.accel_ready ? "found" : "NOT FOUND");
-    cl_str(l, "  +-");
-    cl_u32(l, (unsigned)a->cfg.accel_fs < 4u ? g[a->cfg.accel_fs] : 0u);
-    cl_str(l, " g @ ");
-    cl_u32(l, a->cfg.accel_odr_hz);
-    cl_str(l, " Hz  errors: ");
-    cl_u32(l, a->stats.accel_errors);
-    cl_str(l, "  stale: ");
-    cl_u32(l, a->stats.accel_stale);
-    cl_str(l, "  clipped: ");
-    cl_u32(l, a->stats.clipped_accel_samples);
+    cl_fmt(l, "accel: LSM303DLHC %s  +-%u g @ %u Hz  errors: %u  stale: %u  clipped: %u", found(a->lsm.accel_ready),
+           (unsigned)a->cfg.accel_fs < 4u ? g[a->cfg.accel_fs] : 0u, a->cfg.accel_odr_hz, a->stats.accel_errors,
+           a->stats.accel_stale, a->stats.clipped_accel_samples);
 }
 
 /* The magnetometer is a separate part of the same package: it can be missing on its own. */
 static void line_mag(console_t *c, con_line_t *l)
 {
     const ibb_app_t *a = c->app;
-    cl_str(l, "mag: LSM303DLHC ");
-    cl_str(l, a->lsm.mag_ready ? "found" : "NOT FOUND");
-    cl_str(l, "  gain ");
-    cl_u32(l, (uint32_t)a->cfg.mag_gain);
-    cl_str(l, " @ ");
-    cl_fix(l, (float)a->cfg.mag_odr_dhz * 0.1f, 1);
-    cl_str(l, " Hz  errors: ");
-    cl_u32(l, a->stats.mag_errors);
-    cl_str(l, "  stale: ");
-    cl_u32(l, a->stats.mag_stale);
+    const float odr_hz = (float)a->cfg.mag_odr_dhz * 0.1f;
+    cl_fmt(l, "mag: LSM303DLHC %s  gain %u @ %1 Hz  errors: %u  stale: %u", found(a->lsm.mag_ready),
+           (unsigned)a->cfg.mag_gain, &odr_hz, a->stats.mag_errors, a->stats.mag_stale);
 }
 
 static void line_gyro(console_t *c, con_line_t *l)
 {
-    static const unsigned d[] = {250, 500, 2000};
+    static const uint16_t d[] = {250, 500, 2000};
     const ibb_app_t *a = c->app;
-    cl_str(l, "gyro: L3GD20 ");
-    cl_str(l, a->gyro.ready ? "found" : "NOT FOUND");
-    cl_str(l, "  ");
-    cl_u32(l, (unsigned)a->cfg.gyro_fs < 3u ? d[a->cfg.gyro_fs] : 0u);
-    cl_str(l, " dps @ ");
-    cl_u32(l, a->cfg.gyro_odr_hz);
-    cl_str(l, " Hz  errors: ");
-    cl_u32(l, a->stats.gyro_errors);
-    cl_str(l, "  stale: ");
-    cl_u32(l, a->stats.gyro_stale);
+    cl_fmt(l, "gyro: L3GD20 %s  %u dps @ %u Hz  errors: %u  stale: %u", found(a->gyro.ready),
+           (unsigned)a->cfg.gyro_fs < 3u ? d[a->cfg.gyro_fs] : 0u, a->cfg.gyro_odr_hz, a->stats.gyro_errors,
+           a->stats.gyro_stale);
 }
 
 static void line_gnss(console_t *c, con_line_t *l)
 {
     const ibb_app_t *a = c->app;
-    cl_str(l, "gnss: ");
-    cl_str(l, a->gnss.sentences > 0u ? "receiver talking" : "NO DATA");
-    cl_str(l, "  sentences: ");
-    cl_u32(l, a->gnss.sentences);
-    cl_str(l, "  rejected: ");
-    cl_u32(l, a->gnss.rejected);
-    cl_str(l, "  fixes used: ");
-    cl_u32(l, a->stats.gnss_fixes);
-    cl_str(l, "  errors: ");
-    cl_u32(l, a->stats.gnss_errors);
+    cl_fmt(l, "gnss: %s  sentences: %u  rejected: %u  fixes used: %u  errors: %u",
+           a->gnss.sentences > 0u ? "receiver talking" : "NO DATA", a->gnss.sentences, a->gnss.rejected,
+           a->stats.gnss_fixes, a->stats.gnss_errors);
 }
 
 static void line_fix(console_t *c, con_line_t *l)
@@ -137,68 +101,44 @@ static void line_fix(console_t *c, con_line_t *l)
         cl_str(l, "none yet");
     } else {
         const gnss_fix_t *f = &a->nav.last_fix;
-        cl_str(l, "quality ");
-        cl_u32(l, f->fix_quality);
-        cl_str(l, ", ");
-        cl_u32(l, f->num_sv);
-        cl_str(l, " satellites");
+        cl_fmt(l, "quality %u, %u satellites", f->fix_quality, f->num_sv);
         if (f->hdop_valid) {
-            cl_str(l, ", hdop ");
-            cl_fix(l, f->hdop, 1);
+            cl_fmt(l, ", hdop %1", &f->hdop);
         }
-        cl_str(l, ", ");
-        cl_fix(l, c->now_us >= a->nav.last_fix_us ? (float)((c->now_us - a->nav.last_fix_us) / 1000u) * 1e-3f : 0.0f,
-               1);
-        cl_str(l, " s ago");
+        const float age_s =
+            c->now_us >= a->nav.last_fix_us ? (float)((c->now_us - a->nav.last_fix_us) / 1000u) * 1e-3f : 0.0f;
+        cl_fmt(l, ", %1 s ago", &age_s);
     }
-    cl_str(l, "  navigation: ");
-    cl_str(l, nav_state_str(a->last_nav.state));
+    cl_fmt(l, "  navigation: %s", nav_state_str(a->last_nav.state));
     if (a->last_nav.state != NAV_STATE_NONE) {
-        cl_str(l, " (sigma_h ");
-        cl_fix(l, a->last_nav.sigma_h_m, 1);
-        cl_str(l, " m, speed ");
-        cl_fix(l, a->last_nav.speed_mps, 2);
-        cl_str(l, " m/s)");
+        cl_fmt(l, " (sigma_h %1 m, speed %2 m/s)", &a->last_nav.sigma_h_m, &a->last_nav.speed_mps);
     }
+}
+
+static const char *cal_word(const ibb_triad_cal_t *t)
+{
+    return cal_is_identity(t) ? "identity" : "calibrated";
 }
 
 static void line_cal(console_t *c, con_line_t *l)
 {
     const ibb_app_t *a = c->app;
-    cl_str(l, "calibration: id ");
-    cl_u32(l, a->cfg.cal_id);
-    cl_str(l, "  accel ");
-    cl_str(l, cal_is_identity(&a->cfg.cal_accel) ? "identity" : "calibrated");
-    cl_str(l, ", gyro ");
-    cl_str(l, cal_is_identity(&a->cfg.cal_gyro) ? "identity" : "calibrated");
-    cl_str(l, ", mag ");
-    cl_str(l, cal_is_identity(&a->cfg.cal_mag) ? "identity" : "calibrated");
+    cl_fmt(l, "calibration: id %u  accel %s, gyro %s, mag %s", a->cfg.cal_id, cal_word(&a->cfg.cal_accel),
+           cal_word(&a->cfg.cal_gyro), cal_word(&a->cfg.cal_mag));
 }
 
 static void line_events(console_t *c, con_line_t *l)
 {
     const ibb_app_t *a = c->app;
-    cl_str(l, "events since boot: ");
-    cl_u32(l, a->stats.events);
-    cl_str(l, "  trigger: ");
-    cl_str(l, a->deltav.phase == DELTAV_IDLE ? "idle" : a->deltav.phase == DELTAV_ARMED ? "armed" : "TRIGGERED");
+    cl_fmt(l, "events since boot: %u  trigger: %s", a->stats.events,
+           a->deltav.phase == DELTAV_IDLE ? "idle" : a->deltav.phase == DELTAV_ARMED ? "armed" : "TRIGGERED");
 }
 
 static void line_console(console_t *c, con_line_t *l)
 {
-    cl_str(l, "console: ");
-    cl_str(l, c->authed ? "authenticated" : "not authenticated");
-    if (c->now_us < c->locked_until_us) {
-        cl_str(l, " (auth locked out)");
-    }
-    cl_str(l, "  raw stream: ");
-    cl_str(l, c->app->cfg.stream_raw_log ? "on" : "off");
-    cl_str(l, "  lines: ");
-    cl_u32(l, c->lines);
-    cl_str(l, "  errors: ");
-    cl_u32(l, c->errors);
-    cl_str(l, "  dropped: ");
-    cl_u32(l, c->text_dropped);
+    cl_fmt(l, "console: %s%s  raw stream: %s  lines: %u  errors: %u  dropped: %u",
+           c->authed ? "authenticated" : "not authenticated", c->now_us < c->locked_until_us ? " (auth locked out)" : "",
+           c->app->cfg.stream_raw_log ? "on" : "off", c->lines, c->errors, c->text_dropped);
 }
 
 typedef void (*status_line_fn)(console_t *c, con_line_t *l);

@@ -83,6 +83,40 @@ void cl_fix(con_line_t *l, float v, unsigned decimals)
     cl_strn(l, tmp, n);
 }
 
+void cl_vfmt(con_line_t *l, const char *f, va_list ap)
+{
+    for (; *f != '\0'; f++) {
+        if (*f != '%') {
+            cl_char(l, *f);
+            continue;
+        }
+        const char k = *++f;
+        if (k >= '0' && k <= '6') {
+            cl_fix(l, *va_arg(ap, const float *), (unsigned)(k - '0'));
+        } else if (k == 's') {
+            cl_str(l, va_arg(ap, const char *));
+        } else if (k == 'u') {
+            cl_u32(l, va_arg(ap, unsigned));
+        } else if (k == 'd') {
+            cl_i32(l, va_arg(ap, int));
+        } else if (k == 'c') {
+            cl_char(l, (char)va_arg(ap, int));
+        } else if (k == '\0') {
+            return;
+        } else {
+            cl_char(l, k);
+        }
+    }
+}
+
+void cl_fmt(con_line_t *l, const char *f, ...)
+{
+    va_list ap;
+    va_start(ap, f);
+    cl_vfmt(l, f, ap);
+    va_end(ap);
+}
+
 void cl_hex(con_line_t *l, const uint8_t *b, size_t n)
 {
     static const char digits[] = "0123456789abcdef";
