@@ -49,21 +49,13 @@ static bool events_more(console_t *c)
     cl_init(&l);
     cl_str(&l, "  ");
     const int rc = store_read(st, i, &s_rec, s_buf, sizeof(s_buf));
+    char sum[CONSOLE_OUT_LINE];
     if (rc != IBB_OK) {
-        cl_str(&l, "entry ");
-        cl_u32(&l, i);
-        cl_str(&l, ": unreadable (");
-        cl_str(&l, ibb_strerror(rc));
-        cl_str(&l, ")");
+        cl_fmt(&l, "entry %u: unreadable (%s)", i, ibb_strerror(rc));
+    } else if (record_summary(&s_rec, sum, sizeof(sum)) > 0) {
+        cl_str(&l, sum);
     } else {
-        char sum[CONSOLE_OUT_LINE];
-        if (record_summary(&s_rec, sum, sizeof(sum)) > 0) {
-            cl_str(&l, sum);
-        } else {
-            cl_str(&l, "#");
-            cl_u32(&l, s_rec.seq);
-            cl_str(&l, " (summary too long)");
-        }
+        cl_fmt(&l, "#%u (summary too long)", s_rec.seq);
     }
     (void)con_emit(c, &l);
     return c->more_i >= n;
@@ -80,22 +72,13 @@ static int cmd_events(console_t *c, int argc, char **argv)
     store_get_status(&c->app->store, &ss);
     con_line_t l;
     cl_init(&l);
-    cl_u32(&l, ss.records);
-    cl_str(&l, ss.records == 1u ? " record" : " records");
-    cl_str(&l, ", ");
-    cl_u32(&l, ss.capacity_left);
-    cl_str(&l, " bytes free");
+    cl_fmt(&l, "%u record%s, %u bytes free", (unsigned)ss.records, ss.records == 1u ? "" : "s",
+           (unsigned)ss.capacity_left);
     if (ss.full) {
-        cl_str(&l, ", STORE FULL (");
-        cl_u32(&l, ss.dropped_full);
-        cl_str(&l, " records not stored)");
+        cl_fmt(&l, ", STORE FULL (%u records not stored)", (unsigned)ss.dropped_full);
     }
     if (ss.torn != 0u || ss.corrupt != 0u) {
-        cl_str(&l, ", ");
-        cl_u32(&l, ss.torn);
-        cl_str(&l, " incomplete, ");
-        cl_u32(&l, ss.corrupt);
-        cl_str(&l, " corrupt entries seen at boot");
+        cl_fmt(&l, ", %u incomplete, %u corrupt entries seen at boot", (unsigned)ss.torn, (unsigned)ss.corrupt);
     }
     if (ss.busy) {
         cl_str(&l, ", writing");
@@ -131,9 +114,10 @@ static int find_record(console_t *c, const char *arg, const char *what)
     return con_error(c, what, ": no record #", arg);
 }
 
-static void fix_list(con_line_t *l, const float *v, unsigned from, unsigned to, unsigned dec)
+static void fix_list(con_line_t *l, const char *head, const float *v, unsigned n, unsigned dec)
 {
-    for (unsigned k = from; k < to; k++) {
+    cl_str(l, head);
+    for (unsigned k = 0; k < n; k++) {
         cl_char(l, ' ');
         cl_fix(l, v[k], dec);
     }
@@ -143,6 +127,7 @@ static bool event_more(console_t *c)
 {
     const ibb_record_t *r = &s_rec;
     const uint16_t i = c->more_i++;
+    const unsigned pre_n = r->pre_n <= RECORD_PRE_N ? r->pre_n : RECORD_PRE_N;
     con_line_t l;
     cl_init(&l);
     char sum[CONSOLE_OUT_LINE];
@@ -152,92 +137,49 @@ static bool event_more(console_t *c)
             cl_str(&l, sum);
         }
         break;
-    case 1:
-        cl_str(&l, "  time zero ");
-        cl_fix(&l, (float)(r->t0_us / 1000u) * 1e-3f, 3);
-        cl_str(&l, " s device clock; UTC ");
+    case 1: {
+        const float t0_s = (float)(r->t0_us / 1000u) * 1e-3f;
+        cl_fmt(&l, "  time zero %3 s device clock; UTC ", &t0_s);
         if (r->flags & RECORD_F_UTC_VALID) {
-            cl_u32(&l, r->utc_year);
-            cl_char(&l, '-');
-            cl_u32(&l, r->utc_month);
-            cl_char(&l, '-');
-            cl_u32(&l, r->utc_day);
-            cl_char(&l, ' ');
-            cl_u32(&l, r->utc_hour);
-            cl_char(&l, ':');
-            cl_u32(&l, r->utc_min);
-            cl_char(&l, ':');
-            cl_fix(&l, r->utc_sec, 2);
+            cl_fmt(&l, "%u-%u-%u %u:%u:%2", r->utc_year, r->utc_month, r->utc_day, r->utc_hour, r->utc_min,
+                   &r->utc_sec);
         } else {
             cl_str(&l, "unknown");
         }
-        cl_str(&l, "; since previous ");
-        cl_fix(&l, r->since_prev_s, 1);
-        cl_str(&l, " s");
+        cl_fmt(&l, "; since previous %1 s", &r->since_prev_s);
         break;
-    case 2:
-        cl_str(&l, "  position ");
-        cl_fix(&l, (float)r->lat_deg, 6);
-        cl_char(&l, ' ');
-        cl_fix(&l, (float)r->lon_deg, 6);
-        cl_str(&l, " (float display; event export has full precision) h ");
-        cl_fix(&l, r->h_m, 1);
-        cl_str(&l, " m, sigma_h ");
-        cl_fix(&l, r->sigma_h_m, 1);
-        cl_str(&l, " m, heading ");
-        cl_fix(&l, r->heading_deg, 1);
-        cl_str(&l, " deg, speed ");
-        cl_fix(&l, r->speed_mps, 2);
-        cl_str(&l, " m/s");
+    }
+    case 2: {
+        const float lat = (float)r->lat_deg, lon = (float)r->lon_deg;
+        cl_fmt(&l, "  position %6 %6 (float display; event export has full precision) h %1 m, sigma_h %1 m, heading %1 deg, speed %2 m/s",
+               &lat, &lon, &r->h_m, &r->sigma_h_m, &r->heading_deg, &r->speed_mps);
         break;
+    }
     case 3:
-        cl_str(&l, "  delta-V lon ");
-        cl_fix(&l, r->dv_lon_kmh, 2);
-        cl_str(&l, " lat ");
-        cl_fix(&l, r->dv_lat_kmh, 2);
-        cl_str(&l, " vert ");
-        cl_fix(&l, r->dv_vert_kmh, 2);
-        cl_str(&l, " km/h; max ");
-        cl_fix(&l, r->max_dv_kmh, 2);
-        cl_str(&l, " km/h at ");
-        cl_fix(&l, r->max_dv_ms, 0);
-        cl_str(&l, " ms; clipped samples ");
-        cl_u32(&l, r->clipped_samples);
+        cl_fmt(&l, "  delta-V lon %2 lat %2 vert %2 km/h; max %2 km/h at %0 ms; clipped samples %u", &r->dv_lon_kmh,
+               &r->dv_lat_kmh, &r->dv_vert_kmh, &r->max_dv_kmh, &r->max_dv_ms, r->clipped_samples);
         break;
     case 4:
-        cl_str(&l, "  pulse lon (km/h, 0..250 ms /10 ms):");
-        fix_list(&l, r->pulse_lon_kmh, 0, RECORD_PULSE_N, 1);
+        fix_list(&l, "  pulse lon (km/h, 0..250 ms /10 ms):", r->pulse_lon_kmh, RECORD_PULSE_N, 1);
         break;
     case 5:
-        cl_str(&l, "  pulse lat (km/h, 0..250 ms /10 ms):");
-        fix_list(&l, r->pulse_lat_kmh, 0, RECORD_PULSE_N, 1);
+        fix_list(&l, "  pulse lat (km/h, 0..250 ms /10 ms):", r->pulse_lat_kmh, RECORD_PULSE_N, 1);
         break;
     case 6:
-        cl_str(&l, "  pre-crash speed (m/s, 2 Hz, oldest first):");
-        fix_list(&l, r->pre_speed_mps, 0, r->pre_n <= RECORD_PRE_N ? r->pre_n : RECORD_PRE_N, 2);
+        fix_list(&l, "  pre-crash speed (m/s, 2 Hz, oldest first):", r->pre_speed_mps, pre_n, 2);
         break;
     case 7:
-        cl_str(&l, "  pre-crash accel (m/s^2):");
-        fix_list(&l, r->pre_accel_mps2, 0, r->pre_n <= RECORD_PRE_N ? r->pre_n : RECORD_PRE_N, 2);
+        fix_list(&l, "  pre-crash accel (m/s^2):", r->pre_accel_mps2, pre_n, 2);
         break;
     case 8:
-        cl_str(&l, "  pre-crash yaw rate (deg/s):");
-        fix_list(&l, r->pre_yaw_rate_dps, 0, r->pre_n <= RECORD_PRE_N ? r->pre_n : RECORD_PRE_N, 2);
+        fix_list(&l, "  pre-crash yaw rate (deg/s):", r->pre_yaw_rate_dps, pre_n, 2);
         break;
     default:
-        cl_str(&l, "  raw window ");
-        cl_u32(&l, r->raw_n);
-        cl_str(&l, " samples at ");
-        cl_u32(&l, r->raw_hz);
-        cl_str(&l, " Hz (");
-        cl_u32(&l, r->raw_pre);
-        cl_str(&l, " before time zero; event export has them); ");
-        cl_str(&l, (r->flags & RECORD_F_COMPLETE) ? "complete" : "PARTIAL");
-        cl_str(&l, (r->flags & RECORD_F_LOCKED) ? ", locked" : "");
-        cl_str(&l, "; firmware ");
+        cl_fmt(&l, "  raw window %u samples at %u Hz (%u before time zero; event export has them); %s%s; firmware ",
+               r->raw_n, r->raw_hz, r->raw_pre, (r->flags & RECORD_F_COMPLETE) ? "complete" : "PARTIAL",
+               (r->flags & RECORD_F_LOCKED) ? ", locked" : "");
         cl_strn(&l, r->fw_version, sizeof(r->fw_version));
-        cl_str(&l, ", calibration id ");
-        cl_u32(&l, r->cal_id);
+        cl_fmt(&l, ", calibration id %u", r->cal_id);
         (void)con_emit(c, &l);
         return true;
     }
