@@ -107,34 +107,24 @@ static void progress_line(console_t *c)
     calib_session_progress(&s_session, &p);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, "cal: ");
     if (p.phase == CALIB_PHASE_INIT) {
-        cl_str(&l, "keep the unit still: ");
-        cl_fix(&l, p.init_left_s, 1);
-        cl_str(&l, " s of the still period left");
+        cl_fmt(&l, "cal: keep the unit still: %1 s of the still period left", &p.init_left_s);
     } else {
-        cl_u32(&l, (uint32_t)p.poses);
-        cl_str(&l, " orientations (");
-        cl_u32(&l, (uint32_t)p.canonical_captured);
-        cl_str(&l, " distinct of 26");
-        if (c->cal_kind == 'm') {
-            cl_str(&l, ", ");
-            cl_u32(&l, (uint32_t)s_session.n_mag);
-            cl_str(&l, " with mag");
-        }
-        cl_str(&l, "), ");
-        cl_str(&l, p.is_static ? "static now for " : "moving");
-        if (p.is_static) {
-            cl_fix(&l, p.static_s, 1);
-            cl_str(&l, " s");
-        }
+        cl_fmt(&l, "cal: %u orientations (%u distinct of 26", (unsigned)p.poses, (unsigned)p.canonical_captured);
         bool ready = p.ready;
         if (c->cal_kind == 'm') { /* the field directions decide, not the gravity ones */
+            cl_fmt(&l, ", %u with mag", (unsigned)s_session.n_mag);
             calib_observability_t o;
             ready = s_session.n_mag >= s_session.cfg.min_orientations &&
                     calib_check_observability_f((const float(*)[3])s_session.p_mag, s_session.n_mag,
                                                 CALIB_DILUTION_LIMIT, &s_session.work.u.obs, &o) == IBB_OK &&
                     o.ok;
+        }
+        cl_str(&l, "), ");
+        if (p.is_static) {
+            cl_fmt(&l, "static now for %1 s", &p.static_s);
+        } else {
+            cl_str(&l, "moving");
         }
         cl_str(&l, ready ? "; ready: cal solve" : "; not enough yet");
     }
@@ -242,8 +232,6 @@ void console_cal_notes(console_t *c)
     }
 }
 
-static const char *const k_start_msg[3] = {"cal accel: ", "cal gyro: ", "cal mag: "};
-
 static int kind_index(char kind)
 {
     return kind == 'a' ? 0 : (kind == 'g' ? 1 : 2);
@@ -309,31 +297,22 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     c->cal_samples = 0;
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, k_start_msg[kind_index(kind)]);
-    if (kind == 'g') {
-        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (cal accel first); ");
-    }
     if (kind == 'm') {
-        cl_str(&l, "field");
+        cl_str(&l, "cal mag: field");
         if (cfg.mag_field_ut > 0.0f) {
-            cl_char(&l, ' ');
-            cl_fix(&l, cfg.mag_field_ut, 2);
+            cl_fmt(&l, " %2", &cfg.mag_field_ut);
         }
     } else {
-        cl_str(&l, "site lat ");
-        cl_fix(&l, (float)(cfg.lat_rad / DEG2RAD_D), 4);
-        cl_str(&l, " deg, h ");
-        cl_fix(&l, (float)cfg.h_m, 0);
-        cl_str(&l, " m, ");
+        const float lat_deg = (float)(cfg.lat_rad / DEG2RAD_D), h_m = (float)cfg.h_m;
+        cl_fmt(&l, "cal %s: %ssite lat %4 deg, h %0 m, ", kind == 'a' ? "accel" : "gyro",
+               kind == 'a' ? "" : (rot ? "bias, scale, misalignment; " : "bias only (cal accel first); "), &lat_deg,
+               &h_m);
     }
     (void)emit_str(c, &l, site);
-    cl_init(&l);
-    cl_str(&l, "cal: keep the unit still for ");
-    cl_fix(&l, cfg.init_static_s, 0);
-    cl_str(&l, " s (noise measurement), then at least ");
-    cl_u32(&l, cfg.min_orientations);
-    cl_str(&l, kind == 'm' ? " orientations at varied headings" : " orientations");
-    return emit_str(c, &l, "; cal status shows progress, cal abort stops");
+    return con_fmt(c,
+                   "cal: keep the unit still for %0 s (noise measurement), then at least %u orientations%s; cal status "
+                   "shows progress, cal abort stops",
+                   &cfg.init_static_s, (unsigned)cfg.min_orientations, kind == 'm' ? " at varied headings" : "");
 }
 
 static int cmd_cal_accel(console_t *c, int argc, char **argv)
@@ -401,6 +380,15 @@ static const calib_fit_result_t *shown_fit(const console_t *c)
     return c->cal_kind == 'm' ? &s_result.mag : &s_result.accel;
 }
 
+/* "LEAD NAME = v +- s UNIT" of parameter j (SF, M in mrad, B in bunit with bdec decimals) */
+static void param_line(con_line_t *l, const char *lead, int j, double v, double sg, const char *bunit, unsigned bdec)
+{
+    const int grp = j / 3;
+    cl_fmt(l, "%s%s = ", lead, calib_param_name(j));
+    val_sigma(l, v, sg, grp == 1 ? 1e3f : 1.0f, grp == 0 ? 6u : (grp == 1 ? 4u : bdec));
+    cl_str(l, grp == 0 ? "" : (grp == 1 ? " mrad" : bunit));
+}
+
 /* lines 0 .. CALIB_NPAR + 1 of a triad fit; false past them */
 static bool triad_line(console_t *c, con_line_t *l, unsigned i)
 {
@@ -408,38 +396,18 @@ static bool triad_line(console_t *c, con_line_t *l, unsigned i)
     const bool mag = c->cal_kind == 'm';
     const char *unit = mag ? " uT" : " m/s^2";
     if (i == 0u) {
-        cl_str(l, mag ? "cal: magnetometer from " : "cal: accelerometer from ");
-        cl_u32(l, (uint32_t)f->n);
-        cl_str(l, mag ? " orientations against the field " : " orientations against gravity ");
-        cl_fix(l, (float)f->ref, mag ? 3 : 5);
-        cl_str(l, mag ? " uT" : " m/s^2");
-        cl_str(l, "; dog leg ");
-        cl_u32(l, (uint32_t)f->solver.iterations);
-        cl_str(l, " iterations, stopped on ");
-        cl_str(l, (unsigned)f->solver.stop < 6u ? k_stop_name[f->solver.stop] : "?");
+        const float ref = (float)f->ref;
+        cl_fmt(l, mag ? "cal: magnetometer from %u orientations against the field %3" :
+                        "cal: accelerometer from %u orientations against gravity %5",
+               (unsigned)f->n, &ref);
+        cl_fmt(l, "%s; dog leg %u iterations, stopped on %s", unit, (unsigned)f->solver.iterations,
+               (unsigned)f->solver.stop < 6u ? k_stop_name[f->solver.stop] : "?");
     } else if (i <= CALIB_NPAR) {
         const int j = (int)i - 1;
-        cl_str(l, "  ");
-        cl_str(l, calib_param_name(j));
-        cl_str(l, " = ");
-        if (j < 3) {
-            val_sigma(l, f->zeta[j], f->sigma[j], 1.0f, 6);
-        } else if (j < 6) {
-            val_sigma(l, f->zeta[j], f->sigma[j], 1e3f, 4);
-            cl_str(l, " mrad");
-        } else {
-            val_sigma(l, f->zeta[j], f->sigma[j], 1.0f, mag ? 3 : 5);
-            cl_str(l, unit);
-        }
+        param_line(l, "  ", j, f->zeta[j], f->sigma[j], unit, mag ? 3u : 5u);
     } else if (i == CALIB_NPAR + 1u) {
-        cl_str(l, mag ? "  residual |f| - F RMS: before " : "  residual |f| - g RMS: before ");
-        cl_fix(l, (float)f->rms_before, 5);
-        cl_str(l, unit);
-        cl_str(l, ", after ");
-        cl_fix(l, (float)f->rms_after, 5);
-        cl_str(l, " (max ");
-        cl_fix(l, (float)f->max_after, 5);
-        cl_char(l, ')');
+        const float rb = (float)f->rms_before, ra = (float)f->rms_after, mx = (float)f->max_after;
+        cl_fmt(l, "  residual |f| - %c RMS: before %5%s, after %5 (max %5)", mag ? 'F' : 'g', &rb, unit, &ra, &mx);
     } else {
         return false;
     }
@@ -463,14 +431,13 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
         return false;
     }
     if (i == 1u) {
-        cl_str(l, "  gyro rotations: ");
-        cl_u32(l, (uint32_t)g->segments);
-        cl_str(l, g->ok ? " used, direction error RMS " : " used; scale/misalignment not determined");
+        cl_fmt(l, "  gyro rotations: %u used", (unsigned)g->segments);
         if (g->ok) {
-            cl_fix(l, (float)(g->rms_before * 1e3), 2);
-            cl_str(l, " -> ");
-            cl_fix(l, (float)(g->rms_after * 1e3), 2);
-            cl_str(l, s_result.gyro_rot_applied ? " mrad; applied" : " mrad; NOT applied (sigmas too large)");
+            const float rb = (float)(g->rms_before * 1e3), ra = (float)(g->rms_after * 1e3);
+            cl_fmt(l, ", direction error RMS %2 -> %2 mrad; %s", &rb, &ra,
+                   s_result.gyro_rot_applied ? "applied" : "NOT applied (sigmas too large)");
+        } else {
+            cl_str(l, "; scale/misalignment not determined");
         }
         return true;
     }
@@ -478,15 +445,7 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
         return false;
     }
     const int j = (int)i - 2;
-    cl_str(l, "  gyro ");
-    cl_str(l, calib_param_name(j));
-    cl_str(l, " = ");
-    if (j < 3) {
-        val_sigma(l, 1.0 + g->p[j], g->sigma[j], 1.0f, 6);
-    } else {
-        val_sigma(l, g->p[j], g->sigma[j], 1e3f, 4);
-        cl_str(l, " mrad");
-    }
+    param_line(l, "  gyro ", j, j < 3 ? 1.0 + g->p[j] : g->p[j], g->sigma[j], "", 0u);
     return true;
 }
 
@@ -506,13 +465,11 @@ static bool result_more(console_t *c)
         more = c->cal_kind != 'm' && gyro_line(c, &l, i - nt);
     }
     if (!more) {
-        cl_str(&l, "cal: review, then cal save (needs auth) puts the ");
-        cl_str(&l, k_kind_name[kind_index(c->cal_kind)]);
-        (void)emit_str(c, &l, " parameters in use");
-        return true;
+        cl_fmt(&l, "cal: review, then cal save (needs auth) puts the %s parameters in use",
+               k_kind_name[kind_index(c->cal_kind)]);
     }
     (void)con_emit(c, &l);
-    return false;
+    return !more;
 }
 
 static int solve_error(console_t *c, int rc, const calib_fit_result_t *f)

@@ -30,7 +30,8 @@ void cl_hex(con_line_t *l, const uint8_t *b, size_t n);
 void cl_pad(con_line_t *l, uint16_t col); /* spaces up to column col */
 /* Formatted text, in place of chains of the calls above (one call and one string per line is
  * what keeps the console small): %s string, %u unsigned, %d int, %c char, %0 .. %6 the float
- * *pointed to* with that many decimals (a pointer: no promotion to double), %% a '%'. */
+ * *pointed to* with that many decimals (a pointer: no promotion to double), %#0 .. %#6 the same
+ * with "n/a" for NaN (a statistic not available), %% a '%'. */
 void cl_fmt(con_line_t *l, const char *fmt, ...);
 void cl_vfmt(con_line_t *l, const char *fmt, va_list ap);
 

@@ -90,9 +90,18 @@ void cl_vfmt(con_line_t *l, const char *f, va_list ap)
             cl_char(l, *f);
             continue;
         }
-        const char k = *++f;
+        char k = *++f;
+        const bool opt = k == '#';
+        if (opt) {
+            k = *++f;
+        }
         if (k >= '0' && k <= '6') {
-            cl_fix(l, *va_arg(ap, const float *), (unsigned)(k - '0'));
+            const float v = *va_arg(ap, const float *);
+            if (opt && isnan(v)) {
+                cl_str(l, "n/a");
+            } else {
+                cl_fix(l, v, (unsigned)(k - '0'));
+            }
         } else if (k == 's') {
             cl_str(l, va_arg(ap, const char *));
         } else if (k == 'u') {
