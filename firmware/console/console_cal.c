@@ -677,16 +677,6 @@ void console_cal_tick(console_t *c)
     c->notes |= CON_NOTE_SAVE; /* written by console_cal_notes when it fits */
 }
 
-/* a stored statistic: "n/a" when not available (NaN) */
-static void cl_opt(con_line_t *l, float v, float scale, unsigned dec)
-{
-    if (isnan(v)) {
-        cl_str(l, "n/a");
-    } else {
-        cl_fix(l, v * scale, dec);
-    }
-}
-
 /* `cal show` lines 5 .. 16: per stored triad (accel, gyro, mag) SF, M, B with their sigmas, then
  * the residual before/after; from the stored record r */
 static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k)
@@ -695,60 +685,39 @@ static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k
     static const char *const bunit[3] = {" m/s^2", " mrad/s", " uT"};
     const unsigned t = k / 4u, row = k % 4u;
     const ibb_triad_cal_t *p[3] = {&r->accel, &r->gyro, &r->mag};
-    const float *sig_sf[3] = {&r->accel_sigma[0], &r->gyro_sm_sigma[0], &r->mag_sigma[0]};
-    const float *sig_m[3] = {&r->accel_sigma[3], &r->gyro_sm_sigma[3], &r->mag_sigma[3]};
-    const float *sig_b[3] = {&r->accel_sigma[6], &r->gyro_bias_sigma[0], &r->mag_sigma[6]};
+    const float *sig[3][3] = {{&r->accel_sigma[0], &r->accel_sigma[3], &r->accel_sigma[6]},
+                              {&r->gyro_sm_sigma[0], &r->gyro_sm_sigma[3], &r->gyro_bias_sigma[0]},
+                              {&r->mag_sigma[0], &r->mag_sigma[3], &r->mag_sigma[6]}};
     cl_str(l, tname[t]);
     if (row < 3u) {
         static const char *const rname[3] = {"SF", "M ", "B "};
         const float *v = row == 0u ? p[t]->sf : (row == 1u ? p[t]->m : p[t]->b);
-        const float *sg = row == 0u ? sig_sf[t] : (row == 1u ? sig_m[t] : sig_b[t]);
         const float scale = row == 1u || (row == 2u && t == 1u) ? 1e3f : 1.0f;
-        const unsigned dec = row == 0u ? 6u : (row == 1u ? 4u : (t == 2u ? 3u : 5u));
-        cl_str(l, rname[row]);
+        static const char k_f[4][13] = {"%s %6 +- %#6", "%s %4 +- %#4", "%s %3 +- %#3", "%s %5 +- %#5"};
+        const char *f = k_f[row == 2u ? (t == 2u ? 2u : 3u) : row];
         for (int j = 0; j < 3; j++) {
-            cl_str(l, j ? ", " : " ");
-            cl_fix(l, v[j] * scale, dec);
-            cl_str(l, " +- ");
-            cl_opt(l, sg[j], scale, dec);
+            const float vs = v[j] * scale, ss = sig[t][row][j] * scale;
+            cl_fmt(l, f, j ? "," : rname[row], &vs, &ss);
         }
         cl_str(l, row == 0u ? "" : (row == 1u ? " mrad" : bunit[t]));
         return;
     }
-    if (t == 0u) {
-        cl_str(l, (r->flags & CALIB_REC_ACCEL) ? "residual |f| - g RMS: before " : "(not calibrated) residual: before ");
-        cl_opt(l, r->rms_before, 1.0f, 5);
-        cl_str(l, ", after ");
-        cl_opt(l, r->rms_after, 1.0f, 5);
-        cl_str(l, " m/s^2 (");
-        cl_u32(l, r->poses);
-        cl_str(l, " orientations, g ");
-        cl_opt(l, r->gravity, 1.0f, 5);
-        cl_char(l, ')');
-    } else if (t == 1u) {
+    if (t == 1u) {
         cl_str(l, (r->flags & CALIB_REC_GYRO_BIAS) ? "bias estimated; " : "bias not estimated; ");
         if (r->flags & CALIB_REC_GYRO_SM) {
-            cl_str(l, "scale/misalignment from ");
-            cl_u32(l, r->gyro_segments);
-            cl_str(l, " turns, direction error RMS: before ");
-            cl_opt(l, r->gyro_rot_rms_before_rad, 1e3f, 2);
-            cl_str(l, ", after ");
-            cl_opt(l, r->gyro_rot_rms_after_rad, 1e3f, 2);
-            cl_str(l, " mrad");
+            const float rb = r->gyro_rot_rms_before_rad * 1e3f, ra = r->gyro_rot_rms_after_rad * 1e3f;
+            cl_fmt(l, "scale/misalignment from %u turns, direction error RMS: before %#2, after %#2 mrad",
+                   (unsigned)r->gyro_segments, &rb, &ra);
         } else {
             cl_str(l, "scale/misalignment not estimated");
         }
-    } else {
-        cl_str(l, (r->flags & CALIB_REC_MAG) ? "residual |f| - F RMS: before " : "(not calibrated) residual: before ");
-        cl_opt(l, r->mag_rms_before_ut, 1.0f, 5);
-        cl_str(l, ", after ");
-        cl_opt(l, r->mag_rms_after_ut, 1.0f, 5);
-        cl_str(l, " uT (");
-        cl_u32(l, r->mag_poses);
-        cl_str(l, " orientations, F ");
-        cl_opt(l, r->mag_field_ut, 1.0f, 3);
-        cl_str(l, " uT)");
+        return;
     }
+    const bool mag = t == 2u, cal = (r->flags & (mag ? CALIB_REC_MAG : CALIB_REC_ACCEL)) != 0u;
+    cl_fmt(l, "%sresidual%s: before %#5, after %#5%s (%u orientations, ", cal ? "" : "(not calibrated) ",
+           cal ? (mag ? " |f| - F RMS" : " |f| - g RMS") : "", mag ? &r->mag_rms_before_ut : &r->rms_before,
+           mag ? &r->mag_rms_after_ut : &r->rms_after, bunit[t], mag ? (unsigned)r->mag_poses : (unsigned)r->poses);
+    cl_fmt(l, mag ? "F %#3 uT)" : "g %#5)", mag ? &r->mag_field_ut : &r->gravity);
 }
 
 #define SHOW_STORED_LINES 12u
@@ -760,9 +729,7 @@ static bool show_more(console_t *c)
     con_line_t l;
     cl_init(&l);
     if (i == 0u) {
-        cl_str(&l, "calibration id ");
-        cl_u32(&l, app->cfg.cal_id);
-        (void)emit_str(c, &l, " in use (X = M SF^-1 (X~ - B); M in mrad)");
+        (void)con_fmt(c, "calibration id %u in use (X = M SF^-1 (X~ - B); M in mrad)", app->cfg.cal_id);
         return false;
     }
     if (i >= 4u) {
@@ -775,7 +742,7 @@ static bool show_more(console_t *c)
         const int rc = f != NULL ? calib_store_load(f, calib_store_default_offset(f), &rec, &slot, &seq) : IBB_EINVAL;
         if (i > 4u) {
             if (rc != IBB_OK || (uint16_t)seq != c->more_sel) {
-                (void)emit_str(c, &l, "flash: the stored record changed meanwhile; cal show again");
+                (void)con_puts(c, "flash: the stored record changed meanwhile; cal show again");
                 return true;
             }
             stored_triad_line(&l, &rec, (unsigned)(i - 5u));
@@ -785,24 +752,13 @@ static bool show_more(console_t *c)
         cl_str(&l, "flash: ");
         if (rc == IBB_OK) {
             c->more_sel = (uint16_t)seq;
-            cl_str(&l, "calibration id ");
-            cl_u32(&l, rec.cal_id);
-            cl_str(&l, " stored (slot ");
-            cl_u32(&l, (uint32_t)slot);
-            cl_str(&l, ", sequence ");
-            cl_u32(&l, seq);
-            cl_str(&l, ", ");
-            cl_u32(&l, rec.poses);
-            cl_str(&l, " orientations, residual ");
-            cl_opt(&l, rec.rms_after, 1.0f, 5);
-            cl_str(&l, " m/s^2");
-            cl_str(&l, (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
+            cl_fmt(&l, "calibration id %u stored (slot %u, sequence %u, %u orientations, residual %#5 m/s^2%s",
+                   rec.cal_id, (unsigned)slot, seq, (unsigned)rec.poses, &rec.rms_after,
+                   (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
         } else if (rc == IBB_ENOENT) {
             cl_str(&l, "no stored calibration");
         } else {
-            cl_str(&l, "cannot read the calibration store (");
-            cl_str(&l, ibb_strerror(rc));
-            cl_char(&l, ')');
+            cl_fmt(&l, "cannot read the calibration store (%s)", ibb_strerror(rc));
         }
         if (s_saver_owner != NULL) {
             cl_str(&l, "; a save is being written");
@@ -813,18 +769,9 @@ static bool show_more(console_t *c)
     static const char *const names[3] = {"  accel SF", "  gyro  SF", "  mag   SF"};
     const ibb_triad_cal_t *t[3] = {&app->cfg.cal_accel, &app->cfg.cal_gyro, &app->cfg.cal_mag};
     const ibb_triad_cal_t *p = t[i - 1u];
-    cl_str(&l, names[i - 1u]);
-    const float *v[3] = {p->sf, p->m, p->b};
-    static const char *const sep[3] = {"", "  M", "  B"};
-    static const float scale[3] = {1.0f, 1e3f, 1.0f};
-    static const uint8_t dec[3] = {6, 4, 5};
-    for (int g = 0; g < 3; g++) {
-        cl_str(&l, sep[g]);
-        for (int k = 0; k < 3; k++) {
-            cl_char(&l, ' ');
-            cl_fix(&l, v[g][k] * scale[g], dec[g]);
-        }
-    }
+    const float m_mrad[3] = {p->m[0] * 1e3f, p->m[1] * 1e3f, p->m[2] * 1e3f};
+    cl_fmt(&l, "%s %6 %6 %6  M %4 %4 %4  B %5 %5 %5", names[i - 1u], &p->sf[0], &p->sf[1], &p->sf[2], &m_mrad[0],
+           &m_mrad[1], &m_mrad[2], &p->b[0], &p->b[1], &p->b[2]);
     (void)con_emit(c, &l);
     return false;
 }
