@@ -52,9 +52,11 @@
 console_scratch_t g_console_scratch;
 console_t *g_console_cal_owner;
 
-/* The flash save in progress (it outlives the session, which is released at `cal save`). */
-static calib_store_save_t s_saver;
-static console_t *s_saver_owner;
+/* The flash save in progress (it outlives the session, which is released at `cal save`, and
+ * takes the session's place in the scratch). */
+#define s_saver (g_console_scratch.save)
+#define s_saver_owner g_console_save_owner
+console_t *g_console_save_owner;
 /* this epoch's magnetometer sample (console_sample_mag), consumed by console_sample */
 static float s_mag_ut[3];
 static bool s_mag_fresh;
@@ -245,6 +247,9 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     }
     if (s_owner != NULL && s_owner != c) {
         return con_error(c, "cal: a session runs on another console", NULL, NULL);
+    }
+    if (s_saver_owner != NULL) {
+        return con_error(c, "cal: a save is still being written; retry", NULL, NULL);
     }
     calib_session_config_t cfg;
     calib_session_default_config(&cfg);

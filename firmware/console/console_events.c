@@ -30,6 +30,10 @@ static bool have_store(console_t *c)
         (void)con_error(c, "events: a calibration session is open (cal save or cal abort first)", NULL, NULL);
         return false;
     }
+    if (g_console_save_owner != NULL) {
+        (void)con_error(c, "events: a calibration is being saved; retry", NULL, NULL);
+        return false;
+    }
     if (c->app == NULL || !c->app->store_ok) {
         (void)con_error(c, "events: no record store on this unit (flash not mounted)", NULL, NULL);
         return false;

@@ -8,6 +8,7 @@
 #include <stdint.h>
 
 #include "calib/calib_session.h"
+#include "calib/calib_store.h"
 #include "console/console.h"
 #include "record/record.h"
 
@@ -122,10 +123,15 @@ typedef union console_scratch {
         uint8_t buf[RECORD_MAX_BYTES];
         uint32_t len;
     } ev;
+    /* the flash save of `cal save`: it starts when the session is released and ends a few epochs
+     * later; no session starts and the record commands refuse meanwhile */
+    calib_store_save_t save;
 } console_scratch_t;
 extern console_scratch_t g_console_scratch;
 /* The console whose calibration session holds the scratch, or NULL. */
 extern console_t *g_console_cal_owner;
+/* The console whose calibration flash save holds the scratch, or NULL. */
+extern console_t *g_console_save_owner;
 
 /* console_status.c */
 int cmd_status(console_t *c, int argc, char **argv);

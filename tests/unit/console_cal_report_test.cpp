@@ -249,3 +249,26 @@ TEST(ConsoleCalReport, AccelSaveShowGyro)
         if (ch != '\r') text += ch;
     EXPECT_EQ(text, k_want) << text;
 }
+
+TEST(ConsoleCalReport, NothingUsesTheScratchWhileASaveIsWritten)
+{
+    // the flash save takes the released session's place in the console's scratch for a few
+    // epochs: a new session and the record commands wait for it
+    auto r = make_rig();
+    ConsoleRig &R = *r;
+    authenticate(R);
+    ASSERT_EQ(R.answer("cal accel 45 0").rfind("cal accel: ", 0), 0u);
+    drive_session(R, 13);
+    ASSERT_NE(R.answer("cal solve").find("cal: review, then cal save"), std::string::npos);
+    const size_t from = R.tx.size();
+    R.rx += "cal save\revents\rcal accel\r";
+    R.epochs(400);
+    const std::string out = R.tx.substr(from);
+    EXPECT_NE(out.find("ok: calibration id 1 in use; writing it to flash"), std::string::npos) << out;
+    EXPECT_NE(out.find("error: events: a calibration is being saved; retry"), std::string::npos) << out;
+    EXPECT_NE(out.find("error: cal: a save is still being written; retry"), std::string::npos) << out;
+    EXPECT_NE(out.find("cal: saved to flash (loaded at boot)"), std::string::npos) << out;
+    // afterwards both work again, and the stored record is the one solved
+    EXPECT_EQ(R.answer("events").rfind("0 records, ", 0), 0u);
+    EXPECT_NE(R.answer("cal show").find("flash: calibration id 1 stored"), std::string::npos);
+}
