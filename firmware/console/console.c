@@ -218,54 +218,44 @@ bool console_idle(const console_t *c)
 
 /* ---- dispatch ---- */
 
-static unsigned name_words(const char *name, const char **second)
-{
-    const char *sp = strchr(name, ' ');
-    *second = sp != NULL ? sp + 1 : NULL;
-    return sp != NULL ? 2u : 1u;
-}
-
 static bool first_word_is(const char *name, const char *w)
 {
     const size_t n = strlen(w);
     return strncmp(name, w, n) == 0 && (name[n] == '\0' || name[n] == ' ');
 }
 
+/* The second word of a two-word command whose first word is w, else NULL. */
+static const char *sub_of(size_t i, const char *w)
+{
+    const char *name = console_command_at(i)->name;
+    const char *sp = strchr(name, ' ');
+    return sp != NULL && first_word_is(name, w) ? sp + 1 : NULL;
+}
+
 static const console_cmd_t *find_cmd(int argc, char **argv, unsigned *used)
 {
     const console_cmd_t *one = NULL;
-    for (size_t i = 0; i < console_command_count(); i++) {
-        const char *second;
-        const unsigned w = name_words(console_command_at(i)->name, &second);
-        if (!first_word_is(console_command_at(i)->name, argv[0])) {
+    const size_t n = console_command_count();
+    for (size_t i = 0; i < n; i++) {
+        const console_cmd_t *e = console_command_at(i);
+        if (!first_word_is(e->name, argv[0])) {
             continue;
         }
-        if (w == 2u) {
-            if (argc >= 2 && strcmp(second, argv[1]) == 0) {
-                *used = 2;
-                return console_command_at(i);
-            }
-        } else {
-            one = console_command_at(i);
+        const char *second = sub_of(i, argv[0]);
+        if (second == NULL) {
+            one = e;
+        } else if (argc >= 2 && strcmp(second, argv[1]) == 0) {
+            *used = 2;
+            return e;
         }
     }
-    if (one != NULL) {
-        *used = 1;
-    }
+    *used = 1;
     return one;
 }
 
 static void usage_error(console_t *c, const console_cmd_t *cmd)
 {
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "error: usage: ");
-    cl_str(&l, cmd->name);
-    if (cmd->args[0] != '\0') {
-        cl_char(&l, ' ');
-        cl_str(&l, cmd->args);
-    }
-    (void)con_emit(c, &l);
+    (void)con_fmt(c, "error: usage: %s%s%s", cmd->name, cmd->args[0] != '\0' ? " " : "", cmd->args);
     c->errors++;
 }
 
@@ -275,25 +265,21 @@ static void unknown(console_t *c, int argc, char **argv)
     con_line_t l;
     cl_init(&l);
     bool any = false;
-    for (size_t i = 0; i < console_command_count(); i++) {
-        const char *second;
-        if (name_words(console_command_at(i)->name, &second) == 2u && first_word_is(console_command_at(i)->name, argv[0])) {
-            if (!any) {
-                cl_str(&l, "error: ");
-                if (argc >= 2) {
-                    cl_str(&l, "unknown subcommand '");
-                    cl_str(&l, argv[1]);
-                    cl_str(&l, "' of '");
-                } else {
-                    cl_str(&l, "'");
-                }
-                cl_str(&l, argv[0]);
-                cl_str(&l, argc >= 2 ? "'; expected one of:" : "' needs one of:");
-                any = true;
-            }
-            cl_char(&l, ' ');
-            cl_str(&l, second);
+    const size_t n = console_command_count();
+    for (size_t i = 0; i < n; i++) {
+        const char *second = sub_of(i, argv[0]);
+        if (second == NULL) {
+            continue;
         }
+        if (!any) {
+            if (argc >= 2) {
+                cl_fmt(&l, "error: unknown subcommand '%s' of '%s'; expected one of:", argv[1], argv[0]);
+            } else {
+                cl_fmt(&l, "error: '%s' needs one of:", argv[0]);
+            }
+            any = true;
+        }
+        cl_fmt(&l, " %s", second);
     }
     if (!any) {
         cl_str(&l, "error: unknown command '");
@@ -351,12 +337,9 @@ static void run_line(console_t *c)
     const int nargs = argc - (int)used;
     if (nargs < (int)cmd->min_args || nargs > (int)cmd->max_args) {
         /* `params foo` reaches the one-word `params` with an extra argument: say what exists. */
-        const char *second;
         bool has_sub = false;
-        for (size_t i = 0; i < console_command_count(); i++) {
-            if (name_words(console_command_at(i)->name, &second) == 2u && first_word_is(console_command_at(i)->name, argv[0])) {
-                has_sub = true;
-            }
+        for (size_t i = 0; i < console_command_count() && !has_sub; i++) {
+            has_sub = sub_of(i, argv[0]) != NULL;
         }
         if (has_sub && used == 1u && cmd->max_args == 0u) {
             unknown(c, argc, argv);
