@@ -84,22 +84,16 @@ static void make_nonce(console_t *c, uint8_t out[CONSOLE_NONCE_LEN])
     secure_zero(extra, sizeof(extra));
 }
 
-static void put_seconds(con_line_t *l, uint64_t us)
+static float seconds_of(uint64_t us)
 {
-    cl_fix(l, (float)(us / 1000u) * 1e-3f, 1);
-    cl_str(l, " s");
+    return (float)(us / 1000u) * 1e-3f;
 }
 
 static int locked_error(console_t *c)
 {
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "error: auth: locked out for another ");
-    put_seconds(&l, c->locked_until_us - c->now_us);
-    cl_str(&l, " after ");
-    cl_u32(&l, c->failures);
-    cl_str(&l, c->failures == 1u ? " failure" : " failures");
-    (void)con_emit(c, &l);
+    const float left_s = seconds_of(c->locked_until_us - c->now_us);
+    (void)con_fmt(c, "error: auth: locked out for another %1 s after %u failure%s", &left_s, c->failures,
+                  c->failures == 1u ? "" : "s");
     c->errors++;
     return IBB_EBUSY;
 }
@@ -169,11 +163,8 @@ int cmd_auth(console_t *c, int argc, char **argv)
                     c->failures - 1u > CONSOLE_LOCKOUT_MAX_SHIFT ? CONSOLE_LOCKOUT_MAX_SHIFT : c->failures - 1u;
                 const uint64_t delay_us = (uint64_t)lockout_base_ms(c) * 1000u << shift;
                 c->locked_until_us = c->now_us + delay_us;
-                con_line_t l;
-                cl_init(&l);
-                cl_str(&l, "error: auth failed; locked out for ");
-                put_seconds(&l, delay_us);
-                (void)con_emit(c, &l);
+                const float delay_s = seconds_of(delay_us);
+                (void)con_fmt(c, "error: auth failed; locked out for %1 s", &delay_s);
                 c->errors++;
                 ret = IBB_EINVAL;
             }
