@@ -298,12 +298,7 @@ static void run_line(console_t *c)
     if (c->overflow) {
         c->overflow = false;
         c->len = 0;
-        con_line_t l;
-        cl_init(&l);
-        cl_str(&l, "error: line too long (at most ");
-        cl_u32(&l, CONSOLE_LINE_MAX);
-        cl_str(&l, " characters); ignored");
-        (void)con_emit(c, &l);
+        (void)con_fmt(c, "error: line too long (at most %u characters); ignored", CONSOLE_LINE_MAX);
         c->errors++;
         return;
     }
@@ -417,14 +412,8 @@ static void write_notes(console_t *c)
     }
     if ((c->notes & CON_NOTE_STREAM_OFF) && con_room(c)) {
         c->notes &= (uint16_t)~CON_NOTE_STREAM_OFF;
-        con_line_t l;
-        cl_init(&l);
-        cl_str(&l, "\r\nstream off: ");
-        cl_u32(&l, c->stream_frames);
-        cl_str(&l, " frames, ");
-        cl_u32(&l, c->stream_dropped);
-        cl_str(&l, " dropped (console queue full)");
-        (void)con_emit(c, &l);
+        (void)con_fmt(c, "\r\nstream off: %u frames, %u dropped (console queue full)", c->stream_frames,
+                      c->stream_dropped);
         c->prompt_due = true;
     }
     console_cal_notes(c);
@@ -512,15 +501,9 @@ static bool help_more(console_t *c)
     const console_cmd_t *e = console_command_at(c->more_i++);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, "  ");
-    cl_str(&l, e->name);
-    if (e->args[0] != '\0') {
-        cl_char(&l, ' ');
-        cl_str(&l, e->args);
-    }
+    cl_fmt(&l, "  %s%s%s", e->name, e->args[0] != '\0' ? " " : "", e->args);
     cl_pad(&l, 30);
-    cl_str(&l, e->needs_auth ? " [auth] " : " ");
-    cl_str(&l, e->help);
+    cl_fmt(&l, " %s%s", e->needs_auth ? "[auth] " : "", e->help);
     (void)con_emit(c, &l);
     return c->more_i >= n;
 }

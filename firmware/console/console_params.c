@@ -170,11 +170,9 @@ const console_param_t *console_param_find(const char *name)
 
 static void param_line(con_line_t *l, const ibb_app_t *app, const console_param_t *p)
 {
-    cl_str(l, p->name);
-    cl_str(l, " = ");
+    cl_fmt(l, "%s = ", p->name);
     cl_fix(l, p->get != NULL ? p->get(app) : dv_get(app, p), p->decimals);
-    cl_char(l, ' ');
-    cl_str(l, p->unit);
+    cl_fmt(l, " %s", p->unit);
 }
 
 static void range_text(con_line_t *l, const console_param_t *p)
@@ -209,8 +207,7 @@ static bool params_more(console_t *c)
     cl_pad(&l, 34);
     cl_str(&l, " [");
     range_text(&l, p);
-    cl_str(&l, p->needs_auth ? "; set needs auth] " : "] ");
-    cl_str(&l, p->help);
+    cl_fmt(&l, "%s] %s", p->needs_auth ? "; set needs auth" : "", p->help);
     (void)con_emit(c, &l);
     return c->more_i >= n;
 }
@@ -268,9 +265,7 @@ int cmd_params_set(console_t *c, int argc, char **argv)
     const int rc = console_parse_float(argv[1], &v);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, "error: params set ");
-    cl_str(&l, p->name);
-    cl_str(&l, ": ");
+    cl_fmt(&l, "error: params set %s: ", p->name);
     if (rc != IBB_OK) {
         cl_str(&l, "'");
         cl_strn(&l, argv[1], 24);
