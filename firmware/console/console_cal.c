@@ -87,18 +87,12 @@ static void missing_line(console_t *c, const char *lead)
     const int n = calib_session_uncaptured(&s_session);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, lead);
-    if (shown <= 0) {
-        cl_str(&l, "none");
-    }
+    cl_fmt(&l, "%s%s", lead, shown <= 0 ? "none" : "");
     for (int i = 0; i < shown; i++) {
-        cl_str(&l, i == 0 ? "" : ", ");
-        cl_str(&l, calib_canonical_name(idx[i]));
+        cl_fmt(&l, "%s%s", i == 0 ? "" : ", ", calib_canonical_name(idx[i]));
     }
     if (n > 6) {
-        cl_str(&l, ", ... (");
-        cl_u32(&l, (uint32_t)n);
-        cl_str(&l, " in all)");
+        cl_fmt(&l, ", ... (%u in all)", (unsigned)n);
     }
     (void)con_emit(c, &l);
 }
@@ -200,13 +194,10 @@ void console_cal_notes(console_t *c)
                     break;
                 }
                 c->cal_told++;
-                cl_str(&l, "cal: captured orientation ");
-                cl_u32(&l, (uint32_t)(k + 1));
-                cl_str(&l, " (");
-                cl_str(&l, s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k])
-                                                     : "between canonical ones");
-                (void)emit_str(c, &l, (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples)"
-                                                                                          : ")");
+                (void)con_fmt(c, "cal: captured orientation %u (%s%s)", (unsigned)(k + 1),
+                              s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k])
+                                                        : "between canonical ones",
+                              (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples" : "");
                 continue;
             }
             c->notes &= (uint16_t)~bit;
@@ -485,16 +476,12 @@ static int solve_error(console_t *c, int rc, const calib_fit_result_t *f)
     if (rc == IBB_ENOENT) {
         cl_str(&l, "no magnetometer samples reached the session");
     } else if (rc == IBB_EAGAIN) {
-        cl_u32(&l, (uint32_t)f->n);
-        cl_str(&l, " orientations, at least ");
-        cl_u32(&l, s_session.cfg.min_orientations);
-        cl_str(&l, " needed");
+        cl_fmt(&l, "%u orientations, at least %u needed", (unsigned)f->n, (unsigned)s_session.cfg.min_orientations);
     } else {
         cl_str(&l, "cannot determine");
         for (int j = 0; j < CALIB_NPAR; j++) {
             if (f->obs.undetermined & (1u << j)) {
-                cl_char(&l, ' ');
-                cl_str(&l, calib_param_name(j));
+                cl_fmt(&l, " %s", calib_param_name(j));
             }
         }
         if (f->obs.undetermined == 0u) {
@@ -652,20 +639,13 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     app->cfg.cal_mag = rec.mag;
     app->cfg.cal_id = rec.cal_id;
     release(c);
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "ok: calibration id ");
-    cl_u32(&l, app->cfg.cal_id);
     const int rc = f != NULL ? calib_store_save_begin(&s_saver, f, calib_store_default_offset(f), &rec) : IBB_EINVAL;
     if (rc == IBB_OK) {
         s_saver_owner = c;
-        cl_str(&l, " in use; writing it to flash");
-    } else {
-        cl_str(&l, " in use, NOT saved (no calibration flash: ");
-        cl_str(&l, ibb_strerror(rc));
-        cl_char(&l, ')');
+        return con_fmt(c, "ok: calibration id %u in use; writing it to flash", app->cfg.cal_id);
     }
-    return con_emit(c, &l);
+    return con_fmt(c, "ok: calibration id %u in use, NOT saved (no calibration flash: %s)", app->cfg.cal_id,
+                   ibb_strerror(rc));
 }
 
 void console_cal_tick(console_t *c)
