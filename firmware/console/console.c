@@ -218,18 +218,27 @@ bool console_idle(const console_t *c)
 
 /* ---- dispatch ---- */
 
+/* (loops rather than strncmp/strchr: the console was their only user in the image, 336 B) */
 static bool first_word_is(const char *name, const char *w)
 {
-    const size_t n = strlen(w);
-    return strncmp(name, w, n) == 0 && (name[n] == '\0' || name[n] == ' ');
+    while (*w != '\0' && *name == *w) {
+        name++;
+        w++;
+    }
+    return *w == '\0' && (*name == '\0' || *name == ' ');
 }
 
 /* The second word of a two-word command whose first word is w, else NULL. */
 static const char *sub_of(size_t i, const char *w)
 {
     const char *name = console_command_at(i)->name;
-    const char *sp = strchr(name, ' ');
-    return sp != NULL && first_word_is(name, w) ? sp + 1 : NULL;
+    if (!first_word_is(name, w)) {
+        return NULL;
+    }
+    while (*name != '\0' && *name != ' ') {
+        name++;
+    }
+    return *name == ' ' ? name + 1 : NULL;
 }
 
 static const console_cmd_t *find_cmd(int argc, char **argv, unsigned *used)

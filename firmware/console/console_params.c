@@ -62,8 +62,8 @@ static float get_track_hz(const ibb_app_t *app)
 static const char *set_track_hz(ibb_app_t *app, console_t *c, float v)
 {
     (void)c;
-    const float d = floorf((float)app->cfg.epoch_hz / v + 0.5f);
-    if (d < 1.0f || d > 65535.0f) {
+    const float d = (float)app->cfg.epoch_hz / v + 0.5f; /* rounded by the truncation below */
+    if (!(d >= 1.0f && d < 65536.0f)) {
         return "not reachable from the epoch rate";
     }
     app->cfg.nav_output_decim = (uint16_t)d;
@@ -270,7 +270,9 @@ int cmd_params_set(console_t *c, int argc, char **argv)
         cl_str(&l, "'");
         cl_strn(&l, argv[1], 24);
         cl_str(&l, "' is not a number");
-    } else if (p->integer && floorf(v) != v) {
+    } else if (p->integer && fabsf(v) < 8388608.0f && (float)(int32_t)v != v) {
+        /* (below 2^23 a float with a fraction; above, every float is whole; no floorf: the console
+         * was its only user) */
         cl_str(&l, "expected a whole number");
     } else if (!(v >= p->min && v <= p->max)) {
         cl_str(&l, "out of range (");

@@ -107,6 +107,12 @@ TEST(ConsoleParams, GetSetValidation)
     EXPECT_EQ(r->answer("params get track_hz"), "track_hz = 10.00 Hz\r\n");
     EXPECT_EQ(r->answer("params set track_hz 5"), "ok: track_hz = 5.00 Hz\r\n");
     EXPECT_EQ(r->app.cfg.nav_output_decim, 40u);
+    // the nearest whole divisor of the epoch rate: 200 / 3 = 66.7 -> 67
+    EXPECT_EQ(r->answer("params set track_hz 3"), "ok: track_hz = 2.99 Hz\r\n");
+    EXPECT_EQ(r->app.cfg.nav_output_decim, 67u);
+    EXPECT_EQ(r->answer("params set track_hz 0.1"), "ok: track_hz = 0.10 Hz\r\n");
+    EXPECT_EQ(r->app.cfg.nav_output_decim, 2000u);
+    EXPECT_EQ(r->answer("params set track_hz 5"), "ok: track_hz = 5.00 Hz\r\n");
     EXPECT_EQ(r->answer("params set track_hz 0"), "error: params set track_hz: out of range (0.10 .. 200.00 Hz)\r\n");
     EXPECT_EQ(r->answer("params set track_hz 5x"), "error: params set track_hz: '5x' is not a number\r\n");
     EXPECT_EQ(r->answer("params set nothing 1"), "error: params: no parameter 'nothing' (params lists them)\r\n");
@@ -163,6 +169,9 @@ TEST(ConsoleParams, AuthenticatedChangesReachTheFirmware)
     EXPECT_EQ(r->answer("params set gyro_range_dps 2000"), "ok: gyro_range_dps = 2000 dps\r\n");
     EXPECT_FLOAT_EQ(r->app.gyro.rads_per_count, l3gd20_rads_per_count(L3GD20_FS_2000DPS));
     EXPECT_EQ(r->answer("params set gyro_range_dps 250.5"), "error: params set gyro_range_dps: expected a whole number\r\n");
+    EXPECT_EQ(r->answer("params set gyro_range_dps 1e30"),
+              "error: params set gyro_range_dps: out of range (one of 250, 500, 2000 dps)\r\n");
+    EXPECT_EQ(r->answer("params set gyro_range_dps -0.5"), "error: params set gyro_range_dps: expected a whole number\r\n");
     // the firmware keeps running on the new ranges
     r->epochs(50);
     EXPECT_EQ(r->app.stats.accel_errors, 0u);
