@@ -144,64 +144,46 @@ void cl_pad(con_line_t *l, uint16_t col)
 
 size_t console_format_fix(char *buf, size_t cap, float v, unsigned decimals)
 {
-    char tmp[40];
-    size_t n = 0;
+    static const float k_scale[7] = {1.0f, 10.0f, 100.0f, 1000.0f, 10000.0f, 100000.0f, 1000000.0f};
+    char tmp[32];
+    char *p = tmp + sizeof(tmp); /* written backwards */
     if (cap == 0u) {
         return 0;
     }
     if (decimals > 6u) {
         decimals = 6u;
     }
-    if (isnan(v)) {
-        memcpy(tmp, "nan", 3);
-        n = 3;
-    } else if (isinf(v)) {
-        memcpy(tmp, v < 0.0f ? "-inf" : "inf", v < 0.0f ? 4u : 3u);
-        n = v < 0.0f ? 4u : 3u;
+    const bool neg = v < 0.0f; /* false for NaN */
+    const float a = (neg ? -v : v) * k_scale[decimals] + 0.5f;
+    bool nonzero = true;
+    if (isnan(v) || isinf(v) || a >= 1.8e19f) {
+        const char *w = isnan(v) ? "nan" : (isinf(v) ? "inf" : "big");
+        p -= 3;
+        memcpy(p, w, 3);
     } else {
-        uint32_t scale = 1;
-        for (unsigned i = 0; i < decimals; i++) {
-            scale *= 10u;
-        }
-        const bool neg = v < 0.0f;
-        const float a = (neg ? -v : v) * (float)scale + 0.5f;
-        if (a >= 1.8e19f) {
-            memcpy(tmp, neg ? "-big" : "big", neg ? 4u : 3u);
-            n = neg ? 4u : 3u;
-        } else {
-            uint64_t r = (uint64_t)a;
-            char rev[24];
-            unsigned k = 0;
-            unsigned d = 0;
-            do {
-                if (d == decimals && decimals > 0u) {
-                    rev[k++] = '.';
-                }
-                rev[k++] = (char)('0' + (unsigned)(r % 10u));
-                r /= 10u;
-                d++;
-            } while (r != 0u || d <= decimals);
-            if (neg && !(k == 1u && rev[0] == '0')) {
-                /* "-0.00" for tiny negatives would read oddly: print the sign only when a digit is non-zero */
-                bool nonzero = false;
-                for (unsigned i = 0; i < k; i++) {
-                    if (rev[i] >= '1' && rev[i] <= '9') {
-                        nonzero = true;
-                    }
-                }
-                if (nonzero) {
-                    tmp[n++] = '-';
-                }
+        /* "-0.00" for tiny negatives would read oddly: the sign only when a digit is non-zero */
+        nonzero = false;
+        uint64_t r = (uint64_t)a;
+        unsigned d = 0;
+        do {
+            if (d == decimals && decimals > 0u) {
+                *--p = '.';
             }
-            while (k > 0u) {
-                tmp[n++] = rev[--k];
-            }
-        }
+            const char ch = (char)('0' + (unsigned)(r % 10u));
+            nonzero = nonzero || ch != '0';
+            *--p = ch;
+            r /= 10u;
+            d++;
+        } while (r != 0u || d <= decimals);
     }
+    if (neg && nonzero) {
+        *--p = '-';
+    }
+    size_t n = (size_t)(tmp + sizeof(tmp) - p);
     if (n >= cap) {
         n = cap - 1u;
     }
-    memcpy(buf, tmp, n);
+    memcpy(buf, p, n);
     buf[n] = '\0';
     return n;
 }

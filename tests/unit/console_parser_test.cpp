@@ -83,6 +83,18 @@ TEST(ConsoleParse, FixedPointText)
     EXPECT_STREQ(buf, "nan");
     console_format_fix(buf, sizeof(buf), -INFINITY, 2);
     EXPECT_STREQ(buf, "-inf");
+    console_format_fix(buf, sizeof(buf), INFINITY, 2);
+    EXPECT_STREQ(buf, "inf");
+    console_format_fix(buf, sizeof(buf), -1e30f, 2);
+    EXPECT_STREQ(buf, "-big");
+    console_format_fix(buf, sizeof(buf), 1e19f, 1);
+    EXPECT_STREQ(buf, "big");
+    console_format_fix(buf, sizeof(buf), 1e18f, 0);
+    EXPECT_STREQ(buf, "999999984306749440");  // the float nearest 1e18, every digit
+    console_format_fix(buf, sizeof(buf), -0.0f, 2);
+    EXPECT_STREQ(buf, "0.00");
+    console_format_fix(buf, sizeof(buf), -0.005f, 2);
+    EXPECT_STREQ(buf, "-0.01");
     console_format_fix(buf, 4, 123456.0f, 2);
     EXPECT_STREQ(buf, "123");  // truncated to the buffer, terminated
 }
