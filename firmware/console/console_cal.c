@@ -32,6 +32,7 @@
  * with the unit on the bench, stated in docs/console.md.
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "app/app.h"
@@ -668,21 +669,30 @@ static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k
 {
     static const char *const tname[3] = {"  flash accel ", "  flash gyro  ", "  flash mag   "};
     static const char *const bunit[3] = {" m/s^2", " mrad/s", " uT"};
+    /* where each triad's SF, M, B and their sigmas are in the record */
+#define RO(f) (uint16_t) offsetof(calib_record_t, f)
+    static const uint16_t k_val[3][3] = {{RO(accel.sf), RO(accel.m), RO(accel.b)},
+                                         {RO(gyro.sf), RO(gyro.m), RO(gyro.b)},
+                                         {RO(mag.sf), RO(mag.m), RO(mag.b)}};
+    static const uint16_t k_sig[3][3] = {{RO(accel_sigma[0]), RO(accel_sigma[3]), RO(accel_sigma[6])},
+                                         {RO(gyro_sm_sigma[0]), RO(gyro_sm_sigma[3]), RO(gyro_bias_sigma[0])},
+                                         {RO(mag_sigma[0]), RO(mag_sigma[3]), RO(mag_sigma[6])}};
+#undef RO
     const unsigned t = k / 4u, row = k % 4u;
-    const ibb_triad_cal_t *p[3] = {&r->accel, &r->gyro, &r->mag};
-    const float *sig[3][3] = {{&r->accel_sigma[0], &r->accel_sigma[3], &r->accel_sigma[6]},
-                              {&r->gyro_sm_sigma[0], &r->gyro_sm_sigma[3], &r->gyro_bias_sigma[0]},
-                              {&r->mag_sigma[0], &r->mag_sigma[3], &r->mag_sigma[6]}};
     cl_str(l, tname[t]);
     if (row < 3u) {
         static const char *const rname[3] = {"SF", "M ", "B "};
-        const float *v = row == 0u ? p[t]->sf : (row == 1u ? p[t]->m : p[t]->b);
-        const float scale = row == 1u || (row == 2u && t == 1u) ? 1e3f : 1.0f;
         static const char k_f[4][13] = {"%s %6 +- %#6", "%s %4 +- %#4", "%s %3 +- %#3", "%s %5 +- %#5"};
+        const uint8_t *base = (const uint8_t *)r;
+        const float scale = row == 1u || (row == 2u && t == 1u) ? 1e3f : 1.0f;
         const char *f = k_f[row == 2u ? (t == 2u ? 2u : 3u) : row];
-        for (int j = 0; j < 3; j++) {
-            const float vs = v[j] * scale, ss = sig[t][row][j] * scale;
-            cl_fmt(l, f, j ? "," : rname[row], &vs, &ss);
+        for (unsigned j = 0; j < 3u; j++) {
+            float v, sg;
+            memcpy(&v, base + k_val[t][row] + 4u * j, sizeof(v));
+            memcpy(&sg, base + k_sig[t][row] + 4u * j, sizeof(sg));
+            v *= scale;
+            sg *= scale;
+            cl_fmt(l, f, j ? "," : rname[row], &v, &sg);
         }
         cl_str(l, row == 0u ? "" : (row == 1u ? " mrad" : bunit[t]));
         return;
