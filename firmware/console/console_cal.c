@@ -275,9 +275,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     bool rot = false;
     if (kind == 'g' && calib_check(&app->cfg.cal_accel) == IBB_OK) {
         s_accel_cal = app->cfg.cal_accel;
-        for (int i = 0; i < 3; i++) {
-            rot = rot || s_accel_cal.sf[i] != 1.0f || s_accel_cal.m[i] != 0.0f || s_accel_cal.b[i] != 0.0f;
-        }
+        rot = !con_cal_is_identity(&s_accel_cal);
         cfg.accel_cal = rot ? &s_accel_cal : NULL;
     }
     if (calib_session_init(&s_session, &cfg) != IBB_OK) {

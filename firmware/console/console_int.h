@@ -135,5 +135,7 @@ extern console_t *g_console_save_owner;
 
 /* console_status.c */
 int cmd_status(console_t *c, int argc, char **argv);
+/* SF 1, M 0, B 0 on every axis */
+bool con_cal_is_identity(const ibb_triad_cal_t *t);
 
 #endif

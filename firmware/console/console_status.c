@@ -5,7 +5,7 @@
 #include "console/console_int.h"
 #include "hal/err.h"
 
-static bool cal_is_identity(const ibb_triad_cal_t *t)
+bool con_cal_is_identity(const ibb_triad_cal_t *t)
 {
     for (int i = 0; i < 3; i++) {
         if (t->sf[i] != 1.0f || t->m[i] != 0.0f || t->b[i] != 0.0f) {
@@ -117,7 +117,7 @@ static void line_fix(console_t *c, con_line_t *l)
 
 static const char *cal_word(const ibb_triad_cal_t *t)
 {
-    return cal_is_identity(t) ? "identity" : "calibrated";
+    return con_cal_is_identity(t) ? "identity" : "calibrated";
 }
 
 static void line_cal(console_t *c, con_line_t *l)
