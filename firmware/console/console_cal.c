@@ -247,6 +247,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     calib_session_default_config(&cfg);
     cfg.rate_hz = (float)app->cfg.epoch_hz;
     const char *site = "default 45 deg, 0 m (give LAT_DEG H_M for this site)";
+    float lat_deg = 45.0f, h_m = 0.0f; /* shown; calib_session_default_config's site */
     if (kind == 'm') {
         float f = 0.0f;
         if (argc == 1 && (console_parse_float(argv[0], &f) != IBB_OK || !(f >= 10.0f && f <= 100.0f))) {
@@ -255,21 +256,22 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
         cfg.mag_field_ut = f;
         site = f > 0.0f ? " uT as given" : " magnitude from the data";
     } else if (argc == 2) {
-        float lat, h;
-        if (console_parse_float(argv[0], &lat) != IBB_OK || !(lat >= -90.0f && lat <= 90.0f)) {
+        if (console_parse_float(argv[0], &lat_deg) != IBB_OK || !(lat_deg >= -90.0f && lat_deg <= 90.0f)) {
             return con_error(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90", NULL, NULL);
         }
-        if (console_parse_float(argv[1], &h) != IBB_OK || !(h >= -500.0f && h <= 9000.0f)) {
+        if (console_parse_float(argv[1], &h_m) != IBB_OK || !(h_m >= -500.0f && h_m <= 9000.0f)) {
             return con_error(c, "cal: H_M is a height in metres, -500 .. 9000", NULL, NULL);
         }
-        cfg.lat_rad = (double)lat * DEG2RAD_D;
-        cfg.h_m = (double)h;
+        cfg.lat_rad = (double)lat_deg * DEG2RAD_D;
+        cfg.h_m = (double)h_m;
         site = "as given";
     } else if (argc == 1) {
         return con_error(c, "usage: cal ", kind == 'a' ? "accel" : "gyro", " [LAT_DEG H_M]");
     } else if (app->last_nav.state != NAV_STATE_NONE) {
         cfg.lat_rad = app->last_nav.lat_deg * DEG2RAD_D;
         cfg.h_m = (double)app->last_nav.h_m;
+        lat_deg = (float)app->last_nav.lat_deg;
+        h_m = app->last_nav.h_m;
         site = "from the navigator";
     }
     bool rot = false;
@@ -298,7 +300,6 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
             cl_fmt(&l, " %2", &cfg.mag_field_ut);
         }
     } else {
-        const float lat_deg = (float)(cfg.lat_rad / DEG2RAD_D), h_m = (float)cfg.h_m;
         cl_fmt(&l, "cal %s: %ssite lat %4 deg, h %0 m, ", kind == 'a' ? "accel" : "gyro",
                kind == 'a' ? "" : (rot ? "bias, scale, misalignment; " : "bias only (cal accel first); "), &lat_deg,
                &h_m);
