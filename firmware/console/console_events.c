@@ -164,18 +164,24 @@ static bool event_more(console_t *c)
                &r->dv_lat_kmh, &r->dv_vert_kmh, &r->max_dv_kmh, &r->max_dv_ms, r->clipped_samples);
         break;
     case 4:
-        fix_list(&l, "  pulse lon (km/h, 0..250 ms /10 ms):", r->pulse_lon_kmh, RECORD_PULSE_N, 1);
-        break;
     case 5:
-        fix_list(&l, "  pulse lat (km/h, 0..250 ms /10 ms):", r->pulse_lat_kmh, RECORD_PULSE_N, 1);
-        break;
     case 6:
+    case 7: {
+        /* each pulse in two lines of 13 values (26 would not fit a line: it would end cut, "~") */
+        const unsigned half = (i - 4u) & 1u, n0 = RECORD_PULSE_N / 2u;
+        const float *v = (i < 6u ? r->pulse_lon_kmh : r->pulse_lat_kmh) + half * n0;
+        cl_fmt(&l, "  pulse %s (km/h, %u..%u ms /10 ms):", i < 6u ? "lon" : "lat", half * n0 * 10u,
+               (half * n0 + n0 - 1u) * 10u);
+        fix_list(&l, "", v, half ? RECORD_PULSE_N - n0 : n0, 1);
+        break;
+    }
+    case 8:
         fix_list(&l, "  pre-crash speed (m/s, 2 Hz, oldest first):", r->pre_speed_mps, pre_n, 2);
         break;
-    case 7:
+    case 9:
         fix_list(&l, "  pre-crash accel (m/s^2):", r->pre_accel_mps2, pre_n, 2);
         break;
-    case 8:
+    case 10:
         fix_list(&l, "  pre-crash yaw rate (deg/s):", r->pre_yaw_rate_dps, pre_n, 2);
         break;
     default:

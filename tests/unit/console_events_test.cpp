@@ -177,14 +177,19 @@ TEST(ConsoleEvents, EventAndExportBySequenceNumber)
     EXPECT_NE(ev.find("delta-V lon -12.50 lat 0.50"), std::string::npos) << ev;
     EXPECT_NE(ev.find("max 12.60 km/h at 90 ms"), std::string::npos) << ev;
     EXPECT_NE(ev.find("complete, locked; firmware ibb test, calibration id 7"), std::string::npos) << ev;
-    // the whole answer, pinned (written by the chained cl_* calls before the console had cl_fmt)
+    // the whole answer, pinned (written by the chained cl_* calls before the console had cl_fmt;
+    // the pulses since in two lines each: 26 values did not fit one line, which ended cut)
+    EXPECT_EQ(ev.find('~'), std::string::npos) << ev;
     EXPECT_EQ(ev,
               "#2 event 2 crash 1 t0 20.000 s dv 12.6 km/h delta_v GNSS 45.495600 -73.562700 complete\r\n"
               "  time zero 20.000 s device clock; UTC unknown; since previous 10.0 s\r\n"
               "  position 45.495600 -73.562696 (float display; event export has full precision) h 20.0 m, sigma_h 2.5 m, heading 60.0 deg, speed 8.00 m/s\r\n"
               "  delta-V lon -12.50 lat 0.50 vert 0.00 km/h; max 12.60 km/h at 90 ms; clipped samples 0\r\n"
-              "  pulse lon (km/h, 0..250 ms /10 ms): 0.0 -0.5 -0.9 -1.3 -1.8 -2.3 -2.7 -3.1 -3.6 -4.0 -4.5 -5.0 -5.4 -5.9 -6.3 -6.8 -7.2 -7.7 -8.1 -8.6 -9.0 -9.5 -9.9 -10.3 ~\r\n"
-              "  pulse lat (km/h, 0..250 ms /10 ms): 0.0 0.0 0.0 0.1 0.1 0.1 0.1 0.1 0.2 0.2 0.2 0.2 0.2 0.3 0.3 0.3 0.3 0.3 0.4 0.4 0.4 0.4 0.4 0.5 0.5 0.5\r\n"
+              "  pulse lon (km/h, 0..120 ms /10 ms): 0.0 -0.5 -0.9 -1.3 -1.8 -2.3 -2.7 -3.1 -3.6 -4.0 -4.5 -5.0 -5.4\r\n"
+              "  pulse lon (km/h, 130..250 ms /10 ms): -5.9 -6.3 -6.8 -7.2 -7.7 -8.1 -8.6 -9.0 -9.5 -9.9 -10.3 -10.8 "
+              "-11.3\r\n"
+              "  pulse lat (km/h, 0..120 ms /10 ms): 0.0 0.0 0.0 0.1 0.1 0.1 0.1 0.1 0.2 0.2 0.2 0.2 0.2\r\n"
+              "  pulse lat (km/h, 130..250 ms /10 ms): 0.3 0.3 0.3 0.3 0.3 0.4 0.4 0.4 0.4 0.4 0.5 0.5 0.5\r\n"
               "  pre-crash speed (m/s, 2 Hz, oldest first): 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00\r\n"
               "  pre-crash accel (m/s^2): 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00\r\n"
               "  pre-crash yaw rate (deg/s): 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00\r\n"
