@@ -140,18 +140,15 @@ int con_fmt(console_t *c, const char *f, ...)
     return con_emit(c, &l);
 }
 
-int con_error(console_t *c, const char *a, const char *b, const char *d)
+int con_err(console_t *c, const char *f, ...)
 {
     con_line_t l;
     cl_init(&l);
     cl_str(&l, "error: ");
-    cl_str(&l, a);
-    if (b != NULL) {
-        cl_str(&l, b);
-    }
-    if (d != NULL) {
-        cl_str(&l, d);
-    }
+    va_list ap;
+    va_start(ap, f);
+    cl_vfmt(&l, f, ap);
+    va_end(ap);
     (void)con_emit(c, &l);
     c->errors++;
     return IBB_EINVAL;
@@ -329,7 +326,7 @@ static void run_line(console_t *c)
         return;
     }
     if (argc < 0) {
-        (void)con_error(c, "too many arguments", NULL, NULL);
+        (void)con_err(c, "too many arguments");
         return;
     }
     unsigned used = 0;
@@ -354,7 +351,7 @@ static void run_line(console_t *c)
     }
     c->last_cmd_us = c->now_us;
     if (cmd->needs_auth && !c->authed) {
-        (void)con_error(c, "'", cmd->name, "' needs authentication: run auth first (help auth)");
+        (void)con_err(c, "'%s' needs authentication: run auth first (help auth)", cmd->name);
         return;
     }
     (void)cmd->run(c, nargs, argv + used);
@@ -526,7 +523,7 @@ static int cmd_help(console_t *c, int argc, char **argv)
         for (int i = 0; i < argc; i++) {
             const size_t w = strlen(argv[i]);
             if (n + w + 2u > sizeof(c->more_arg)) {
-                return con_error(c, "help: no such command", NULL, NULL);
+                return con_err(c, "help: no such command");
             }
             if (i > 0) {
                 c->more_arg[n++] = ' ';
@@ -543,7 +540,7 @@ static int cmd_help(console_t *c, int argc, char **argv)
             }
         }
         if (!found) {
-            return con_error(c, "help: no command '", c->more_arg, "' (try help)");
+            return con_err(c, "help: no command '%s' (try help)", c->more_arg);
         }
     } else {
         (void)con_puts(c, "commands ([auth]: needs `auth` first; lines end with Enter):");
@@ -560,7 +557,7 @@ static int cmd_stream_raw(console_t *c, int argc, char **argv)
     (void)argv;
     ibb_app_t *app = c->app;
     if (app == NULL) {
-        return con_error(c, "stream: no application", NULL, NULL);
+        return con_err(c, "stream: no application");
     }
     ibb_log_header_t h;
     ibb_app_log_header(&app->cfg, &h);
@@ -568,10 +565,10 @@ static int cmd_stream_raw(console_t *c, int argc, char **argv)
     const size_t pro = ibb_log_write_prologue(hdr, sizeof(hdr));
     const int fl = ibb_log_encode_header(&h, hdr + pro, sizeof(hdr) - pro);
     if (pro == 0u || fl <= 0) {
-        return con_error(c, "stream: cannot encode the log header", NULL, NULL);
+        return con_err(c, "stream: cannot encode the log header");
     }
     if (con_free(c) < 64u + pro + (size_t)fl) {
-        return con_error(c, "stream: console busy, try again", NULL, NULL);
+        return con_err(c, "stream: console busy, try again");
     }
     (void)con_puts(c, "ok: raw stream on (native log follows; type `stream off` to stop)");
     (void)con_push_bytes(c, hdr, pro + (size_t)fl);
@@ -621,7 +618,7 @@ static int cmd_reboot(console_t *c, int argc, char **argv)
     (void)argc;
     (void)argv;
     if (c->hooks.reboot == NULL) {
-        return con_error(c, "reboot: not supported on this board", NULL, NULL);
+        return con_err(c, "reboot: not supported on this board");
     }
     (void)con_puts(c, "ok: rebooting");
     /* Let the line reach the UART first: the board's reboot may not return. */

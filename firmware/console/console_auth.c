@@ -111,13 +111,13 @@ int cmd_auth(console_t *c, int argc, char **argv)
     uint8_t key[CONSOLE_KEY_LEN];
     const int rc = load_key(c, key);
     if (rc == IBB_ENOTSUP) {
-        return con_error(c, "auth: this board has no key storage", NULL, NULL);
+        return con_err(c, "auth: this board has no key storage");
     }
     if (rc == IBB_ENOENT) {
-        return con_error(c, "auth: no device key provisioned (key provision, see docs/console.md)", NULL, NULL);
+        return con_err(c, "auth: no device key provisioned (key provision, see docs/console.md)");
     }
     if (rc != IBB_OK) {
-        return con_error(c, "auth: cannot read the device key: ", ibb_strerror(rc), NULL);
+        return con_err(c, "auth: cannot read the device key: %s", ibb_strerror(rc));
     }
     int ret = IBB_OK;
     if (argc == 0) {
@@ -134,15 +134,15 @@ int cmd_auth(console_t *c, int argc, char **argv)
             (void)con_emit(c, &l);
         }
     } else if (!c->challenge_open) {
-        ret = con_error(c, "auth: no challenge outstanding (send `auth` first)", NULL, NULL);
+        ret = con_err(c, "auth: no challenge outstanding (send `auth` first)");
     } else if (c->now_us > c->challenge_us + CONSOLE_CHALLENGE_TTL_US) {
         c->challenge_open = false;
-        ret = con_error(c, "auth: challenge expired (60 s); send `auth` again", NULL, NULL);
+        ret = con_err(c, "auth: challenge expired (60 s); send `auth` again");
     } else {
         uint8_t resp[SHA256_DIGEST_LEN];
         if (console_parse_hex(argv[0], resp, sizeof(resp)) != IBB_OK) {
             /* a typo is not a guess: the challenge stays open and nothing is counted */
-            ret = con_error(c, "auth: the response is 64 hex digits (HMAC-SHA256 of the challenge)", NULL, NULL);
+            ret = con_err(c, "auth: the response is 64 hex digits (HMAC-SHA256 of the challenge)");
         } else {
             uint8_t want[SHA256_DIGEST_LEN];
             hmac_sha256(key, sizeof(key), c->nonce, CONSOLE_NONCE_LEN, want);
@@ -199,7 +199,7 @@ int cmd_key_status(console_t *c, int argc, char **argv)
         return con_puts(c, "key: not provisioned");
     }
     if (rc != IBB_OK) {
-        return con_error(c, "key: cannot read the key store: ", ibb_strerror(rc), NULL);
+        return con_err(c, "key: cannot read the key store: %s", ibb_strerror(rc));
     }
     return con_puts(c, "key: provisioned");
 }
@@ -208,20 +208,19 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
 {
     (void)argc;
     if (c->hooks.key_load == NULL || c->hooks.key_store == NULL) {
-        return con_error(c, "key provision: this board has no key storage", NULL, NULL);
+        return con_err(c, "key provision: this board has no key storage");
     }
     uint8_t key[CONSOLE_KEY_LEN];
     int rc = load_key(c, key);
     if (rc == IBB_OK) {
         secure_zero(key, sizeof(key));
-        return con_error(c, "key provision: a key is already provisioned; it cannot be replaced from the console",
-                         NULL, NULL);
+        return con_err(c, "key provision: a key is already provisioned; it cannot be replaced from the console");
     }
     if (rc != IBB_ENOENT) {
-        return con_error(c, "key provision: cannot read the key store: ", ibb_strerror(rc), NULL);
+        return con_err(c, "key provision: cannot read the key store: %s", ibb_strerror(rc));
     }
     if (console_parse_hex(argv[0], key, sizeof(key)) != IBB_OK) {
-        return con_error(c, "key provision: the key is 64 hex digits (32 bytes)", NULL, NULL);
+        return con_err(c, "key provision: the key is 64 hex digits (32 bytes)");
     }
     bool all00 = true, allff = true;
     for (size_t i = 0; i < sizeof(key); i++) {
@@ -230,7 +229,7 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
     }
     if (all00 || allff) {
         secure_zero(key, sizeof(key));
-        return con_error(c, "key provision: refusing an all-zero or all-ones key", NULL, NULL);
+        return con_err(c, "key provision: refusing an all-zero or all-ones key");
     }
     rc = c->hooks.key_store(c->hooks.ctx, key);
     uint8_t back[CONSOLE_KEY_LEN];
@@ -239,10 +238,10 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
     secure_zero(key, sizeof(key));
     secure_zero(back, sizeof(back));
     if (rc != IBB_OK) {
-        return con_error(c, "key provision: storing the key failed: ", ibb_strerror(rc), NULL);
+        return con_err(c, "key provision: storing the key failed: %s", ibb_strerror(rc));
     }
     if (!same) {
-        return con_error(c, "key provision: the stored key does not read back (storage fault)", NULL, NULL);
+        return con_err(c, "key provision: the stored key does not read back (storage fault)");
     }
     return con_puts(c, "ok: key provisioned (it cannot be read back or replaced from the console)");
 }

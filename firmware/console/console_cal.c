@@ -219,8 +219,7 @@ void console_cal_notes(console_t *c)
         if (c->save_rc == 0) {
             (void)con_puts(c, "cal: saved to flash (loaded at boot)");
         } else {
-            (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(c->save_rc),
-                            "); the previous record stays valid");
+            (void)con_err(c, "cal save: the flash write failed (%s); the previous record stays valid", ibb_strerror(c->save_rc));
         }
         c->prompt_due = true;
     }
@@ -235,13 +234,13 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
 {
     ibb_app_t *app = c->app;
     if (app == NULL) {
-        return con_error(c, "cal: no application", NULL, NULL);
+        return con_err(c, "cal: no application");
     }
     if (s_owner != NULL && s_owner != c) {
-        return con_error(c, "cal: a session runs on another console", NULL, NULL);
+        return con_err(c, "cal: a session runs on another console");
     }
     if (s_saver_owner != NULL) {
-        return con_error(c, "cal: a save is still being written; retry", NULL, NULL);
+        return con_err(c, "cal: a save is still being written; retry");
     }
     calib_session_config_t cfg;
     calib_session_default_config(&cfg);
@@ -251,22 +250,22 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     if (kind == 'm') {
         float f = 0.0f;
         if (argc == 1 && (console_parse_float(argv[0], &f) != IBB_OK || !(f >= 10.0f && f <= 100.0f))) {
-            return con_error(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100", NULL, NULL);
+            return con_err(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100");
         }
         cfg.mag_field_ut = f;
         site = f > 0.0f ? " uT as given" : " magnitude from the data";
     } else if (argc == 2) {
         if (console_parse_float(argv[0], &lat_deg) != IBB_OK || !(lat_deg >= -90.0f && lat_deg <= 90.0f)) {
-            return con_error(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90", NULL, NULL);
+            return con_err(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90");
         }
         if (console_parse_float(argv[1], &h_m) != IBB_OK || !(h_m >= -500.0f && h_m <= 9000.0f)) {
-            return con_error(c, "cal: H_M is a height in metres, -500 .. 9000", NULL, NULL);
+            return con_err(c, "cal: H_M is a height in metres, -500 .. 9000");
         }
         cfg.lat_rad = (double)lat_deg * DEG2RAD_D;
         cfg.h_m = (double)h_m;
         site = "as given";
     } else if (argc == 1) {
-        return con_error(c, "usage: cal ", kind == 'a' ? "accel" : "gyro", " [LAT_DEG H_M]");
+        return con_err(c, "usage: cal %s [LAT_DEG H_M]", kind == 'a' ? "accel" : "gyro");
     } else if (app->last_nav.state != NAV_STATE_NONE) {
         cfg.lat_rad = app->last_nav.lat_deg * DEG2RAD_D;
         cfg.h_m = (double)app->last_nav.h_m;
@@ -281,7 +280,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
         cfg.accel_cal = rot ? &s_accel_cal : NULL;
     }
     if (calib_session_init(&s_session, &cfg) != IBB_OK) {
-        return con_error(c, "cal: the session rejects this configuration", NULL, NULL);
+        return con_err(c, "cal: the session rejects this configuration");
     }
     s_owner = c;
     s_mag_fresh = false;
@@ -329,7 +328,7 @@ static int cmd_cal_mag(console_t *c, int argc, char **argv)
 static bool session_here(console_t *c)
 {
     if (!c->cal_active || s_owner != c) {
-        (void)con_error(c, "cal: no session (cal accel/gyro/mag)", NULL, NULL);
+        (void)con_err(c, "cal: no session (cal accel/gyro/mag)");
         return false;
     }
     return true;
@@ -515,7 +514,7 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
         return solve_error(c, rc, shown_fit(c));
     }
     if (rc != IBB_OK) {
-        return con_error(c, "cal solve: failed: ", ibb_strerror(rc), NULL);
+        return con_err(c, "cal solve: failed: %s", ibb_strerror(rc));
     }
     c->cal_solved = true;
     con_continue(c, result_more, 0);
@@ -579,11 +578,11 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     if (!c->cal_solved) {
-        return con_error(c, "cal save: nothing solved yet (cal solve)", NULL, NULL);
+        return con_err(c, "cal save: nothing solved yet (cal solve)");
     }
     ibb_app_t *app = c->app;
     if (s_saver_owner != NULL) {
-        return con_error(c, "cal save: a save is still being written; retry", NULL, NULL);
+        return con_err(c, "cal save: a save is still being written; retry");
     }
     const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     calib_record_t rec;
@@ -598,7 +597,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     rec.mag = app->cfg.cal_mag;
     const calib_fit_result_t *fit = shown_fit(c);
     if (c->cal_kind != 'g' && calib_check(&fit->cal) != IBB_OK) {
-        return con_error(c, "cal save: implausible parameters; not applied", NULL, NULL);
+        return con_err(c, "cal save: implausible parameters; not applied");
     }
     if (c->cal_kind == 'a') {
         rec.accel = s_result.accel.cal;
@@ -775,7 +774,7 @@ static int cmd_cal_show(console_t *c, int argc, char **argv)
     (void)argc;
     (void)argv;
     if (c->app == NULL) {
-        return con_error(c, "cal: no application", NULL, NULL);
+        return con_err(c, "cal: no application");
     }
     con_continue(c, show_more, 0);
     return IBB_OK;
@@ -787,7 +786,7 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
     (void)argv;
     ibb_app_t *app = c->app;
     if (app == NULL) {
-        return con_error(c, "cal: no application", NULL, NULL);
+        return con_err(c, "cal: no application");
     }
     calib_identity(&app->cfg.cal_accel);
     calib_identity(&app->cfg.cal_gyro);

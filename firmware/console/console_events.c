@@ -27,15 +27,15 @@
 static bool have_store(console_t *c)
 {
     if (g_console_cal_owner != NULL) {
-        (void)con_error(c, "events: a calibration session is open (cal save or cal abort first)", NULL, NULL);
+        (void)con_err(c, "events: a calibration session is open (cal save or cal abort first)");
         return false;
     }
     if (g_console_save_owner != NULL) {
-        (void)con_error(c, "events: a calibration is being saved; retry", NULL, NULL);
+        (void)con_err(c, "events: a calibration is being saved; retry");
         return false;
     }
     if (c->app == NULL || !c->app->store_ok) {
-        (void)con_error(c, "events: no record store on this unit (flash not mounted)", NULL, NULL);
+        (void)con_err(c, "events: no record store on this unit (flash not mounted)");
         return false;
     }
     return true;
@@ -102,7 +102,7 @@ static int find_record(console_t *c, const char *arg, const char *what)
     }
     uint32_t seq;
     if (console_parse_u32(arg, &seq) != IBB_OK) {
-        return con_error(c, what, ": N is the record number `events` lists, got ", arg);
+        return con_err(c, "%s: N is the record number `events` lists, got %s", what, arg);
     }
     const store_t *st = &c->app->store;
     const uint32_t n = store_count(st);
@@ -110,12 +110,12 @@ static int find_record(console_t *c, const char *arg, const char *what)
         if (st->index[i].seq == seq) {
             const int rc = store_read(st, i, &s_rec, s_buf, sizeof(s_buf));
             if (rc != IBB_OK) {
-                return con_error(c, what, ": the record fails its check: ", ibb_strerror(rc));
+                return con_err(c, "%s: the record fails its check: %s", what, ibb_strerror(rc));
             }
             return (int)i;
         }
     }
-    return con_error(c, what, ": no record #", arg);
+    return con_err(c, "%s: no record #%s", what, arg);
 }
 
 static void fix_list(con_line_t *l, const char *head, const float *v, unsigned n, unsigned dec)

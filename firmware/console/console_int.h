@@ -44,8 +44,9 @@ int con_emit(console_t *c, const con_line_t *l);
 int con_puts(console_t *c, const char *s);
 /* cl_fmt into a fresh line, queued (con_emit's result) */
 int con_fmt(console_t *c, const char *fmt, ...);
-/* "error: " + a + b + c (b, c may be NULL); returns IBB_EINVAL so handlers can `return con_error(...)`. */
-int con_error(console_t *c, const char *a, const char *b, const char *d);
+/* "error: " + cl_fmt text as one line, counted; returns IBB_EINVAL so handlers can
+ * `return con_err(...)`. Text typed by the user goes in as a %s argument, never as the format. */
+int con_err(console_t *c, const char *fmt, ...);
 int con_push_bytes(console_t *c, const uint8_t *b, size_t n); /* whole or IBB_ENOSPC */
 /* Start a long answer: fn is called from later polls until it returns true. */
 void con_continue(console_t *c, console_more_fn fn, uint16_t sel);

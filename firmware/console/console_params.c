@@ -217,7 +217,7 @@ int cmd_params(console_t *c, int argc, char **argv)
     (void)argc;
     (void)argv;
     if (c->app == NULL) {
-        return con_error(c, "params: no application", NULL, NULL);
+        return con_err(c, "params: no application");
     }
     con_continue(c, params_more, 0);
     return IBB_OK;
@@ -227,7 +227,7 @@ static const console_param_t *lookup(console_t *c, const char *name)
 {
     const console_param_t *p = console_param_find(name);
     if (p == NULL) {
-        (void)con_error(c, "params: no parameter '", name, "' (params lists them)");
+        (void)con_err(c, "params: no parameter '%s' (params lists them)", name);
     }
     return p;
 }
@@ -236,7 +236,7 @@ int cmd_params_get(console_t *c, int argc, char **argv)
 {
     (void)argc;
     if (c->app == NULL) {
-        return con_error(c, "params: no application", NULL, NULL);
+        return con_err(c, "params: no application");
     }
     const console_param_t *p = lookup(c, argv[0]);
     if (p == NULL) {
@@ -252,14 +252,14 @@ int cmd_params_set(console_t *c, int argc, char **argv)
 {
     (void)argc;
     if (c->app == NULL) {
-        return con_error(c, "params: no application", NULL, NULL);
+        return con_err(c, "params: no application");
     }
     const console_param_t *p = lookup(c, argv[0]);
     if (p == NULL) {
         return IBB_EINVAL;
     }
     if (p->needs_auth && !c->authed) {
-        return con_error(c, "params set ", p->name, ": needs authentication: run auth first (help auth)");
+        return con_err(c, "params set %s: needs authentication: run auth first (help auth)", p->name);
     }
     float v;
     const int rc = console_parse_float(argv[1], &v);

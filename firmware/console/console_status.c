@@ -163,7 +163,7 @@ int cmd_status(console_t *c, int argc, char **argv)
     (void)argc;
     (void)argv;
     if (c->app == NULL) {
-        return con_error(c, "status: no application", NULL, NULL);
+        return con_err(c, "status: no application");
     }
     con_continue(c, status_more, 0);
     return IBB_OK;
