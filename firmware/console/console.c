@@ -24,22 +24,22 @@ static int cmd_reboot(console_t *c, int argc, char **argv);
 /* The command table. `cal ...` and `events`/`event N` join it when the calibration session and the
  * record journal expose their APIs (see docs/console.md). */
 static const console_cmd_t k_cmds[] = {
-    {"help", "[COMMAND]", "list the commands, or describe one", false, 0, 2, cmd_help},
-    {"status", "", "sensors, rates, missed epochs, GNSS fix, calibration, firmware version", false, 0, 0, cmd_status},
-    {"params", "", "list every parameter with its value, range and unit", false, 0, 0, cmd_params},
+    {"help", "[COMMAND]", "list commands, or one", false, 0, 2, cmd_help},
+    {"status", "", "sensors, epochs, GNSS, calibration, version", false, 0, 0, cmd_status},
+    {"params", "", "every parameter: value, range", false, 0, 0, cmd_params},
     {"params get", "NAME", "print one parameter", false, 1, 1, cmd_params_get},
-    {"params set", "NAME VALUE", "change a parameter (range-checked; detection and range parameters need auth)",
+    {"params set", "NAME VALUE", "change one (range-checked; some need auth)",
      false, 2, 2, cmd_params_set},
-    {"stream raw", "", "send the native log (binary frames) over this port until `stream off`", false, 0, 0,
+    {"stream raw", "", "send the native log until stream off", false, 0, 0,
      cmd_stream_raw},
     {"stream off", "", "stop the raw stream", false, 0, 0, cmd_stream_off},
     {"reboot", "", "restart the device", true, 0, 0, cmd_reboot},
-    {"auth", "[RESPONSE]", "no argument: get a challenge; RESPONSE: HMAC-SHA256(device key, challenge) in hex",
+    {"auth", "[RESPONSE]", "get a challenge; answer HMAC-SHA256 hex",
      false, 0, 1, cmd_auth},
     {"logout", "", "end the authenticated session", false, 0, 0, cmd_logout},
-    {"key status", "", "say whether a device key is provisioned (the key is never shown)", false, 0, 0,
+    {"key status", "", "is a device key provisioned", false, 0, 0,
      cmd_key_status},
-    {"key provision", "HEX64", "store the 32-byte device key once (refused when a key exists)", false, 1, 1,
+    {"key provision", "HEX64", "store the device key, once", false, 1, 1,
      cmd_key_provision},
 };
 
@@ -129,18 +129,26 @@ int con_puts(console_t *c, const char *s)
     return con_emit(c, &l);
 }
 
-int con_error(console_t *c, const char *a, const char *b, const char *d)
+int con_fmt(console_t *c, const char *f, ...)
+{
+    con_line_t l;
+    cl_init(&l);
+    va_list ap;
+    va_start(ap, f);
+    cl_vfmt(&l, f, ap);
+    va_end(ap);
+    return con_emit(c, &l);
+}
+
+int con_err(console_t *c, const char *f, ...)
 {
     con_line_t l;
     cl_init(&l);
     cl_str(&l, "error: ");
-    cl_str(&l, a);
-    if (b != NULL) {
-        cl_str(&l, b);
-    }
-    if (d != NULL) {
-        cl_str(&l, d);
-    }
+    va_list ap;
+    va_start(ap, f);
+    cl_vfmt(&l, f, ap);
+    va_end(ap);
     (void)con_emit(c, &l);
     c->errors++;
     return IBB_EINVAL;
@@ -202,59 +210,58 @@ void console_set_hooks(console_t *c, const console_hooks_t *hooks)
 
 bool console_idle(const console_t *c)
 {
-    return c->head == c->tail && c->more == NULL && !c->line_ready && !c->prompt_due;
+    return c->head == c->tail && c->more == NULL && !c->line_ready && !c->prompt_due && c->notes == 0u;
 }
 
 /* ---- dispatch ---- */
 
-static unsigned name_words(const char *name, const char **second)
-{
-    const char *sp = strchr(name, ' ');
-    *second = sp != NULL ? sp + 1 : NULL;
-    return sp != NULL ? 2u : 1u;
-}
-
+/* (loops rather than strncmp/strchr: the console was their only user in the image, 336 B) */
 static bool first_word_is(const char *name, const char *w)
 {
-    const size_t n = strlen(w);
-    return strncmp(name, w, n) == 0 && (name[n] == '\0' || name[n] == ' ');
+    while (*w != '\0' && *name == *w) {
+        name++;
+        w++;
+    }
+    return *w == '\0' && (*name == '\0' || *name == ' ');
+}
+
+/* The second word of a two-word command whose first word is w, else NULL. */
+static const char *sub_of(size_t i, const char *w)
+{
+    const char *name = console_command_at(i)->name;
+    if (!first_word_is(name, w)) {
+        return NULL;
+    }
+    while (*name != '\0' && *name != ' ') {
+        name++;
+    }
+    return *name == ' ' ? name + 1 : NULL;
 }
 
 static const console_cmd_t *find_cmd(int argc, char **argv, unsigned *used)
 {
     const console_cmd_t *one = NULL;
-    for (size_t i = 0; i < console_command_count(); i++) {
-        const char *second;
-        const unsigned w = name_words(console_command_at(i)->name, &second);
-        if (!first_word_is(console_command_at(i)->name, argv[0])) {
+    const size_t n = console_command_count();
+    for (size_t i = 0; i < n; i++) {
+        const console_cmd_t *e = console_command_at(i);
+        if (!first_word_is(e->name, argv[0])) {
             continue;
         }
-        if (w == 2u) {
-            if (argc >= 2 && strcmp(second, argv[1]) == 0) {
-                *used = 2;
-                return console_command_at(i);
-            }
-        } else {
-            one = console_command_at(i);
+        const char *second = sub_of(i, argv[0]);
+        if (second == NULL) {
+            one = e;
+        } else if (argc >= 2 && strcmp(second, argv[1]) == 0) {
+            *used = 2;
+            return e;
         }
     }
-    if (one != NULL) {
-        *used = 1;
-    }
+    *used = 1;
     return one;
 }
 
 static void usage_error(console_t *c, const console_cmd_t *cmd)
 {
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "error: usage: ");
-    cl_str(&l, cmd->name);
-    if (cmd->args[0] != '\0') {
-        cl_char(&l, ' ');
-        cl_str(&l, cmd->args);
-    }
-    (void)con_emit(c, &l);
+    (void)con_fmt(c, "error: usage: %s%s%s", cmd->name, cmd->args[0] != '\0' ? " " : "", cmd->args);
     c->errors++;
 }
 
@@ -264,25 +271,21 @@ static void unknown(console_t *c, int argc, char **argv)
     con_line_t l;
     cl_init(&l);
     bool any = false;
-    for (size_t i = 0; i < console_command_count(); i++) {
-        const char *second;
-        if (name_words(console_command_at(i)->name, &second) == 2u && first_word_is(console_command_at(i)->name, argv[0])) {
-            if (!any) {
-                cl_str(&l, "error: ");
-                if (argc >= 2) {
-                    cl_str(&l, "unknown subcommand '");
-                    cl_str(&l, argv[1]);
-                    cl_str(&l, "' of '");
-                } else {
-                    cl_str(&l, "'");
-                }
-                cl_str(&l, argv[0]);
-                cl_str(&l, argc >= 2 ? "'; expected one of:" : "' needs one of:");
-                any = true;
-            }
-            cl_char(&l, ' ');
-            cl_str(&l, second);
+    const size_t n = console_command_count();
+    for (size_t i = 0; i < n; i++) {
+        const char *second = sub_of(i, argv[0]);
+        if (second == NULL) {
+            continue;
         }
+        if (!any) {
+            if (argc >= 2) {
+                cl_fmt(&l, "error: unknown subcommand '%s' of '%s'; expected one of:", argv[1], argv[0]);
+            } else {
+                cl_fmt(&l, "error: '%s' needs one of:", argv[0]);
+            }
+            any = true;
+        }
+        cl_fmt(&l, " %s", second);
     }
     if (!any) {
         cl_str(&l, "error: unknown command '");
@@ -301,12 +304,7 @@ static void run_line(console_t *c)
     if (c->overflow) {
         c->overflow = false;
         c->len = 0;
-        con_line_t l;
-        cl_init(&l);
-        cl_str(&l, "error: line too long (at most ");
-        cl_u32(&l, CONSOLE_LINE_MAX);
-        cl_str(&l, " characters); ignored");
-        (void)con_emit(c, &l);
+        (void)con_fmt(c, "error: line too long (at most %u characters); ignored", CONSOLE_LINE_MAX);
         c->errors++;
         return;
     }
@@ -328,7 +326,7 @@ static void run_line(console_t *c)
         return;
     }
     if (argc < 0) {
-        (void)con_error(c, "too many arguments", NULL, NULL);
+        (void)con_err(c, "too many arguments");
         return;
     }
     unsigned used = 0;
@@ -340,12 +338,9 @@ static void run_line(console_t *c)
     const int nargs = argc - (int)used;
     if (nargs < (int)cmd->min_args || nargs > (int)cmd->max_args) {
         /* `params foo` reaches the one-word `params` with an extra argument: say what exists. */
-        const char *second;
         bool has_sub = false;
-        for (size_t i = 0; i < console_command_count(); i++) {
-            if (name_words(console_command_at(i)->name, &second) == 2u && first_word_is(console_command_at(i)->name, argv[0])) {
-                has_sub = true;
-            }
+        for (size_t i = 0; i < console_command_count() && !has_sub; i++) {
+            has_sub = sub_of(i, argv[0]) != NULL;
         }
         if (has_sub && used == 1u && cmd->max_args == 0u) {
             unknown(c, argc, argv);
@@ -356,7 +351,7 @@ static void run_line(console_t *c)
     }
     c->last_cmd_us = c->now_us;
     if (cmd->needs_auth && !c->authed) {
-        (void)con_error(c, "'", cmd->name, "' needs authentication: run auth first (help auth)");
+        (void)con_err(c, "'%s' needs authentication: run auth first (help auth)", cmd->name);
         return;
     }
     (void)cmd->run(c, nargs, argv + used);
@@ -410,6 +405,26 @@ static void feed(console_t *c, uint8_t b)
     echo(c, &ch, 1);
 }
 
+/* The notes due, each when its line fits; text waits while the raw stream runs. */
+static void write_notes(console_t *c)
+{
+    if (c->streaming || c->notes == 0u) {
+        return;
+    }
+    if ((c->notes & CON_NOTE_AUTH_END) && con_room(c)) {
+        c->notes &= (uint16_t)~CON_NOTE_AUTH_END;
+        (void)con_puts(c, "auth: session ended after 10 min without a command");
+        c->prompt_due = true;
+    }
+    if ((c->notes & CON_NOTE_STREAM_OFF) && con_room(c)) {
+        c->notes &= (uint16_t)~CON_NOTE_STREAM_OFF;
+        (void)con_fmt(c, "\r\nstream off: %u frames, %u dropped (console queue full)", c->stream_frames,
+                      c->stream_dropped);
+        c->prompt_due = true;
+    }
+    console_cal_notes(c);
+}
+
 void console_poll(console_t *c, uint64_t now_us)
 {
     const hal_uart_t *u = c->uart;
@@ -434,17 +449,21 @@ void console_poll(console_t *c, uint64_t now_us)
     size_t budget = CONSOLE_TX_PER_POLL;
     drain(c, &budget);
 
+    write_notes(c);
     if (c->more != NULL) {
         for (unsigned k = 0; k < CONSOLE_LINES_PER_POLL && c->more != NULL && con_room(c); k++) {
             if (c->more(c)) {
                 c->more = NULL;
             }
         }
-    } else if (c->line_ready) {
+    } else if (c->line_ready && (c->streaming || (c->notes == 0u && con_free(c) >= CONSOLE_ANSWER_ROOM))) {
+        /* a command runs when its answer fits (and after the notes due): nothing it writes at once
+         * is dropped; while the stream runs only `stream off` is taken, and its line is a note */
         run_line(c);
     }
 
-    if (c->more == NULL && !c->line_ready && c->prompt_due && !c->streaming && con_free(c) >= 8u) {
+    if (c->more == NULL && !c->line_ready && c->prompt_due && !c->streaming && c->notes == 0u &&
+        con_free(c) >= 8u) {
         c->prompt_due = false;
         (void)con_push_bytes(c, (const uint8_t *)CONSOLE_PROMPT, sizeof(CONSOLE_PROMPT) - 1u);
     }
@@ -452,7 +471,8 @@ void console_poll(console_t *c, uint64_t now_us)
     /* Input, a byte at a time so that reading stops at the end of a line: the next line stays in
      * the UART's buffer until this one has run and its answer is complete (one command line per
      * poll, and no echo inside an answer). */
-    for (unsigned i = 0; i < CONSOLE_RX_PER_POLL && !c->line_ready && c->more == NULL; i++) {
+    for (unsigned i = 0; i < CONSOLE_RX_PER_POLL && !c->line_ready && c->more == NULL && con_free(c) >= 4u; i++) {
+        /* (4 bytes: room for the longest echo of one byte, so that no echo is lost) */
         uint8_t b;
         const int n = u->read(u->ctx, &b, 1);
         if (n < 0) {
@@ -487,15 +507,9 @@ static bool help_more(console_t *c)
     const console_cmd_t *e = console_command_at(c->more_i++);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, "  ");
-    cl_str(&l, e->name);
-    if (e->args[0] != '\0') {
-        cl_char(&l, ' ');
-        cl_str(&l, e->args);
-    }
+    cl_fmt(&l, "  %s%s%s", e->name, e->args[0] != '\0' ? " " : "", e->args);
     cl_pad(&l, 30);
-    cl_str(&l, e->needs_auth ? " [auth] " : " ");
-    cl_str(&l, e->help);
+    cl_fmt(&l, " %s%s", e->needs_auth ? "[auth] " : "", e->help);
     (void)con_emit(c, &l);
     return c->more_i >= n;
 }
@@ -509,7 +523,7 @@ static int cmd_help(console_t *c, int argc, char **argv)
         for (int i = 0; i < argc; i++) {
             const size_t w = strlen(argv[i]);
             if (n + w + 2u > sizeof(c->more_arg)) {
-                return con_error(c, "help: no such command", NULL, NULL);
+                return con_err(c, "help: no such command");
             }
             if (i > 0) {
                 c->more_arg[n++] = ' ';
@@ -526,7 +540,7 @@ static int cmd_help(console_t *c, int argc, char **argv)
             }
         }
         if (!found) {
-            return con_error(c, "help: no command '", c->more_arg, "' (try help)");
+            return con_err(c, "help: no command '%s' (try help)", c->more_arg);
         }
     } else {
         (void)con_puts(c, "commands ([auth]: needs `auth` first; lines end with Enter):");
@@ -543,7 +557,7 @@ static int cmd_stream_raw(console_t *c, int argc, char **argv)
     (void)argv;
     ibb_app_t *app = c->app;
     if (app == NULL) {
-        return con_error(c, "stream: no application", NULL, NULL);
+        return con_err(c, "stream: no application");
     }
     ibb_log_header_t h;
     ibb_app_log_header(&app->cfg, &h);
@@ -551,10 +565,10 @@ static int cmd_stream_raw(console_t *c, int argc, char **argv)
     const size_t pro = ibb_log_write_prologue(hdr, sizeof(hdr));
     const int fl = ibb_log_encode_header(&h, hdr + pro, sizeof(hdr) - pro);
     if (pro == 0u || fl <= 0) {
-        return con_error(c, "stream: cannot encode the log header", NULL, NULL);
+        return con_err(c, "stream: cannot encode the log header");
     }
     if (con_free(c) < 64u + pro + (size_t)fl) {
-        return con_error(c, "stream: console busy, try again", NULL, NULL);
+        return con_err(c, "stream: console busy, try again");
     }
     (void)con_puts(c, "ok: raw stream on (native log follows; type `stream off` to stop)");
     (void)con_push_bytes(c, hdr, pro + (size_t)fl);
@@ -579,14 +593,8 @@ static int cmd_stream_off(console_t *c, int argc, char **argv)
     if (c->app != NULL) {
         c->app->cfg.stream_raw_log = c->stream_prev_cfg;
     }
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "\r\nstream off: ");
-    cl_u32(&l, c->stream_frames);
-    cl_str(&l, " frames, ");
-    cl_u32(&l, c->stream_dropped);
-    cl_str(&l, " dropped (console queue full)");
-    (void)con_emit(c, &l);
+    /* the queue may be full of frames: the summary follows them when it fits */
+    c->notes |= CON_NOTE_STREAM_OFF;
     c->prompt_due = true;
     return IBB_OK;
 }
@@ -610,7 +618,7 @@ static int cmd_reboot(console_t *c, int argc, char **argv)
     (void)argc;
     (void)argv;
     if (c->hooks.reboot == NULL) {
-        return con_error(c, "reboot: not supported on this board", NULL, NULL);
+        return con_err(c, "reboot: not supported on this board");
     }
     (void)con_puts(c, "ok: rebooting");
     /* Let the line reach the UART first: the board's reboot may not return. */

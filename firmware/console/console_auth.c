@@ -49,8 +49,7 @@ void auth_tick(console_t *c)
 {
     if (c->authed && c->now_us > c->last_cmd_us + CONSOLE_SESSION_IDLE_US) {
         c->authed = false;
-        (void)con_puts(c, "auth: session ended after 10 min without a command");
-        c->prompt_due = true;
+        c->notes |= CON_NOTE_AUTH_END; /* written by console_poll when it fits */
     }
 }
 
@@ -85,22 +84,16 @@ static void make_nonce(console_t *c, uint8_t out[CONSOLE_NONCE_LEN])
     secure_zero(extra, sizeof(extra));
 }
 
-static void put_seconds(con_line_t *l, uint64_t us)
+static float seconds_of(uint64_t us)
 {
-    cl_fix(l, (float)(us / 1000u) * 1e-3f, 1);
-    cl_str(l, " s");
+    return (float)(us / 1000u) * 1e-3f;
 }
 
 static int locked_error(console_t *c)
 {
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "error: auth: locked out for another ");
-    put_seconds(&l, c->locked_until_us - c->now_us);
-    cl_str(&l, " after ");
-    cl_u32(&l, c->failures);
-    cl_str(&l, c->failures == 1u ? " failure" : " failures");
-    (void)con_emit(c, &l);
+    const float left_s = seconds_of(c->locked_until_us - c->now_us);
+    (void)con_fmt(c, "error: auth: locked out for another %1 s after %u failure%s", &left_s, c->failures,
+                  c->failures == 1u ? "" : "s");
     c->errors++;
     return IBB_EBUSY;
 }
@@ -118,13 +111,13 @@ int cmd_auth(console_t *c, int argc, char **argv)
     uint8_t key[CONSOLE_KEY_LEN];
     const int rc = load_key(c, key);
     if (rc == IBB_ENOTSUP) {
-        return con_error(c, "auth: this board has no key storage", NULL, NULL);
+        return con_err(c, "auth: this board has no key storage");
     }
     if (rc == IBB_ENOENT) {
-        return con_error(c, "auth: no device key provisioned (key provision, see docs/console.md)", NULL, NULL);
+        return con_err(c, "auth: no device key provisioned (key provision, see docs/console.md)");
     }
     if (rc != IBB_OK) {
-        return con_error(c, "auth: cannot read the device key: ", ibb_strerror(rc), NULL);
+        return con_err(c, "auth: cannot read the device key: %s", ibb_strerror(rc));
     }
     int ret = IBB_OK;
     if (argc == 0) {
@@ -141,15 +134,15 @@ int cmd_auth(console_t *c, int argc, char **argv)
             (void)con_emit(c, &l);
         }
     } else if (!c->challenge_open) {
-        ret = con_error(c, "auth: no challenge outstanding (send `auth` first)", NULL, NULL);
+        ret = con_err(c, "auth: no challenge outstanding (send `auth` first)");
     } else if (c->now_us > c->challenge_us + CONSOLE_CHALLENGE_TTL_US) {
         c->challenge_open = false;
-        ret = con_error(c, "auth: challenge expired (60 s); send `auth` again", NULL, NULL);
+        ret = con_err(c, "auth: challenge expired (60 s); send `auth` again");
     } else {
         uint8_t resp[SHA256_DIGEST_LEN];
         if (console_parse_hex(argv[0], resp, sizeof(resp)) != IBB_OK) {
             /* a typo is not a guess: the challenge stays open and nothing is counted */
-            ret = con_error(c, "auth: the response is 64 hex digits (HMAC-SHA256 of the challenge)", NULL, NULL);
+            ret = con_err(c, "auth: the response is 64 hex digits (HMAC-SHA256 of the challenge)");
         } else {
             uint8_t want[SHA256_DIGEST_LEN];
             hmac_sha256(key, sizeof(key), c->nonce, CONSOLE_NONCE_LEN, want);
@@ -170,11 +163,8 @@ int cmd_auth(console_t *c, int argc, char **argv)
                     c->failures - 1u > CONSOLE_LOCKOUT_MAX_SHIFT ? CONSOLE_LOCKOUT_MAX_SHIFT : c->failures - 1u;
                 const uint64_t delay_us = (uint64_t)lockout_base_ms(c) * 1000u << shift;
                 c->locked_until_us = c->now_us + delay_us;
-                con_line_t l;
-                cl_init(&l);
-                cl_str(&l, "error: auth failed; locked out for ");
-                put_seconds(&l, delay_us);
-                (void)con_emit(c, &l);
+                const float delay_s = seconds_of(delay_us);
+                (void)con_fmt(c, "error: auth failed; locked out for %1 s", &delay_s);
                 c->errors++;
                 ret = IBB_EINVAL;
             }
@@ -209,7 +199,7 @@ int cmd_key_status(console_t *c, int argc, char **argv)
         return con_puts(c, "key: not provisioned");
     }
     if (rc != IBB_OK) {
-        return con_error(c, "key: cannot read the key store: ", ibb_strerror(rc), NULL);
+        return con_err(c, "key: cannot read the key store: %s", ibb_strerror(rc));
     }
     return con_puts(c, "key: provisioned");
 }
@@ -218,20 +208,19 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
 {
     (void)argc;
     if (c->hooks.key_load == NULL || c->hooks.key_store == NULL) {
-        return con_error(c, "key provision: this board has no key storage", NULL, NULL);
+        return con_err(c, "key provision: this board has no key storage");
     }
     uint8_t key[CONSOLE_KEY_LEN];
     int rc = load_key(c, key);
     if (rc == IBB_OK) {
         secure_zero(key, sizeof(key));
-        return con_error(c, "key provision: a key is already provisioned; it cannot be replaced from the console",
-                         NULL, NULL);
+        return con_err(c, "key provision: a key is already provisioned; it cannot be replaced from the console");
     }
     if (rc != IBB_ENOENT) {
-        return con_error(c, "key provision: cannot read the key store: ", ibb_strerror(rc), NULL);
+        return con_err(c, "key provision: cannot read the key store: %s", ibb_strerror(rc));
     }
     if (console_parse_hex(argv[0], key, sizeof(key)) != IBB_OK) {
-        return con_error(c, "key provision: the key is 64 hex digits (32 bytes)", NULL, NULL);
+        return con_err(c, "key provision: the key is 64 hex digits (32 bytes)");
     }
     bool all00 = true, allff = true;
     for (size_t i = 0; i < sizeof(key); i++) {
@@ -240,7 +229,7 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
     }
     if (all00 || allff) {
         secure_zero(key, sizeof(key));
-        return con_error(c, "key provision: refusing an all-zero or all-ones key", NULL, NULL);
+        return con_err(c, "key provision: refusing an all-zero or all-ones key");
     }
     rc = c->hooks.key_store(c->hooks.ctx, key);
     uint8_t back[CONSOLE_KEY_LEN];
@@ -249,10 +238,10 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
     secure_zero(key, sizeof(key));
     secure_zero(back, sizeof(back));
     if (rc != IBB_OK) {
-        return con_error(c, "key provision: storing the key failed: ", ibb_strerror(rc), NULL);
+        return con_err(c, "key provision: storing the key failed: %s", ibb_strerror(rc));
     }
     if (!same) {
-        return con_error(c, "key provision: the stored key does not read back (storage fault)", NULL, NULL);
+        return con_err(c, "key provision: the stored key does not read back (storage fault)");
     }
     return con_puts(c, "ok: key provisioned (it cannot be read back or replaced from the console)");
 }

@@ -32,6 +32,7 @@
  * with the unit on the bench, stated in docs/console.md.
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "app/app.h"
@@ -52,9 +53,11 @@
 console_scratch_t g_console_scratch;
 console_t *g_console_cal_owner;
 
-/* The flash save in progress (it outlives the session, which is released at `cal save`). */
-static calib_store_save_t s_saver;
-static console_t *s_saver_owner;
+/* The flash save in progress (it outlives the session, which is released at `cal save`, and
+ * takes the session's place in the scratch). */
+#define s_saver (g_console_scratch.save)
+#define s_saver_owner g_console_save_owner
+console_t *g_console_save_owner;
 /* this epoch's magnetometer sample (console_sample_mag), consumed by console_sample */
 static float s_mag_ut[3];
 static bool s_mag_fresh;
@@ -85,18 +88,12 @@ static void missing_line(console_t *c, const char *lead)
     const int n = calib_session_uncaptured(&s_session);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, lead);
-    if (shown <= 0) {
-        cl_str(&l, "none");
-    }
+    cl_fmt(&l, "%s%s", lead, shown <= 0 ? "none" : "");
     for (int i = 0; i < shown; i++) {
-        cl_str(&l, i == 0 ? "" : ", ");
-        cl_str(&l, calib_canonical_name(idx[i]));
+        cl_fmt(&l, "%s%s", i == 0 ? "" : ", ", calib_canonical_name(idx[i]));
     }
     if (n > 6) {
-        cl_str(&l, ", ... (");
-        cl_u32(&l, (uint32_t)n);
-        cl_str(&l, " in all)");
+        cl_fmt(&l, ", ... (%u in all)", (unsigned)n);
     }
     (void)con_emit(c, &l);
 }
@@ -107,34 +104,24 @@ static void progress_line(console_t *c)
     calib_session_progress(&s_session, &p);
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, "cal: ");
     if (p.phase == CALIB_PHASE_INIT) {
-        cl_str(&l, "keep the unit still: ");
-        cl_fix(&l, p.init_left_s, 1);
-        cl_str(&l, " s of the still period left");
+        cl_fmt(&l, "cal: keep the unit still: %1 s of the still period left", &p.init_left_s);
     } else {
-        cl_u32(&l, (uint32_t)p.poses);
-        cl_str(&l, " orientations (");
-        cl_u32(&l, (uint32_t)p.canonical_captured);
-        cl_str(&l, " distinct of 26");
-        if (c->cal_kind == 'm') {
-            cl_str(&l, ", ");
-            cl_u32(&l, (uint32_t)s_session.n_mag);
-            cl_str(&l, " with mag");
-        }
-        cl_str(&l, "), ");
-        cl_str(&l, p.is_static ? "static now for " : "moving");
-        if (p.is_static) {
-            cl_fix(&l, p.static_s, 1);
-            cl_str(&l, " s");
-        }
+        cl_fmt(&l, "cal: %u orientations (%u distinct of 26", (unsigned)p.poses, (unsigned)p.canonical_captured);
         bool ready = p.ready;
         if (c->cal_kind == 'm') { /* the field directions decide, not the gravity ones */
+            cl_fmt(&l, ", %u with mag", (unsigned)s_session.n_mag);
             calib_observability_t o;
             ready = s_session.n_mag >= s_session.cfg.min_orientations &&
                     calib_check_observability_f((const float(*)[3])s_session.p_mag, s_session.n_mag,
                                                 CALIB_DILUTION_LIMIT, &s_session.work.u.obs, &o) == IBB_OK &&
                     o.ok;
+        }
+        cl_str(&l, "), ");
+        if (p.is_static) {
+            cl_fmt(&l, "static now for %1 s", &p.static_s);
+        } else {
+            cl_str(&l, "moving");
         }
         cl_str(&l, ready ? "; ready: cal solve" : "; not enough yet");
     }
@@ -149,15 +136,11 @@ void console_sample_mag(console_t *c, const float mag_ut[3], bool ok)
     }
 }
 
-/* operator messages for the session's events (calib_event_t order) */
-static const char *const k_ev_msg[] = {
-    NULL,
-    "cal: noise measured; hold each orientation still >= 2 s",
-    "cal: moved; keep it still (still period restarts)",
-    NULL,
-    NULL,
-    "cal: not held still >= 2 s; ignored",
-    "cal: no room for more orientations: cal solve",
+/* The note each session event raises (calib_event_t order); the lines are written by
+ * console_cal_notes when the queue has room, so that a full queue delays them, never drops them. */
+static const uint16_t k_ev_note[] = {
+    0u, CON_NOTE_CAL_NOISE | CON_NOTE_CAL_WANTED, CON_NOTE_CAL_MOVED, 0u, CON_NOTE_CAL_CAPT, CON_NOTE_CAL_SHORT,
+    CON_NOTE_CAL_FULL,
 };
 
 void console_sample(console_t *c, const float accel_mps2[3], const float gyro_rads[3], bool ok)
@@ -169,41 +152,78 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
     }
     c->cal_samples++;
     const int ev = calib_session_feed(&s_session, accel_mps2, gyro_rads, mag ? s_mag_ut : NULL);
-    if (ev < 0 || ev >= (int)(sizeof(k_ev_msg) / sizeof(k_ev_msg[0]))) {
+    if (ev < 0 || ev >= (int)(sizeof(k_ev_note) / sizeof(k_ev_note[0]))) {
         return;
     }
-    con_line_t l;
-    cl_init(&l);
-    if (k_ev_msg[ev] != NULL) {
-        (void)emit_str(c, &l, k_ev_msg[ev]);
-        if (ev == CALIB_EV_INIT_DONE) {
-            missing_line(c, "cal: orientations wanted first: ");
-        }
-        return;
-    }
-    if (ev == CALIB_EV_STATIC && s_missing_due) {
+    c->notes |= k_ev_note[ev];
+    if (ev == CALIB_EV_CAPTURED) {
+        s_missing_due = true;
+    } else if (ev == CALIB_EV_STATIC && s_missing_due) {
         /* the progress (an observability check, ~1e5 instructions on the M4, two for cal mag) and
          * the suggestions (~7e5) wait until the unit is still again: a capture is reported when
          * the unit starts to turn, and a stall then would lose gyro samples of the rotation */
         s_missing_due = false;
-        progress_line(c);
-        missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): " : "cal: still missing: ");
-        return;
+        c->notes |= CON_NOTE_CAL_PROGRESS | CON_NOTE_CAL_MISSING;
     }
-    if (ev != CALIB_EV_CAPTURED) {
-        return;
-    }
-    const int k = s_session.n_poses - 1; /* CALIB_EV_CAPTURED: there is one */
-    cl_str(&l, "cal: captured orientation ");
-    cl_u32(&l, (uint32_t)s_session.n_poses);
-    cl_str(&l, " (");
-    cl_str(&l, s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k]) : "between canonical ones");
-    cl_str(&l, (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples)" : ")");
-    (void)con_emit(c, &l);
-    s_missing_due = true;
 }
 
-static const char *const k_start_msg[3] = {"cal accel: ", "cal gyro: ", "cal mag: "};
+/* one-line notes (bit order of CON_NOTE_CAL_*, from CON_NOTE_CAL_MOVED) */
+static const char *const k_note_msg[] = {
+    "cal: moved; keep it still (still period restarts)",
+    "cal: noise measured; hold each orientation still >= 2 s",
+    NULL, /* wanted */
+    NULL, /* captured */
+    "cal: not held still >= 2 s; ignored",
+    "cal: no room for more orientations: cal solve",
+};
+
+void console_cal_notes(console_t *c)
+{
+    if ((c->notes & CON_NOTES_CAL) != 0u && (!c->cal_active || s_owner != c)) {
+        c->notes &= (uint16_t)~CON_NOTES_CAL; /* the session ended: nothing left to tell */
+    }
+    for (unsigned b = 0; b < 8u && (c->notes & CON_NOTES_CAL) != 0u; b++) {
+        const uint16_t bit = (uint16_t)(CON_NOTE_CAL_MOVED << b);
+        while ((c->notes & bit) != 0u && con_room(c)) {
+            con_line_t l;
+            cl_init(&l);
+            if (bit == CON_NOTE_CAL_CAPT) {
+                /* one line per orientation not yet reported */
+                const int k = c->cal_told;
+                if (k >= s_session.n_poses) {
+                    c->notes &= (uint16_t)~bit;
+                    break;
+                }
+                c->cal_told++;
+                (void)con_fmt(c, "cal: captured orientation %u (%s%s)", (unsigned)(k + 1),
+                              s_session.p_canon[k] >= 0 ? calib_canonical_name(s_session.p_canon[k])
+                                                        : "between canonical ones",
+                              (c->cal_kind == 'm' && s_session.p_mag_idx[k] < 0) ? "; NO magnetometer samples" : "");
+                continue;
+            }
+            c->notes &= (uint16_t)~bit;
+            if (bit == CON_NOTE_CAL_WANTED) {
+                missing_line(c, "cal: orientations wanted first: ");
+            } else if (bit == CON_NOTE_CAL_PROGRESS) {
+                progress_line(c);
+            } else if (bit == CON_NOTE_CAL_MISSING) {
+                missing_line(c, c->cal_kind == 'm' ? "cal: still missing (and vary the heading): "
+                                                   : "cal: still missing: ");
+            } else {
+                (void)emit_str(c, &l, k_note_msg[b]);
+            }
+        }
+    }
+    if ((c->notes & CON_NOTE_SAVE) && con_room(c)) {
+        c->notes &= (uint16_t)~CON_NOTE_SAVE;
+        if (c->save_rc == 0) {
+            (void)con_puts(c, "cal: saved to flash (loaded at boot)");
+        } else {
+            (void)con_err(c, "cal save: the flash write failed (%s); the previous record stays valid", ibb_strerror(c->save_rc));
+        }
+        c->prompt_due = true;
+    }
+}
 
 static int kind_index(char kind)
 {
@@ -214,85 +234,80 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
 {
     ibb_app_t *app = c->app;
     if (app == NULL) {
-        return con_error(c, "cal: no application", NULL, NULL);
+        return con_err(c, "cal: no application");
     }
     if (s_owner != NULL && s_owner != c) {
-        return con_error(c, "cal: a session runs on another console", NULL, NULL);
+        return con_err(c, "cal: a session runs on another console");
+    }
+    if (s_saver_owner != NULL) {
+        return con_err(c, "cal: a save is still being written; retry");
     }
     calib_session_config_t cfg;
     calib_session_default_config(&cfg);
     cfg.rate_hz = (float)app->cfg.epoch_hz;
     const char *site = "default 45 deg, 0 m (give LAT_DEG H_M for this site)";
+    float lat_deg = 45.0f, h_m = 0.0f; /* shown; calib_session_default_config's site */
     if (kind == 'm') {
         float f = 0.0f;
         if (argc == 1 && (console_parse_float(argv[0], &f) != IBB_OK || !(f >= 10.0f && f <= 100.0f))) {
-            return con_error(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100", NULL, NULL);
+            return con_err(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100");
         }
         cfg.mag_field_ut = f;
         site = f > 0.0f ? " uT as given" : " magnitude from the data";
     } else if (argc == 2) {
-        float lat, h;
-        if (console_parse_float(argv[0], &lat) != IBB_OK || !(lat >= -90.0f && lat <= 90.0f)) {
-            return con_error(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90", NULL, NULL);
+        if (console_parse_float(argv[0], &lat_deg) != IBB_OK || !(lat_deg >= -90.0f && lat_deg <= 90.0f)) {
+            return con_err(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90");
         }
-        if (console_parse_float(argv[1], &h) != IBB_OK || !(h >= -500.0f && h <= 9000.0f)) {
-            return con_error(c, "cal: H_M is a height in metres, -500 .. 9000", NULL, NULL);
+        if (console_parse_float(argv[1], &h_m) != IBB_OK || !(h_m >= -500.0f && h_m <= 9000.0f)) {
+            return con_err(c, "cal: H_M is a height in metres, -500 .. 9000");
         }
-        cfg.lat_rad = (double)lat * DEG2RAD_D;
-        cfg.h_m = (double)h;
+        cfg.lat_rad = (double)lat_deg * DEG2RAD_D;
+        cfg.h_m = (double)h_m;
         site = "as given";
     } else if (argc == 1) {
-        return con_error(c, "usage: cal ", kind == 'a' ? "accel" : "gyro", " [LAT_DEG H_M]");
+        return con_err(c, "usage: cal %s [LAT_DEG H_M]", kind == 'a' ? "accel" : "gyro");
     } else if (app->last_nav.state != NAV_STATE_NONE) {
         cfg.lat_rad = app->last_nav.lat_deg * DEG2RAD_D;
         cfg.h_m = (double)app->last_nav.h_m;
+        lat_deg = (float)app->last_nav.lat_deg;
+        h_m = app->last_nav.h_m;
         site = "from the navigator";
     }
     bool rot = false;
     if (kind == 'g' && calib_check(&app->cfg.cal_accel) == IBB_OK) {
         s_accel_cal = app->cfg.cal_accel;
-        for (int i = 0; i < 3; i++) {
-            rot = rot || s_accel_cal.sf[i] != 1.0f || s_accel_cal.m[i] != 0.0f || s_accel_cal.b[i] != 0.0f;
-        }
+        rot = !con_cal_is_identity(&s_accel_cal);
         cfg.accel_cal = rot ? &s_accel_cal : NULL;
     }
     if (calib_session_init(&s_session, &cfg) != IBB_OK) {
-        return con_error(c, "cal: the session rejects this configuration", NULL, NULL);
+        return con_err(c, "cal: the session rejects this configuration");
     }
     s_owner = c;
     s_mag_fresh = false;
     s_missing_due = false;
+    c->notes &= (uint16_t)~CON_NOTES_CAL;
+    c->cal_told = 0;
     c->cal_active = true;
     c->cal_solved = false;
     c->cal_kind = kind;
     c->cal_samples = 0;
     con_line_t l;
     cl_init(&l);
-    cl_str(&l, k_start_msg[kind_index(kind)]);
-    if (kind == 'g') {
-        cl_str(&l, rot ? "bias, scale, misalignment; " : "bias only (cal accel first); ");
-    }
     if (kind == 'm') {
-        cl_str(&l, "field");
+        cl_str(&l, "cal mag: field");
         if (cfg.mag_field_ut > 0.0f) {
-            cl_char(&l, ' ');
-            cl_fix(&l, cfg.mag_field_ut, 2);
+            cl_fmt(&l, " %2", &cfg.mag_field_ut);
         }
     } else {
-        cl_str(&l, "site lat ");
-        cl_fix(&l, (float)(cfg.lat_rad / DEG2RAD_D), 4);
-        cl_str(&l, " deg, h ");
-        cl_fix(&l, (float)cfg.h_m, 0);
-        cl_str(&l, " m, ");
+        cl_fmt(&l, "cal %s: %ssite lat %4 deg, h %0 m, ", kind == 'a' ? "accel" : "gyro",
+               kind == 'a' ? "" : (rot ? "bias, scale, misalignment; " : "bias only (cal accel first); "), &lat_deg,
+               &h_m);
     }
     (void)emit_str(c, &l, site);
-    cl_init(&l);
-    cl_str(&l, "cal: keep the unit still for ");
-    cl_fix(&l, cfg.init_static_s, 0);
-    cl_str(&l, " s (noise measurement), then at least ");
-    cl_u32(&l, cfg.min_orientations);
-    cl_str(&l, kind == 'm' ? " orientations at varied headings" : " orientations");
-    return emit_str(c, &l, "; cal status shows progress, cal abort stops");
+    return con_fmt(c,
+                   "cal: keep the unit still for %0 s (noise measurement), then at least %u orientations%s; cal status "
+                   "shows progress, cal abort stops",
+                   &cfg.init_static_s, (unsigned)cfg.min_orientations, kind == 'm' ? " at varied headings" : "");
 }
 
 static int cmd_cal_accel(console_t *c, int argc, char **argv)
@@ -313,7 +328,7 @@ static int cmd_cal_mag(console_t *c, int argc, char **argv)
 static bool session_here(console_t *c)
 {
     if (!c->cal_active || s_owner != c) {
-        (void)con_error(c, "cal: no session (cal accel/gyro/mag)", NULL, NULL);
+        (void)con_err(c, "cal: no session (cal accel/gyro/mag)");
         return false;
     }
     return true;
@@ -360,6 +375,15 @@ static const calib_fit_result_t *shown_fit(const console_t *c)
     return c->cal_kind == 'm' ? &s_result.mag : &s_result.accel;
 }
 
+/* "LEAD NAME = v +- s UNIT" of parameter j (SF, M in mrad, B in bunit with bdec decimals) */
+static void param_line(con_line_t *l, const char *lead, int j, double v, double sg, const char *bunit, unsigned bdec)
+{
+    const int grp = j / 3;
+    cl_fmt(l, "%s%s = ", lead, calib_param_name(j));
+    val_sigma(l, v, sg, grp == 1 ? 1e3f : 1.0f, grp == 0 ? 6u : (grp == 1 ? 4u : bdec));
+    cl_str(l, grp == 0 ? "" : (grp == 1 ? " mrad" : bunit));
+}
+
 /* lines 0 .. CALIB_NPAR + 1 of a triad fit; false past them */
 static bool triad_line(console_t *c, con_line_t *l, unsigned i)
 {
@@ -367,38 +391,18 @@ static bool triad_line(console_t *c, con_line_t *l, unsigned i)
     const bool mag = c->cal_kind == 'm';
     const char *unit = mag ? " uT" : " m/s^2";
     if (i == 0u) {
-        cl_str(l, mag ? "cal: magnetometer from " : "cal: accelerometer from ");
-        cl_u32(l, (uint32_t)f->n);
-        cl_str(l, mag ? " orientations against the field " : " orientations against gravity ");
-        cl_fix(l, (float)f->ref, mag ? 3 : 5);
-        cl_str(l, mag ? " uT" : " m/s^2");
-        cl_str(l, "; dog leg ");
-        cl_u32(l, (uint32_t)f->solver.iterations);
-        cl_str(l, " iterations, stopped on ");
-        cl_str(l, (unsigned)f->solver.stop < 6u ? k_stop_name[f->solver.stop] : "?");
+        const float ref = (float)f->ref;
+        cl_fmt(l, mag ? "cal: magnetometer from %u orientations against the field %3" :
+                        "cal: accelerometer from %u orientations against gravity %5",
+               (unsigned)f->n, &ref);
+        cl_fmt(l, "%s; dog leg %u iterations, stopped on %s", unit, (unsigned)f->solver.iterations,
+               (unsigned)f->solver.stop < 6u ? k_stop_name[f->solver.stop] : "?");
     } else if (i <= CALIB_NPAR) {
         const int j = (int)i - 1;
-        cl_str(l, "  ");
-        cl_str(l, calib_param_name(j));
-        cl_str(l, " = ");
-        if (j < 3) {
-            val_sigma(l, f->zeta[j], f->sigma[j], 1.0f, 6);
-        } else if (j < 6) {
-            val_sigma(l, f->zeta[j], f->sigma[j], 1e3f, 4);
-            cl_str(l, " mrad");
-        } else {
-            val_sigma(l, f->zeta[j], f->sigma[j], 1.0f, mag ? 3 : 5);
-            cl_str(l, unit);
-        }
+        param_line(l, "  ", j, f->zeta[j], f->sigma[j], unit, mag ? 3u : 5u);
     } else if (i == CALIB_NPAR + 1u) {
-        cl_str(l, mag ? "  residual |f| - F RMS: before " : "  residual |f| - g RMS: before ");
-        cl_fix(l, (float)f->rms_before, 5);
-        cl_str(l, unit);
-        cl_str(l, ", after ");
-        cl_fix(l, (float)f->rms_after, 5);
-        cl_str(l, " (max ");
-        cl_fix(l, (float)f->max_after, 5);
-        cl_char(l, ')');
+        const float rb = (float)f->rms_before, ra = (float)f->rms_after, mx = (float)f->max_after;
+        cl_fmt(l, "  residual |f| - %c RMS: before %5%s, after %5 (max %5)", mag ? 'F' : 'g', &rb, unit, &ra, &mx);
     } else {
         return false;
     }
@@ -422,14 +426,13 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
         return false;
     }
     if (i == 1u) {
-        cl_str(l, "  gyro rotations: ");
-        cl_u32(l, (uint32_t)g->segments);
-        cl_str(l, g->ok ? " used, direction error RMS " : " used; scale/misalignment not determined");
+        cl_fmt(l, "  gyro rotations: %u used", (unsigned)g->segments);
         if (g->ok) {
-            cl_fix(l, (float)(g->rms_before * 1e3), 2);
-            cl_str(l, " -> ");
-            cl_fix(l, (float)(g->rms_after * 1e3), 2);
-            cl_str(l, s_result.gyro_rot_applied ? " mrad; applied" : " mrad; NOT applied (sigmas too large)");
+            const float rb = (float)(g->rms_before * 1e3), ra = (float)(g->rms_after * 1e3);
+            cl_fmt(l, ", direction error RMS %2 -> %2 mrad; %s", &rb, &ra,
+                   s_result.gyro_rot_applied ? "applied" : "NOT applied (sigmas too large)");
+        } else {
+            cl_str(l, "; scale/misalignment not determined");
         }
         return true;
     }
@@ -437,15 +440,7 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
         return false;
     }
     const int j = (int)i - 2;
-    cl_str(l, "  gyro ");
-    cl_str(l, calib_param_name(j));
-    cl_str(l, " = ");
-    if (j < 3) {
-        val_sigma(l, 1.0 + g->p[j], g->sigma[j], 1.0f, 6);
-    } else {
-        val_sigma(l, g->p[j], g->sigma[j], 1e3f, 4);
-        cl_str(l, " mrad");
-    }
+    param_line(l, "  gyro ", j, j < 3 ? 1.0 + g->p[j] : g->p[j], g->sigma[j], "", 0u);
     return true;
 }
 
@@ -465,13 +460,11 @@ static bool result_more(console_t *c)
         more = c->cal_kind != 'm' && gyro_line(c, &l, i - nt);
     }
     if (!more) {
-        cl_str(&l, "cal: review, then cal save (needs auth) puts the ");
-        cl_str(&l, k_kind_name[kind_index(c->cal_kind)]);
-        (void)emit_str(c, &l, " parameters in use");
-        return true;
+        cl_fmt(&l, "cal: review, then cal save (needs auth) puts the %s parameters in use",
+               k_kind_name[kind_index(c->cal_kind)]);
     }
     (void)con_emit(c, &l);
-    return false;
+    return !more;
 }
 
 static int solve_error(console_t *c, int rc, const calib_fit_result_t *f)
@@ -482,16 +475,12 @@ static int solve_error(console_t *c, int rc, const calib_fit_result_t *f)
     if (rc == IBB_ENOENT) {
         cl_str(&l, "no magnetometer samples reached the session");
     } else if (rc == IBB_EAGAIN) {
-        cl_u32(&l, (uint32_t)f->n);
-        cl_str(&l, " orientations, at least ");
-        cl_u32(&l, s_session.cfg.min_orientations);
-        cl_str(&l, " needed");
+        cl_fmt(&l, "%u orientations, at least %u needed", (unsigned)f->n, (unsigned)s_session.cfg.min_orientations);
     } else {
         cl_str(&l, "cannot determine");
         for (int j = 0; j < CALIB_NPAR; j++) {
             if (f->obs.undetermined & (1u << j)) {
-                cl_char(&l, ' ');
-                cl_str(&l, calib_param_name(j));
+                cl_fmt(&l, " %s", calib_param_name(j));
             }
         }
         if (f->obs.undetermined == 0u) {
@@ -514,6 +503,7 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     (void)calib_session_flush(&s_session);
+    c->cal_told = (uint16_t)s_session.n_poses; /* a pose the flush closes is not announced (as before) */
     int rc = calib_session_solve(&s_session, &s_result);
     if (c->cal_kind == 'm') {
         rc = s_result.mag_rc;
@@ -524,7 +514,7 @@ static int cmd_cal_solve(console_t *c, int argc, char **argv)
         return solve_error(c, rc, shown_fit(c));
     }
     if (rc != IBB_OK) {
-        return con_error(c, "cal solve: failed: ", ibb_strerror(rc), NULL);
+        return con_err(c, "cal solve: failed: %s", ibb_strerror(rc));
     }
     c->cal_solved = true;
     con_continue(c, result_more, 0);
@@ -588,11 +578,11 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     if (!c->cal_solved) {
-        return con_error(c, "cal save: nothing solved yet (cal solve)", NULL, NULL);
+        return con_err(c, "cal save: nothing solved yet (cal solve)");
     }
     ibb_app_t *app = c->app;
     if (s_saver_owner != NULL) {
-        return con_error(c, "cal save: a save is still being written; retry", NULL, NULL);
+        return con_err(c, "cal save: a save is still being written; retry");
     }
     const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     calib_record_t rec;
@@ -607,7 +597,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     rec.mag = app->cfg.cal_mag;
     const calib_fit_result_t *fit = shown_fit(c);
     if (c->cal_kind != 'g' && calib_check(&fit->cal) != IBB_OK) {
-        return con_error(c, "cal save: implausible parameters; not applied", NULL, NULL);
+        return con_err(c, "cal save: implausible parameters; not applied");
     }
     if (c->cal_kind == 'a') {
         rec.accel = s_result.accel.cal;
@@ -648,20 +638,13 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     app->cfg.cal_mag = rec.mag;
     app->cfg.cal_id = rec.cal_id;
     release(c);
-    con_line_t l;
-    cl_init(&l);
-    cl_str(&l, "ok: calibration id ");
-    cl_u32(&l, app->cfg.cal_id);
     const int rc = f != NULL ? calib_store_save_begin(&s_saver, f, calib_store_default_offset(f), &rec) : IBB_EINVAL;
     if (rc == IBB_OK) {
         s_saver_owner = c;
-        cl_str(&l, " in use; writing it to flash");
-    } else {
-        cl_str(&l, " in use, NOT saved (no calibration flash: ");
-        cl_str(&l, ibb_strerror(rc));
-        cl_char(&l, ')');
+        return con_fmt(c, "ok: calibration id %u in use; writing it to flash", app->cfg.cal_id);
     }
-    return con_emit(c, &l);
+    return con_fmt(c, "ok: calibration id %u in use, NOT saved (no calibration flash: %s)", app->cfg.cal_id,
+                   ibb_strerror(rc));
 }
 
 void console_cal_tick(console_t *c)
@@ -674,23 +657,8 @@ void console_cal_tick(console_t *c)
         return;
     }
     s_saver_owner = NULL;
-    if (rc == 0) {
-        (void)con_puts(c, "cal: saved to flash (loaded at boot)");
-    } else {
-        (void)con_error(c, "cal save: the flash write failed (", ibb_strerror(rc),
-                        "); the previous record stays valid");
-    }
-    c->prompt_due = true;
-}
-
-/* a stored statistic: "n/a" when not available (NaN) */
-static void cl_opt(con_line_t *l, float v, float scale, unsigned dec)
-{
-    if (isnan(v)) {
-        cl_str(l, "n/a");
-    } else {
-        cl_fix(l, v * scale, dec);
-    }
+    c->save_rc = (int16_t)rc;
+    c->notes |= CON_NOTE_SAVE; /* written by console_cal_notes when it fits */
 }
 
 /* `cal show` lines 5 .. 16: per stored triad (accel, gyro, mag) SF, M, B with their sigmas, then
@@ -699,62 +667,50 @@ static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k
 {
     static const char *const tname[3] = {"  flash accel ", "  flash gyro  ", "  flash mag   "};
     static const char *const bunit[3] = {" m/s^2", " mrad/s", " uT"};
+    /* where each triad's SF, M, B and their sigmas are in the record */
+#define RO(f) (uint16_t) offsetof(calib_record_t, f)
+    static const uint16_t k_val[3][3] = {{RO(accel.sf), RO(accel.m), RO(accel.b)},
+                                         {RO(gyro.sf), RO(gyro.m), RO(gyro.b)},
+                                         {RO(mag.sf), RO(mag.m), RO(mag.b)}};
+    static const uint16_t k_sig[3][3] = {{RO(accel_sigma[0]), RO(accel_sigma[3]), RO(accel_sigma[6])},
+                                         {RO(gyro_sm_sigma[0]), RO(gyro_sm_sigma[3]), RO(gyro_bias_sigma[0])},
+                                         {RO(mag_sigma[0]), RO(mag_sigma[3]), RO(mag_sigma[6])}};
+#undef RO
     const unsigned t = k / 4u, row = k % 4u;
-    const ibb_triad_cal_t *p[3] = {&r->accel, &r->gyro, &r->mag};
-    const float *sig_sf[3] = {&r->accel_sigma[0], &r->gyro_sm_sigma[0], &r->mag_sigma[0]};
-    const float *sig_m[3] = {&r->accel_sigma[3], &r->gyro_sm_sigma[3], &r->mag_sigma[3]};
-    const float *sig_b[3] = {&r->accel_sigma[6], &r->gyro_bias_sigma[0], &r->mag_sigma[6]};
     cl_str(l, tname[t]);
     if (row < 3u) {
         static const char *const rname[3] = {"SF", "M ", "B "};
-        const float *v = row == 0u ? p[t]->sf : (row == 1u ? p[t]->m : p[t]->b);
-        const float *sg = row == 0u ? sig_sf[t] : (row == 1u ? sig_m[t] : sig_b[t]);
+        static const char k_f[4][13] = {"%s %6 +- %#6", "%s %4 +- %#4", "%s %3 +- %#3", "%s %5 +- %#5"};
+        const uint8_t *base = (const uint8_t *)r;
         const float scale = row == 1u || (row == 2u && t == 1u) ? 1e3f : 1.0f;
-        const unsigned dec = row == 0u ? 6u : (row == 1u ? 4u : (t == 2u ? 3u : 5u));
-        cl_str(l, rname[row]);
-        for (int j = 0; j < 3; j++) {
-            cl_str(l, j ? ", " : " ");
-            cl_fix(l, v[j] * scale, dec);
-            cl_str(l, " +- ");
-            cl_opt(l, sg[j], scale, dec);
+        const char *f = k_f[row == 2u ? (t == 2u ? 2u : 3u) : row];
+        for (unsigned j = 0; j < 3u; j++) {
+            float v, sg;
+            memcpy(&v, base + k_val[t][row] + 4u * j, sizeof(v));
+            memcpy(&sg, base + k_sig[t][row] + 4u * j, sizeof(sg));
+            v *= scale;
+            sg *= scale;
+            cl_fmt(l, f, j ? "," : rname[row], &v, &sg);
         }
         cl_str(l, row == 0u ? "" : (row == 1u ? " mrad" : bunit[t]));
         return;
     }
-    if (t == 0u) {
-        cl_str(l, (r->flags & CALIB_REC_ACCEL) ? "residual |f| - g RMS: before " : "(not calibrated) residual: before ");
-        cl_opt(l, r->rms_before, 1.0f, 5);
-        cl_str(l, ", after ");
-        cl_opt(l, r->rms_after, 1.0f, 5);
-        cl_str(l, " m/s^2 (");
-        cl_u32(l, r->poses);
-        cl_str(l, " orientations, g ");
-        cl_opt(l, r->gravity, 1.0f, 5);
-        cl_char(l, ')');
-    } else if (t == 1u) {
+    if (t == 1u) {
         cl_str(l, (r->flags & CALIB_REC_GYRO_BIAS) ? "bias estimated; " : "bias not estimated; ");
         if (r->flags & CALIB_REC_GYRO_SM) {
-            cl_str(l, "scale/misalignment from ");
-            cl_u32(l, r->gyro_segments);
-            cl_str(l, " turns, direction error RMS: before ");
-            cl_opt(l, r->gyro_rot_rms_before_rad, 1e3f, 2);
-            cl_str(l, ", after ");
-            cl_opt(l, r->gyro_rot_rms_after_rad, 1e3f, 2);
-            cl_str(l, " mrad");
+            const float rb = r->gyro_rot_rms_before_rad * 1e3f, ra = r->gyro_rot_rms_after_rad * 1e3f;
+            cl_fmt(l, "scale/misalignment from %u turns, direction error RMS: before %#2, after %#2 mrad",
+                   (unsigned)r->gyro_segments, &rb, &ra);
         } else {
             cl_str(l, "scale/misalignment not estimated");
         }
-    } else {
-        cl_str(l, (r->flags & CALIB_REC_MAG) ? "residual |f| - F RMS: before " : "(not calibrated) residual: before ");
-        cl_opt(l, r->mag_rms_before_ut, 1.0f, 5);
-        cl_str(l, ", after ");
-        cl_opt(l, r->mag_rms_after_ut, 1.0f, 5);
-        cl_str(l, " uT (");
-        cl_u32(l, r->mag_poses);
-        cl_str(l, " orientations, F ");
-        cl_opt(l, r->mag_field_ut, 1.0f, 3);
-        cl_str(l, " uT)");
+        return;
     }
+    const bool mag = t == 2u, cal = (r->flags & (mag ? CALIB_REC_MAG : CALIB_REC_ACCEL)) != 0u;
+    cl_fmt(l, "%sresidual%s: before %#5, after %#5%s (%u orientations, ", cal ? "" : "(not calibrated) ",
+           cal ? (mag ? " |f| - F RMS" : " |f| - g RMS") : "", mag ? &r->mag_rms_before_ut : &r->rms_before,
+           mag ? &r->mag_rms_after_ut : &r->rms_after, bunit[t], mag ? (unsigned)r->mag_poses : (unsigned)r->poses);
+    cl_fmt(l, mag ? "F %#3 uT)" : "g %#5)", mag ? &r->mag_field_ut : &r->gravity);
 }
 
 #define SHOW_STORED_LINES 12u
@@ -766,9 +722,7 @@ static bool show_more(console_t *c)
     con_line_t l;
     cl_init(&l);
     if (i == 0u) {
-        cl_str(&l, "calibration id ");
-        cl_u32(&l, app->cfg.cal_id);
-        (void)emit_str(c, &l, " in use (X = M SF^-1 (X~ - B); M in mrad)");
+        (void)con_fmt(c, "calibration id %u in use (X = M SF^-1 (X~ - B); M in mrad)", app->cfg.cal_id);
         return false;
     }
     if (i >= 4u) {
@@ -781,7 +735,7 @@ static bool show_more(console_t *c)
         const int rc = f != NULL ? calib_store_load(f, calib_store_default_offset(f), &rec, &slot, &seq) : IBB_EINVAL;
         if (i > 4u) {
             if (rc != IBB_OK || (uint16_t)seq != c->more_sel) {
-                (void)emit_str(c, &l, "flash: the stored record changed meanwhile; cal show again");
+                (void)con_puts(c, "flash: the stored record changed meanwhile; cal show again");
                 return true;
             }
             stored_triad_line(&l, &rec, (unsigned)(i - 5u));
@@ -791,24 +745,13 @@ static bool show_more(console_t *c)
         cl_str(&l, "flash: ");
         if (rc == IBB_OK) {
             c->more_sel = (uint16_t)seq;
-            cl_str(&l, "calibration id ");
-            cl_u32(&l, rec.cal_id);
-            cl_str(&l, " stored (slot ");
-            cl_u32(&l, (uint32_t)slot);
-            cl_str(&l, ", sequence ");
-            cl_u32(&l, seq);
-            cl_str(&l, ", ");
-            cl_u32(&l, rec.poses);
-            cl_str(&l, " orientations, residual ");
-            cl_opt(&l, rec.rms_after, 1.0f, 5);
-            cl_str(&l, " m/s^2");
-            cl_str(&l, (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
+            cl_fmt(&l, "calibration id %u stored (slot %u, sequence %u, %u orientations, residual %#5 m/s^2%s",
+                   rec.cal_id, (unsigned)slot, seq, (unsigned)rec.poses, &rec.rms_after,
+                   (rec.flags & CALIB_REC_MAG) ? ", mag calibrated)" : ")");
         } else if (rc == IBB_ENOENT) {
             cl_str(&l, "no stored calibration");
         } else {
-            cl_str(&l, "cannot read the calibration store (");
-            cl_str(&l, ibb_strerror(rc));
-            cl_char(&l, ')');
+            cl_fmt(&l, "cannot read the calibration store (%s)", ibb_strerror(rc));
         }
         if (s_saver_owner != NULL) {
             cl_str(&l, "; a save is being written");
@@ -819,18 +762,9 @@ static bool show_more(console_t *c)
     static const char *const names[3] = {"  accel SF", "  gyro  SF", "  mag   SF"};
     const ibb_triad_cal_t *t[3] = {&app->cfg.cal_accel, &app->cfg.cal_gyro, &app->cfg.cal_mag};
     const ibb_triad_cal_t *p = t[i - 1u];
-    cl_str(&l, names[i - 1u]);
-    const float *v[3] = {p->sf, p->m, p->b};
-    static const char *const sep[3] = {"", "  M", "  B"};
-    static const float scale[3] = {1.0f, 1e3f, 1.0f};
-    static const uint8_t dec[3] = {6, 4, 5};
-    for (int g = 0; g < 3; g++) {
-        cl_str(&l, sep[g]);
-        for (int k = 0; k < 3; k++) {
-            cl_char(&l, ' ');
-            cl_fix(&l, v[g][k] * scale[g], dec[g]);
-        }
-    }
+    const float m_mrad[3] = {p->m[0] * 1e3f, p->m[1] * 1e3f, p->m[2] * 1e3f};
+    cl_fmt(&l, "%s %6 %6 %6  M %4 %4 %4  B %5 %5 %5", names[i - 1u], &p->sf[0], &p->sf[1], &p->sf[2], &m_mrad[0],
+           &m_mrad[1], &m_mrad[2], &p->b[0], &p->b[1], &p->b[2]);
     (void)con_emit(c, &l);
     return false;
 }
@@ -840,7 +774,7 @@ static int cmd_cal_show(console_t *c, int argc, char **argv)
     (void)argc;
     (void)argv;
     if (c->app == NULL) {
-        return con_error(c, "cal: no application", NULL, NULL);
+        return con_err(c, "cal: no application");
     }
     con_continue(c, show_more, 0);
     return IBB_OK;
@@ -852,7 +786,7 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
     (void)argv;
     ibb_app_t *app = c->app;
     if (app == NULL) {
-        return con_error(c, "cal: no application", NULL, NULL);
+        return con_err(c, "cal: no application");
     }
     calib_identity(&app->cfg.cal_accel);
     calib_identity(&app->cfg.cal_gyro);
@@ -862,18 +796,18 @@ static int cmd_cal_reset(console_t *c, int argc, char **argv)
 }
 
 static const console_cmd_t k_cal_cmds[] = {
-    {"cal accel", "[LAT_DEG H_M]", "start an accelerometer calibration", false, 0, 2,
+    {"cal accel", "[LAT_DEG H_M]", "accelerometer calibration", false, 0, 2,
      cmd_cal_accel},
-    {"cal gyro", "[LAT_DEG H_M]", "start a gyro calibration", false, 0, 2,
+    {"cal gyro", "[LAT_DEG H_M]", "gyroscope calibration", false, 0, 2,
      cmd_cal_gyro},
-    {"cal mag", "[FIELD_UT]", "start a magnetometer calibration", false, 0, 1, cmd_cal_mag},
-    {"cal status", "", "session progress, missing orientations", false, 0, 0, cmd_cal_status},
-    {"cal solve", "", "fit; print parameters, sigmas, residual before/after", false, 0, 0,
+    {"cal mag", "[FIELD_UT]", "magnetometer calibration", false, 0, 1, cmd_cal_mag},
+    {"cal status", "", "progress, missing orientations", false, 0, 0, cmd_cal_status},
+    {"cal solve", "", "fit and print the parameters", false, 0, 0,
      cmd_cal_solve},
-    {"cal save", "", "put the solved parameters in use and in flash", true, 0, 0, cmd_cal_save},
-    {"cal abort", "", "end the session without changing anything", false, 0, 0, cmd_cal_abort},
-    {"cal show", "", "calibration in use and in flash", false, 0, 0, cmd_cal_show},
-    {"cal reset", "", "back to the identity calibration", true, 0, 0, cmd_cal_reset},
+    {"cal save", "", "use and store the solved ones", true, 0, 0, cmd_cal_save},
+    {"cal abort", "", "end the session, no change", false, 0, 0, cmd_cal_abort},
+    {"cal show", "", "calibration in use, in flash", false, 0, 0, cmd_cal_show},
+    {"cal reset", "", "identity calibration in use", true, 0, 0, cmd_cal_reset},
 };
 
 const console_cmd_t *console_cal_commands(size_t *n)
