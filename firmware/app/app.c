@@ -411,7 +411,7 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     nav_init(&app->nav);
     detector_config_t dcfg = cfg->detector;
     dcfg.deltav = cfg->deltav;
-    rc = detector_init_with(&app->detector, &dcfg, &app->deltav);
+    rc = detector_init(&app->detector, &dcfg, &app->deltav);
     if (rc != IBB_OK) {
         diag(app, rc, "collision: bad detector configuration");
         return rc;

@@ -106,7 +106,7 @@ typedef struct ibb_app {
     l3gd20_t gyro;
     ublox_t gnss;
     nav_t nav;
-    deltav_t deltav;           /* the delta-V engine, run by the detector (detector_init_with) */
+    deltav_t deltav;           /* the delta-V engine, run by the detector (detector_init) */
     detector_t detector;
     recorder_t recorder;
     store_t store;             /* event records in board->flash: events(), event N use store_read() */

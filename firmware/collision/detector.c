@@ -39,21 +39,16 @@ void detector_config_default(detector_config_t *c, float epoch_hz)
     c->veto_s = 1.0f;
 }
 
-int detector_init(detector_t *d, const detector_config_t *c)
+int detector_init(detector_t *d, const detector_config_t *c, deltav_t *engine)
 {
-    return detector_init_with(d, c, NULL);
-}
-
-int detector_init_with(detector_t *d, const detector_config_t *c, deltav_t *engine)
-{
-    if ((c->mode != DETECTOR_DELTA_V && c->mode != DETECTOR_PAPER) || !(c->tier_kmh >= 0.0f) ||
+    if (engine == NULL || (c->mode != DETECTOR_DELTA_V && c->mode != DETECTOR_PAPER) || !(c->tier_kmh >= 0.0f) ||
         !(c->freefall_ms >= 0.0f) || !(c->veto_s >= 0.0f) || !(c->freefall_mps2 >= 0.0f)) {
         return IBB_EINVAL;
     }
     memset(d, 0, sizeof(*d));
     d->cfg = *c;
     const deltav_config_t dc = c->deltav;
-    d->dv = engine != NULL ? engine : &d->dv_own;
+    d->dv = engine;
     int rc = deltav_init(d->dv, &dc);
     if (rc != IBB_OK) {
         return rc;

@@ -65,8 +65,7 @@ typedef struct detector_status {
 
 typedef struct detector {
     detector_config_t cfg;
-    deltav_t dv_own;
-    deltav_t *dv;                /* the engine: dv_own, or the caller's (detector_init_with) */
+    deltav_t *dv;                /* the engine, kept by the caller (detector_init) */
     paper_t paper;
     uint32_t ff_n, ff_count, veto_n, veto_left;
     uint32_t vetoed;             /* triggers suppressed by the free-fall veto */
@@ -77,10 +76,10 @@ typedef struct detector {
 } detector_t;
 
 void detector_config_default(detector_config_t *c, float epoch_hz);
-int detector_init(detector_t *d, const detector_config_t *c);
-/* The same with the delta-V engine kept by the caller (the app keeps it as app->deltav so the
- * console can re-configure it); it is initialised here from c->deltav. */
-int detector_init_with(detector_t *d, const detector_config_t *c, deltav_t *engine);
+/* engine: the delta-V engine, kept by the caller (the app keeps it as app->deltav so the console can
+ * re-configure it; the detector holds no copy of its own, 1.2 KB); it is initialised here from
+ * c->deltav. IBB_EINVAL for a bad configuration or a NULL engine. */
+int detector_init(detector_t *d, const detector_config_t *c, deltav_t *engine);
 /* One epoch. Returns 1 when an event is complete (*out filled, out->mode set), 0 otherwise. */
 int detector_update(detector_t *d, const detector_input_t *in, detector_status_t *st, deltav_event_t *out);
 

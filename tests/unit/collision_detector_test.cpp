@@ -35,7 +35,8 @@ DetRun feed(const std::vector<Sample> &in, const detector_config_t *cfg = nullpt
     detector_config_default(&c, kHz);
     if (cfg) c = *cfg;
     detector_t d;
-    EXPECT_EQ(detector_init(&d, &c), 0);
+    deltav_t dv;
+    EXPECT_EQ(detector_init(&d, &c, &dv), 0);
     DetRun r;
     uint64_t t = 0;
     auto step = [&](const Sample &s) {
@@ -188,7 +189,8 @@ TEST(CollisionDetector, FreeFallVetoesADroppedUnit)
     detector_config_t c;
     detector_config_default(&c, kHz);
     detector_t d;
-    ASSERT_EQ(detector_init(&d, &c), 0);
+    deltav_t dv;
+    ASSERT_EQ(detector_init(&d, &c, &dv), 0);
     DetRun r = feed(v);
     EXPECT_TRUE(r.events.empty());
     EXPECT_FALSE(feed(p).events.empty());
@@ -280,10 +282,14 @@ TEST(CollisionDetector, RejectsBadConfiguration)
     detector_config_default(&c, kHz);
     c.mode = static_cast<detector_mode_t>(7);
     detector_t d;
-    EXPECT_EQ(detector_init(&d, &c), IBB_EINVAL);
+    deltav_t dv;
+    EXPECT_EQ(detector_init(&d, &c, &dv), IBB_EINVAL);
     detector_config_default(&c, kHz);
     c.paper.accel_mps2 = -1.0f;
-    EXPECT_EQ(detector_init(&d, &c), IBB_EINVAL);
+    EXPECT_EQ(detector_init(&d, &c, &dv), IBB_EINVAL);
+    detector_config_default(&c, kHz);
+    EXPECT_EQ(detector_init(&d, &c, nullptr), IBB_EINVAL);
+    EXPECT_EQ(detector_init(&d, &c, &dv), 0);
     detector_mode_t m;
     EXPECT_EQ(detector_mode_parse("paper", &m), 0);
     EXPECT_EQ(m, DETECTOR_PAPER);
