@@ -28,8 +28,9 @@ endif()
 # (firmware, drivers, HAL common and models, the key slot) and of the board's sources: cross-module
 # inlining and dead-code removal, measured -2.9 KB of flash (docs/performance.md). The float
 # semantics do not change (no -ffast-math; -ffp-contract=off above holds at link time too).
-# -fconserve-stack: inlining that grows a stack frame much is not done; with LTO it took the static
-# stack bound from 7,660 to 6,492 B (the epoch without console 2,592 -> 2,088 B) for +760 B of flash.
+# No -fconserve-stack: it kept inlining from growing frames (static stack bound 2,488 B with it) but
+# cost 616 B of flash; without it the bound is 3,176 B, inside the 4,096 B target and the 6,656 B
+# stack region (measured 2026-12-14, docs/performance.md).
 # -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
 # errno); results are the same correctly rounded values. -g: debug information only (no change to
 # the code), so tools/ibb/bench_perf.py can name the source file of each function after LTO.
@@ -37,8 +38,7 @@ endif()
 # and gave more instructions per epoch, not fewer (docs/performance.md).
 if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   option(IBB_LTO "Link-time optimisation of the ARM images" ON)
-  add_compile_options(-fconserve-stack -fno-math-errno -g)
-  add_link_options(-fconserve-stack)
+  add_compile_options(-fno-math-errno -g)
   function(ibb_arm_lto)
     if(IBB_LTO)
       foreach(t ${ARGN})
