@@ -31,22 +31,39 @@ endif()
 # No -fconserve-stack: it kept inlining from growing frames (static stack bound 2,488 B with it) but
 # cost 616 B of flash; without it the bound is 3,176 B, inside the 4,096 B target and the 6,656 B
 # stack region (measured 2026-12-14, docs/performance.md).
+# IBB_ARM_SIZE_FLAGS(_LIB): gcc -Os passes that cost flash here, off: instruction scheduling after
+# register allocation, block reordering, if-conversion, sibling-call optimisation, partial inlining,
+# loop-invariant motion (RTL and tree), jump threading (and dominator opts, which thread too). None
+# changes a float result (the QEMU image stays bit-equal to the host). Measured together on the
+# stm32f303 image (./tools/bench perf --quick, 2026-12-14): flash -2,872 B; instructions per epoch
+# mean 10,691 -> 10,969, max 66,384 -> 69,023; static stack bound 3,176 -> 3,104 B.
 # -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
 # errno); results are the same correctly rounded values. -g: debug information only (no change to
 # the code), so tools/ibb/bench_perf.py can name the source file of each function after LTO.
 # -Os (MinSizeRel) for all code: -O2 on the hot path (nav, app, util, drivers) cost +5.5 KB of flash
 # and gave more instructions per epoch, not fewer (docs/performance.md).
 if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
+  set(IBB_ARM_SIZE_FLAGS -fno-schedule-insns2 -fno-reorder-blocks -fno-if-conversion -fno-optimize-sibling-calls
+      -fno-partial-inlining -fno-move-loop-invariants -fno-tree-loop-im)
+  # Jump threading off only for the project's libraries and the board image (ibb_arm_lto below):
+  # without it gcc 12 warns about a maybe-uninitialised variable in hal/qemu_m4/main.c.
+  set(IBB_ARM_SIZE_FLAGS_LIB -fno-thread-jumps -fno-tree-dominator-opts)
   option(IBB_LTO "Link-time optimisation of the ARM images" ON)
-  add_compile_options(-fno-math-errno -g)
+  add_compile_options(-fno-math-errno -g ${IBB_ARM_SIZE_FLAGS})
+  add_link_options(${IBB_ARM_SIZE_FLAGS})
   function(ibb_arm_lto)
-    if(IBB_LTO)
-      foreach(t ${ARGN})
-        if(TARGET ${t})
+    foreach(t ${ARGN})
+      if(TARGET ${t})
+        target_compile_options(${t} PRIVATE ${IBB_ARM_SIZE_FLAGS_LIB})
+        get_target_property(type ${t} TYPE)
+        if(type STREQUAL "EXECUTABLE")
+          target_link_options(${t} PRIVATE ${IBB_ARM_SIZE_FLAGS_LIB})
+        endif()
+        if(IBB_LTO)
           set_property(TARGET ${t} PROPERTY INTERPROCEDURAL_OPTIMIZATION ON)
         endif()
-      endforeach()
-    endif()
+      endif()
+    endforeach()
   endfunction()
 else()
   function(ibb_arm_lto)
