@@ -36,7 +36,10 @@ endif()
 # loop-invariant motion (RTL and tree), jump threading (and dominator opts, which thread too). None
 # changes a float result (the QEMU image stays bit-equal to the host). Measured together on the
 # stm32f303 image (./tools/bench perf --quick, 2026-12-14): flash -2,872 B; instructions per epoch
-# mean 10,691 -> 10,969, max 66,384 -> 69,023; static stack bound 3,176 -> 3,104 B.
+# mean 10,691 -> 10,969, max 66,384 -> 69,023; static stack bound 3,176 -> 3,104 B. Then caller-saves,
+# phi-opt and loop-IV canonicalisation: -360 B more, instructions mean 11,131, max 69,491. Tried and
+# not taken (flash larger or equal): -fno-inline*, -fno-ipa-cp, -fno-ivopts, -fno-gcse,
+# -fno-crossjumping, -fno-tree-vrp, -fno-tree-ch, -fno-store-merging, -fno-ipa-ra, -fshort-enums.
 # -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
 # errno); results are the same correctly rounded values. -g: debug information only (no change to
 # the code), so tools/ibb/bench_perf.py can name the source file of each function after LTO.
@@ -44,7 +47,8 @@ endif()
 # and gave more instructions per epoch, not fewer (docs/performance.md).
 if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   set(IBB_ARM_SIZE_FLAGS -fno-schedule-insns2 -fno-reorder-blocks -fno-if-conversion -fno-optimize-sibling-calls
-      -fno-partial-inlining -fno-move-loop-invariants -fno-tree-loop-im)
+      -fno-partial-inlining -fno-move-loop-invariants -fno-tree-loop-im -fno-caller-saves -fno-ssa-phiopt
+      -fno-tree-loop-ivcanon)
   # Jump threading off only for the project's libraries and the board image (ibb_arm_lto below):
   # without it gcc 12 warns about a maybe-uninitialised variable in hal/qemu_m4/main.c.
   set(IBB_ARM_SIZE_FLAGS_LIB -fno-thread-jumps -fno-tree-dominator-opts)
