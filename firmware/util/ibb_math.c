@@ -86,57 +86,34 @@ static uint32_t reduce_f(float ax, float *y)
     return (uint32_t)((uint64_t)j & 3u);
 }
 
-void ibb_sincosf(float x, float *s, float *c)
+/* sin(|x|) (odd: the sign of x applied) or, with q_add 1 and odd false, cos(x): cos(t) = sin(t + pi/2),
+ * one quadrant further. The quadrant q of sin: 0 sin_kernel, 1 cos_kernel, 2 -sin_kernel, 3 -cos_kernel. */
+static float sincos_q(float x, uint32_t q_add, bool odd)
 {
     if (!isfinite(x)) {
-        *s = x - x; /* NaN for +-inf and NaN */
-        *c = *s;
-        return;
+        return x - x; /* NaN for +-inf and NaN */
     }
     float y;
-    const uint32_t q = reduce_f(abs_f(x), &y);
-    const float sy = sin_kernel(y), cy = cos_kernel(y);
-    float sa, ca; /* sin and cos of |x| */
-    switch (q) {
-    case 0u: sa = sy; ca = cy; break;
-    case 1u: sa = cy; ca = -sy; break;
-    case 2u: sa = -sy; ca = -cy; break;
-    default: sa = -cy; ca = sy; break;
-    }
-    *s = neg_f(x) ? -sa : sa;
-    *c = ca;
+    const uint32_t q = (reduce_f(abs_f(x), &y) + q_add) & 3u;
+    const float k = (q & 1u) ? cos_kernel(y) : sin_kernel(y);
+    const float r = (q & 2u) ? -k : k;
+    return (odd && neg_f(x)) ? -r : r;
+}
+
+void ibb_sincosf(float x, float *s, float *c)
+{
+    *s = sincos_q(x, 0u, true);
+    *c = sincos_q(x, 1u, false);
 }
 
 float ibb_sinf(float x)
 {
-    if (!isfinite(x)) {
-        return x - x;
-    }
-    float y;
-    const uint32_t q = reduce_f(abs_f(x), &y);
-    float r;
-    switch (q) {
-    case 0u: r = sin_kernel(y); break;
-    case 1u: r = cos_kernel(y); break;
-    case 2u: r = -sin_kernel(y); break;
-    default: r = -cos_kernel(y); break;
-    }
-    return neg_f(x) ? -r : r;
+    return sincos_q(x, 0u, true);
 }
 
 float ibb_cosf(float x)
 {
-    if (!isfinite(x)) {
-        return x - x;
-    }
-    float y;
-    const uint32_t q = reduce_f(abs_f(x), &y);
-    switch (q) {
-    case 0u: return cos_kernel(y);
-    case 1u: return -sin_kernel(y);
-    case 2u: return -cos_kernel(y);
-    default: return sin_kernel(y);
-    }
+    return sincos_q(x, 1u, false);
 }
 
 /* ---- float exp ----------------------------------------------------------------------------- */
@@ -225,36 +202,39 @@ float ibb_atan2f(float y, float x)
 
 /* ---- double sin / cos (geodetic conversions) ----------------------------------------------- */
 
-/* sin(y), |y| <= pi/4: Taylor to y^19 (the y^21 term is below 1e-21). */
-static double sin_kernel_d(double y)
+/* Taylor coefficients of sin(y) / y - 1 in z = y^2 (to y^19; the y^21 term is below 1e-21) and of
+ * (cos(y) - 1 + y^2/2) / y^4 (to y^20; the y^22 term is below 1e-22), highest order first for Horner. */
+static const double k_sin_d[9] = {
+    -8.22063524662432971696e-18, 2.81145725434552076320e-15, -7.64716373181981647590e-13,
+    1.60590438368216145994e-10, -2.50521083854417187751e-8,  2.75573192239858906526e-6,
+    -1.98412698412698412698e-4, 8.33333333333333333333e-3,   -1.66666666666666666667e-1,
+};
+static const double k_cos_d[9] = {
+    4.11031762331216485848e-19, -1.56192069685862264622e-16, 4.77947733238738529744e-14,
+    -1.14707455977297247139e-11, 2.08767569878680989792e-9,  -2.75573192239858906526e-7,
+    2.48015873015873015873e-5,  -1.38888888888888888889e-3,  4.16666666666666666667e-2,
+};
+
+static double horner_d(const double c[9], double z)
 {
-    const double z = y * y;
-    const double p =
-        -1.66666666666666666667e-1 +
-        z * (8.33333333333333333333e-3 +
-             z * (-1.98412698412698412698e-4 +
-                  z * (2.75573192239858906526e-6 +
-                       z * (-2.50521083854417187751e-8 +
-                            z * (1.60590438368216145994e-10 +
-                                 z * (-7.64716373181981647590e-13 +
-                                      z * (2.81145725434552076320e-15 + z * -8.22063524662432971696e-18)))))));
-    return y + y * z * p;
+    double p = c[0];
+    for (int i = 1; i < 9; i++) {
+        p = c[i] + z * p;
+    }
+    return p;
 }
 
-/* cos(y), |y| <= pi/4: Taylor to y^20 (the y^22 term is below 1e-22). */
-static double cos_kernel_d(double y)
+/* sin (q even) or cos (q odd) of |y| <= pi/4, negated for q 2 and 3 */
+static double kernel_d(double y, uint32_t q)
 {
     const double z = y * y;
-    const double p =
-        4.16666666666666666667e-2 +
-        z * (-1.38888888888888888889e-3 +
-             z * (2.48015873015873015873e-5 +
-                  z * (-2.75573192239858906526e-7 +
-                       z * (2.08767569878680989792e-9 +
-                            z * (-1.14707455977297247139e-11 +
-                                 z * (4.77947733238738529744e-14 +
-                                      z * (-1.56192069685862264622e-16 + z * 4.11031762331216485848e-19)))))));
-    return (1.0 - 0.5 * z) + z * z * p;
+    double r;
+    if (q & 1u) {
+        r = (1.0 - 0.5 * z) + z * z * horner_d(k_cos_d, z);
+    } else {
+        r = y + y * z * horner_d(k_sin_d, z);
+    }
+    return (q & 2u) ? -r : r;
 }
 
 static uint32_t reduce_d(double ax, double *y)
@@ -265,34 +245,25 @@ static uint32_t reduce_d(double ax, double *y)
     return (uint32_t)((uint64_t)j & 3u);
 }
 
-double ibb_sin(double x)
+/* as sincos_q, in double */
+static double sincos_d(double x, uint32_t q_add, bool odd)
 {
     if (!isfinite(x)) {
         return x - x;
     }
     const double ax = x < 0.0 ? -x : x;
     double y;
-    double r;
-    switch (reduce_d(ax, &y)) {
-    case 0u: r = sin_kernel_d(y); break;
-    case 1u: r = cos_kernel_d(y); break;
-    case 2u: r = -sin_kernel_d(y); break;
-    default: r = -cos_kernel_d(y); break;
-    }
-    return x < 0.0 ? -r : r;
+    const uint32_t q = (reduce_d(ax, &y) + q_add) & 3u;
+    const double r = kernel_d(y, q);
+    return (odd && x < 0.0) ? -r : r;
+}
+
+double ibb_sin(double x)
+{
+    return sincos_d(x, 0u, true);
 }
 
 double ibb_cos(double x)
 {
-    if (!isfinite(x)) {
-        return x - x;
-    }
-    const double ax = x < 0.0 ? -x : x;
-    double y;
-    switch (reduce_d(ax, &y)) {
-    case 0u: return cos_kernel_d(y);
-    case 1u: return -sin_kernel_d(y);
-    case 2u: return -cos_kernel_d(y);
-    default: return sin_kernel_d(y);
-    }
+    return sincos_d(x, 1u, false);
 }
