@@ -5,102 +5,65 @@
 
 #include "hal/err.h"
 
-/* ---- little-endian writer / reader ---- */
+/* ---- the byte format as a table ----
+ * The encoded record is runs of same-width little-endian fields of ibb_record_t (record.h); each
+ * run is one table entry (member offset, width, count), so the encoder and the decoder are two
+ * loops over the same tables instead of a call per field (-1 KB of flash on the Cortex-M4). The
+ * members of one run are adjacent in the struct (checked below). Values go through integers of
+ * their width, so the bytes do not depend on the host's endianness. */
 
-typedef struct rbuf { const uint8_t *p; size_t n, len; bool under; } rbuf_t;
+typedef struct rec_run {
+    uint16_t off;
+    uint8_t width; /* 1, 2, 4 or 8 bytes */
+    uint8_t n;
+} rec_run_t;
 
-static uint64_t r_u(rbuf_t *r, size_t n)
-{
-    if (r->under || n > r->len - r->n) {
-        r->under = true;
-        return 0;
-    }
-    uint64_t v = 0;
-    for (size_t i = 0; i < n; i++) {
-        v |= (uint64_t)r->p[r->n + i] << (8u * i);
-    }
-    r->n += n;
-    return v;
-}
+#define RUN(m, w, n) {(uint16_t)offsetof(ibb_record_t, m), (w), (n)}
+#define ADJ(a, b, w) _Static_assert(offsetof(ibb_record_t, b) == offsetof(ibb_record_t, a) + (w), #a " " #b)
+ADJ(mode, tier, 1);
+ADJ(tier, nav_state, 1);
+ADJ(nav_state, flags, 1);
+ADJ(event_no, crash_no, 2);
+ADJ(t0_us, trigger_us, 8);
+ADJ(trigger_us, end_us, 8);
+ADJ(utc_month, utc_day, 1);
+ADJ(utc_day, utc_hour, 1);
+ADJ(utc_hour, utc_min, 1);
+ADJ(lat_deg, lon_deg, 8);
+ADJ(h_m, sigma_h_m, 4);
+ADJ(sigma_h_m, heading_deg, 4);
+ADJ(heading_deg, speed_mps, 4);
+ADJ(speed_mps, dv_lon_kmh, 4);
+ADJ(dv_lon_kmh, dv_lat_kmh, 4);
+ADJ(dv_lat_kmh, dv_vert_kmh, 4);
+ADJ(dv_vert_kmh, max_dv_kmh, 4);
+ADJ(max_dv_kmh, max_dv_ms, 4);
+ADJ(max_dv_ms, since_prev_s, 4);
+ADJ(pulse_lon_kmh, pulse_lat_kmh, 4u * RECORD_PULSE_N);
+ADJ(pre_speed_mps, pre_accel_mps2, 4u * RECORD_PRE_N);
+ADJ(pre_accel_mps2, pre_yaw_rate_dps, 4u * RECORD_PRE_N);
+ADJ(accel_mps2_per_count, gyro_rads_per_count, 4);
+ADJ(raw_n, raw_pre, 2);
+ADJ(gaps, reset_cause, 1);
 
-static float r_f32(rbuf_t *r)
-{
-    uint32_t u = (uint32_t)r_u(r, 4);
-    float f;
-    memcpy(&f, &u, 4);
-    return f;
-}
+/* From mode (after the format byte) to the pre-crash positions. */
+static const rec_run_t k_head[] = {
+    RUN(mode, 1, 4),        RUN(pre_n, 1, 1),          RUN(event_no, 2, 2),
+    RUN(seq, 4, 1),         RUN(t0_us, 8, 3),          RUN(utc_year, 2, 1),
+    RUN(utc_month, 1, 4),   RUN(utc_sec, 4, 1),        RUN(lat_deg, 8, 2),
+    RUN(h_m, 4, 10),        RUN(clipped_samples, 4, 1), RUN(pulse_lon_kmh, 4, 2u * RECORD_PULSE_N),
+    RUN(pre_speed_mps, 4, 3u * RECORD_PRE_N),
+};
+/* After the pre-crash positions (lat, lon interleaved), up to the raw window. */
+static const rec_run_t k_tail[] = {
+    RUN(accel_mps2_per_count, 4, 2), RUN(fw_version, 1, sizeof(((ibb_record_t *)0)->fw_version)),
+    RUN(cal_id, 4, 1),               RUN(raw_hz, 2, 1),
+    RUN(raw_n, 2, 2),
+};
+/* After the raw window (format 3; then 2 reserved zero bytes). */
+static const rec_run_t k_ext[] = {RUN(gaps, 1, 2)};
 
-static double r_f64(rbuf_t *r)
-{
-    uint64_t u = r_u(r, 8);
-    double f;
-    memcpy(&f, &u, 8);
-    return f;
-}
-
-static void r_f32s(rbuf_t *r, float *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        v[i] = r_f32(r);
-    }
-}
-
-/* ---- encoder: direct little-endian stores after one length check ----
- * record_encode runs inside a 200 Hz epoch (the store queues the record in the epoch the recorder
- * finishes it), so it writes each field with shifts into 32-bit words instead of byte loops and a
- * memcpy call per field (the byte-wise writer cost ~98,000 ARM instructions for a full record; see
- * docs/performance.md). The byte format is unchanged. */
-
-static uint8_t *put_u8(uint8_t *p, uint32_t v)
-{
-    p[0] = (uint8_t)v;
-    return p + 1;
-}
-
-static uint8_t *put_u16(uint8_t *p, uint32_t v)
-{
-    p[0] = (uint8_t)v;
-    p[1] = (uint8_t)(v >> 8);
-    return p + 2;
-}
-
-static uint8_t *put_u32(uint8_t *p, uint32_t v)
-{
-    p[0] = (uint8_t)v;
-    p[1] = (uint8_t)(v >> 8);
-    p[2] = (uint8_t)(v >> 16);
-    p[3] = (uint8_t)(v >> 24);
-    return p + 4;
-}
-
-static uint8_t *put_u64(uint8_t *p, uint64_t v)
-{
-    p = put_u32(p, (uint32_t)v);
-    return put_u32(p, (uint32_t)(v >> 32));
-}
-
-static uint8_t *put_f32(uint8_t *p, float f)
-{
-    uint32_t u;
-    memcpy(&u, &f, 4);
-    return put_u32(p, u);
-}
-
-static uint8_t *put_f64(uint8_t *p, double f)
-{
-    uint64_t u;
-    memcpy(&u, &f, 8);
-    return put_u64(p, u);
-}
-
-static uint8_t *put_f32s(uint8_t *p, const float *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        p = put_f32(p, v[i]);
-    }
-    return p;
-}
+#define N_RUNS(t) (sizeof(t) / sizeof((t)[0]))
 
 /* Bytes of everything but the raw window, in the order record_encode writes them. */
 #define RECORD_FIXED_BYTES                                                                           \
@@ -112,27 +75,107 @@ static uint8_t *put_f32s(uint8_t *p, const float *v, size_t n)
 
 _Static_assert(RECORD_FIXED_BYTES + RECORD_RAW_MAX * RECORD_RAW_BYTES <= RECORD_MAX_BYTES,
                "RECORD_MAX_BYTES too small for the encoded record");
+_Static_assert(sizeof(record_raw_t) == RECORD_RAW_BYTES, "record_raw_t has padding");
 
+static uint8_t *put_le(uint8_t *p, uint32_t v, unsigned width)
+{
+    for (unsigned b = 0; b < width; b++) {
+        *p++ = (uint8_t)(v >> (8u * b));
+    }
+    return p;
+}
+
+static uint32_t get_le(const uint8_t *p, unsigned width)
+{
+    uint32_t v = 0;
+    for (unsigned b = 0; b < width; b++) {
+        v |= (uint32_t)p[b] << (8u * b);
+    }
+    return v;
+}
+
+/* One value of a run: an 8-byte one as its low and its high 32-bit halves. */
+static uint8_t *put_value(uint8_t *p, const uint8_t *m, unsigned width)
+{
+    uint8_t u8v;
+    uint16_t u16v;
+    uint32_t u32v;
+    uint64_t u64v;
+    switch (width) {
+    case 1u: memcpy(&u8v, m, 1); return put_le(p, u8v, 1u);
+    case 2u: memcpy(&u16v, m, 2); return put_le(p, u16v, 2u);
+    case 4u: memcpy(&u32v, m, 4); return put_le(p, u32v, 4u);
+    default:
+        memcpy(&u64v, m, 8);
+        p = put_le(p, (uint32_t)u64v, 4u);
+        return put_le(p, (uint32_t)(u64v >> 32), 4u);
+    }
+}
+
+static void get_value(uint8_t *m, const uint8_t *p, unsigned width)
+{
+    const uint32_t lo = get_le(p, width < 4u ? width : 4u);
+    const uint8_t u8v = (uint8_t)lo;
+    const uint16_t u16v = (uint16_t)lo;
+    uint64_t u64v;
+    switch (width) {
+    case 1u: memcpy(m, &u8v, 1); break;
+    case 2u: memcpy(m, &u16v, 2); break;
+    case 4u: memcpy(m, &lo, 4); break;
+    default:
+        u64v = (uint64_t)lo | ((uint64_t)get_le(p + 4, 4u) << 32);
+        memcpy(m, &u64v, 8);
+        break;
+    }
+}
+
+static uint8_t *put_runs(uint8_t *p, const ibb_record_t *r, const rec_run_t *t, size_t nt)
+{
+    for (size_t i = 0; i < nt; i++) {
+        const uint8_t *m = (const uint8_t *)r + t[i].off;
+        for (unsigned k = 0; k < t[i].n; k++, m += t[i].width) {
+            p = put_value(p, m, t[i].width);
+        }
+    }
+    return p;
+}
+
+static const uint8_t *get_runs(const uint8_t *p, ibb_record_t *r, const rec_run_t *t, size_t nt)
+{
+    for (size_t i = 0; i < nt; i++) {
+        uint8_t *m = (uint8_t *)r + t[i].off;
+        for (unsigned k = 0; k < t[i].n; k++, m += t[i].width, p += t[i].width) {
+            get_value(m, p, t[i].width);
+        }
+    }
+    return p;
+}
+
+/* The raw window: seven 16-bit fields per sample. record_encode runs inside a 200 Hz epoch (the
+ * store queues the record in the epoch the recorder finishes it): on a little-endian core the
+ * window's memory image is its encoded form, one copy. */
 static uint8_t *put_raw(uint8_t *p, const record_raw_t *raw, size_t n)
 {
 #if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
-    /* record_raw_t is seven 16-bit fields without padding: on a little-endian core its memory
-     * image is the encoded form, so the window is one copy. */
-    _Static_assert(sizeof(record_raw_t) == RECORD_RAW_BYTES, "record_raw_t has padding");
     memcpy(p, raw, n * RECORD_RAW_BYTES);
     return p + n * RECORD_RAW_BYTES;
 #else
-    for (size_t i = 0; i < n; i++) {
-        for (size_t k = 0; k < 3; k++) {
-            p = put_u16(p, (uint16_t)raw[i].accel[k]);
-        }
-        for (size_t k = 0; k < 3; k++) {
-            p = put_u16(p, (uint16_t)raw[i].gyro[k]);
-        }
-        p = put_u16(p, raw[i].flags);
+    const uint8_t *m = (const uint8_t *)raw;
+    for (size_t i = 0; i < n * 7u; i++, m += 2) {
+        p = put_value(p, m, 2u);
     }
     return p;
 #endif
+}
+
+/* The pre-crash positions: lat, lon of each sample in turn. */
+static uint8_t *put_pre_pos(uint8_t *p, const ibb_record_t *r)
+{
+    for (size_t i = 0; i < RECORD_PRE_N; i++) {
+        p = put_le(p, (uint32_t)r->pre_lat_e7[i], 4u);
+        p = put_le(p, (uint32_t)r->pre_lon_e7[i], 4u);
+    }
+    return p;
 }
 
 int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap)
@@ -145,51 +188,13 @@ int record_encode(const ibb_record_t *r, uint8_t *out, size_t cap)
         return IBB_ENOSPC;
     }
     uint8_t *p = out;
-    p = put_u8(p, RECORD_FORMAT);
-    p = put_u8(p, r->mode);
-    p = put_u8(p, r->tier);
-    p = put_u8(p, r->nav_state);
-    p = put_u8(p, r->flags);
-    p = put_u8(p, r->pre_n);
-    p = put_u16(p, r->event_no);
-    p = put_u16(p, r->crash_no);
-    p = put_u32(p, r->seq);
-    p = put_u64(p, r->t0_us);
-    p = put_u64(p, r->trigger_us);
-    p = put_u64(p, r->end_us);
-    p = put_u16(p, r->utc_year);
-    p = put_u8(p, r->utc_month);
-    p = put_u8(p, r->utc_day);
-    p = put_u8(p, r->utc_hour);
-    p = put_u8(p, r->utc_min);
-    p = put_f32(p, r->utc_sec);
-    p = put_f64(p, r->lat_deg);
-    p = put_f64(p, r->lon_deg);
-    const float misc[] = {r->h_m, r->sigma_h_m, r->heading_deg, r->speed_mps, r->dv_lon_kmh, r->dv_lat_kmh,
-                          r->dv_vert_kmh, r->max_dv_kmh, r->max_dv_ms, r->since_prev_s};
-    p = put_f32s(p, misc, sizeof(misc) / sizeof(misc[0]));
-    p = put_u32(p, r->clipped_samples);
-    p = put_f32s(p, r->pulse_lon_kmh, RECORD_PULSE_N);
-    p = put_f32s(p, r->pulse_lat_kmh, RECORD_PULSE_N);
-    p = put_f32s(p, r->pre_speed_mps, RECORD_PRE_N);
-    p = put_f32s(p, r->pre_accel_mps2, RECORD_PRE_N);
-    p = put_f32s(p, r->pre_yaw_rate_dps, RECORD_PRE_N);
-    for (size_t i = 0; i < RECORD_PRE_N; i++) {
-        p = put_u32(p, (uint32_t)r->pre_lat_e7[i]);
-        p = put_u32(p, (uint32_t)r->pre_lon_e7[i]);
-    }
-    p = put_f32(p, r->accel_mps2_per_count);
-    p = put_f32(p, r->gyro_rads_per_count);
-    memcpy(p, r->fw_version, sizeof(r->fw_version));
-    p += sizeof(r->fw_version);
-    p = put_u32(p, r->cal_id);
-    p = put_u16(p, r->raw_hz);
-    p = put_u16(p, r->raw_n);
-    p = put_u16(p, r->raw_pre);
+    *p++ = RECORD_FORMAT;
+    p = put_runs(p, r, k_head, N_RUNS(k_head));
+    p = put_pre_pos(p, r);
+    p = put_runs(p, r, k_tail, N_RUNS(k_tail));
     p = put_raw(p, r->raw, r->raw_n);
-    p = put_u8(p, r->gaps);
-    p = put_u8(p, r->reset_cause);
-    p = put_u16(p, 0u);
+    p = put_runs(p, r, k_ext, N_RUNS(k_ext));
+    p = put_le(p, 0u, 2u);
     return (size_t)(p - out) == total ? (int)total : IBB_EINVAL;
 }
 
@@ -200,84 +205,28 @@ int record_decode(const uint8_t *in, size_t len, ibb_record_t *r)
     if (len > 32u && RECORD_FORMAT_HAS_MAC(in[0])) {
         len -= 32u;
     }
-    rbuf_t b = {in, 0, len, false};
-    const uint64_t fmt = r_u(&b, 1);
-    if (fmt < RECORD_FORMAT_V1 || fmt > RECORD_FORMAT_MAC) {
+    const size_t before_raw = RECORD_FIXED_BYTES - RECORD_EXT_BYTES;
+    if (len < before_raw || in[0] < RECORD_FORMAT_V1 || in[0] > RECORD_FORMAT_MAC) {
         return IBB_EBADMSG;
     }
-    r->mode = (uint8_t)r_u(&b, 1);
-    r->tier = (uint8_t)r_u(&b, 1);
-    r->nav_state = (uint8_t)r_u(&b, 1);
-    r->flags = (uint8_t)r_u(&b, 1);
-    r->pre_n = (uint8_t)r_u(&b, 1);
-    r->event_no = (uint16_t)r_u(&b, 2);
-    r->crash_no = (uint16_t)r_u(&b, 2);
-    r->seq = (uint32_t)r_u(&b, 4);
-    r->t0_us = r_u(&b, 8);
-    r->trigger_us = r_u(&b, 8);
-    r->end_us = r_u(&b, 8);
-    r->utc_year = (uint16_t)r_u(&b, 2);
-    r->utc_month = (uint8_t)r_u(&b, 1);
-    r->utc_day = (uint8_t)r_u(&b, 1);
-    r->utc_hour = (uint8_t)r_u(&b, 1);
-    r->utc_min = (uint8_t)r_u(&b, 1);
-    r->utc_sec = r_f32(&b);
-    r->lat_deg = r_f64(&b);
-    r->lon_deg = r_f64(&b);
-    float misc[10];
-    r_f32s(&b, misc, 10);
-    r->h_m = misc[0];
-    r->sigma_h_m = misc[1];
-    r->heading_deg = misc[2];
-    r->speed_mps = misc[3];
-    r->dv_lon_kmh = misc[4];
-    r->dv_lat_kmh = misc[5];
-    r->dv_vert_kmh = misc[6];
-    r->max_dv_kmh = misc[7];
-    r->max_dv_ms = misc[8];
-    r->since_prev_s = misc[9];
-    r->clipped_samples = (uint32_t)r_u(&b, 4);
-    r_f32s(&b, r->pulse_lon_kmh, RECORD_PULSE_N);
-    r_f32s(&b, r->pulse_lat_kmh, RECORD_PULSE_N);
-    r_f32s(&b, r->pre_speed_mps, RECORD_PRE_N);
-    r_f32s(&b, r->pre_accel_mps2, RECORD_PRE_N);
-    r_f32s(&b, r->pre_yaw_rate_dps, RECORD_PRE_N);
-    for (size_t i = 0; i < RECORD_PRE_N; i++) {
-        r->pre_lat_e7[i] = (int32_t)(uint32_t)r_u(&b, 4);
-        r->pre_lon_e7[i] = (int32_t)(uint32_t)r_u(&b, 4);
+    const size_t ext = in[0] >= RECORD_FORMAT ? RECORD_EXT_BYTES : 0u;
+    const uint8_t *p = get_runs(in + 1, r, k_head, N_RUNS(k_head));
+    for (size_t i = 0; i < RECORD_PRE_N; i++, p += 8) {
+        r->pre_lat_e7[i] = (int32_t)get_le(p, 4u);
+        r->pre_lon_e7[i] = (int32_t)get_le(p + 4, 4u);
     }
-    r->accel_mps2_per_count = r_f32(&b);
-    r->gyro_rads_per_count = r_f32(&b);
-    if (!b.under && b.len - b.n >= sizeof(r->fw_version)) {
-        memcpy(r->fw_version, b.p + b.n, sizeof(r->fw_version));
-        b.n += sizeof(r->fw_version);
-    } else {
-        b.under = true;
-    }
+    p = get_runs(p, r, k_tail, N_RUNS(k_tail));
     r->fw_version[sizeof(r->fw_version) - 1u] = '\0';
-    r->cal_id = (uint32_t)r_u(&b, 4);
-    r->raw_hz = (uint16_t)r_u(&b, 2);
-    r->raw_n = (uint16_t)r_u(&b, 2);
-    r->raw_pre = (uint16_t)r_u(&b, 2);
-    if (b.under || r->raw_n > RECORD_RAW_MAX || r->raw_pre > r->raw_n || r->pre_n > RECORD_PRE_N) {
+    if (r->raw_n > RECORD_RAW_MAX || r->raw_pre > r->raw_n || r->pre_n > RECORD_PRE_N ||
+        len != before_raw + (size_t)r->raw_n * RECORD_RAW_BYTES + ext) {
         return IBB_EBADMSG;
     }
-    for (size_t i = 0; i < r->raw_n; i++) {
-        for (size_t k = 0; k < 3; k++) {
-            r->raw[i].accel[k] = (int16_t)(uint16_t)r_u(&b, 2);
-        }
-        for (size_t k = 0; k < 3; k++) {
-            r->raw[i].gyro[k] = (int16_t)(uint16_t)r_u(&b, 2);
-        }
-        r->raw[i].flags = (uint16_t)r_u(&b, 2);
+    uint8_t *m = (uint8_t *)r->raw;
+    for (size_t i = 0; i < (size_t)r->raw_n * 7u; i++, m += 2, p += 2) {
+        get_value(m, p, 2u);
     }
-    if (fmt >= RECORD_FORMAT) {
-        r->gaps = (uint8_t)r_u(&b, 1);
-        r->reset_cause = (uint8_t)r_u(&b, 1);
-        (void)r_u(&b, 2); /* reserved */
-    }
-    if (b.under || b.n != len) {
-        return IBB_EBADMSG;
+    if (ext != 0u) {
+        (void)get_runs(p, r, k_ext, N_RUNS(k_ext)); /* then 2 reserved bytes */
     }
     return IBB_OK;
 }
