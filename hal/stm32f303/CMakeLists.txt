@@ -31,6 +31,12 @@ target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
 target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/strcmp_small.c)
 set_source_files_properties(strcmp_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-ffreestanding"
                             COMPILE_DEFINITIONS IBB_STRCMP_SMALL_IS_STRCMP)
+# The image's 64-bit integer -> float helpers (int64_to_float.c): objects of the executable, so
+# libgcc's soft-float add/subtract object (540 B, where its versions live) is not pulled in. -fno-lto:
+# the calls to them are made by the code generator after LTO, which would drop them unused.
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_to_float.c)
+set_source_files_properties(int64_to_float.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
+                            COMPILE_DEFINITIONS IBB_INT64_TO_FLOAT_IS_AEABI)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).
