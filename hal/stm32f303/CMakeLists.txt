@@ -31,6 +31,12 @@ target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
 target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/strcmp_small.c)
 set_source_files_properties(strcmp_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-ffreestanding"
                             COMPILE_DEFINITIONS IBB_STRCMP_SMALL_IS_STRCMP)
+# The image's strlen, strchr, strcpy and strncmp (string_small.c), as strcmp above; -fno-lto as
+# int64_to_float.c below (gcc may emit calls to them after LTO).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/string_small.c)
+set_source_files_properties(string_small.c PROPERTIES
+  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
+  COMPILE_DEFINITIONS IBB_STRING_SMALL_IS_LIBC)
 # The image's 64-bit integer -> float helpers (int64_to_float.c): objects of the executable, so
 # libgcc's soft-float add/subtract object (540 B, where its versions live) is not pulled in. -fno-lto:
 # the calls to them are made by the code generator after LTO, which would drop them unused.

@@ -205,6 +205,15 @@ static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *
  * when the fault handler left a record in .noinit SRAM before it reset the chip. */
 static char s_reset_cause[72];
 
+/* s appended to s_reset_cause at n (truncated to its size); the new length */
+static size_t cause_append(size_t n, const char *s)
+{
+    for (; *s != '\0' && n < sizeof(s_reset_cause) - 1u; s++) {
+        s_reset_cause[n++] = *s;
+    }
+    return n;
+}
+
 static void reset_cause_text(uint32_t csr, bool fault)
 {
     static const struct { uint32_t bit; const char *name; } k_flags[] = {
@@ -213,27 +222,16 @@ static void reset_cause_text(uint32_t csr, bool fault)
         {RCC_CSR_PINRSTF, "pin"}, {RCC_CSR_OBLRSTF, "option-bytes"},
     };
     size_t n = 0;
-    s_reset_cause[0] = '\0';
     for (size_t i = 0; i < sizeof(k_flags) / sizeof(k_flags[0]); i++) {
-        if ((csr & k_flags[i].bit) == 0u) {
-            continue;
-        }
-        for (const char *c = n ? "+" : ""; *c && n < sizeof(s_reset_cause) - 1u; c++) {
-            s_reset_cause[n++] = *c;
-        }
-        for (const char *c = k_flags[i].name; *c && n < sizeof(s_reset_cause) - 1u; c++) {
-            s_reset_cause[n++] = *c;
+        if ((csr & k_flags[i].bit) != 0u) {
+            n = cause_append(cause_append(n, n ? "+" : ""), k_flags[i].name);
         }
     }
     /* A power-on reset also sets PINRSTF on this family: report it as power-on. */
     if ((csr & RCC_CSR_PORRSTF) != 0u && (csr & ~(RCC_CSR_PORRSTF | RCC_CSR_PINRSTF) & 0xFE000000u) == 0u) {
-        strcpy(s_reset_cause, "power-on");
-        n = strlen(s_reset_cause);
+        n = cause_append(0, "power-on");
     }
-    const char *tail = fault ? (n ? " after a fault" : "fault") : (n ? "" : "unknown");
-    for (const char *c = tail; *c && n < sizeof(s_reset_cause) - 1u; c++) {
-        s_reset_cause[n++] = *c;
-    }
+    n = cause_append(n, fault ? (n ? " after a fault" : "fault") : (n ? "" : "unknown"));
     s_reset_cause[n] = '\0';
 }
 
