@@ -7,6 +7,7 @@
 #include "calib/calib.h"
 #include "calib/gravity.h"
 #include "hal/err.h"
+#include "util/ibb_math.h"
 
 #define DEG2RAD 0.017453292519943295
 
@@ -71,10 +72,10 @@ int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg)
         return IBB_EINVAL;
     }
     s->cfg = *cfg;
-    s->win = (uint16_t)lroundf(w);
-    s->guard = (uint16_t)lroundf(gd);
-    s->init_n = (uint32_t)lroundf(cfg->init_static_s * cfg->rate_hz);
-    s->min_n = (uint32_t)lroundf(cfg->min_static_s * cfg->rate_hz);
+    s->win = (uint16_t)ibb_lroundf_u32(w);
+    s->guard = (uint16_t)ibb_lroundf_u32(gd);
+    s->init_n = ibb_lroundf_u32(cfg->init_static_s * cfg->rate_hz);
+    s->min_n = ibb_lroundf_u32(cfg->min_static_s * cfg->rate_hz);
     if (s->init_n < s->win) {
         return IBB_EINVAL;
     }

@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "hal/err.h"
+#include "util/ibb_math.h"
 
 typedef struct bits {
     uint8_t *p;
@@ -46,7 +47,7 @@ static int32_t to_mas(double deg, bool ok)
     if (!ok || !isfinite(deg) || fabs(deg) > 180.0) {
         return 0x7FFFFFFF;
     }
-    return (int32_t)lround(deg * 3600000.0);
+    return ibb_lround_i32(deg * 3600000.0);
 }
 
 static int16_t clamp_delta(double d)
@@ -57,7 +58,7 @@ static int16_t clamp_delta(double d)
     if (d < -512.0) {
         return -512;
     }
-    return (int16_t)lround(d);
+    return (int16_t)ibb_lround_i32(d);
 }
 
 /* Days from 1970-01-01 of a civil date (proleptic Gregorian). */

@@ -6,6 +6,7 @@
 
 #include "hal/err.h"
 #include "log/ibb_log.h"
+#include "util/ibb_math.h"
 
 #define NO_POS 0x7FFFFFFF
 #define RAD_TO_DEG 57.29577951f
@@ -209,7 +210,7 @@ static int32_t deg_e7(double deg, bool ok)
     if (!ok || !isfinite(deg) || fabs(deg) > 180.0) {
         return NO_POS;
     }
-    return (int32_t)lround(deg * 1e7);
+    return ibb_lround_i32(deg * 1e7);
 }
 
 void recorder_epoch(recorder_t *r, const ibb_log_imu_t *imu, float lin_lon_mps2, float yaw_rate_rads,

@@ -267,3 +267,24 @@ double ibb_cos(double x)
 {
     return sincos_d(x, 1u, false);
 }
+
+/* ---- rounding to an integer ------------------------------------------------------------------ */
+
+int32_t ibb_lround_i32(double x)
+{
+    const int32_t t = (int32_t)x;  /* toward zero */
+    const double f = x - (double)t; /* exact: the fraction */
+    return f >= 0.5 ? t + 1 : (f <= -0.5 ? t - 1 : t);
+}
+
+uint32_t ibb_lroundf_u32(float x)
+{
+    if (!(x >= 0.0f)) {
+        return x < 0.0f ? 0u : UINT32_MAX;
+    }
+    if (x >= 4294967296.0f) {
+        return UINT32_MAX;
+    }
+    const uint32_t t = (uint32_t)x;
+    return x - (float)t >= 0.5f && t != UINT32_MAX ? t + 1u : t; /* the fraction is exact below 2^24 */
+}

@@ -11,7 +11,8 @@
  *
  * Method: Cody-Waite argument reduction with a split constant (pi/2 for sin/cos, ln 2 for exp),
  * a further pi/6 step for atan, then the Taylor series on the reduced interval, truncated where the
- * next term is below 1e-9 of the result (float) or 1e-19 (double). No tables.
+ * next term is below 1e-9 of the result (float) or 1e-19 (double). No tables but the series'
+ * coefficients.
  * Accuracy, measured by tests/unit/util_math_test.cpp against the host's long double libm:
  *   ibb_sinf, ibb_cosf   <= 1.6 ulp where |result| > 1e-3, absolute error <= 1e-7 everywhere up to
  *                        |x| = 2^20 (|x| > 8192 is reduced in double); measured 1.57 ulp, 9.3e-8
@@ -25,6 +26,8 @@
 #ifndef IBB_UTIL_MATH_H
 #define IBB_UTIL_MATH_H
 
+#include <stdint.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -37,6 +40,11 @@ float ibb_atan2f(float y, float x);
 /* Double precision, for the geodetic conversions (latitude, longitude in radians). */
 double ibb_sin(double x);
 double ibb_cos(double x);
+/* C's lround for |x| < 2^31 - 1 (the caller keeps it there): the nearest integer, halfway cases
+ * away from zero; the libm version is 124 B of flash more. */
+int32_t ibb_lround_i32(double x);
+/* C's lroundf for 0 <= x < 2^32 (negative: 0; above or NaN: UINT32_MAX). */
+uint32_t ibb_lroundf_u32(float x);
 
 #ifdef __cplusplus
 }

@@ -145,4 +145,32 @@ TEST(IbbMath, SinCosDoubleWithinBounds)
     EXPECT_EQ(ibb_cos(0.0), 1.0);
 }
 
+// The rounding helpers against C's lround / lroundf, halfway cases and their neighbours included.
+TEST(IbbMath, RoundingMatchesLround)
+{
+    uint32_t st = 99;
+    for (int i = 0; i < 400000; i++) {
+        st = st * 1664525u + 1013904223u;
+        const double base = std::ldexp(static_cast<double>(st), -static_cast<int>(st % 31u)) - 1e9 * ((st >> 7) & 1u);
+        for (double x : {base, std::floor(base) + 0.5, std::nextafter(std::floor(base) + 0.5, 0.0),
+                         std::nextafter(std::floor(base) + 0.5, 3e9), -std::floor(base) - 0.5}) {
+            if (std::fabs(x) < 2147483646.0) {
+                ASSERT_EQ(ibb_lround_i32(x), static_cast<int32_t>(std::lround(x))) << x;
+            }
+        }
+        const float f = std::ldexp(static_cast<float>(st >> 8), -static_cast<int>(st % 23u));
+        for (float x : {f, std::floor(f) + 0.5f, std::nextafter(std::floor(f) + 0.5f, 0.0f),
+                        std::nextafter(std::floor(f) + 0.5f, 1e30f)}) {
+            ASSERT_EQ(ibb_lroundf_u32(x), static_cast<uint32_t>(std::lroundf(x))) << x;
+        }
+    }
+    EXPECT_EQ(ibb_lround_i32(-0.49999999999999994), 0);
+    EXPECT_EQ(ibb_lround_i32(0.49999999999999994), 0);
+    EXPECT_EQ(ibb_lround_i32(-2.5), -3);
+    EXPECT_EQ(ibb_lroundf_u32(0.49999997f), 0u);
+    EXPECT_EQ(ibb_lroundf_u32(-1.0f), 0u);
+    EXPECT_EQ(ibb_lroundf_u32(1e30f), UINT32_MAX);
+    EXPECT_EQ(ibb_lroundf_u32(4294967040.0f), 4294967040u);
+}
+
 }  // namespace
