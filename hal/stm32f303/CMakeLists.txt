@@ -43,6 +43,10 @@ set_source_files_properties(string_small.c PROPERTIES
 target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_to_float.c)
 set_source_files_properties(int64_to_float.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
                             COMPILE_DEFINITIONS IBB_INT64_TO_FLOAT_IS_AEABI)
+# The image's 64-bit division helpers (int64_div.c), for the same reason (libgcc's: 912 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_div.c)
+set_source_files_properties(int64_div.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
+                            COMPILE_DEFINITIONS IBB_INT64_DIV_IS_AEABI)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).
