@@ -47,6 +47,10 @@ set_source_files_properties(int64_to_float.c PROPERTIES COMPILE_OPTIONS "-fno-lt
 target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_div.c)
 set_source_files_properties(int64_div.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
                             COMPILE_DEFINITIONS IBB_INT64_DIV_IS_AEABI)
+# The image's double sqrt (sqrt_small.c), as strcmp above (libm's with its errno wrapper: 524 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sqrt_small.c)
+set_source_files_properties(sqrt_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-fno-lto"
+                            COMPILE_DEFINITIONS IBB_SQRT_SMALL_IS_SQRT)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).
