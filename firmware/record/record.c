@@ -316,16 +316,8 @@ static void t_fix(tbuf_t *t, double v, int dec)
     }
 }
 
-static void t_key(tbuf_t *t, const char *k)
+static void t_farr(tbuf_t *t, const float *v, size_t n, int dec)
 {
-    t_str(t, ",\"");
-    t_str(t, k);
-    t_str(t, "\":");
-}
-
-static void t_farr(tbuf_t *t, const char *k, const float *v, size_t n, int dec)
-{
-    t_key(t, k);
     t_str(t, "[");
     for (size_t i = 0; i < n; i++) {
         if (i) {
@@ -334,6 +326,13 @@ static void t_farr(tbuf_t *t, const char *k, const float *v, size_t n, int dec)
         t_fix(t, (double)v[i], dec);
     }
     t_str(t, "]");
+}
+
+static void t_quoted(tbuf_t *t, const char *s)
+{
+    t_str(t, "\"");
+    t_str(t, s);
+    t_str(t, "\"");
 }
 
 static const char *mode_name(uint8_t m)
@@ -387,99 +386,116 @@ static void t_utc(tbuf_t *t, const ibb_record_t *r)
     t_str(t, "Z\"");
 }
 
+/* The JSON object as a table: one entry per key, in output order (the keys in k_json_keys, in the
+ * same order), each with how its value is written (one loop instead of a call sequence per key). */
+enum {
+    J_U8, J_U16, J_U32,    /* integer of that width at off */
+    J_US,                  /* uint64 microseconds, as seconds with 3 decimals */
+    J_F32,                 /* float, arg decimals */
+    J_F32_POS, J_F64_POS,  /* float / double, arg decimals; null without a navigation state */
+    J_KMH,                 /* float m/s as km/h, 2 decimals */
+    J_SINCE,               /* since_prev_s, 3 decimals; null when negative (no previous event) */
+    J_PULSE,               /* RECORD_PULSE_N floats, 2 decimals */
+    J_PRE,                 /* pre_n floats, 2 decimals */
+    J_FLAG,                /* flags & arg: true / false */
+    J_MODE, J_UTC, J_NAV, J_RESET, J_FW
+};
+
+typedef struct json_field {
+    uint8_t kind, arg;
+    uint16_t off;
+} json_field_t;
+
+#define JF(k, a, m) {(k), (a), (uint16_t)offsetof(ibb_record_t, m)}
+static const json_field_t k_json[] = {
+    JF(J_U32, 0, seq),           JF(J_U16, 0, event_no),        JF(J_U16, 0, crash_no),
+    JF(J_MODE, 0, mode),         JF(J_U8, 0, tier),             JF(J_US, 0, t0_us),
+    JF(J_US, 0, trigger_us),     JF(J_US, 0, end_us),           JF(J_UTC, 0, utc_sec),
+    JF(J_NAV, 0, nav_state),     JF(J_F64_POS, 9, lat_deg),     JF(J_F64_POS, 9, lon_deg),
+    JF(J_F32_POS, 3, h_m),       JF(J_F32_POS, 3, sigma_h_m),   JF(J_KMH, 2, speed_mps),
+    JF(J_F32, 2, heading_deg),   JF(J_F32, 2, max_dv_kmh),      JF(J_F32, 2, dv_lon_kmh),
+    JF(J_F32, 2, dv_lat_kmh),    JF(J_F32, 2, dv_vert_kmh),     JF(J_F32, 1, max_dv_ms),
+    JF(J_PULSE, 2, pulse_lon_kmh), JF(J_PULSE, 2, pulse_lat_kmh), JF(J_PRE, 2, pre_speed_mps),
+    JF(J_PRE, 2, pre_accel_mps2), JF(J_PRE, 2, pre_yaw_rate_dps), JF(J_U32, 0, clipped_samples),
+    JF(J_SINCE, 3, since_prev_s), JF(J_FLAG, RECORD_F_COMPLETE, flags), JF(J_FLAG, RECORD_F_LOCKED, flags),
+    JF(J_FLAG, RECORD_F_RECOVERED, flags), JF(J_RESET, 0, reset_cause), JF(J_U8, 0, gaps),
+    JF(J_U16, 0, raw_n),         JF(J_U16, 0, raw_pre),         JF(J_FW, 0, fw_version),
+    JF(J_U32, 0, cal_id),
+};
+static const char k_json_keys[] =
+    "seq\0event_no\0crash_no\0trigger\0tier\0t_s\0trigger_t_s\0end_t_s\0utc\0nav_state\0lat_deg\0lon_deg\0"
+    "h_m\0sigma_h_m\0speed_kmh\0heading_deg\0delta_v_kmh\0delta_v_lon_kmh\0delta_v_lat_kmh\0"
+    "delta_v_vert_kmh\0max_delta_v_ms\0pulse_lon_kmh\0pulse_lat_kmh\0pre_speed_mps\0pre_accel_mps2\0"
+    "pre_yaw_rate_dps\0clipped_samples\0since_prev_s\0complete\0locked\0recovered\0reset_cause\0gaps\0"
+    "raw_samples\0raw_before_t0\0fw_version\0cal_id";
+
+static void t_json_value(tbuf_t *t, const ibb_record_t *r, const json_field_t *f)
+{
+    const uint8_t *m = (const uint8_t *)r + f->off;
+    const bool pos = r->nav_state != (uint8_t)NAV_STATE_NONE;
+    const int dec = f->arg;
+    uint16_t u16v;
+    uint32_t u32v;
+    uint64_t u64v;
+    float fv;
+    double dv;
+    switch (f->kind) {
+    case J_U8: t_int(t, *m); break;
+    case J_U16: memcpy(&u16v, m, 2); t_int(t, u16v); break;
+    case J_U32: memcpy(&u32v, m, 4); t_int(t, u32v); break;
+    case J_US: memcpy(&u64v, m, 8); t_fix(t, (double)u64v * 1e-6, 3); break;
+    case J_F32:
+    case J_F32_POS:
+    case J_KMH:
+    case J_SINCE:
+        memcpy(&fv, m, 4);
+        dv = (double)fv;
+        if ((f->kind == J_F32_POS && !pos) || (f->kind == J_SINCE && fv < 0.0f)) {
+            dv = (double)NAN;
+        } else if (f->kind == J_KMH) {
+            dv *= 3.6;
+        }
+        t_fix(t, dv, dec);
+        break;
+    case J_F64_POS: memcpy(&dv, m, 8); t_fix(t, pos ? dv : (double)NAN, dec); break;
+    case J_PULSE: t_farr(t, (const float *)(const void *)m, RECORD_PULSE_N, dec); break;
+    case J_PRE: t_farr(t, (const float *)(const void *)m, r->pre_n, dec); break;
+    case J_FLAG: t_str(t, (*m & f->arg) ? "true" : "false"); break;
+    case J_MODE: t_quoted(t, mode_name(r->mode)); break;
+    case J_UTC: t_utc(t, r); break;
+    case J_NAV: t_quoted(t, nav_state_str((nav_state_t)r->nav_state)); break;
+    case J_RESET: t_quoted(t, record_reset_cause_name(r->reset_cause)); break;
+    default: { /* J_FW: printable characters only, no quote or backslash */
+        char fw[sizeof(r->fw_version) + 1u];
+        size_t k = 0;
+        for (size_t i = 0; i < sizeof(r->fw_version) && r->fw_version[i] != '\0'; i++) {
+            const char c = r->fw_version[i];
+            if (c >= 0x20 && c < 0x7f && c != '"' && c != '\\') {
+                fw[k++] = c;
+            }
+        }
+        fw[k] = '\0';
+        t_quoted(t, fw);
+        break;
+    }
+    }
+}
+
 int record_to_json(const ibb_record_t *r, char *out, size_t cap)
 {
     if (cap == 0u) {
         return IBB_ENOSPC;
     }
     tbuf_t t = {out, 0, cap, false};
-    const bool pos = r->nav_state != (uint8_t)NAV_STATE_NONE;
-    t_str(&t, "{\"seq\":");
-    t_int(&t, r->seq);
-    t_key(&t, "event_no");
-    t_int(&t, r->event_no);
-    t_key(&t, "crash_no");
-    t_int(&t, r->crash_no);
-    t_key(&t, "trigger");
-    t_str(&t, "\"");
-    t_str(&t, mode_name(r->mode));
-    t_str(&t, "\"");
-    t_key(&t, "tier");
-    t_int(&t, r->tier);
-    t_key(&t, "t_s");
-    t_fix(&t, (double)r->t0_us * 1e-6, 3);
-    t_key(&t, "trigger_t_s");
-    t_fix(&t, (double)r->trigger_us * 1e-6, 3);
-    t_key(&t, "end_t_s");
-    t_fix(&t, (double)r->end_us * 1e-6, 3);
-    t_key(&t, "utc");
-    t_utc(&t, r);
-    t_key(&t, "nav_state");
-    t_str(&t, "\"");
-    t_str(&t, nav_state_str((nav_state_t)r->nav_state));
-    t_str(&t, "\"");
-    t_key(&t, "lat_deg");
-    t_fix(&t, pos ? r->lat_deg : (double)NAN, 9);
-    t_key(&t, "lon_deg");
-    t_fix(&t, pos ? r->lon_deg : (double)NAN, 9);
-    t_key(&t, "h_m");
-    t_fix(&t, pos ? (double)r->h_m : (double)NAN, 3);
-    t_key(&t, "sigma_h_m");
-    t_fix(&t, pos ? (double)r->sigma_h_m : (double)NAN, 3);
-    t_key(&t, "speed_kmh");
-    t_fix(&t, (double)r->speed_mps * 3.6, 2);
-    t_key(&t, "heading_deg");
-    t_fix(&t, (double)r->heading_deg, 2);
-    t_key(&t, "delta_v_kmh");
-    t_fix(&t, (double)r->max_dv_kmh, 2);
-    t_key(&t, "delta_v_lon_kmh");
-    t_fix(&t, (double)r->dv_lon_kmh, 2);
-    t_key(&t, "delta_v_lat_kmh");
-    t_fix(&t, (double)r->dv_lat_kmh, 2);
-    t_key(&t, "delta_v_vert_kmh");
-    t_fix(&t, (double)r->dv_vert_kmh, 2);
-    t_key(&t, "max_delta_v_ms");
-    t_fix(&t, (double)r->max_dv_ms, 1);
-    t_farr(&t, "pulse_lon_kmh", r->pulse_lon_kmh, RECORD_PULSE_N, 2);
-    t_farr(&t, "pulse_lat_kmh", r->pulse_lat_kmh, RECORD_PULSE_N, 2);
-    t_farr(&t, "pre_speed_mps", r->pre_speed_mps, r->pre_n, 2);
-    t_farr(&t, "pre_accel_mps2", r->pre_accel_mps2, r->pre_n, 2);
-    t_farr(&t, "pre_yaw_rate_dps", r->pre_yaw_rate_dps, r->pre_n, 2);
-    t_key(&t, "clipped_samples");
-    t_int(&t, r->clipped_samples);
-    t_key(&t, "since_prev_s");
-    t_fix(&t, r->since_prev_s < 0.0f ? (double)NAN : (double)r->since_prev_s, 3);
-    t_key(&t, "complete");
-    t_str(&t, (r->flags & RECORD_F_COMPLETE) ? "true" : "false");
-    t_key(&t, "locked");
-    t_str(&t, (r->flags & RECORD_F_LOCKED) ? "true" : "false");
-    t_key(&t, "recovered");
-    t_str(&t, (r->flags & RECORD_F_RECOVERED) ? "true" : "false");
-    t_key(&t, "reset_cause");
-    t_str(&t, "\"");
-    t_str(&t, record_reset_cause_name(r->reset_cause));
-    t_str(&t, "\"");
-    t_key(&t, "gaps");
-    t_int(&t, r->gaps);
-    t_key(&t, "raw_samples");
-    t_int(&t, r->raw_n);
-    t_key(&t, "raw_before_t0");
-    t_int(&t, r->raw_pre);
-    t_key(&t, "fw_version");
-    t_str(&t, "\"");
-    char fw[sizeof(r->fw_version) + 1u];
-    size_t k = 0;
-    for (size_t i = 0; i < sizeof(r->fw_version) && r->fw_version[i] != '\0'; i++) {
-        const char c = r->fw_version[i];
-        if (c >= 0x20 && c < 0x7f && c != '"' && c != '\\') {
-            fw[k++] = c;
+    const char *key = k_json_keys;
+    for (size_t i = 0; i < sizeof(k_json) / sizeof(k_json[0]); i++) {
+        t_str(&t, i == 0u ? "{\"" : ",\"");
+        t_str(&t, key);
+        t_str(&t, "\":");
+        t_json_value(&t, r, &k_json[i]);
+        while (*key++ != '\0') {
         }
     }
-    fw[k] = '\0';
-    t_str(&t, fw);
-    t_str(&t, "\"");
-    t_key(&t, "cal_id");
-    t_int(&t, r->cal_id);
     t_str(&t, "}");
     if (t.over) {
         return IBB_ENOSPC;
