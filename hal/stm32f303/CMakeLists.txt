@@ -51,6 +51,11 @@ set_source_files_properties(int64_div.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
 target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sqrt_small.c)
 set_source_files_properties(sqrt_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-fno-lto"
                             COMPILE_DEFINITIONS IBB_SQRT_SMALL_IS_SQRT)
+# The image's fminf, fmaxf, floorf and memcmp (libm_small.c), as strcmp above (libm's: 420 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/libm_small.c)
+set_source_files_properties(libm_small.c PROPERTIES
+  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
+  COMPILE_DEFINITIONS IBB_LIBM_SMALL_IS_LIBM)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).
