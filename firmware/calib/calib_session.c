@@ -45,10 +45,10 @@ static void restart_init(calib_session_t *s)
     s->in_run = false;
     s->run_n = 0;
     s->run_mn = 0;
-    s->init_g_sq = 0.0;
+    s->init_g_sq = 0;
     for (int a = 0; a < 3; a++) {
-        s->run_a[a] = s->run_g[a] = s->run_m[a] = 0.0;
-        s->init_g_sum[a] = 0.0;
+        s->run_a[a] = s->run_g[a] = s->run_m[a] = 0;
+        s->init_g_sum[a] = 0;
     }
 }
 
@@ -155,21 +155,28 @@ static float gyro_dev2(const calib_session_t *s)
     return d2;
 }
 
-static void run_add_ring(calib_session_t *s, int from, int to, double sign)
+static void run_add_ring(calib_session_t *s, int from, int to, int sign)
 {
     for (int j = from; j < to; j++) {
-        const int k = ring_at(s, j);
+        const int16_t *q = s->ring[ring_at(s, j)];
         for (int a = 0; a < 3; a++) {
-            s->run_a[a] += sign * (double)rq(s, k, a);
-            s->run_g[a] += sign * (double)rq(s, k, 3 + a);
+            s->run_a[a] += sign * q[a];
+            s->run_g[a] += sign * q[3 + a];
         }
-        if (s->ring[k][6] != INT16_MIN) {
+        if (q[6] != INT16_MIN) {
             for (int a = 0; a < 3; a++) {
-                s->run_m[a] += sign * (double)rq(s, k, 6 + a);
+                s->run_m[a] += sign * q[6 + a];
             }
-            s->run_mn = sign > 0.0 ? s->run_mn + 1u : s->run_mn - 1u;
+            s->run_mn = sign > 0 ? s->run_mn + 1u : s->run_mn - 1u;
         }
     }
+}
+
+/* The mean of n samples of component group c (0 accel, 1 gyro, 2 mag) from an integer sum of
+ * counts: the same double as the sum of the quantised values divided by n. */
+static double run_mean(int64_t sum, int c, uint32_t n)
+{
+    return (double)sum * (double)k_q[c] / (double)n;
 }
 
 static int finish_run(calib_session_t *s)
@@ -178,10 +185,10 @@ static int finish_run(calib_session_t *s)
     const uint32_t n = s->run_n, nm = s->run_mn;
     double acc[3], gyr[3], mag[3];
     for (int a = 0; a < 3; a++) {
-        acc[a] = n ? s->run_a[a] / (double)n : 0.0;
-        gyr[a] = n ? s->run_g[a] / (double)n : 0.0;
-        mag[a] = nm ? s->run_m[a] / (double)nm : 0.0;
-        s->run_a[a] = s->run_g[a] = s->run_m[a] = 0.0;
+        acc[a] = n ? run_mean(s->run_a[a], 0, n) : 0.0;
+        gyr[a] = n ? run_mean(s->run_g[a], 1, n) : 0.0;
+        mag[a] = nm ? run_mean(s->run_m[a], 2, nm) : 0.0;
+        s->run_a[a] = s->run_g[a] = s->run_m[a] = 0;
     }
     s->run_n = 0;
     s->run_mn = 0;
@@ -293,17 +300,17 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
         /* the whole initial period is one static run (the operator holds the unit still) */
         if (!s->in_run) {
             s->in_run = true;
-            run_add_ring(s, s->count - s->win, s->count, 1.0);
+            run_add_ring(s, s->count - s->win, s->count, 1);
             s->run_n = s->win;
         } else {
-            run_add_ring(s, s->count - 1, s->count, 1.0);
+            run_add_ring(s, s->count - 1, s->count, 1);
             s->run_n++;
         }
         s->is_static = true;
         {
             const int k = ring_at(s, s->count - 1);
             for (int a = 0; a < 3; a++) {
-                const double g = (double)rq(s, k, 3 + a);
+                const int32_t g = s->ring[k][3 + a];
                 s->init_g_sum[a] += g;
                 s->init_g_sq += g * g;
             }
@@ -327,12 +334,12 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
             const double ng = (double)s->init_var_n;
             double mean2 = 0.0;
             for (int a = 0; a < 3; a++) {
-                const double m = s->init_g_sum[a] / ng;
+                const double m = (double)s->init_g_sum[a] * (double)CALIB_Q_GYRO / ng;
                 s->g_ref[a] = (float)m;
                 s->seg_bias[a] = (float)m;
                 mean2 += m * m;
             }
-            double gvar = s->init_g_sq / ng - mean2;
+            double gvar = (double)s->init_g_sq * ((double)CALIB_Q_GYRO * (double)CALIB_Q_GYRO) / ng - mean2;
             if (gvar < 0.0) {
                 gvar = 0.0;
             }
@@ -354,11 +361,11 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
     if (st) {
         if (!s->in_run) {
             s->in_run = true;
-            run_add_ring(s, s->count - s->win, s->count, 1.0);
+            run_add_ring(s, s->count - s->win, s->count, 1);
             s->run_n = s->win;
             return CALIB_EV_STATIC;
         }
-        run_add_ring(s, s->count - 1, s->count, 1.0);
+        run_add_ring(s, s->count - 1, s->count, 1);
         s->run_n++;
         return CALIB_EV_NONE;
     }
@@ -372,7 +379,7 @@ int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[
         if (drop > (uint32_t)(s->count - 1)) {
             drop = (uint32_t)(s->count - 1);
         }
-        run_add_ring(s, s->count - 1 - (int)drop, s->count - 1, -1.0);
+        run_add_ring(s, s->count - 1 - (int)drop, s->count - 1, -1);
         s->run_n -= drop;
         const int ev = finish_run(s);
         if (ev == CALIB_EV_CAPTURED) {
@@ -417,7 +424,7 @@ static int pose_vectors(calib_session_t *s, bool with_pending)
     int n = s->n_poses;
     if (with_pending && pending_run(s)) {
         for (int a = 0; a < 3; a++) {
-            s->p_acc[n][a] = (float)(s->run_a[a] / (double)s->run_n);
+            s->p_acc[n][a] = (float)run_mean(s->run_a[a], 0, s->run_n);
         }
         n++;
     }
@@ -431,7 +438,7 @@ static uint32_t pending_mask(const calib_session_t *s)
     }
     double acc[3];
     for (int a = 0; a < 3; a++) {
-        acc[a] = s->run_a[a] / (double)s->run_n;
+        acc[a] = run_mean(s->run_a[a], 0, s->run_n);
     }
     const int c = calib_classify(acc, (double)s->cfg.classify_deg * DEG2RAD);
     return c >= 0 ? 1u << c : 0u;

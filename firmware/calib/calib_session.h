@@ -44,8 +44,9 @@
  * Memory (float32 where precision allows): the ring keeps the last CALIB_RING samples as int16 at
  * fixed resolutions far below the sensors' noise (accel 1/2048 m/s^2, gyro 1/4096 rad/s, mag 1/64
  * uT: quantisation 0.05 mg, 0.014 deg/s, 0.016 uT against 3 mg, 0.4 deg/s, 0.25 uT of noise per
- * sample); the running sums of a static interval stay double (2000 samples of ~9.8 m/s^2 summed
- * in float32 lose ~0.1 mg, the size of the bias precision we are after); the orientation means
+ * sample); the running sums of a static interval are exact integer sums of those counts (2000
+ * samples of ~9.8 m/s^2 summed in float32 would lose ~0.1 mg, the size of the bias precision we
+ * are after; the same sums in double were exact too, and are what the integers give back); the orientation means
  * are float32 (1e-7 relative: 1 ug). The solver's and the observability check's matrices live in
  * the session's work (no large stack frames). Everything is fixed-size (sizeof(calib_session_t)
  * in docs/calibration.md), meant to be allocated once (static) by the console, which may share it
@@ -162,11 +163,13 @@ typedef struct calib_session {
     float init_var_min, init_var_max;
     float threshold;
     float last_var;
-    double init_g_sum[3], init_g_sq;  /* gyro over the initial period */
+    int64_t init_g_sum[3], init_g_sq; /* gyro over the initial period: sums of the ring's counts and squares */
     float g_ref[3];         /* mean gyro rate of the initial period (bias + Earth rate) */
     float g_threshold;      /* (rad/s)^2 on |window mean rate - g_ref|^2 */
     bool is_static, in_run;
-    double run_a[3], run_g[3], run_m[3];
+    /* sums of the ring's int16 counts of the running static interval: exact, and times the
+     * resolution (a power of two) exactly the double sums of the quantised values */
+    int64_t run_a[3], run_g[3], run_m[3];
     uint32_t run_n, run_mn;
     /* orientations: accel means (one spare row for the pending one), mag means of those that had
      * mag samples, packed */
