@@ -368,48 +368,31 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     }
 }
 
+/* labels[i] (consecutive NUL-terminated strings) then v[i], for i < n */
+static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        fmt_str(l, labels);
+        while (*labels++ != '\0') {
+        }
+        fmt_u32(l, v[i]);
+    }
+}
+
 static void print_status(void)
 {
     const ibb_app_stats_t *st = &s_app.stats;
     const stm32_board_t *b = &g_stm32_board;
+    const uint32_t v[] = {st->epochs,          st->missed_epochs,  stm32_ticks_skipped(), st->accel_errors,
+                          st->gyro_errors,     st->mag_errors,     st->gnss_errors,       st->gnss_fixes,
+                          st->events,          b->gnss.rx_overrun, b->gnss.rx_dropped,    b->gnss.rx_framing,
+                          b->i2c.nacks,        b->i2c.timeouts,    b->i2c.recoveries,     s_con.diag_suppressed,
+                          s_con.lines_dropped, stm32_stack_unused()};
+    static const char labels[] = "S ep=\0 miss=\0 skip=\0 err a/g/m/n=\0/\0/\0/\0 fix=\0 ev=\0 uart ovr/drop/fe=\0/\0/\0"
+                                 " i2c nak/to/rec=\0/\0/\0 diag_supp=\0 con_drop=\0 stack_free=";
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "S ep=");
-    fmt_u32(&l, st->epochs);
-    fmt_str(&l, " miss=");
-    fmt_u32(&l, st->missed_epochs);
-    fmt_str(&l, " skip=");
-    fmt_u32(&l, stm32_ticks_skipped());
-    fmt_str(&l, " err a/g/m/n=");
-    fmt_u32(&l, st->accel_errors);
-    fmt_char(&l, '/');
-    fmt_u32(&l, st->gyro_errors);
-    fmt_char(&l, '/');
-    fmt_u32(&l, st->mag_errors);
-    fmt_char(&l, '/');
-    fmt_u32(&l, st->gnss_errors);
-    fmt_str(&l, " fix=");
-    fmt_u32(&l, st->gnss_fixes);
-    fmt_str(&l, " ev=");
-    fmt_u32(&l, st->events);
-    fmt_str(&l, " uart ovr/drop/fe=");
-    fmt_u32(&l, b->gnss.rx_overrun);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->gnss.rx_dropped);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->gnss.rx_framing);
-    fmt_str(&l, " i2c nak/to/rec=");
-    fmt_u32(&l, b->i2c.nacks);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->i2c.timeouts);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->i2c.recoveries);
-    fmt_str(&l, " diag_supp=");
-    fmt_u32(&l, s_con.diag_suppressed);
-    fmt_str(&l, " con_drop=");
-    fmt_u32(&l, s_con.lines_dropped);
-    fmt_str(&l, " stack_free=");
-    fmt_u32(&l, stm32_stack_unused());
+    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]));
     con_line(&l);
 }
 
