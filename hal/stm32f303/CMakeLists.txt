@@ -56,6 +56,11 @@ target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/libm_small.c
 set_source_files_properties(libm_small.c PROPERTIES
   COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
   COMPILE_DEFINITIONS IBB_LIBM_SMALL_IS_LIBM)
+# The image's memcpy and memset (mem_small.c), as strcmp above (newlib-nano's: 470 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/mem_small.c)
+set_source_files_properties(mem_small.c PROPERTIES
+  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
+  COMPILE_DEFINITIONS IBB_MEM_SMALL_IS_LIBC)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).
