@@ -215,7 +215,7 @@ static const double k_cos_d[9] = {
     2.48015873015873015873e-5,  -1.38888888888888888889e-3,  4.16666666666666666667e-2,
 };
 
-static double horner_d(const double c[9], double z)
+__attribute__((noinline)) static double horner_d(const double c[9], double z)
 {
     double p = c[0];
     for (int i = 1; i < 9; i++) {
