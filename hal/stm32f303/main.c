@@ -294,6 +294,22 @@ static void key_setup(void)
     }
 }
 
+/* labels[i] (consecutive NUL-terminated strings) then v[i] (decimal, or 0x and 8 hex digits), for
+ * i < n */
+static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n, bool hex)
+{
+    for (size_t i = 0; i < n; i++) {
+        fmt_str(l, labels);
+        while (*labels++ != '\0') {
+        }
+        if (hex) {
+            fmt_hex(l, v[i], 8u);
+        } else {
+            fmt_u32(l, v[i]);
+        }
+    }
+}
+
 static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
 {
     fmt_line_t l;
@@ -317,16 +333,9 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     fmt_init(&l);
     fmt_str(&l, "M nv=");
     fmt_hex(&l, stm32_nv_base(), 8u);
-    fmt_str(&l, " size=");
-    fmt_u32(&l, stm32_nv_size());
-    fmt_str(&l, " events=+");
-    fmt_u32(&l, stm32_nv_events_offset());
-    fmt_char(&l, '/');
-    fmt_u32(&l, stm32_nv_events_size());
-    fmt_str(&l, " calib=+");
-    fmt_u32(&l, stm32_nv_calib_offset());
-    fmt_char(&l, '/');
-    fmt_u32(&l, stm32_nv_calib_size());
+    const uint32_t nv[] = {stm32_nv_size(), stm32_nv_events_offset(), stm32_nv_events_size(), stm32_nv_calib_offset(),
+                           stm32_nv_calib_size()};
+    fmt_fields(&l, " size=\0 events=+\0/\0 calib=+\0/", nv, sizeof(nv) / sizeof(nv[0]), false);
     con_line(&l);
 
     stm32_fault_record_t f;
@@ -335,20 +344,11 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     reset_cause_text(stm32_reset_flags(), had_fault);
     if (had_fault) {
         fmt_init(&l);
-        fmt_str(&l, "F fault exc=");
-        fmt_u32(&l, f.psr & 0x1FFu);
-        fmt_str(&l, " pc=");
-        fmt_hex(&l, f.pc, 8u);
-        fmt_str(&l, " lr=");
-        fmt_hex(&l, f.lr, 8u);
-        fmt_str(&l, " cfsr=");
-        fmt_hex(&l, f.cfsr, 8u);
-        fmt_str(&l, " hfsr=");
-        fmt_hex(&l, f.hfsr, 8u);
-        fmt_str(&l, " bfar=");
-        fmt_hex(&l, f.bfar, 8u);
-        fmt_str(&l, " n=");
-        fmt_u32(&l, f.count);
+        const uint32_t exc = f.psr & 0x1FFu;
+        fmt_fields(&l, "F fault exc=", &exc, 1u, false);
+        const uint32_t regs[] = {f.pc, f.lr, f.cfsr, f.hfsr, f.bfar};
+        fmt_fields(&l, " pc=\0 lr=\0 cfsr=\0 hfsr=\0 bfar=", regs, sizeof(regs) / sizeof(regs[0]), true);
+        fmt_fields(&l, " n=", &f.count, 1u, false);
         con_line(&l);
     }
     const stm32_board_t *b = &g_stm32_board;
@@ -368,17 +368,6 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     }
 }
 
-/* labels[i] (consecutive NUL-terminated strings) then v[i], for i < n */
-static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        fmt_str(l, labels);
-        while (*labels++ != '\0') {
-        }
-        fmt_u32(l, v[i]);
-    }
-}
-
 static void print_status(void)
 {
     const ibb_app_stats_t *st = &s_app.stats;
@@ -392,7 +381,7 @@ static void print_status(void)
                                  " i2c nak/to/rec=\0/\0/\0 diag_supp=\0 con_drop=\0 stack_free=";
     fmt_line_t l;
     fmt_init(&l);
-    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]));
+    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]), false);
     con_line(&l);
 }
 
