@@ -23,7 +23,7 @@ void deltav_config_default(deltav_config_t *c, float epoch_hz)
     c->max_gap_ms = 50.0f;
 }
 
-static uint16_t ms_to_epochs(float ms, float epoch_hz)
+__attribute__((noinline)) static uint16_t ms_to_epochs(float ms, float epoch_hz)
 {
     float n = ms * 1e-3f * epoch_hz;
     if (n < 1.0f) {
