@@ -163,7 +163,7 @@ int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read)
     return IBB_OK;
 }
 
-static bool at_full_scale(int16_t v)
+__attribute__((noinline)) static bool at_full_scale(int16_t v)
 {
     return v == INT16_MAX || v == INT16_MIN;
 }
@@ -191,7 +191,7 @@ static int read_latest(l3gd20_t *dev, l3gd20_sample_t *out)
 
 /* FIFO (stream mode): read the level, then every stored sample in one burst (in FIFO mode the
  * address wraps from OUT_Z_H back to OUT_X_L), and average them, rounding to nearest. */
-static int read_fifo(l3gd20_t *dev, l3gd20_sample_t *out)
+__attribute__((noinline)) static int read_fifo(l3gd20_t *dev, l3gd20_sample_t *out)
 {
     uint8_t hdr[8];
     int r = reg_read(dev, REG_CTRL1, hdr, 8); /* CTRL1..STATUS: config check and OUT_TEMP */

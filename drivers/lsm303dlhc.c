@@ -94,7 +94,7 @@ static const struct mag_gain_row {
 
 #define N_ELEM(a) (sizeof(a) / sizeof((a)[0]))
 
-static const struct mag_gain_row *mag_gain_row(lsm303_mag_gain_t gain)
+__attribute__((noinline)) static const struct mag_gain_row *mag_gain_row(lsm303_mag_gain_t gain)
 {
     for (size_t i = 0; i < N_ELEM(k_mag_gain); i++)
         if (k_mag_gain[i].gain == gain) return &k_mag_gain[i];

@@ -216,7 +216,7 @@ static bool parse_angle(field_t f, field_t hemi, unsigned deg_digits, char pos, 
 
 /* ------------------------------------------------------------------- sentence decoders ---- */
 
-static bool opt_float(field_t f, float *v, bool *valid)
+__attribute__((noinline)) static bool opt_float(field_t f, float *v, bool *valid)
 {
     *valid = false;
     if (f.n == 0) return true;
@@ -526,7 +526,7 @@ void nmea_parser_abort(nmea_parser_t *p)
     p->overflow = false;
 }
 
-static int reject(nmea_parser_t *p, nmea_reject_t why)
+__attribute__((noinline)) static int reject(nmea_parser_t *p, nmea_reject_t why)
 {
     p->rejected++;
     p->in_sentence = false;

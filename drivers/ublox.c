@@ -59,7 +59,7 @@ static uint8_t type_bit(nmea_type_t t)
     }
 }
 
-static bool time_eq(const nmea_time_t *a, const nmea_time_t *b)
+__attribute__((noinline)) static bool time_eq(const nmea_time_t *a, const nmea_time_t *b)
 {
     return a->valid && b->valid && a->hour == b->hour && a->min == b->min && a->sec == b->sec && a->ms == b->ms;
 }
@@ -102,7 +102,7 @@ static int close_epoch(ublox_t *dev, gnss_fix_t *out)
     return close_epoch_why(dev, out, false);
 }
 
-static int32_t abs_diff_e7(int32_t a, int32_t b)
+__attribute__((noinline)) static int32_t abs_diff_e7(int32_t a, int32_t b)
 {
     const int64_t d = (int64_t)a - (int64_t)b;
     return d < 0 ? (d < -INT32_MAX ? INT32_MAX : (int32_t)-d) : (d > INT32_MAX ? INT32_MAX : (int32_t)d);

@@ -105,7 +105,7 @@ bool ubx_in_frame(const ubx_parser_t *p)
     return p->state != UBX_S_SYNC1 && p->state != UBX_S_SYNC2;
 }
 
-static void ck_add(ubx_parser_t *p, uint8_t b)
+__attribute__((noinline)) static void ck_add(ubx_parser_t *p, uint8_t b)
 {
     p->ck_a = (uint8_t)(p->ck_a + b);
     p->ck_b = (uint8_t)(p->ck_b + p->ck_a);

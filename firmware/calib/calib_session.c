@@ -86,7 +86,7 @@ int calib_session_init(calib_session_t *s, const calib_session_config_t *cfg)
 }
 
 /* ring index of the j-th oldest sample */
-static int ring_at(const calib_session_t *s, int j)
+__attribute__((noinline)) static int ring_at(const calib_session_t *s, int j)
 {
     return (s->head + CALIB_RING - s->count + j) % CALIB_RING;
 }
@@ -174,7 +174,7 @@ static void run_add_ring(calib_session_t *s, int from, int to, int sign)
 
 /* The mean of n samples of component group c (0 accel, 1 gyro, 2 mag) from an integer sum of
  * counts: the same double as the sum of the quantised values divided by n. */
-static double run_mean(int64_t sum, int c, uint32_t n)
+__attribute__((noinline)) static double run_mean(int64_t sum, int c, uint32_t n)
 {
     return (double)sum * (double)k_q[c] / (double)n;
 }

@@ -147,7 +147,7 @@ static uint16_t back_index(const deltav_t *d, uint32_t i)
     return (uint16_t)((d->head + DELTAV_MAX_WINDOW - 1u - i) % DELTAV_MAX_WINDOW);
 }
 
-static float finite_or_zero(float x)
+__attribute__((noinline)) static float finite_or_zero(float x)
 {
     return isfinite(x) ? x : 0.0f;
 }

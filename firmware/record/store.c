@@ -30,7 +30,7 @@ static bool is_dirty(const store_t *s, uint32_t page)
     return (s->dirty[page / 8u] & (1u << (page % 8u))) != 0u;
 }
 
-static void set_dirty(store_t *s, uint32_t page, bool d)
+__attribute__((noinline)) static void set_dirty(store_t *s, uint32_t page, bool d)
 {
     if (d) {
         s->dirty[page / 8u] = (uint8_t)(s->dirty[page / 8u] | (1u << (page % 8u)));
