@@ -23,7 +23,7 @@ void deltav_config_default(deltav_config_t *c, float epoch_hz)
     c->max_gap_ms = 50.0f;
 }
 
-static uint16_t ms_to_epochs(float ms, float epoch_hz)
+__attribute__((noinline)) static uint16_t ms_to_epochs(float ms, float epoch_hz)
 {
     float n = ms * 1e-3f * epoch_hz;
     if (n < 1.0f) {
@@ -147,7 +147,7 @@ static uint16_t back_index(const deltav_t *d, uint32_t i)
     return (uint16_t)((d->head + DELTAV_MAX_WINDOW - 1u - i) % DELTAV_MAX_WINDOW);
 }
 
-static float finite_or_zero(float x)
+__attribute__((noinline)) static float finite_or_zero(float x)
 {
     return isfinite(x) ? x : 0.0f;
 }

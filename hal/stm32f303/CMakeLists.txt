@@ -31,6 +31,36 @@ target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
 target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/strcmp_small.c)
 set_source_files_properties(strcmp_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-ffreestanding"
                             COMPILE_DEFINITIONS IBB_STRCMP_SMALL_IS_STRCMP)
+# The image's strlen, strchr, strcpy and strncmp (string_small.c), as strcmp above; -fno-lto as
+# int64_to_float.c below (gcc may emit calls to them after LTO).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/string_small.c)
+set_source_files_properties(string_small.c PROPERTIES
+  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
+  COMPILE_DEFINITIONS IBB_STRING_SMALL_IS_LIBC)
+# The image's 64-bit integer -> float helpers (int64_to_float.c): objects of the executable, so
+# libgcc's soft-float add/subtract object (540 B, where its versions live) is not pulled in. -fno-lto:
+# the calls to them are made by the code generator after LTO, which would drop them unused.
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_to_float.c)
+set_source_files_properties(int64_to_float.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
+                            COMPILE_DEFINITIONS IBB_INT64_TO_FLOAT_IS_AEABI)
+# The image's 64-bit division helpers (int64_div.c), for the same reason (libgcc's: 912 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_div.c)
+set_source_files_properties(int64_div.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
+                            COMPILE_DEFINITIONS IBB_INT64_DIV_IS_AEABI)
+# The image's double sqrt (sqrt_small.c), as strcmp above (libm's with its errno wrapper: 524 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sqrt_small.c)
+set_source_files_properties(sqrt_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-fno-lto"
+                            COMPILE_DEFINITIONS IBB_SQRT_SMALL_IS_SQRT)
+# The image's fminf, fmaxf, floorf and memcmp (libm_small.c), as strcmp above (libm's: 420 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/libm_small.c)
+set_source_files_properties(libm_small.c PROPERTIES
+  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
+  COMPILE_DEFINITIONS IBB_LIBM_SMALL_IS_LIBM)
+# The image's memcpy and memset (mem_small.c), as strcmp above (newlib-nano's: 470 B).
+target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/mem_small.c)
+set_source_files_properties(mem_small.c PROPERTIES
+  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
+  COMPILE_DEFINITIONS IBB_MEM_SMALL_IS_LIBC)
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).

@@ -205,6 +205,15 @@ static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *
  * when the fault handler left a record in .noinit SRAM before it reset the chip. */
 static char s_reset_cause[72];
 
+/* s appended to s_reset_cause at n (truncated to its size); the new length */
+static size_t cause_append(size_t n, const char *s)
+{
+    for (; *s != '\0' && n < sizeof(s_reset_cause) - 1u; s++) {
+        s_reset_cause[n++] = *s;
+    }
+    return n;
+}
+
 static void reset_cause_text(uint32_t csr, bool fault)
 {
     static const struct { uint32_t bit; const char *name; } k_flags[] = {
@@ -213,27 +222,16 @@ static void reset_cause_text(uint32_t csr, bool fault)
         {RCC_CSR_PINRSTF, "pin"}, {RCC_CSR_OBLRSTF, "option-bytes"},
     };
     size_t n = 0;
-    s_reset_cause[0] = '\0';
     for (size_t i = 0; i < sizeof(k_flags) / sizeof(k_flags[0]); i++) {
-        if ((csr & k_flags[i].bit) == 0u) {
-            continue;
-        }
-        for (const char *c = n ? "+" : ""; *c && n < sizeof(s_reset_cause) - 1u; c++) {
-            s_reset_cause[n++] = *c;
-        }
-        for (const char *c = k_flags[i].name; *c && n < sizeof(s_reset_cause) - 1u; c++) {
-            s_reset_cause[n++] = *c;
+        if ((csr & k_flags[i].bit) != 0u) {
+            n = cause_append(cause_append(n, n ? "+" : ""), k_flags[i].name);
         }
     }
     /* A power-on reset also sets PINRSTF on this family: report it as power-on. */
     if ((csr & RCC_CSR_PORRSTF) != 0u && (csr & ~(RCC_CSR_PORRSTF | RCC_CSR_PINRSTF) & 0xFE000000u) == 0u) {
-        strcpy(s_reset_cause, "power-on");
-        n = strlen(s_reset_cause);
+        n = cause_append(0, "power-on");
     }
-    const char *tail = fault ? (n ? " after a fault" : "fault") : (n ? "" : "unknown");
-    for (const char *c = tail; *c && n < sizeof(s_reset_cause) - 1u; c++) {
-        s_reset_cause[n++] = *c;
-    }
+    n = cause_append(n, fault ? (n ? " after a fault" : "fault") : (n ? "" : "unknown"));
     s_reset_cause[n] = '\0';
 }
 
@@ -296,6 +294,22 @@ static void key_setup(void)
     }
 }
 
+/* labels[i] (consecutive NUL-terminated strings) then v[i] (decimal, or 0x and 8 hex digits), for
+ * i < n */
+static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n, bool hex)
+{
+    for (size_t i = 0; i < n; i++) {
+        fmt_str(l, labels);
+        while (*labels++ != '\0') {
+        }
+        if (hex) {
+            fmt_hex(l, v[i], 8u);
+        } else {
+            fmt_u32(l, v[i]);
+        }
+    }
+}
+
 static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
 {
     fmt_line_t l;
@@ -319,16 +333,9 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     fmt_init(&l);
     fmt_str(&l, "M nv=");
     fmt_hex(&l, stm32_nv_base(), 8u);
-    fmt_str(&l, " size=");
-    fmt_u32(&l, stm32_nv_size());
-    fmt_str(&l, " events=+");
-    fmt_u32(&l, stm32_nv_events_offset());
-    fmt_char(&l, '/');
-    fmt_u32(&l, stm32_nv_events_size());
-    fmt_str(&l, " calib=+");
-    fmt_u32(&l, stm32_nv_calib_offset());
-    fmt_char(&l, '/');
-    fmt_u32(&l, stm32_nv_calib_size());
+    const uint32_t nv[] = {stm32_nv_size(), stm32_nv_events_offset(), stm32_nv_events_size(), stm32_nv_calib_offset(),
+                           stm32_nv_calib_size()};
+    fmt_fields(&l, " size=\0 events=+\0/\0 calib=+\0/", nv, sizeof(nv) / sizeof(nv[0]), false);
     con_line(&l);
 
     stm32_fault_record_t f;
@@ -337,20 +344,11 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     reset_cause_text(stm32_reset_flags(), had_fault);
     if (had_fault) {
         fmt_init(&l);
-        fmt_str(&l, "F fault exc=");
-        fmt_u32(&l, f.psr & 0x1FFu);
-        fmt_str(&l, " pc=");
-        fmt_hex(&l, f.pc, 8u);
-        fmt_str(&l, " lr=");
-        fmt_hex(&l, f.lr, 8u);
-        fmt_str(&l, " cfsr=");
-        fmt_hex(&l, f.cfsr, 8u);
-        fmt_str(&l, " hfsr=");
-        fmt_hex(&l, f.hfsr, 8u);
-        fmt_str(&l, " bfar=");
-        fmt_hex(&l, f.bfar, 8u);
-        fmt_str(&l, " n=");
-        fmt_u32(&l, f.count);
+        const uint32_t exc = f.psr & 0x1FFu;
+        fmt_fields(&l, "F fault exc=", &exc, 1u, false);
+        const uint32_t regs[] = {f.pc, f.lr, f.cfsr, f.hfsr, f.bfar};
+        fmt_fields(&l, " pc=\0 lr=\0 cfsr=\0 hfsr=\0 bfar=", regs, sizeof(regs) / sizeof(regs[0]), true);
+        fmt_fields(&l, " n=", &f.count, 1u, false);
         con_line(&l);
     }
     const stm32_board_t *b = &g_stm32_board;
@@ -374,44 +372,16 @@ static void print_status(void)
 {
     const ibb_app_stats_t *st = &s_app.stats;
     const stm32_board_t *b = &g_stm32_board;
+    const uint32_t v[] = {st->epochs,          st->missed_epochs,  stm32_ticks_skipped(), st->accel_errors,
+                          st->gyro_errors,     st->mag_errors,     st->gnss_errors,       st->gnss_fixes,
+                          st->events,          b->gnss.rx_overrun, b->gnss.rx_dropped,    b->gnss.rx_framing,
+                          b->i2c.nacks,        b->i2c.timeouts,    b->i2c.recoveries,     s_con.diag_suppressed,
+                          s_con.lines_dropped, stm32_stack_unused()};
+    static const char labels[] = "S ep=\0 miss=\0 skip=\0 err a/g/m/n=\0/\0/\0/\0 fix=\0 ev=\0 uart ovr/drop/fe=\0/\0/\0"
+                                 " i2c nak/to/rec=\0/\0/\0 diag_supp=\0 con_drop=\0 stack_free=";
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "S ep=");
-    fmt_u32(&l, st->epochs);
-    fmt_str(&l, " miss=");
-    fmt_u32(&l, st->missed_epochs);
-    fmt_str(&l, " skip=");
-    fmt_u32(&l, stm32_ticks_skipped());
-    fmt_str(&l, " err a/g/m/n=");
-    fmt_u32(&l, st->accel_errors);
-    fmt_char(&l, '/');
-    fmt_u32(&l, st->gyro_errors);
-    fmt_char(&l, '/');
-    fmt_u32(&l, st->mag_errors);
-    fmt_char(&l, '/');
-    fmt_u32(&l, st->gnss_errors);
-    fmt_str(&l, " fix=");
-    fmt_u32(&l, st->gnss_fixes);
-    fmt_str(&l, " ev=");
-    fmt_u32(&l, st->events);
-    fmt_str(&l, " uart ovr/drop/fe=");
-    fmt_u32(&l, b->gnss.rx_overrun);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->gnss.rx_dropped);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->gnss.rx_framing);
-    fmt_str(&l, " i2c nak/to/rec=");
-    fmt_u32(&l, b->i2c.nacks);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->i2c.timeouts);
-    fmt_char(&l, '/');
-    fmt_u32(&l, b->i2c.recoveries);
-    fmt_str(&l, " diag_supp=");
-    fmt_u32(&l, s_con.diag_suppressed);
-    fmt_str(&l, " con_drop=");
-    fmt_u32(&l, s_con.lines_dropped);
-    fmt_str(&l, " stack_free=");
-    fmt_u32(&l, stm32_stack_unused());
+    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]), false);
     con_line(&l);
 }
 
