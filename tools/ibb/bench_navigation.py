@@ -354,3 +354,16 @@ def floor_figures(truth_sensor, seeds: int = 1) -> dict:
             out[f"{k}{tag}_p_within_target"] = w["p_all_within_target"]
             out[f"{k}{tag}_worst_median_m"] = w["worst_median_m"]
     return out
+
+
+def _harsh(fig, lp, seed):
+    od = bench.BENCH_DIR / f"nav-harsh-{seed}"
+    replay(lp, od)
+    s = score(lp, od)
+    for k in ("horizontal_rms_m", "horizontal_p95_m", "open_sky_rms_m", "canyon_rms_m", "canyon_p95_m",
+              "gnss_only_rms_m", "gnss_only_canyon_rms_m", "gnss_only_canyon_p95_m", "within_2sigma_fraction"):
+        if k in s:
+            fig[f"harsh_{k}"] = s[k]
+    for i, o in enumerate(s["_outages"], 1):
+        fig[f"harsh_tunnel{i}_s"] = round(o["duration_s"], 1)
+        fig[f"harsh_tunnel{i}_max_m"] = round(float(np.nanmax(o["err"])), 3) if o["err"].size else None

@@ -94,3 +94,21 @@ def test_outage_scenario_has_the_nominal_tunnels():
         assert fig[f"outage_{d}s_max_m"] == pytest.approx(3.0 + d)
         assert fig[f"outage_{d}s_n"] == 1
     assert math.isfinite(fig["outage_60s_rms_m"])
+
+
+def test_bench_figures_of_a_drive_with_a_tunnel(demo, tmp_path, monkeypatch):
+    # the pieces suite() assembles: the harsh-style whole-drive figures and the per-tunnel outage
+    # figures with the entry error, the drift and the receiver's error at its last fix
+    monkeypatch.setattr(bn.bench, "BENCH_DIR", tmp_path)
+    monkeypatch.setenv("IBB_SIM", str(sim_path()))
+    fig = {}
+    bn._harsh(fig, demo, 3)
+    assert fig["harsh_tunnel1_s"] > 30 and np.isfinite(fig["harsh_tunnel1_max_m"])
+    assert 0 < fig["harsh_horizontal_rms_m"] < 20
+    s = bn.score(demo, tmp_path / "nav-harsh-3")
+    o = bn._outage_figures(s["_outages"])
+    d = max(x for x in bn.OUTAGE_S if x <= fig["harsh_tunnel1_s"] + 0.5)
+    assert o[f"outage_{d}s_n"] == 1
+    # the error at the entry plus what dead reckoning added bounds the maximum
+    assert o[f"outage_{d}s_max_m"] <= o[f"outage_{d}s_entry_max_m"] + o[f"outage_{d}s_drift_max_m"] + 1e-6
+    assert 0 < o[f"outage_{d}s_receiver_entry_max_m"] < 10
