@@ -1246,16 +1246,11 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
     out->mount_pitch_deg = n->mount_pitch_rad / NAV_DEG;
     out->mount_yaw_deg = n->mount_yaw_rad / NAV_DEG;
     out->mount_s = n->mount_s;
+    float po[3]; /* the position shown, NED from the origin */
     if (n->aligned) {
-        double lat, lon;
-        float h, po[3];
         for (int i = 0; i < 3; i++) {
             po[i] = n->ins.p[i] + n->out_offset[i];
         }
-        ned_to_geodetic(n, po, &lat, &lon, &h);
-        out->lat_deg = lat * 180.0 / NAV_PI;
-        out->lon_deg = lon * 180.0 / NAV_PI;
-        out->h_m = h;
         for (int i = 0; i < 3; i++) {
             out->vel_ned_mps[i] = n->ins.v[i];
         }
@@ -1265,8 +1260,8 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
         out->roll_deg = r / NAV_DEG;
         out->pitch_deg = p / NAV_DEG;
         out->yaw_deg = wrap_2pi(y) / NAV_DEG;
-        /* The filter takes the receiver's errors as white; their time-correlated part (tens of
-         * seconds) is not averaged away, so the reported sigma keeps the last fix's sigma as a floor. */
+        /* The reported sigma keeps the last fix's sigma as a floor on top of the filter's own P
+         * (conservative: the receiver-error states model the correlated part, docs/navigation.md). */
         const float fh2 = 0.5f * n->fix_sigma_h * n->fix_sigma_h;
         const float fv2 = n->fix_sigma_v * n->fix_sigma_v;
         /* ... and the smoothing offset still shown */
@@ -1289,8 +1284,6 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
     } else if (n->have_fix) {
         /* the receiver alone: the last fix, carried on with its velocity over the latency and the
          * age of the fix (at most NAV_EXTRAP_MAX_S) */
-        double lat, lon;
-        float h, po[3];
         const float age = fix_age_s(n, t_us);
         const float ax = n->fix_v_ok ? fminf(age + n->latency_s, NAV_EXTRAP_MAX_S) : 0.0f;
         memcpy(po, n->fix_ned, sizeof(po));
@@ -1298,10 +1291,6 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
             po[0] += n->fix_v_ne[0] * ax;
             po[1] += n->fix_v_ne[1] * ax;
         }
-        ned_to_geodetic(n, po, &lat, &lon, &h);
-        out->lat_deg = lat * 180.0 / NAV_PI;
-        out->lon_deg = lon * 180.0 / NAV_PI;
-        out->h_m = h;
         const gnss_fix_t *f = &n->last_fix;
         if (n->fix_v_ok) {
             out->vel_ned_mps[0] = n->fix_v_ne[0];
@@ -1317,6 +1306,12 @@ void nav_get_output(const nav_t *n, uint64_t t_us, nav_output_t *out)
         out->sigma_h_m = n->fix_sigma_h + grow;
         out->sigma_n_m = out->sigma_e_m = out->sigma_h_m / 1.41421356f;
         out->sigma_v_m = out->sigma_d_m = n->fix_sigma_v + grow;
+    }
+    if (n->aligned || n->have_fix) {
+        double lat, lon;
+        ned_to_geodetic(n, po, &lat, &lon, &out->h_m);
+        out->lat_deg = lat * (180.0 / NAV_PI);
+        out->lon_deg = lon * (180.0 / NAV_PI);
     }
     if (!n->aligned) {
         float roll = 0.0f, pitch = 0.0f, yaw;
