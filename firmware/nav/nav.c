@@ -80,54 +80,58 @@ const char *nav_state_str(nav_state_t s)
     }
 }
 
-void nav_config_default(nav_config_t *c)
-{
-    memset(c, 0, sizeof(*c));
-    c->gnss_latency_s = 0.30f;
-    c->adapt_latency = false; /* measured: the adaptation drifted to 0.6 s on ideal seed 4 */
+/* The defaults as one table (docs/navigation.md has the reasons for each value). */
+static const nav_config_t k_nav_config_default = {
+    .gnss_latency_s = 0.30f,
+    .adapt_latency = false, /* measured: the adaptation drifted to 0.6 s on ideal seed 4 */
     /* Table 1 densities (accel 220 ug/sqrt(Hz), gyro 0.03 dps/sqrt(Hz)) inflated for quantization,
      * sample-and-hold and the unmodelled scale factors; bias walks cover the temperature drift. */
-    c->noise.vrw = 0.005f;
-    c->noise.arw = 5.2e-4f; /* Table 1: 0.03 dps/sqrt(Hz) */
-    c->noise.gyro_sf = 0.02f;
-    c->noise.bg_rw = 2.0e-5f; /* 3e-5 took the outages' 30 / 60 s worst tunnel 16.1 / 74.3 -> 14.7 / 66.1 m but the
-                               * harsh tunnels 324 -> 414 m summed (seeds 1-4): docs/navigation.md */
-    c->noise.ba_rw = 1.0e-3f;
-    c->noise.gp_tau_s = 120.0f;
-    c->still.tau_s = 0.25f;
-    c->still.accel_std = 0.15f;
-    c->still.gyro_std = 0.03f;
-    c->still.min_still_s = 0.4f;
-    c->still.accel_drift = 0.08f;
-    c->still.gyro_drift = 0.01f;
-    c->zupt_sigma_mps = 0.02f;
-    c->zaru_sigma_rads = 0.0016f; /* the noise of a 20-sample mean: 0.41 dps per sample / sqrt(20) */
-    c->nhc_sigma_lat_mps = 0.1f;
+    .noise.vrw = 0.005f,
+    .noise.arw = 5.2e-4f, /* Table 1: 0.03 dps/sqrt(Hz) */
+    .noise.gyro_sf = 0.02f,
+    .noise.bg_rw = 2.0e-5f, /* 3e-5 took the outages' 30 / 60 s worst tunnel 16.1 / 74.3 -> 14.7 / 66.1 m but the
+                             * harsh tunnels 324 -> 414 m summed (seeds 1-4): docs/navigation.md */
+    .noise.ba_rw = 1.0e-3f,
+    .noise.gp_tau_s = 120.0f,
+    .still.tau_s = 0.25f,
+    .still.accel_std = 0.15f,
+    .still.gyro_std = 0.03f,
+    .still.min_still_s = 0.4f,
+    .still.accel_drift = 0.08f,
+    .still.gyro_drift = 0.01f,
+    .zupt_sigma_mps = 0.02f,
+    .zaru_sigma_rads = 0.0016f, /* the noise of a 20-sample mean: 0.41 dps per sample / sqrt(20) */
+    .nhc_sigma_lat_mps = 0.1f,
     /* vertical NHC: tight while fixes are fresh (more pitch information at the tunnel entry), loose in
      * dead reckoning (there the z accelerometer bias error drives v_D and a tight constraint turns it
      * into pitch: 0.1 m/s throughout made the outages' 60 s worst tunnel 85 m against 74 m). The
      * suspension term keeps the tight constraint from tilting the filter while the car accelerates. */
-    c->nhc_sigma_vert_mps = 0.1f;
-    c->nhc_sigma_vert_dr_mps = 0.5f;
-    c->nhc_susp_rad_per_mps2 = 0.5f * NAV_DEG; /* 2x the scenarios' 0.25 deg per m/s^2 */
-    c->chi2_pos = 16.27f; /* chi-square 3 dof, 0.999 */
-    c->chi2_vel = 13.82f; /* 2 dof, 0.999 */
-    c->chi2_nhc = 25.0f;  /* loose: a gate, not a filter, for skids */
-    c->pos_reject_reset = 10u;
-    c->vel_reject_reset = 5u;
-    c->gnss_h_scale = 1.0f;
-    c->gnss_v_scale = 1.0f;
-    c->align_speed_mps = 3.0f;
-    c->rebase_m = 1000.0f;
-    c->output_tau_s = 2.0f;
-    c->estimate_mount = true;
-    c->mount_tau_s = 300.0f;
-    c->max_speed_mps = 100.0f;
-    c->use_temp = true;
-    c->kt_sigma0 = 0.01f * NAV_DEG; /* L3GD20: +-0.03 dps/degC (datasheet class) as a 3-sigma bound */
-    c->temp_tau_s = 5.0f;
-    c->cov_decim = 2u;
-    c->aid_decim = 20u;
+    .nhc_sigma_vert_mps = 0.1f,
+    .nhc_sigma_vert_dr_mps = 0.5f,
+    .nhc_susp_rad_per_mps2 = 0.5f * NAV_DEG, /* 2x the scenarios' 0.25 deg per m/s^2 */
+    .chi2_pos = 16.27f, /* chi-square 3 dof, 0.999 */
+    .chi2_vel = 13.82f, /* 2 dof, 0.999 */
+    .chi2_nhc = 25.0f,  /* loose: a gate, not a filter, for skids */
+    .pos_reject_reset = 10u,
+    .vel_reject_reset = 5u,
+    .gnss_h_scale = 1.0f,
+    .gnss_v_scale = 1.0f,
+    .align_speed_mps = 3.0f,
+    .rebase_m = 1000.0f,
+    .output_tau_s = 2.0f,
+    .estimate_mount = true,
+    .mount_tau_s = 300.0f,
+    .max_speed_mps = 100.0f,
+    .use_temp = true,
+    .kt_sigma0 = 0.01f * NAV_DEG, /* L3GD20: +-0.03 dps/degC (datasheet class) as a 3-sigma bound */
+    .temp_tau_s = 5.0f,
+    .cov_decim = 2u,
+    .aid_decim = 20u,
+};
+
+void nav_config_default(nav_config_t *c)
+{
+    *c = k_nav_config_default;
 }
 
 void nav_init_config(nav_t *n, const nav_config_t *cfg)

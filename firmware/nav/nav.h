@@ -75,8 +75,7 @@ typedef struct nav_config {
                                   * vertical NHC sigma grows by speed x this x |a_x| (the sprung body does
                                   * not point along the wheels' velocity while it accelerates) */
     float chi2_pos, chi2_vel, chi2_nhc; /* gates (0 = off) */
-    float gnss_h_scale, gnss_v_scale; /* receiver sigmas are multiplied by these: its errors are
-                                       * time-correlated (tens of seconds), the filter takes them white */
+    float gnss_h_scale, gnss_v_scale; /* receiver sigmas are multiplied by these (1: as reported) */
     uint16_t pos_reject_reset;  /* consecutive rejected fixes after which position/velocity are reset */
     uint16_t vel_reject_reset;  /* likewise for rejected velocities */
     float align_speed_mps;     /* GNSS speed above which the course gives the heading */
