@@ -1061,8 +1061,8 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     if (fix->vel_valid && fix->speed_mps < NAV_STANDING_MPS) {
         n->rx_standing_us = fix->t_us; /* accepted or not below: what the receiver says of the car */
     }
-    const double lat = (double)fix->lat_e7 * 1e-7 * NAV_PI / 180.0;
-    const double lon = (double)fix->lon_e7 * 1e-7 * NAV_PI / 180.0;
+    const double lat = (double)fix->lat_e7 * (1e-7 * NAV_PI / 180.0);
+    const double lon = (double)fix->lon_e7 * (1e-7 * NAV_PI / 180.0);
     const float h = (float)(fix->alt_msl_mm + fix->geoid_sep_mm) * 1e-3f;
     float sig[3];
     fix_sigmas(fix, sig);
@@ -1160,10 +1160,7 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
                 n->rej_v[0] = zv[0];
                 n->rej_v[1] = zv[1];
                 if (n->vel_rejected_run >= n->cfg.vel_reject_reset) {
-                    float c2[9], l2[3];
-                    ins_quat_to_dcm(n->ins.q, c2);
-                    dcm_vec(c2, n->cfg.lever_b, l2);
-                    soft_reset(n, fix, z, sig, tau, l2);
+                    soft_reset(n, fix, z, sig, tau, l); /* the lever arm of this epoch's attitude */
                 }
             } else {
                 n->vel_rejected_run = 0;
