@@ -419,7 +419,7 @@ int main(void)
     replay_feed_init(&s_feed, &s_hb, &s_app, &sinks, track_hz);
     s_feed.on_boot = on_boot;
     ibb_log_reader_init(&s_reader, IBB_LOG_FILE_HDR_LEN, on_record, NULL);
-    int n;
+    int n = 0;
     while (!s_fatal && (n = sh_read(in, s_chunk, sizeof(s_chunk))) > 0) {
         ibb_log_reader_feed(&s_reader, s_chunk, (size_t)n);
     }

@@ -27,7 +27,7 @@ stm32_board_t g_stm32_board;
  *    ~520 B, more than 512 B: 1024 B holds 89 ms at 115200 (1.07 s at 9600).
  *  - GNSS TX 128 B: the largest UBX message the driver sends is CFG-PRT (28 B), one at a time.
  *  - Console RX 64 B: the console takes up to 64 B per epoch; at 115200 a 5 ms epoch brings 58 B.
- *  - Console TX 512 B: the console keeps its own 2 KB output queue (console_t.outq) and hands the
+ *  - Console TX 512 B: the console keeps its own 512 B output queue (console_t.outq) and hands the
  *    UART only what fits, so this ring need not hold a long answer; at 115200 it drains 58 B per
  *    epoch and holds 44 ms. main.c queues whole lines of at most 192 B (fmt.h) or counts them as
  *    dropped; before the epoch loop starts it waits for room (bounded), so the boot lines are not
