@@ -1,6 +1,7 @@
 #include "fmt.h"
 
 #include <math.h>
+#include <stdarg.h>
 
 /* Keep two bytes for CR LF and one for the truncation mark. */
 #define FMT_BODY_MAX (FMT_LINE_MAX - 3u)
@@ -103,6 +104,59 @@ void fmt_fix(fmt_line_t *l, float v, unsigned decimals)
     }
     const int32_t q = (int32_t)(s < 0.0f ? s - 0.5f : s + 0.5f);
     fmt_scaled(l, q, decimals);
+}
+
+/* seconds.milliseconds; 32 bits of seconds last 136 years */
+static void fmt_time(fmt_line_t *l, uint64_t t_us)
+{
+    fmt_u32(l, (uint32_t)(t_us / 1000000u));
+    fmt_char(l, '.');
+    const uint32_t ms = (uint32_t)((t_us / 1000u) % 1000u);
+    fmt_char(l, (char)('0' + ms / 100u));
+    fmt_char(l, (char)('0' + (ms / 10u) % 10u));
+    fmt_char(l, (char)('0' + ms % 10u));
+}
+
+/* Degrees to 1e-7 degrees. double: the navigator hands out double latitude/longitude (float has
+ * ~1 m steps there); this runs once a second, the soft-float cost does not matter. */
+static int32_t deg_e7(double deg)
+{
+    if (!(deg >= -180.0 && deg <= 180.0)) {
+        return 0;
+    }
+    const double s = deg * 1e7;
+    return (int32_t)(s < 0.0 ? s - 0.5 : s + 0.5);
+}
+
+void fmt_f(fmt_line_t *l, const char *f, ...)
+{
+    va_list ap;
+    va_start(ap, f);
+    for (; *f != '\0'; f++) {
+        if (*f != '%') {
+            fmt_char(l, *f);
+            continue;
+        }
+        const char k = *++f;
+        if (k >= '0' && k <= '6') {
+            fmt_fix(l, *va_arg(ap, const float *), (unsigned)(k - '0'));
+        } else if (k == 's') {
+            fmt_str(l, va_arg(ap, const char *));
+        } else if (k == 'u') {
+            fmt_u32(l, va_arg(ap, uint32_t));
+        } else if (k == 'x') {
+            fmt_hex(l, va_arg(ap, uint32_t), 8u);
+        } else if (k == 'L') {
+            fmt_scaled(l, deg_e7(*va_arg(ap, const double *)), 7u);
+        } else if (k == 'T') {
+            fmt_time(l, *va_arg(ap, const uint64_t *));
+        } else if (k == '\0') {
+            break;
+        } else {
+            fmt_char(l, k);
+        }
+    }
+    va_end(ap);
 }
 
 void fmt_end(fmt_line_t *l)

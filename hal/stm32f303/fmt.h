@@ -29,6 +29,12 @@ void fmt_hex(fmt_line_t *l, uint32_t v, unsigned digits); /* "0x" + digits (1..8
 void fmt_fix(fmt_line_t *l, float v, unsigned decimals);
 /* Signed value in units of 10^-scale (e.g. lat_e7 with scale 7). */
 void fmt_scaled(fmt_line_t *l, int32_t v, unsigned scale);
+/* Formatted text, one call per line instead of a chain of the calls above: %s string (NULL prints
+ * nothing), %u uint32_t, %x uint32_t as 0x and 8 hex digits, %0 .. %6 the float *pointed to* with
+ * that many decimals (fmt_fix; a pointer: no promotion to double), %L the double pointed to as
+ * degrees with 7 decimals (0 outside +-180), %T the uint64_t pointed to as microseconds printed as
+ * seconds.milliseconds; any other character after % is printed as it is. */
+void fmt_f(fmt_line_t *l, const char *f, ...);
 /* Ends the line with CR LF (room for it is always kept). */
 void fmt_end(fmt_line_t *l);
 

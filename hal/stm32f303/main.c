@@ -99,10 +99,7 @@ static void sink_diag(void *ctx, int err, const char *what)
     s_con.diag_in_window++;
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "E ");
-    fmt_str(&l, ibb_strerror(err));
-    fmt_char(&l, ' ');
-    fmt_str(&l, what);
+    fmt_f(&l, "E %s %s", ibb_strerror(err), what);
     con_line(&l);
 }
 
@@ -110,31 +107,8 @@ static void info(const char *what)
 {
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "I ");
-    fmt_str(&l, what);
+    fmt_f(&l, "I %s", what);
     con_line(&l);
-}
-
-static void put_time(fmt_line_t *l, uint64_t t_us)
-{
-    /* seconds.milliseconds; 32 bits of seconds last 136 years */
-    fmt_u32(l, (uint32_t)(t_us / 1000000u));
-    fmt_char(l, '.');
-    const uint32_t ms = (uint32_t)((t_us / 1000u) % 1000u);
-    fmt_char(l, (char)('0' + ms / 100u));
-    fmt_char(l, (char)('0' + (ms / 10u) % 10u));
-    fmt_char(l, (char)('0' + ms % 10u));
-}
-
-/* Degrees to 1e-7 degrees. double: the navigator hands out double latitude/longitude (float
- * has ~1 m steps there); this runs once a second, the soft-float cost does not matter. */
-static int32_t deg_e7(double deg)
-{
-    if (!(deg >= -180.0 && deg <= 180.0)) {
-        return 0;
-    }
-    const double s = deg * 1e7;
-    return (int32_t)(s < 0.0 ? s - 0.5 : s + 0.5);
 }
 
 static void sink_nav(void *ctx, const nav_output_t *o)
@@ -146,23 +120,10 @@ static void sink_nav(void *ctx, const nav_output_t *o)
     }
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "N t=");
-    put_time(&l, o->t_us);
-    fmt_char(&l, ' ');
-    fmt_str(&l, nav_state_str(o->state));
+    fmt_f(&l, "N t=%T %s", &o->t_us, nav_state_str(o->state));
     if (o->state != NAV_STATE_NONE) {
-        fmt_str(&l, " lat=");
-        fmt_scaled(&l, deg_e7(o->lat_deg), 7u);
-        fmt_str(&l, " lon=");
-        fmt_scaled(&l, deg_e7(o->lon_deg), 7u);
-        fmt_str(&l, " h=");
-        fmt_fix(&l, o->h_m, 1u);
-        fmt_str(&l, " v=");
-        fmt_fix(&l, o->speed_mps, 2u);
-        fmt_str(&l, " yaw=");
-        fmt_fix(&l, o->yaw_deg, 1u);
-        fmt_str(&l, " sh=");
-        fmt_fix(&l, o->sigma_h_m, 1u);
+        fmt_f(&l, " lat=%L lon=%L h=%1 v=%2 yaw=%1 sh=%1", &o->lat_deg, &o->lon_deg, &o->h_m, &o->speed_mps,
+              &o->yaw_deg, &o->sigma_h_m);
     }
     con_line(&l);
 }
@@ -172,29 +133,10 @@ static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *
     (void)ctx;
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "EV ");
-    fmt_u32(&l, ev->event_no);
-    fmt_str(&l, " crash=");
-    fmt_u32(&l, ev->crash_no);
-    fmt_str(&l, " t0=");
-    put_time(&l, ev->t0_us);
-    fmt_str(&l, " dv_lon=");
-    fmt_fix(&l, ev->dv_lon_kmh, 2u);
-    fmt_str(&l, " dv_lat=");
-    fmt_fix(&l, ev->dv_lat_kmh, 2u);
-    fmt_str(&l, " max=");
-    fmt_fix(&l, ev->max_dv_kmh, 2u);
-    fmt_str(&l, " at_ms=");
-    fmt_fix(&l, ev->max_dv_ms, 0u);
-    fmt_str(&l, " clipped=");
-    fmt_u32(&l, ev->clipped_samples);
+    fmt_f(&l, "EV %u crash=%u t0=%T dv_lon=%2 dv_lat=%2 max=%2 at_ms=%0 clipped=%u", ev->event_no, ev->crash_no,
+          &ev->t0_us, &ev->dv_lon_kmh, &ev->dv_lat_kmh, &ev->max_dv_kmh, &ev->max_dv_ms, ev->clipped_samples);
     if (at_t0 != NULL && at_t0->state != NAV_STATE_NONE) {
-        fmt_str(&l, " lat=");
-        fmt_scaled(&l, deg_e7(at_t0->lat_deg), 7u);
-        fmt_str(&l, " lon=");
-        fmt_scaled(&l, deg_e7(at_t0->lon_deg), 7u);
-        fmt_str(&l, " v=");
-        fmt_fix(&l, at_t0->speed_mps, 2u);
+        fmt_f(&l, " lat=%L lon=%L v=%2", &at_t0->lat_deg, &at_t0->lon_deg, &at_t0->speed_mps);
     }
     con_line(&l);
     /* The app itself persists the record in the reserved flash pages (firmware/record/store.c,
@@ -314,25 +256,14 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
 {
     fmt_line_t l;
     fmt_init(&l);
-    fmt_str(&l, "Micro-iBB ");
-    fmt_str(&l, IBB_FW_VERSION);
-    fmt_str(&l, " stm32f303 id=");
-    fmt_str(&l, cfg->device_id);
-    fmt_str(&l, " sysclk=");
-    fmt_u32(&l, clk->sysclk_hz);
-    fmt_str(&l, clk->hse_ok ? " hse=bypass" : " hse=FAILED(hsi)");
-    if (!clk->pll_ok) {
-        fmt_str(&l, " pll=FAILED");
-    }
-    fmt_str(&l, " reset=");
+    fmt_f(&l, "Micro-iBB " IBB_FW_VERSION " stm32f303 id=%s sysclk=%u%s%s reset=", cfg->device_id, clk->sysclk_hz,
+          clk->hse_ok ? " hse=bypass" : " hse=FAILED(hsi)", clk->pll_ok ? "" : " pll=FAILED");
     fmt_hex(&l, stm32_reset_flags() >> 24, 2u);
-    fmt_str(&l, " flash_kb=");
-    fmt_u32(&l, STM32_FLASH_SIZE_KB);
+    fmt_f(&l, " flash_kb=%u", (uint32_t)STM32_FLASH_SIZE_KB);
     con_line(&l);
 
     fmt_init(&l);
-    fmt_str(&l, "M nv=");
-    fmt_hex(&l, stm32_nv_base(), 8u);
+    fmt_f(&l, "M nv=%x", stm32_nv_base());
     const uint32_t nv[] = {stm32_nv_size(), stm32_nv_events_offset(), stm32_nv_events_size(), stm32_nv_calib_offset(),
                            stm32_nv_calib_size()};
     fmt_fields(&l, " size=\0 events=+\0/\0 calib=+\0/", nv, sizeof(nv) / sizeof(nv[0]), false);
@@ -357,11 +288,7 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     for (int i = 0; i < 5; i++) {
         if (rcs[i] != IBB_OK) {
             fmt_init(&l);
-            fmt_str(&l, "E ");
-            fmt_str(&l, ibb_strerror(rcs[i]));
-            fmt_str(&l, " board: ");
-            fmt_str(&l, names[i]);
-            fmt_str(&l, " init failed");
+            fmt_f(&l, "E %s board: %s init failed", ibb_strerror(rcs[i]), names[i]);
             con_line(&l);
             note_error(rcs[i]);
         }
