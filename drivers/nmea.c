@@ -216,6 +216,17 @@ static bool parse_angle(field_t f, field_t hemi, unsigned deg_digits, char pos, 
 
 /* ------------------------------------------------------------------- sentence decoders ---- */
 
+/* lat,N,lon,E at fl[0..3] (GGA, RMC, GLL): both angles or neither. An invalid position leaves
+ * lat_e7 / lon_e7 at the 0 that nmea_parse cleared them to (parse_angle writes only valid ones). */
+static bool parse_pos(const field_t *fl, nmea_sentence_t *o)
+{
+    bool lat_ok, lon_ok;
+    if (!parse_angle(fl[0], fl[1], 2, 'N', 'S', 90, &o->lat_e7, &lat_ok)) return false;
+    if (!parse_angle(fl[2], fl[3], 3, 'E', 'W', 180, &o->lon_e7, &lon_ok)) return false;
+    o->pos_valid = lat_ok;
+    return lat_ok == lon_ok;
+}
+
 __attribute__((noinline)) static bool opt_float(field_t f, float *v, bool *valid)
 {
     *valid = false;
@@ -266,12 +277,9 @@ static bool decode_gga(const field_t *fl, int nf, nmea_sentence_t *o)
 {
     /* $--GGA,time,lat,N,lon,E,quality,numsv,hdop,alt,M,sep,M,age,station */
     if (nf < 15) return false;
-    bool lat_ok, lon_ok, alt_ok, sep_ok;
+    bool alt_ok, sep_ok;
     if (!parse_time(fl[1], &o->time)) return false;
-    if (!parse_angle(fl[2], fl[3], 2, 'N', 'S', 90, &o->lat_e7, &lat_ok)) return false;
-    if (!parse_angle(fl[4], fl[5], 3, 'E', 'W', 180, &o->lon_e7, &lon_ok)) return false;
-    if (lat_ok != lon_ok) return false;
-    o->pos_valid = lat_ok;
+    if (!parse_pos(fl + 2, o)) return false;
     if (!opt_u8(fl[6], &o->fix_quality) || !opt_u8(fl[7], &o->num_sv)) return false;
     if (o->fix_quality > FIX_QUALITY_MAX) return false;
     if (!opt_dop(fl[8], &o->hdop, &o->hdop_valid)) return false;
@@ -279,7 +287,6 @@ static bool decode_gga(const field_t *fl, int nf, nmea_sentence_t *o)
     if (alt_ok && (o->alt_msl_mm < ALT_MIN_MM || o->alt_msl_mm > ALT_MAX_MM)) return false;
     if (sep_ok && (o->geoid_sep_mm < -GEOID_SEP_MAX_MM || o->geoid_sep_mm > GEOID_SEP_MAX_MM)) return false;
     o->alt_valid = alt_ok;
-    if (!o->pos_valid) o->lat_e7 = o->lon_e7 = 0;
     return true;
 }
 
@@ -296,15 +303,10 @@ static bool decode_rmc(const field_t *fl, int nf, nmea_sentence_t *o)
 {
     /* $--RMC,time,status,lat,N,lon,E,knots,course,ddmmyy,magvar,E[,mode[,navstatus]] */
     if (nf < 12) return false;
-    bool lat_ok, lon_ok;
     if (!parse_time(fl[1], &o->time)) return false;
     if (fl[2].n > 1 || (fl[2].n == 1 && fl[2].s[0] != 'A' && fl[2].s[0] != 'V')) return false;
     o->status_active = fl[2].n == 1 && fl[2].s[0] == 'A';
-    if (!parse_angle(fl[3], fl[4], 2, 'N', 'S', 90, &o->lat_e7, &lat_ok)) return false;
-    if (!parse_angle(fl[5], fl[6], 3, 'E', 'W', 180, &o->lon_e7, &lon_ok)) return false;
-    if (lat_ok != lon_ok) return false;
-    o->pos_valid = lat_ok;
-    if (!o->pos_valid) o->lat_e7 = o->lon_e7 = 0;
+    if (!parse_pos(fl + 3, o)) return false;
     if (!speed_course(fl[7], fl[8], o)) return false;
     if (!parse_date(fl[9], &o->date)) return false;
     return true;
@@ -417,12 +419,7 @@ static bool decode_gll(const field_t *fl, int nf, nmea_sentence_t *o)
 {
     /* $--GLL,lat,N,lon,E[,time,status[,mode]] */
     if (nf < 5) return false;
-    bool lat_ok, lon_ok;
-    if (!parse_angle(fl[1], fl[2], 2, 'N', 'S', 90, &o->lat_e7, &lat_ok)) return false;
-    if (!parse_angle(fl[3], fl[4], 3, 'E', 'W', 180, &o->lon_e7, &lon_ok)) return false;
-    if (lat_ok != lon_ok) return false;
-    o->pos_valid = lat_ok;
-    if (!o->pos_valid) o->lat_e7 = o->lon_e7 = 0;
+    if (!parse_pos(fl + 1, o)) return false;
     if (nf >= 7) {
         if (!parse_time(fl[5], &o->time)) return false;
         o->status_active = fl[6].n == 1 && fl[6].s[0] == 'A';
