@@ -37,7 +37,9 @@ endif()
 # changes a float result (the QEMU image stays bit-equal to the host). Measured together on the
 # stm32f303 image (./tools/bench perf --quick, 2026-12-14): flash -2,872 B; instructions per epoch
 # mean 10,691 -> 10,969, max 66,384 -> 69,023; static stack bound 3,176 -> 3,104 B. Then caller-saves,
-# phi-opt and loop-IV canonicalisation: -360 B more, instructions mean 11,131, max 69,491. Tried and
+# phi-opt and loop-IV canonicalisation: -360 B more, instructions mean 11,131, max 69,491. Then tail
+# merging and IPA scalar replacement of aggregates off, IPA points-to analysis on: -200 B more
+# (102,872 -> 102,672 B, 2026-12-14; one of the three alone: -104, -56, -32 B). Tried and
 # not taken (flash larger or equal): -fno-inline*, -fno-ipa-cp, -fno-ivopts, -fno-gcse,
 # -fno-crossjumping, -fno-tree-vrp, -fno-tree-ch, -fno-store-merging, -fno-ipa-ra, -fshort-enums.
 # -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
@@ -48,7 +50,7 @@ endif()
 if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   set(IBB_ARM_SIZE_FLAGS -fno-schedule-insns2 -fno-reorder-blocks -fno-if-conversion -fno-optimize-sibling-calls
       -fno-partial-inlining -fno-move-loop-invariants -fno-tree-loop-im -fno-caller-saves -fno-ssa-phiopt
-      -fno-tree-loop-ivcanon)
+      -fno-tree-loop-ivcanon -fno-tree-tail-merge -fno-ipa-sra -fipa-pta)
   # Jump threading off only for the project's libraries and the board image (ibb_arm_lto below):
   # without it gcc 12 warns about a maybe-uninitialised variable in hal/qemu_m4/main.c.
   set(IBB_ARM_SIZE_FLAGS_LIB -fno-thread-jumps -fno-tree-dominator-opts)
