@@ -85,6 +85,19 @@ static int payload_crc(const store_t *s, uint32_t off, uint32_t len, uint32_t *c
     return IBB_OK;
 }
 
+/* A committed entry into the index (or counted when the index is full). */
+__attribute__((noinline)) static void index_add(store_t *s, uint32_t off, uint32_t seq, uint32_t len)
+{
+    if (s->n_index < STORE_INDEX_MAX) {
+        s->index[s->n_index].off = off;
+        s->index[s->n_index].seq = seq;
+        s->index[s->n_index].len = len;
+        s->n_index++;
+    } else {
+        s->index_overflow++;
+    }
+}
+
 /* Examine the entry at pos. *kind: 0 end of journal, 1 complete, 2 torn, 3 corrupt header. */
 static int probe(const store_t *s, uint32_t pos, int *kind, uint32_t *seq, uint32_t *len, uint32_t *ext)
 {
@@ -182,14 +195,7 @@ int store_mount(store_t *s, const store_config_t *cfg)
         }
         any = true;
         if (kind == 1) {
-            if (s->n_index < STORE_INDEX_MAX) {
-                s->index[s->n_index].off = pos;
-                s->index[s->n_index].seq = seq;
-                s->index[s->n_index].len = len;
-                s->n_index++;
-            } else {
-                s->index_overflow++;
-            }
+            index_add(s, pos, seq, len);
         } else {
             s->torn++;
         }
@@ -453,14 +459,7 @@ int store_step(store_t *s, bool allow_erase)
     if (rc != IBB_OK) {
         return fail(s, rc);
     }
-    if (s->n_index < STORE_INDEX_MAX) {
-        s->index[s->n_index].off = s->w_off;
-        s->index[s->n_index].seq = s->q_seq[s->q_head];
-        s->index[s->n_index].len = len;
-        s->n_index++;
-    } else {
-        s->index_overflow++;
-    }
+    index_add(s, s->w_off, s->q_seq[s->q_head], len);
     s->head = s->w_off + s->w_ext;
     s->state = STORE_IDLE;
     pop(s);
