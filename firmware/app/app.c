@@ -188,6 +188,24 @@ static void key_record_chain(ibb_app_t *app)
     secure_zero(key, sizeof(key));
 }
 
+/* A finished (or recovered) record into the store's queue, keyed into the chain first: counted
+ * stored and marked queued in the recorder, or counted dropped and released (diagnostic `refused`).
+ * The store's result. */
+static int store_record(ibb_app_t *app, ibb_record_t *r, const char *refused)
+{
+    key_record_chain(app);
+    const int rc = store_append(&app->store, r);
+    if (rc == IBB_OK) {
+        app->stats.records_stored++;
+        recorder_queued(&app->recorder, r->seq);
+    } else {
+        app->stats.records_dropped++;
+        recorder_committed(&app->recorder); /* dropped: nothing left to keep */
+        diag(app, rc, refused);
+    }
+    return rc;
+}
+
 /* The delta-V event being measured after its trigger, as the detector will report it (numbered as
  * number_event() in collision/detector.c does), sealed into the recorder each epoch so a reset
  * before its end keeps what was measured (recorder_progress). */
@@ -251,16 +269,7 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
      * written waits in the recorder (taken in a later epoch). */
     ibb_record_t *r = (app->store_ok && !store_can_append(&app->store)) ? NULL : recorder_take(&app->recorder);
     if (r != NULL && app->store_ok) {
-        key_record_chain(app);
-        const int rc = store_append(&app->store, r);
-        if (rc == IBB_OK) {
-            app->stats.records_stored++;
-            recorder_queued(&app->recorder, r->seq);
-        } else {
-            app->stats.records_dropped++;
-            recorder_committed(&app->recorder); /* dropped: nothing left to keep */
-            diag(app, rc, "record: store queue full, record dropped");
-        }
+        (void)store_record(app, r, "record: store queue full, record dropped");
     } else if (r != NULL) {
         recorder_committed(&app->recorder); /* no store: the record goes to the sink only */
     }
@@ -466,16 +475,10 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
         diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM (no store: not kept)");
         return ret;
     }
-    key_record_chain(app);
-    int rc = store_append(&app->store, r);
+    int rc = store_record(app, r, "record: event recovered after a reset, but the store refused it");
     if (rc != IBB_OK) {
-        app->stats.records_dropped++;
-        recorder_committed(&app->recorder);
-        diag(app, rc, "record: event recovered after a reset, but the store refused it");
         return rc;
     }
-    app->stats.records_stored++;
-    recorder_queued(&app->recorder, r->seq);
     if (app->sinks.record != NULL) {
         app->sinks.record(app->sinks.ctx, r); /* as in collision_epoch: after the store set its seq */
     }
