@@ -214,7 +214,7 @@ static void retain_progress(ibb_app_t *app)
     const detector_t *d = &app->detector;
     deltav_event_t ev = d->dv->cur;
     deltav_current(d->dv, &ev.dv_lon_kmh, &ev.dv_lat_kmh);
-    ev.dv_vert_kmh = d->dv->cum_vert;
+    ev.dv_vert_kmh = d->dv->cum[2];
     ev.mode = DETECTOR_DELTA_V;
     ev.tier = ev.max_dv_kmh >= d->cfg.tier_kmh ? 0u : 1u;
     ev.event_no = d->events + 1u;
@@ -697,13 +697,10 @@ int ibb_app_epoch(ibb_app_t *app)
     poll_gnss(app, now_us);
 
     /* counts -> SI -> calibration -> vehicle frame */
-    float a_b[3], w_b[3], a_cal[3], w_cal[3], a_v[3], w_v[3];
+    float a_b[3], w_b[3], a_cal[3], w_cal[3], a_v[3], w_v[3], m_ut[3];
     for (int i = 0; i < 3; i++) {
         a_b[i] = (float)rec.accel[i] * app->lsm.accel_mps2_per_count;
         w_b[i] = (float)rec.gyro[i] * app->gyro.rads_per_count;
-    }
-    float m_ut[3];
-    for (int i = 0; i < 3; i++) {
         m_ut[i] = (float)rec.mag[i] * app->lsm.mag_ut_per_count[i];
     }
     /* a `cal mag` session's input (ignored otherwise): new samples only (a frozen part repeats its
@@ -721,10 +718,13 @@ int ibb_app_epoch(ibb_app_t *app)
      * run of them as "no IMU" (firmware/nav). */
     const bool accel_valid = (rec.flags & IBB_IMU_ACCEL_ERR) == 0u;
     const bool gyro_valid = (rec.flags & IBB_IMU_GYRO_ERR) == 0u;
-    float a_nav[3], w_nav[3];
+    /* The collision path takes the same force (NaN without an accelerometer: no free-fall veto
+     * either) and a zero rate without a gyro (the paper rule's yaw test cannot fire). */
+    float a_nav[3], w_nav[3], w_det[3];
     for (int i = 0; i < 3; i++) {
         a_nav[i] = accel_valid ? a_v[i] : NAN;
         w_nav[i] = gyro_valid ? w_v[i] : NAN;
+        w_det[i] = gyro_valid ? w_v[i] : 0.0f;
     }
     if (!accel_valid) {
         app->stats.accel_missing_epochs++;
@@ -736,15 +736,7 @@ int ibb_app_epoch(ibb_app_t *app)
 
     float lin[3];
     collision_input(app, accel_valid, gyro_valid, a_v, lin);
-    float w_det[3] = {w_v[0], w_v[1], w_v[2]};
-    if (!gyro_valid) {
-        w_det[0] = w_det[1] = w_det[2] = 0.0f; /* no rate: the paper rule's yaw test cannot fire */
-    }
-    float a_det[3] = {a_v[0], a_v[1], a_v[2]};
-    if (!accel_valid) {
-        a_det[0] = a_det[1] = a_det[2] = NAN; /* no specific force: no free-fall veto either */
-    }
-    collision_epoch(app, &rec, now_us, lin, a_det, w_det);
+    collision_epoch(app, &rec, now_us, lin, a_nav, w_det);
 
     if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
         nav_get_output(&app->nav, now_us, &app->last_nav);

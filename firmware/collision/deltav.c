@@ -56,20 +56,21 @@ int deltav_init(deltav_t *d, const deltav_config_t *c)
     return IBB_OK;
 }
 
-/* Sum of the last n per-epoch delta-V entries of the ring, minus the baseline (0 when off). */
-static void ring_sum(const deltav_t *d, uint16_t n, float *lon, float *lat, float *vert)
+/* Sum of the last n per-epoch delta-V entries of the ring, minus the baseline (0 when off), per
+ * axis (each summed newest first, as before the axes shared one loop). */
+static void ring_sum(const deltav_t *d, uint16_t n, float out[3])
 {
-    float sl = 0.0f, st = 0.0f, sv = 0.0f;
+    float sum[3] = {0.0f, 0.0f, 0.0f};
     uint32_t have = d->filled < n ? d->filled : n;
     for (uint32_t k = 0; k < have; k++) {
         uint16_t i = (uint16_t)((d->head + DELTAV_MAX_WINDOW - 1u - k) % DELTAV_MAX_WINDOW);
-        sl += d->ring_lon[i];
-        st += d->ring_lat[i];
-        sv += d->ring_vert[i];
+        for (int ax = 0; ax < 3; ax++) {
+            sum[ax] += d->ring[i][ax];
+        }
     }
-    *lon = sl - (float)have * d->base_lon;
-    *lat = st - (float)have * d->base_lat;
-    *vert = sv - (float)have * d->base_vert;
+    for (int ax = 0; ax < 3; ax++) {
+        out[ax] = sum[ax] - (float)have * d->base[ax];
+    }
 }
 
 static float epoch_ms(const deltav_t *d)
@@ -84,8 +85,8 @@ static void record_pulse(deltav_t *d)
     float k = t_ms / 10.0f;
     uint32_t ki = (uint32_t)(k + 0.5f);
     if (fabsf(k - (float)ki) < 0.26f && ki < DELTAV_PULSE_LEN) {
-        d->cur.pulse_lon_kmh[ki] = d->cum_lon;
-        d->cur.pulse_lat_kmh[ki] = d->cum_lat;
+        d->cur.pulse_lon_kmh[ki] = d->cum[0];
+        d->cur.pulse_lat_kmh[ki] = d->cum[1];
     }
 }
 
@@ -95,7 +96,7 @@ static void start_event(deltav_t *d, uint64_t t_us)
     uint64_t back_us = (uint64_t)((float)(d->t0_n - 1u) * epoch_ms(d) * 1000.0f);
     d->cur.t0_us = t_us > back_us ? t_us - back_us : 0;
     /* The cumulative sum starts look_n epochs back (t0_n by default: the time-zero window). */
-    ring_sum(d, d->look_n, &d->cum_lon, &d->cum_lat, &d->cum_vert);
+    ring_sum(d, d->look_n, d->cum);
     d->since_t0 = (uint32_t)(d->t0_n - 1u);
     d->phase = DELTAV_ARMED;
     for (uint32_t i = 0; i < DELTAV_PULSE_LEN; i++) {
@@ -131,9 +132,9 @@ static void finish_event(deltav_t *d, deltav_event_t *out)
         d->crashes++;
     }
     d->cur.crash_no = d->crashes;
-    d->cur.dv_lon_kmh = d->cum_lon;
-    d->cur.dv_lat_kmh = d->cum_lat;
-    d->cur.dv_vert_kmh = d->cum_vert;
+    d->cur.dv_lon_kmh = d->cum[0];
+    d->cur.dv_lat_kmh = d->cum[1];
+    d->cur.dv_vert_kmh = d->cum[2];
     d->last_t0_us = d->cur.t0_us;
     d->have_prev = true;
     *out = d->cur;
@@ -162,8 +163,8 @@ int deltav_update(deltav_t *d, uint64_t t_us, float a_lon_mps2, float a_lat_mps2
 void deltav_current(const deltav_t *d, float *lon_kmh, float *lat_kmh)
 {
     const bool active = d->phase != DELTAV_IDLE;
-    *lon_kmh = active ? d->cum_lon : 0.0f;
-    *lat_kmh = active ? d->cum_lat : 0.0f;
+    *lon_kmh = active ? d->cum[0] : 0.0f;
+    *lat_kmh = active ? d->cum[1] : 0.0f;
 }
 
 /* Seconds this sample stands for: the real interval since the previous sample, or one nominal
@@ -198,9 +199,9 @@ int deltav_update3(deltav_t *d, uint64_t t_us, const float a_mps2[3], bool clipp
         d->cur.gaps++;
     }
 
-    d->ring_lon[d->head] = finite_or_zero(a_mps2[0] * k);
-    d->ring_lat[d->head] = finite_or_zero(a_mps2[1] * k);
-    d->ring_vert[d->head] = finite_or_zero(a_mps2[2] * k);
+    for (int ax = 0; ax < 3; ax++) {
+        d->ring[d->head][ax] = finite_or_zero(a_mps2[ax] * k);
+    }
     d->head = (uint16_t)((d->head + 1u) % DELTAV_MAX_WINDOW);
     d->filled++;
 
@@ -208,14 +209,14 @@ int deltav_update3(deltav_t *d, uint64_t t_us, const float a_mps2[3], bool clipp
      * pulse itself never leaks into it. */
     if (d->base_alpha > 0.0f && d->phase == DELTAV_IDLE && d->filled > d->look_n) {
         const uint16_t j = back_index(d, d->look_n);
-        d->base_lon += d->base_alpha * (d->ring_lon[j] - d->base_lon);
-        d->base_lat += d->base_alpha * (d->ring_lat[j] - d->base_lat);
-        d->base_vert += d->base_alpha * (d->ring_vert[j] - d->base_vert);
+        for (int ax = 0; ax < 3; ax++) {
+            d->base[ax] += d->base_alpha * (d->ring[j][ax] - d->base[ax]);
+        }
     }
 
-    float w_lon, w_lat, w_vert;
-    ring_sum(d, d->t0_n, &w_lon, &w_lat, &w_vert);
-    const float w_res = sqrtf(w_lon * w_lon + w_lat * w_lat);
+    float w[3];
+    ring_sum(d, d->t0_n, w);
+    const float w_res = sqrtf(w[0] * w[0] + w[1] * w[1]);
 
     if (d->phase == DELTAV_IDLE) {
         if (d->filled >= d->t0_n && w_res > d->cfg.t0_kmh) {
@@ -229,27 +230,27 @@ int deltav_update3(deltav_t *d, uint64_t t_us, const float a_mps2[3], bool clipp
 
     d->since_t0++;
     const uint16_t n0 = back_index(d, 0);
-    d->cum_lon += d->ring_lon[n0] - d->base_lon;
-    d->cum_lat += d->ring_lat[n0] - d->base_lat;
-    d->cum_vert += d->ring_vert[n0] - d->base_vert;
+    for (int ax = 0; ax < 3; ax++) {
+        d->cum[ax] += d->ring[n0][ax] - d->base[ax];
+    }
     if (clipped) {
         d->cur.clipped_samples++;
     }
     record_pulse(d);
-    const float res = sqrtf(d->cum_lon * d->cum_lon + d->cum_lat * d->cum_lat);
+    const float res = sqrtf(d->cum[0] * d->cum[0] + d->cum[1] * d->cum[1]);
     if (res > d->cur.max_dv_kmh && d->since_t0 <= d->max_n) {
         d->cur.max_dv_kmh = res;
         d->cur.max_dv_ms = (float)d->since_t0 * epoch_ms(d);
     }
-    if (fabsf(d->cum_vert) > d->cur.max_dv_vert_kmh && d->since_t0 <= d->max_n) {
-        d->cur.max_dv_vert_kmh = fabsf(d->cum_vert);
+    if (fabsf(d->cum[2]) > d->cur.max_dv_vert_kmh && d->since_t0 <= d->max_n) {
+        d->cur.max_dv_vert_kmh = fabsf(d->cum[2]);
     }
     const bool quiet = w_res <= d->cfg.end_kmh;
 
     if (d->phase == DELTAV_ARMED) {
         const bool over = d->cfg.resultant ? res >= d->cfg.trigger_kmh
-                                           : (fabsf(d->cum_lon) >= d->cfg.trigger_kmh ||
-                                              fabsf(d->cum_lat) >= d->cfg.trigger_kmh);
+                                           : (fabsf(d->cum[0]) >= d->cfg.trigger_kmh ||
+                                              fabsf(d->cum[1]) >= d->cfg.trigger_kmh);
         if (d->since_t0 < d->win_n && over) {
             d->phase = DELTAV_TRIGGERED;
             d->cur.trigger_us = t_us;

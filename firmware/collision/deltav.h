@@ -73,14 +73,13 @@ typedef enum { DELTAV_IDLE = 0, DELTAV_ARMED, DELTAV_TRIGGERED } deltav_phase_t;
 typedef struct deltav {
     deltav_config_t cfg;
     uint16_t win_n, t0_n, end_n, max_n;  /* window lengths in epochs */
-    float ring_lon[DELTAV_MAX_WINDOW], ring_lat[DELTAV_MAX_WINDOW]; /* per-epoch dv, km/h */
+    float ring[DELTAV_MAX_WINDOW][3]; /* per-epoch dv, km/h: longitudinal, lateral, vertical */
     uint16_t head;
     uint32_t filled;
     deltav_phase_t phase;
     deltav_event_t cur;
-    float cum_lon, cum_lat, cum_vert;
-    float ring_vert[DELTAV_MAX_WINDOW];
-    float base_lon, base_lat, base_vert; /* baseline per-epoch dv (EMA), km/h */
+    float cum[3];                    /* cumulative dv since time zero, km/h (axes as ring) */
+    float base[3];                   /* baseline per-epoch dv (EMA), km/h */
     float base_alpha;
     uint16_t look_n;
     uint32_t since_t0;
