@@ -38,6 +38,7 @@
  */
 #include "drivers/ublox.h"
 
+#include <stddef.h>
 #include <string.h>
 
 #define GATE_TYPES (UBLOX_S_GGA | UBLOX_S_RMC | UBLOX_S_VTG | UBLOX_S_GST)
@@ -129,20 +130,21 @@ static void cross_check(ublox_t *dev, const nmea_sentence_t *s)
     }
 }
 
+#define GGA_BLOCK (offsetof(gnss_fix_t, hdop) + sizeof(float) - offsetof(gnss_fix_t, fix_quality))
+#define SAME_AT(m)                                                                                                     \
+    (offsetof(gnss_fix_t, m) - offsetof(gnss_fix_t, fix_quality) ==                                                    \
+     offsetof(nmea_sentence_t, m) - offsetof(nmea_sentence_t, fix_quality))
+_Static_assert(SAME_AT(num_sv) && SAME_AT(lat_e7) && SAME_AT(lon_e7) && SAME_AT(alt_msl_mm) && SAME_AT(geoid_sep_mm) &&
+                   SAME_AT(hdop_valid) && SAME_AT(hdop),
+               "gnss_fix_t and nmea_sentence_t: fix_quality .. hdop must have the same layout");
+
 static void merge(gnss_fix_t *f, const nmea_sentence_t *s)
 {
     switch (s->type) {
-    case NMEA_GGA:
-        f->fix_quality = s->fix_quality;
-        f->num_sv = s->num_sv;
+    case NMEA_GGA: /* fix_quality .. hdop: the same layout in both (asserted above) */
+        memcpy(&f->fix_quality, &s->fix_quality, GGA_BLOCK);
         f->pos_valid = s->pos_valid;
-        f->lat_e7 = s->lat_e7;
-        f->lon_e7 = s->lon_e7;
         f->alt_valid = s->alt_valid;
-        f->alt_msl_mm = s->alt_msl_mm;
-        f->geoid_sep_mm = s->geoid_sep_mm;
-        f->hdop_valid = s->hdop_valid;
-        f->hdop = s->hdop;
         break;
     case NMEA_RMC:
         if (s->date.valid) f->utc_date = s->date;

@@ -35,15 +35,17 @@ typedef struct nmea_sentence {
     char talker[3];           /* "GP", "GN", "GL", ... */
     nmea_time_t time;
     nmea_date_t date;         /* RMC, ZDA */
-    bool pos_valid;
-    int32_t lat_e7, lon_e7;
-    bool alt_valid;
-    int32_t alt_msl_mm;       /* GGA */
-    int32_t geoid_sep_mm;     /* GGA */
+    /* fix_quality .. hdop: the same members in the same layout as gnss_fix_t's (drivers/ublox.h),
+     * so the u-blox driver merges a GGA with one copy */
     uint8_t fix_quality;      /* GGA: 0 none, 1 GPS, 2 DGPS, 4 RTK, 5 float, 6 DR */
     uint8_t num_sv;
+    int32_t lat_e7, lon_e7;
+    int32_t alt_msl_mm;       /* GGA */
+    int32_t geoid_sep_mm;     /* GGA */
     bool hdop_valid;
     float hdop, pdop, vdop;   /* GGA (hdop), GSA */
+    bool pos_valid;
+    bool alt_valid;
     uint8_t gsa_fix_type;     /* GSA: 1 none, 2 2D, 3 3D */
     bool status_active;       /* RMC 'A' / GLL 'A' */
     bool speed_valid;
