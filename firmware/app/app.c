@@ -206,8 +206,8 @@ static int store_record(ibb_app_t *app, ibb_record_t *r, const char *refused)
     return rc;
 }
 
-/* The delta-V event being measured after its trigger, as the detector will report it (numbered as
- * number_event() in collision/detector.c does), sealed into the recorder each epoch so a reset
+/* The delta-V event being measured after its trigger, as the detector will report it (numbered by
+ * detector_number_preview, as the detector will number it), sealed into the recorder each epoch so a reset
  * before its end keeps what was measured (recorder_progress). */
 static void retain_progress(ibb_app_t *app)
 {
@@ -217,15 +217,7 @@ static void retain_progress(ibb_app_t *app)
     ev.dv_vert_kmh = d->dv->cum[2];
     ev.mode = DETECTOR_DELTA_V;
     ev.tier = ev.max_dv_kmh >= d->cfg.tier_kmh ? 0u : 1u;
-    ev.event_no = d->events + 1u;
-    ev.crash_no = d->crashes + 1u;
-    ev.since_prev_s = -1.0f;
-    if (d->have_prev) {
-        ev.since_prev_s = (float)(ev.t0_us - d->last_t0_us) * 1e-6f;
-        if (ev.since_prev_s <= d->dv->cfg.multi_event_s) {
-            ev.crash_no = d->crashes;
-        }
-    }
+    detector_number_preview(d, &ev);
     recorder_progress(&app->recorder, &ev);
 }
 

@@ -62,22 +62,25 @@ int detector_init(detector_t *d, const detector_config_t *c, deltav_t *engine)
     return IBB_OK;
 }
 
+void detector_number_preview(const detector_t *d, deltav_event_t *ev)
+{
+    ev->event_no = d->events + 1u;
+    ev->crash_no = d->crashes + 1u;
+    ev->since_prev_s = -1.0f;
+    if (d->have_prev) {
+        ev->since_prev_s = (float)(ev->t0_us - d->last_t0_us) * 1e-6f;
+        if (ev->since_prev_s <= d->dv->cfg.multi_event_s) {
+            ev->crash_no = d->crashes; /* within multi_event_s of the previous one: the same crash */
+        }
+    }
+}
+
 /* Event numbering across both modes (the delta-V engine numbers only its own events). */
 static void number_event(detector_t *d, deltav_event_t *ev)
 {
-    d->events++;
-    ev->event_no = d->events;
-    if (d->have_prev) {
-        const float gap_s = (float)(ev->t0_us - d->last_t0_us) * 1e-6f;
-        ev->since_prev_s = gap_s;
-        if (gap_s > d->dv->cfg.multi_event_s) {
-            d->crashes++;
-        }
-    } else {
-        ev->since_prev_s = -1.0f;
-        d->crashes++;
-    }
-    ev->crash_no = d->crashes;
+    detector_number_preview(d, ev);
+    d->events = ev->event_no;
+    d->crashes = ev->crash_no;
     d->last_t0_us = ev->t0_us;
     d->have_prev = true;
 }

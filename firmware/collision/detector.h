@@ -82,6 +82,9 @@ void detector_config_default(detector_config_t *c, float epoch_hz);
 int detector_init(detector_t *d, const detector_config_t *c, deltav_t *engine);
 /* One epoch. Returns 1 when an event is complete (*out filled, out->mode set), 0 otherwise. */
 int detector_update(detector_t *d, const detector_input_t *in, detector_status_t *st, deltav_event_t *out);
+/* The numbers the detector will give ev (t0_us set) when it reports it next: event_no, crash_no and
+ * since_prev_s, nothing counted (the app seals an event in progress with them). */
+void detector_number_preview(const detector_t *d, deltav_event_t *ev);
 
 #ifdef __cplusplus
 }
