@@ -388,53 +388,54 @@ int store_step(store_t *s, bool allow_erase)
     }
     const uint8_t *pl = s->q[s->q_head];
     const uint32_t len = s->q_len[s->q_head];
-    if (s->state == STORE_HEADER) {
-        int rc = ensure_erased(s, s->w_off, STORE_HDR, true);
-        if (rc != 0) {
-            return rc < 0 ? fail(s, rc) : 1;
-        }
-        uint8_t h[STORE_HDR];
-        wr32(h, STORE_MAGIC);
-        wr32(h + 4, s->q_seq[s->q_head]);
-        wr32(h + 8, len);
-        wr32(h + 12, ibb_crc32(0, h, 12));
-        rc = program(s, s->w_off, h, sizeof(h));
-        if (rc != IBB_OK) {
-            return fail(s, rc);
-        }
-        rc = record_mac_begin(&s->mac, s, pl, len); /* previous tag of the chain */
-        if (rc != IBB_OK) {
-            return fail(s, rc);
-        }
-        s->state = STORE_PAYLOAD;
-        s->w_crc = 0;
-        return 1;
-    }
+    const uint32_t plen = pad4(len);
+    /* The span of this step: the header, one payload chunk, or the trailer. */
+    uint32_t off = s->w_off, n = STORE_HDR;
     if (s->state == STORE_PAYLOAD) {
-        const uint32_t plen = pad4(len);
-        uint32_t n = plen - s->w_pos;
+        n = plen - s->w_pos;
         if (n > s->cfg.chunk_bytes) {
             n = s->cfg.chunk_bytes;
         }
-        const uint32_t off = s->w_off + STORE_HDR + s->w_pos;
-        int rc = ensure_erased(s, off, n, true);
-        if (rc != 0) {
-            return rc < 0 ? fail(s, rc) : 1;
-        }
-        uint8_t b[64];
-        uint8_t *src = b;
+        off = s->w_off + STORE_HDR + s->w_pos;
+    } else if (s->state == STORE_TRAILER) {
+        off = s->w_off + STORE_HDR + plen;
+        n = STORE_TRL;
+    }
+    int rc = ensure_erased(s, off, n, true);
+    if (rc != 0) {
+        return rc < 0 ? fail(s, rc) : 1;
+    }
+    uint8_t b[64];
+    if (s->state == STORE_HEADER) {
+        wr32(b, STORE_MAGIC);
+        wr32(b + 4, s->q_seq[s->q_head]);
+        wr32(b + 8, len);
+        wr32(b + 12, ibb_crc32(0, b, 12));
+    } else if (s->state == STORE_PAYLOAD) {
         if (n > sizeof(b)) {
             n = sizeof(b);
         }
         record_mac_chunk(&s->mac, s->q[s->q_head], s->w_pos, n); /* HMAC of these bytes; the tag when reached */
         for (uint32_t i = 0; i < n; i++) {
             const uint32_t k = s->w_pos + i;
-            src[i] = k < len ? pl[k] : 0xFFu;
+            b[i] = k < len ? pl[k] : 0xFFu;
         }
-        rc = program(s, off, src, n);
+    } else {
+        wr32(b, s->w_crc);
+        wr32(b + 4, STORE_COMMIT);
+    }
+    rc = program(s, off, b, n);
+    if (rc != IBB_OK) {
+        return fail(s, rc);
+    }
+    if (s->state == STORE_HEADER) {
+        rc = record_mac_begin(&s->mac, s, pl, len); /* previous tag of the chain */
         if (rc != IBB_OK) {
             return fail(s, rc);
         }
+        s->state = STORE_PAYLOAD;
+        s->w_crc = 0;
+    } else if (s->state == STORE_PAYLOAD) {
         /* The CRC of the bytes just programmed (not of the 0xFF padding): spread over the payload's
          * program steps instead of one pass over the whole record in the epoch it is queued. */
         if (s->w_pos < len) {
@@ -444,25 +445,12 @@ int store_step(store_t *s, bool allow_erase)
         if (s->w_pos >= plen) {
             s->state = STORE_TRAILER;
         }
-        return 1;
+    } else {
+        index_add(s, s->w_off, s->q_seq[s->q_head], len);
+        s->head = s->w_off + s->w_ext;
+        s->state = STORE_IDLE;
+        pop(s);
     }
-    /* STORE_TRAILER */
-    const uint32_t off = s->w_off + STORE_HDR + pad4(len);
-    int rc = ensure_erased(s, off, STORE_TRL, true);
-    if (rc != 0) {
-        return rc < 0 ? fail(s, rc) : 1;
-    }
-    uint8_t t[STORE_TRL];
-    wr32(t, s->w_crc);
-    wr32(t + 4, STORE_COMMIT);
-    rc = program(s, off, t, sizeof(t));
-    if (rc != IBB_OK) {
-        return fail(s, rc);
-    }
-    index_add(s, s->w_off, s->q_seq[s->q_head], len);
-    s->head = s->w_off + s->w_ext;
-    s->state = STORE_IDLE;
-    pop(s);
     return 1;
 }
 
