@@ -236,19 +236,14 @@ static void key_setup(void)
     }
 }
 
-/* labels[i] (consecutive NUL-terminated strings) then v[i] (decimal, or 0x and 8 hex digits), for
- * i < n */
-static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n, bool hex)
+/* labels[i] (consecutive NUL-terminated strings) then v[i] in decimal, for i < n */
+static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
         fmt_str(l, labels);
         while (*labels++ != '\0') {
         }
-        if (hex) {
-            fmt_hex(l, v[i], 8u);
-        } else {
-            fmt_u32(l, v[i]);
-        }
+        fmt_u32(l, v[i]);
     }
 }
 
@@ -263,10 +258,8 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     con_line(&l);
 
     fmt_init(&l);
-    fmt_f(&l, "M nv=%x", stm32_nv_base());
-    const uint32_t nv[] = {stm32_nv_size(), stm32_nv_events_offset(), stm32_nv_events_size(), stm32_nv_calib_offset(),
-                           stm32_nv_calib_size()};
-    fmt_fields(&l, " size=\0 events=+\0/\0 calib=+\0/", nv, sizeof(nv) / sizeof(nv[0]), false);
+    fmt_f(&l, "M nv=%x size=%u events=+%u/%u calib=+%u/%u", stm32_nv_base(), stm32_nv_size(), stm32_nv_events_offset(),
+          stm32_nv_events_size(), stm32_nv_calib_offset(), stm32_nv_calib_size());
     con_line(&l);
 
     stm32_fault_record_t f;
@@ -275,11 +268,8 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     reset_cause_text(stm32_reset_flags(), had_fault);
     if (had_fault) {
         fmt_init(&l);
-        const uint32_t exc = f.psr & 0x1FFu;
-        fmt_fields(&l, "F fault exc=", &exc, 1u, false);
-        const uint32_t regs[] = {f.pc, f.lr, f.cfsr, f.hfsr, f.bfar};
-        fmt_fields(&l, " pc=\0 lr=\0 cfsr=\0 hfsr=\0 bfar=", regs, sizeof(regs) / sizeof(regs[0]), true);
-        fmt_fields(&l, " n=", &f.count, 1u, false);
+        fmt_f(&l, "F fault exc=%u pc=%x lr=%x cfsr=%x hfsr=%x bfar=%x n=%u", f.psr & 0x1FFu, f.pc, f.lr, f.cfsr, f.hfsr,
+              f.bfar, f.count);
         con_line(&l);
     }
     const stm32_board_t *b = &g_stm32_board;
@@ -308,7 +298,7 @@ static void print_status(void)
                                  " i2c nak/to/rec=\0/\0/\0 diag_supp=\0 con_drop=\0 stack_free=";
     fmt_line_t l;
     fmt_init(&l);
-    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]), false);
+    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]));
     con_line(&l);
 }
 
