@@ -607,6 +607,7 @@ int ibb_app_epoch(ibb_app_t *app)
     rec.t_us = now_us;
     rec.seq = app->seq++;
 
+    uint16_t flags = 0; /* rec.flags, gathered in a register */
     lsm303dlhc_sample_t ls;
     memset(&ls, 0, sizeof(ls));
     int rc = lsm303dlhc_read(&app->lsm, &ls);
@@ -619,26 +620,26 @@ int ibb_app_epoch(ibb_app_t *app)
     const bool mag_ok = !(ls.flags & LSM303_F_MAG_ERR) && (rc == IBB_OK || (ls.flags & LSM303_F_ACCEL_ERR));
     if (!accel_ok) {
         app->stats.accel_errors++;
-        rec.flags |= IBB_IMU_ACCEL_ERR;
+        flags |= IBB_IMU_ACCEL_ERR;
     } else {
         memcpy(rec.accel, ls.accel_raw, sizeof(rec.accel));
         if (ls.flags & LSM303_F_ACCEL_NEW) {
-            rec.flags |= IBB_IMU_ACCEL_NEW;
+            flags |= IBB_IMU_ACCEL_NEW;
         } else {
             app->stats.accel_stale++;
         }
         if (ls.flags & LSM303_F_ACCEL_CLIP) {
-            rec.flags |= IBB_IMU_ACCEL_CLIP;
+            flags |= IBB_IMU_ACCEL_CLIP;
             app->stats.clipped_accel_samples++;
         }
     }
     if (!mag_ok) {
         app->stats.mag_errors++;
-        rec.flags |= IBB_IMU_MAG_ERR;
+        flags |= IBB_IMU_MAG_ERR;
     } else {
         memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
         if (ls.flags & LSM303_F_MAG_NEW) {
-            rec.flags |= IBB_IMU_MAG_NEW;
+            flags |= IBB_IMU_MAG_NEW;
             app->mag_epochs_since_new = 0;
             app->mag_frozen = false;
         } else if (++app->mag_epochs_since_new > app->mag_max_epochs) {
@@ -650,12 +651,12 @@ int ibb_app_epoch(ibb_app_t *app)
             }
         }
         if (ls.flags & LSM303_F_MAG_CLIP) {
-            rec.flags |= IBB_IMU_MAG_CLIP;
+            flags |= IBB_IMU_MAG_CLIP;
         }
     }
     if (ls.flags & LSM303_F_TEMP_VALID) {
         rec.temp = ls.temp_raw;
-        rec.flags |= IBB_IMU_TEMP_VALID;
+        flags |= IBB_IMU_TEMP_VALID;
         nav_set_temp_c(&app->nav, (float)ls.temp_raw / 8.0f);
     }
 
@@ -664,7 +665,7 @@ int ibb_app_epoch(ibb_app_t *app)
     rc = l3gd20_read(&app->gyro, &gs);
     if (rc != IBB_OK) {
         app->stats.gyro_errors++;
-        rec.flags |= IBB_IMU_GYRO_ERR;
+        flags |= IBB_IMU_GYRO_ERR;
         diag(app, rc, "l3gd20: read failed");
         if (ret == IBB_OK) {
             ret = rc;
@@ -672,15 +673,16 @@ int ibb_app_epoch(ibb_app_t *app)
     } else {
         memcpy(rec.gyro, gs.gyro_raw, sizeof(rec.gyro));
         if (gs.flags & L3GD20_F_NEW) {
-            rec.flags |= IBB_IMU_GYRO_NEW;
+            flags |= IBB_IMU_GYRO_NEW;
         } else {
             app->stats.gyro_stale++;
         }
         if (gs.flags & L3GD20_F_CLIP) {
-            rec.flags |= IBB_IMU_GYRO_CLIP;
+            flags |= IBB_IMU_GYRO_CLIP;
         }
     }
 
+    rec.flags = flags;
     if (app->cfg.stream_raw_log) {
         uint8_t frame[IBB_LOG_IMU_LEN + IBB_LOG_FRAME_OVERHEAD];
         emit_frame(app, frame, ibb_log_encode_imu(&rec, frame, sizeof(frame)));
