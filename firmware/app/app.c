@@ -188,26 +188,36 @@ static void key_record_chain(ibb_app_t *app)
     secure_zero(key, sizeof(key));
 }
 
-/* The delta-V event being measured after its trigger, as the detector will report it (numbered as
- * number_event() in collision/detector.c does), sealed into the recorder each epoch so a reset
+/* A finished (or recovered) record into the store's queue, keyed into the chain first: counted
+ * stored and marked queued in the recorder, or counted dropped and released (diagnostic `refused`).
+ * The store's result. */
+static int store_record(ibb_app_t *app, ibb_record_t *r, const char *refused)
+{
+    key_record_chain(app);
+    const int rc = store_append(&app->store, r);
+    if (rc == IBB_OK) {
+        app->stats.records_stored++;
+        recorder_queued(&app->recorder, r->seq);
+    } else {
+        app->stats.records_dropped++;
+        recorder_committed(&app->recorder); /* dropped: nothing left to keep */
+        diag(app, rc, refused);
+    }
+    return rc;
+}
+
+/* The delta-V event being measured after its trigger, as the detector will report it (numbered by
+ * detector_number_preview, as the detector will number it), sealed into the recorder each epoch so a reset
  * before its end keeps what was measured (recorder_progress). */
 static void retain_progress(ibb_app_t *app)
 {
     const detector_t *d = &app->detector;
     deltav_event_t ev = d->dv->cur;
     deltav_current(d->dv, &ev.dv_lon_kmh, &ev.dv_lat_kmh);
-    ev.dv_vert_kmh = d->dv->cum_vert;
+    ev.dv_vert_kmh = d->dv->cum[2];
     ev.mode = DETECTOR_DELTA_V;
     ev.tier = ev.max_dv_kmh >= d->cfg.tier_kmh ? 0u : 1u;
-    ev.event_no = d->events + 1u;
-    ev.crash_no = d->crashes + 1u;
-    ev.since_prev_s = -1.0f;
-    if (d->have_prev) {
-        ev.since_prev_s = (float)(ev.t0_us - d->last_t0_us) * 1e-6f;
-        if (ev.since_prev_s <= d->dv->cfg.multi_event_s) {
-            ev.crash_no = d->crashes;
-        }
-    }
+    detector_number_preview(d, &ev);
     recorder_progress(&app->recorder, &ev);
 }
 
@@ -251,16 +261,7 @@ static void collision_epoch(ibb_app_t *app, const ibb_log_imu_t *rec, uint64_t n
      * written waits in the recorder (taken in a later epoch). */
     ibb_record_t *r = (app->store_ok && !store_can_append(&app->store)) ? NULL : recorder_take(&app->recorder);
     if (r != NULL && app->store_ok) {
-        key_record_chain(app);
-        const int rc = store_append(&app->store, r);
-        if (rc == IBB_OK) {
-            app->stats.records_stored++;
-            recorder_queued(&app->recorder, r->seq);
-        } else {
-            app->stats.records_dropped++;
-            recorder_committed(&app->recorder); /* dropped: nothing left to keep */
-            diag(app, rc, "record: store queue full, record dropped");
-        }
+        (void)store_record(app, r, "record: store queue full, record dropped");
     } else if (r != NULL) {
         recorder_committed(&app->recorder); /* no store: the record goes to the sink only */
     }
@@ -466,16 +467,10 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
         diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM (no store: not kept)");
         return ret;
     }
-    key_record_chain(app);
-    int rc = store_append(&app->store, r);
+    int rc = store_record(app, r, "record: event recovered after a reset, but the store refused it");
     if (rc != IBB_OK) {
-        app->stats.records_dropped++;
-        recorder_committed(&app->recorder);
-        diag(app, rc, "record: event recovered after a reset, but the store refused it");
         return rc;
     }
-    app->stats.records_stored++;
-    recorder_queued(&app->recorder, r->seq);
     if (app->sinks.record != NULL) {
         app->sinks.record(app->sinks.ctx, r); /* as in collision_epoch: after the store set its seq */
     }
@@ -612,6 +607,7 @@ int ibb_app_epoch(ibb_app_t *app)
     rec.t_us = now_us;
     rec.seq = app->seq++;
 
+    uint16_t flags = 0; /* rec.flags, gathered in a register */
     lsm303dlhc_sample_t ls;
     memset(&ls, 0, sizeof(ls));
     int rc = lsm303dlhc_read(&app->lsm, &ls);
@@ -624,26 +620,26 @@ int ibb_app_epoch(ibb_app_t *app)
     const bool mag_ok = !(ls.flags & LSM303_F_MAG_ERR) && (rc == IBB_OK || (ls.flags & LSM303_F_ACCEL_ERR));
     if (!accel_ok) {
         app->stats.accel_errors++;
-        rec.flags |= IBB_IMU_ACCEL_ERR;
+        flags |= IBB_IMU_ACCEL_ERR;
     } else {
         memcpy(rec.accel, ls.accel_raw, sizeof(rec.accel));
         if (ls.flags & LSM303_F_ACCEL_NEW) {
-            rec.flags |= IBB_IMU_ACCEL_NEW;
+            flags |= IBB_IMU_ACCEL_NEW;
         } else {
             app->stats.accel_stale++;
         }
         if (ls.flags & LSM303_F_ACCEL_CLIP) {
-            rec.flags |= IBB_IMU_ACCEL_CLIP;
+            flags |= IBB_IMU_ACCEL_CLIP;
             app->stats.clipped_accel_samples++;
         }
     }
     if (!mag_ok) {
         app->stats.mag_errors++;
-        rec.flags |= IBB_IMU_MAG_ERR;
+        flags |= IBB_IMU_MAG_ERR;
     } else {
         memcpy(rec.mag, ls.mag_raw, sizeof(rec.mag));
         if (ls.flags & LSM303_F_MAG_NEW) {
-            rec.flags |= IBB_IMU_MAG_NEW;
+            flags |= IBB_IMU_MAG_NEW;
             app->mag_epochs_since_new = 0;
             app->mag_frozen = false;
         } else if (++app->mag_epochs_since_new > app->mag_max_epochs) {
@@ -655,12 +651,12 @@ int ibb_app_epoch(ibb_app_t *app)
             }
         }
         if (ls.flags & LSM303_F_MAG_CLIP) {
-            rec.flags |= IBB_IMU_MAG_CLIP;
+            flags |= IBB_IMU_MAG_CLIP;
         }
     }
     if (ls.flags & LSM303_F_TEMP_VALID) {
         rec.temp = ls.temp_raw;
-        rec.flags |= IBB_IMU_TEMP_VALID;
+        flags |= IBB_IMU_TEMP_VALID;
         nav_set_temp_c(&app->nav, (float)ls.temp_raw / 8.0f);
     }
 
@@ -669,7 +665,7 @@ int ibb_app_epoch(ibb_app_t *app)
     rc = l3gd20_read(&app->gyro, &gs);
     if (rc != IBB_OK) {
         app->stats.gyro_errors++;
-        rec.flags |= IBB_IMU_GYRO_ERR;
+        flags |= IBB_IMU_GYRO_ERR;
         diag(app, rc, "l3gd20: read failed");
         if (ret == IBB_OK) {
             ret = rc;
@@ -677,15 +673,16 @@ int ibb_app_epoch(ibb_app_t *app)
     } else {
         memcpy(rec.gyro, gs.gyro_raw, sizeof(rec.gyro));
         if (gs.flags & L3GD20_F_NEW) {
-            rec.flags |= IBB_IMU_GYRO_NEW;
+            flags |= IBB_IMU_GYRO_NEW;
         } else {
             app->stats.gyro_stale++;
         }
         if (gs.flags & L3GD20_F_CLIP) {
-            rec.flags |= IBB_IMU_GYRO_CLIP;
+            flags |= IBB_IMU_GYRO_CLIP;
         }
     }
 
+    rec.flags = flags;
     if (app->cfg.stream_raw_log) {
         uint8_t frame[IBB_LOG_IMU_LEN + IBB_LOG_FRAME_OVERHEAD];
         emit_frame(app, frame, ibb_log_encode_imu(&rec, frame, sizeof(frame)));
@@ -694,13 +691,10 @@ int ibb_app_epoch(ibb_app_t *app)
     poll_gnss(app, now_us);
 
     /* counts -> SI -> calibration -> vehicle frame */
-    float a_b[3], w_b[3], a_cal[3], w_cal[3], a_v[3], w_v[3];
+    float a_b[3], w_b[3], a_cal[3], w_cal[3], a_v[3], w_v[3], m_ut[3];
     for (int i = 0; i < 3; i++) {
         a_b[i] = (float)rec.accel[i] * app->lsm.accel_mps2_per_count;
         w_b[i] = (float)rec.gyro[i] * app->gyro.rads_per_count;
-    }
-    float m_ut[3];
-    for (int i = 0; i < 3; i++) {
         m_ut[i] = (float)rec.mag[i] * app->lsm.mag_ut_per_count[i];
     }
     /* a `cal mag` session's input (ignored otherwise): new samples only (a frozen part repeats its
@@ -718,10 +712,13 @@ int ibb_app_epoch(ibb_app_t *app)
      * run of them as "no IMU" (firmware/nav). */
     const bool accel_valid = (rec.flags & IBB_IMU_ACCEL_ERR) == 0u;
     const bool gyro_valid = (rec.flags & IBB_IMU_GYRO_ERR) == 0u;
-    float a_nav[3], w_nav[3];
+    /* The collision path takes the same force (NaN without an accelerometer: no free-fall veto
+     * either) and a zero rate without a gyro (the paper rule's yaw test cannot fire). */
+    float a_nav[3], w_nav[3], w_det[3];
     for (int i = 0; i < 3; i++) {
         a_nav[i] = accel_valid ? a_v[i] : NAN;
         w_nav[i] = gyro_valid ? w_v[i] : NAN;
+        w_det[i] = gyro_valid ? w_v[i] : 0.0f;
     }
     if (!accel_valid) {
         app->stats.accel_missing_epochs++;
@@ -733,15 +730,7 @@ int ibb_app_epoch(ibb_app_t *app)
 
     float lin[3];
     collision_input(app, accel_valid, gyro_valid, a_v, lin);
-    float w_det[3] = {w_v[0], w_v[1], w_v[2]};
-    if (!gyro_valid) {
-        w_det[0] = w_det[1] = w_det[2] = 0.0f; /* no rate: the paper rule's yaw test cannot fire */
-    }
-    float a_det[3] = {a_v[0], a_v[1], a_v[2]};
-    if (!accel_valid) {
-        a_det[0] = a_det[1] = a_det[2] = NAN; /* no specific force: no free-fall veto either */
-    }
-    collision_epoch(app, &rec, now_us, lin, a_det, w_det);
+    collision_epoch(app, &rec, now_us, lin, a_nav, w_det);
 
     if (app->stats.epochs % app->cfg.nav_output_decim == 0u) {
         nav_get_output(&app->nav, now_us, &app->last_nav);
