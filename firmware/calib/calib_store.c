@@ -2,6 +2,7 @@
 #include "calib/calib_store.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "calib/calib.h"
@@ -30,47 +31,6 @@ static uint32_t get_u32(const uint8_t *p)
     return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
 }
 
-static void put_f32(uint8_t **p, float v)
-{
-    uint32_t u;
-    memcpy(&u, &v, sizeof(u));
-    put_u32(*p, u);
-    *p += 4;
-}
-
-static float get_f32(const uint8_t **p)
-{
-    const uint32_t u = get_u32(*p);
-    float v;
-    memcpy(&v, &u, sizeof(v));
-    *p += 4;
-    return v;
-}
-
-static void put_triad(uint8_t **p, const ibb_triad_cal_t *t)
-{
-    for (int i = 0; i < 3; i++) put_f32(p, t->sf[i]);
-    for (int i = 0; i < 3; i++) put_f32(p, t->m[i]);
-    for (int i = 0; i < 3; i++) put_f32(p, t->b[i]);
-}
-
-static void get_triad(const uint8_t **p, ibb_triad_cal_t *t)
-{
-    for (int i = 0; i < 3; i++) t->sf[i] = get_f32(p);
-    for (int i = 0; i < 3; i++) t->m[i] = get_f32(p);
-    for (int i = 0; i < 3; i++) t->b[i] = get_f32(p);
-}
-
-static void put_f32s(uint8_t **p, const float *v, int n)
-{
-    for (int i = 0; i < n; i++) put_f32(p, v[i]);
-}
-
-static void get_f32s(const uint8_t **p, float *v, int n)
-{
-    for (int i = 0; i < n; i++) v[i] = get_f32(p);
-}
-
 static void fill_nan(float *v, int n)
 {
     for (int i = 0; i < n; i++) v[i] = NAN;
@@ -91,66 +51,55 @@ void calib_record_init(calib_record_t *r)
     r->gyro_rot_rms_before_rad = r->gyro_rot_rms_after_rad = NAN;
 }
 
+/* The payload is calib_record_t's fields in declaration order, little endian, with no padding
+ * between them: on a little-endian target the struct's bytes are the payload (checked here at
+ * compile time, so a layout change or a big-endian target fails the build instead of writing a
+ * different record). One copy instead of a call per field. */
+#define REC_AT(f, off) _Static_assert(offsetof(calib_record_t, f) == (off), "calib_record_t layout: " #f)
+REC_AT(cal_id, 0);
+REC_AT(accel, 4);
+REC_AT(gyro, 40);
+REC_AT(mag, 76);
+REC_AT(accel_sigma, 112);
+REC_AT(gyro_bias_sigma, 148);
+REC_AT(rms_before, 160);
+REC_AT(rms_after, 164);
+REC_AT(gravity, 168);
+REC_AT(poses, 172);
+REC_AT(flags, 174);
+REC_AT(mag_sigma, CALIB_STORE_PAYLOAD_V1);
+REC_AT(mag_rms_before_ut, 212);
+REC_AT(mag_rms_after_ut, 216);
+REC_AT(mag_field_ut, 220);
+REC_AT(gyro_sm_sigma, 224);
+REC_AT(gyro_rot_rms_before_rad, 248);
+REC_AT(gyro_rot_rms_after_rad, 252);
+REC_AT(mag_poses, 256);
+REC_AT(gyro_segments, 258);
+#undef REC_AT
+_Static_assert(sizeof(calib_record_t) == CALIB_STORE_PAYLOAD, "calib_record_t: no trailing padding");
+_Static_assert(sizeof(ibb_triad_cal_t) == 36u && offsetof(ibb_triad_cal_t, m) == 12u &&
+                   offsetof(ibb_triad_cal_t, b) == 24u,
+               "ibb_triad_cal_t layout");
+_Static_assert(sizeof(float) == 4u, "float32");
+#if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "calib_store.c copies calib_record_t as the little-endian payload: a big-endian target needs a field-by-field encoder"
+#endif
+
 void calib_record_encode(const calib_record_t *r, uint8_t *out)
 {
-    uint8_t *p = out;
-    put_u32(p, r->cal_id);
-    p += 4;
-    put_triad(&p, &r->accel);
-    put_triad(&p, &r->gyro);
-    put_triad(&p, &r->mag);
-    put_f32s(&p, r->accel_sigma, 9);
-    put_f32s(&p, r->gyro_bias_sigma, 3);
-    put_f32(&p, r->rms_before);
-    put_f32(&p, r->rms_after);
-    put_f32(&p, r->gravity);
-    put_u16(p, r->poses);
-    put_u16(p + 2, r->flags);
-    p += 4;
-    /* version 2 from here (offset CALIB_STORE_PAYLOAD_V1) */
-    put_f32s(&p, r->mag_sigma, 9);
-    put_f32(&p, r->mag_rms_before_ut);
-    put_f32(&p, r->mag_rms_after_ut);
-    put_f32(&p, r->mag_field_ut);
-    put_f32s(&p, r->gyro_sm_sigma, 6);
-    put_f32(&p, r->gyro_rot_rms_before_rad);
-    put_f32(&p, r->gyro_rot_rms_after_rad);
-    put_u16(p, r->mag_poses);
-    put_u16(p + 2, r->gyro_segments);
-    p += 4;
-    memset(p, 0xFF, (size_t)(out + CALIB_STORE_PAYLOAD - p)); /* reserved (none now), erased value */
+    memcpy(out, r, CALIB_STORE_PAYLOAD); /* no reserved bytes in version 2 */
 }
 
 void calib_record_decode(const uint8_t *in, uint16_t version, calib_record_t *r)
 {
-    calib_record_init(r); /* what version 1 does not carry: not available */
-    const uint8_t *p = in;
-    r->cal_id = get_u32(p);
-    p += 4;
-    get_triad(&p, &r->accel);
-    get_triad(&p, &r->gyro);
-    get_triad(&p, &r->mag);
-    get_f32s(&p, r->accel_sigma, 9);
-    get_f32s(&p, r->gyro_bias_sigma, 3);
-    r->rms_before = get_f32(&p);
-    r->rms_after = get_f32(&p);
-    r->gravity = get_f32(&p);
-    r->poses = get_u16(p);
-    r->flags = get_u16(p + 2);
-    p += 4;
     if (version < 2u) {
+        calib_record_init(r); /* what version 1 does not carry: not available */
+        memcpy(r, in, CALIB_STORE_PAYLOAD_V1);
         r->flags &= (uint16_t)~CALIB_REC_GYRO_SM; /* not defined in version 1 */
         return;
     }
-    get_f32s(&p, r->mag_sigma, 9);
-    r->mag_rms_before_ut = get_f32(&p);
-    r->mag_rms_after_ut = get_f32(&p);
-    r->mag_field_ut = get_f32(&p);
-    get_f32s(&p, r->gyro_sm_sigma, 6);
-    r->gyro_rot_rms_before_rad = get_f32(&p);
-    r->gyro_rot_rms_after_rad = get_f32(&p);
-    r->mag_poses = get_u16(p);
-    r->gyro_segments = get_u16(p + 2);
+    memcpy(r, in, CALIB_STORE_PAYLOAD);
 }
 
 uint32_t calib_store_default_offset(const hal_flash_t *f)

@@ -8,7 +8,7 @@
  *
  * Slot layout (little endian):
  *   0  magic "IBBC"      4  version u16 (2; 1 still read)      6  payload length u16      8  sequence u32
- *   12 payload (CALIB_STORE_PAYLOAD bytes, calib_record_t serialised field by field; version 1:
+ *   12 payload (CALIB_STORE_PAYLOAD bytes, calib_record_t's fields in order, no padding: the struct's own bytes on the little-endian targets, checked at compile time; version 1:
  *      CALIB_STORE_PAYLOAD_V1 bytes, the first 176 of version 2's, same offsets)
  *   12 + len  CRC-32 (ibb_crc32, zlib) of bytes 0 .. 12 + len - 1
  * Payload offsets (docs/calibration.md has the table): 0 cal_id, 4 accel, 40 gyro, 76 mag (each
