@@ -14,7 +14,7 @@
 extern "C" {
 #endif
 
-/* lat in radians (geodetic), h in metres above the ellipsoid. Double: used once per session, and
+/* lat in radians (geodetic, -pi/2 .. pi/2; beyond them clamped), h in metres above the ellipsoid. Double: used once per session, and
  * the 1e-6-level agreement with the oracle needs the reference to better than float32. */
 double calib_normal_gravity(double lat_rad, double h_m);
 

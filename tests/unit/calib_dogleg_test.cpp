@@ -142,6 +142,28 @@ TEST(Gravity, SomiglianaValues)
     EXPECT_NEAR(dg, -3.086e-3, 0.01e-3);
 }
 
+TEST(Gravity, TheSeriesSineMatchesTheLibraryOnEveryLatitude)
+{
+    // gravity.c sums sin(lat) as a Taylor series: the formula with the C library's sine, every
+    // 0.01 deg from pole to pole and at a few heights, must agree to the double's rounding
+    const double e2 = (1 / 298.257223563) * (2 - 1 / 298.257223563);
+    const double f = 1 / 298.257223563, a = 6378137.0, m = 0.00344978650684;
+    double worst = 0.0;
+    for (int i = -9000; i <= 9000; i++) {
+        const double lat = i * 0.01 * M_PI / 180;
+        for (double h : {-400.0, 0.0, 2500.0, 8800.0}) {
+            const double s = std::sin(lat), s2 = s * s;
+            const double g0 = 9.7803253359 * (1 + 0.00193185265241 * s2) / std::sqrt(1 - e2 * s2);
+            const double g = g0 * (1 - 2 / a * (1 + f + m - 2 * f * s2) * h + 3 * h * h / (a * a));
+            worst = std::max(worst, std::abs(calib_normal_gravity(lat, h) - g) / g);
+        }
+    }
+    EXPECT_LT(worst, 1e-15);
+    // beyond the poles the latitude is clamped
+    EXPECT_EQ(calib_normal_gravity(2.0, 0.0), calib_normal_gravity(M_PI / 2, 0.0));
+    EXPECT_EQ(calib_normal_gravity(-2.0, 0.0), calib_normal_gravity(M_PI / 2, 0.0));
+}
+
 TEST(CalibFit, JacobianMatchesFiniteDifferences)
 {
     std::mt19937 rng(7);
