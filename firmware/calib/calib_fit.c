@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "calib/calib.h"
+#include "calib/finite_d.h"
 #include "hal/err.h"
 
 /* faces (+X -X +Y -Y +Z -Z), then edges (axis pairs (x,y), (x,z), (y,z), signs ++ +- -+ --), then corners,
@@ -175,7 +176,7 @@ static void vat(vsrc_t src, int k, double out[3])
 static bool unit_of(const double v[3], double u[3])
 {
     const double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(n > 0.0) || !isfinite(n)) {
+    if (!(n > 0.0) || !ibb_finite_d(n)) {
         return false;
     }
     for (int a = 0; a < 3; a++) {
@@ -425,7 +426,7 @@ static void to_float_cal(calib_fit_result_t *out)
 void calib_fit_unit_gain(calib_fit_result_t *r)
 {
     const double p = r->zeta[0] * r->zeta[1] * r->zeta[2];
-    if (!(p > 0.0) || !isfinite(p)) {
+    if (!(p > 0.0) || !ibb_finite_d(p)) {
         return;
     }
     double k = 1.0; /* cube root by Newton (p is within [1/8, 8] for plausible scale factors) */
@@ -451,13 +452,13 @@ static int fit_triad(vsrc_t src, int n, double ref, const dl_options_t *opt, cal
     out->n = n;
     out->ref = ref;
     if ((src.d == NULL && src.f == NULL) || w == NULL || n < CALIB_NPAR + 1 || n > CALIB_MAX_POSES ||
-        !(ref > 0.0) || !isfinite(ref)) {
+        !(ref > 0.0) || !ibb_finite_d(ref)) {
         return IBB_EINVAL;
     }
     for (int k = 0; k < n; k++) {
         double v[3];
         vat(src, k, v);
-        if (!isfinite(v[0]) || !isfinite(v[1]) || !isfinite(v[2])) {
+        if (!ibb_finite_d(v[0]) || !ibb_finite_d(v[1]) || !ibb_finite_d(v[2])) {
             return IBB_EINVAL;
         }
     }

@@ -5,6 +5,7 @@
 #include <stdbool.h>
 #include <string.h>
 
+#include "calib/finite_d.h"
 #include "hal/err.h"
 
 void dl_default_options(dl_options_t *o)
@@ -121,7 +122,7 @@ static int gauss_newton(dl_work_t *w, int p, double *h)
     }
     dl_cholesky_solve(w->L, p, h);
     for (int j = 0; j < p; j++) {
-        if (!isfinite(h[j])) {
+        if (!ibb_finite_d(h[j])) {
             return IBB_ERANGE;
         }
     }
@@ -139,11 +140,11 @@ static int eval_full(dl_residual_fn fn, void *ctx, const double *x, int n, int p
         if (rc != IBB_OK) {
             return rc;
         }
-        if (!isfinite(w->r[k])) {
+        if (!ibb_finite_d(w->r[k])) {
             return IBB_ERANGE;
         }
         for (int a = 0; a < p; a++) {
-            if (!isfinite(row[a])) {
+            if (!ibb_finite_d(row[a])) {
                 return IBB_ERANGE;
             }
             w->g[a] += row[a] * w->r[k];
@@ -164,7 +165,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
              dl_work_t *w, dl_result_t *res)
 {
     memset(res, 0, sizeof(*res));
-    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !isfinite(dot(x, x, p))) {
+    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !ibb_finite_d(dot(x, x, p))) {
         return IBB_EINVAL;
     }
     double hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
@@ -242,7 +243,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             if (rc != IBB_OK) {
                 return rc;
             }
-            finite = isfinite(rn);
+            finite = ibb_finite_d(rn);
             dF += (w->r[i] - rn) * (w->r[i] + rn);
             Fnew += rn * rn;
         }

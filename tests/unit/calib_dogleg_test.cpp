@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cfloat>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
@@ -12,6 +14,7 @@ extern "C" {
 #include "calib/calib_fit.h"
 #include "calib/calib_session.h"
 #include "calib/dogleg.h"
+#include "calib/finite_d.h"
 #include "calib/gravity.h"
 #include "hal/err.h"
 }
@@ -354,4 +357,22 @@ TEST(CalibFit, RejectsBadInput)
     EXPECT_EQ(calib_fit_triad(v, 10, -1.0, nullptr, &w, &res), IBB_EINVAL);
     v[3][1] = NAN;
     EXPECT_EQ(calib_fit_triad(v, 10, 9.8, nullptr, &w, &res), IBB_EINVAL);
+}
+
+TEST(FiniteD, AgreesWithIsfiniteOnSpecialValuesAndRandomBits)
+{
+    const double special[] = {0.0, -0.0, 1.0, -1.0, DBL_MAX, -DBL_MAX, DBL_MIN, 4.9e-324, -4.9e-324,
+                              HUGE_VAL, -HUGE_VAL, NAN, -NAN, 1e308 * 10.0};
+    for (double x : special) EXPECT_EQ(ibb_finite_d(x), static_cast<bool>(std::isfinite(x))) << x;
+    std::mt19937_64 rng(11);
+    int nonfinite = 0;
+    for (int i = 0; i < 200000; i++) {
+        uint64_t u = rng();
+        if (i % 4 == 0) u |= 0x7ff0000000000000ull; // every fourth an infinity or a NaN
+        double x;
+        std::memcpy(&x, &u, sizeof(x));
+        nonfinite += !std::isfinite(x);
+        ASSERT_EQ(ibb_finite_d(x), static_cast<bool>(std::isfinite(x))) << std::hex << u;
+    }
+    EXPECT_GT(nonfinite, 40000);
 }
