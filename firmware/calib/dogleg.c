@@ -161,6 +161,21 @@ static int eval_full(dl_residual_fn fn, void *ctx, const double *x, int n, int p
     return IBB_OK;
 }
 
+/* the stop test at an accepted point: DL_STOP_RESIDUAL, DL_STOP_GRADIENT, or 0 to go on */
+__attribute__((noinline)) static int converged(const dl_work_t *w, int n, int p, const dl_options_t *opt)
+{
+    if (norm_inf(w->r, n) <= opt->eps3) {
+        return DL_STOP_RESIDUAL;
+    }
+    return norm_inf(w->g, p) <= opt->eps1 ? DL_STOP_GRADIENT : 0;
+}
+
+/* a step (or trust radius) v too small for x to move: v <= eps2 (|x| + eps2) */
+__attribute__((noinline)) static bool negligible(double v, const double *x, int p, const dl_options_t *opt)
+{
+    return v <= opt->eps2 * (sqrt(dot(x, x, p)) + opt->eps2);
+}
+
 int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_options_t *opt,
              dl_work_t *w, dl_result_t *res)
 {
@@ -179,10 +194,8 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
     double F = 0.5 * dot(w->r, w->r, n);
     res->cost0 = F;
     double delta = opt->delta0;
-    bool found = norm_inf(w->r, n) <= opt->eps3 || norm_inf(g, p) <= opt->eps1;
-    if (found) {
-        res->stop = norm_inf(w->r, n) <= opt->eps3 ? DL_STOP_RESIDUAL : DL_STOP_GRADIENT;
-    }
+    res->stop = converged(w, n, p, opt);
+    bool found = res->stop != 0;
     int k = 0;
     while (!found && k < opt->max_iter) {
         k++;
@@ -210,6 +223,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             double c = 0.0, bb = 0.0;
             for (int j = 0; j < p; j++) {
                 const double aj = -alpha * g[j], bj = hgn[j] - aj;
+                hdl[j] = aj;
                 c += aj * bj;
                 bb += bj * bj;
             }
@@ -217,15 +231,13 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             const double root = sqrt(c * c + bb * rest);
             const double beta = (c <= 0.0) ? (-c + root) / bb : rest / (c + root);
             for (int j = 0; j < p; j++) {
-                const double aj = -alpha * g[j];
-                hdl[j] = aj + beta * (hgn[j] - aj);
+                hdl[j] += beta * (hgn[j] - hdl[j]); /* hdl[j] holds a_j */
             }
             res->blend_steps++;
         }
 
         const double norm_dl = sqrt(dot(hdl, hdl, p));
-        const double norm_x = sqrt(dot(x, x, p));
-        if (norm_dl <= opt->eps2 * (norm_x + opt->eps2)) {
+        if (negligible(norm_dl, x, p, opt)) {
             found = true;
             res->stop = DL_STOP_STEP;
             break;
@@ -259,13 +271,8 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
                 return rc;
             }
             F = Fnew;
-            if (norm_inf(w->r, n) <= opt->eps3) {
-                found = true;
-                res->stop = DL_STOP_RESIDUAL;
-            } else if (norm_inf(g, p) <= opt->eps1) {
-                found = true;
-                res->stop = DL_STOP_GRADIENT;
-            }
+            res->stop = converged(w, n, p, opt);
+            found = res->stop != 0;
         }
         if (rho > 0.75) {
             const double d3 = 3.0 * norm_dl;
@@ -274,7 +281,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             }
         } else if (rho < 0.25) {
             delta *= 0.5;
-            if (!found && delta <= opt->eps2 * (sqrt(dot(x, x, p)) + opt->eps2)) {
+            if (!found && negligible(delta, x, p, opt)) {
                 found = true;
                 res->stop = DL_STOP_RADIUS;
             }
