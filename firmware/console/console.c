@@ -154,7 +154,7 @@ int con_err(console_t *c, const char *f, ...)
     return IBB_EINVAL;
 }
 
-void con_continue(console_t *c, console_more_fn fn, uint16_t sel)
+__attribute__((noinline)) void con_continue(console_t *c, console_more_fn fn, uint16_t sel)
 {
     c->more = fn;
     c->more_i = 0;

@@ -10,7 +10,7 @@
 
 /* ---- output lines ---- */
 
-void cl_init(con_line_t *l)
+__attribute__((noinline)) void cl_init(con_line_t *l)
 {
     l->n = 0;
     l->cut = false;
