@@ -84,7 +84,7 @@ static void make_nonce(console_t *c, uint8_t out[CONSOLE_NONCE_LEN])
     secure_zero(extra, sizeof(extra));
 }
 
-static float seconds_of(uint64_t us)
+__attribute__((noinline)) static float seconds_of(uint64_t us)
 {
     return (float)(us / 1000u) * 1e-3f;
 }

@@ -66,7 +66,7 @@ static bool s_missing_due;
 /* the accelerometer calibration the gyro session measures gravity directions with */
 static ibb_triad_cal_t s_accel_cal;
 
-static void release(console_t *c)
+__attribute__((noinline)) static void release(console_t *c)
 {
     c->cal_active = false;
     c->cal_solved = false;
@@ -565,7 +565,7 @@ static void drop_stale_stats(calib_record_t *rec, const ibb_app_t *app)
     }
 }
 
-static uint16_t count16(int n)
+__attribute__((noinline)) static uint16_t count16(int n)
 {
     return (uint16_t)(n < 0 ? 0 : (n > 65535 ? 65535 : n));
 }

@@ -30,7 +30,7 @@ static void seconds(con_line_t *l, uint64_t us, unsigned dec)
     cl_str(l, " s");
 }
 
-static const char *found(bool ok)
+__attribute__((noinline)) static const char *found(bool ok)
 {
     return ok ? "found" : "NOT FOUND";
 }

@@ -135,7 +135,7 @@ void cl_hex(con_line_t *l, const uint8_t *b, size_t n)
     }
 }
 
-void cl_pad(con_line_t *l, uint16_t col)
+__attribute__((noinline)) void cl_pad(con_line_t *l, uint16_t col)
 {
     while (l->n < col && !l->cut) {
         cl_char(l, ' ');
