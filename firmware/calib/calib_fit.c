@@ -19,7 +19,8 @@ static const int8_t k_canon[CALIB_N_CANONICAL][3] = {
     {1, 1, 1},   {1, 1, -1},  {1, -1, 1},  {1, -1, -1}, {-1, 1, 1},  {-1, 1, -1},
     {-1, -1, 1}, {-1, -1, -1},
 };
-static const char *const k_canon_name[CALIB_N_CANONICAL] = {
+/* names as fixed-size rows: no pointer table (the longest, "+X+Y+Z", and its NUL fill one row) */
+static const char k_canon_name[CALIB_N_CANONICAL][7] = {
     "+X",     "-X",     "+Y",     "-Y",     "+Z",     "-Z",     "+X+Y",   "+X-Y",   "-X+Y",
     "-X-Y",   "+X+Z",   "+X-Z",   "-X+Z",   "-X-Z",   "+Y+Z",   "+Y-Z",   "-Y+Z",   "-Y-Z",
     "+X+Y+Z", "+X+Y-Z", "+X-Y+Z", "+X-Y-Z", "-X+Y+Z", "-X+Y-Z", "-X-Y+Z", "-X-Y-Z",

@@ -11,7 +11,7 @@
 
 #define DEG2RAD 0.017453292519943295
 
-static const char *const k_param_names[CALIB_NPAR] = {"SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz"};
+static const char k_param_names[CALIB_NPAR][4] = {"SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz"};
 
 const char *calib_param_name(int j)
 {

@@ -444,7 +444,7 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
     return true;
 }
 
-static const char *const k_kind_name[3] = {"accelerometer", "gyro", "magnetometer"};
+static const char k_kind_name[3][14] = {"accelerometer", "gyro", "magnetometer"};
 
 static bool result_more(console_t *c)
 {
@@ -665,7 +665,7 @@ void console_cal_tick(console_t *c)
  * the residual before/after; from the stored record r */
 static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k)
 {
-    static const char *const tname[3] = {"  flash accel ", "  flash gyro  ", "  flash mag   "};
+    static const char tname[3][15] = {"  flash accel ", "  flash gyro  ", "  flash mag   "};
     static const char *const bunit[3] = {" m/s^2", " mrad/s", " uT"};
     /* where each triad's SF, M, B and their sigmas are in the record */
 #define RO(f) (uint16_t) offsetof(calib_record_t, f)
@@ -679,7 +679,7 @@ static void stored_triad_line(con_line_t *l, const calib_record_t *r, unsigned k
     const unsigned t = k / 4u, row = k % 4u;
     cl_str(l, tname[t]);
     if (row < 3u) {
-        static const char *const rname[3] = {"SF", "M ", "B "};
+        static const char rname[3][3] = {"SF", "M ", "B "};
         static const char k_f[4][13] = {"%s %6 +- %#6", "%s %4 +- %#4", "%s %3 +- %#3", "%s %5 +- %#5"};
         const uint8_t *base = (const uint8_t *)r;
         const float scale = row == 1u || (row == 2u && t == 1u) ? 1e3f : 1.0f;
@@ -759,7 +759,7 @@ static bool show_more(console_t *c)
         (void)con_emit(c, &l);
         return rc != IBB_OK;
     }
-    static const char *const names[3] = {"  accel SF", "  gyro  SF", "  mag   SF"};
+    static const char names[3][11] = {"  accel SF", "  gyro  SF", "  mag   SF"};
     const ibb_triad_cal_t *t[3] = {&app->cfg.cal_accel, &app->cfg.cal_gyro, &app->cfg.cal_mag};
     const ibb_triad_cal_t *p = t[i - 1u];
     const float m_mrad[3] = {p->m[0] * 1e3f, p->m[1] * 1e3f, p->m[2] * 1e3f};
