@@ -56,7 +56,7 @@ static const float *canon_unit(int i)
     return u;
 }
 
-const char *calib_canonical_name(int i)
+__attribute__((noinline)) const char *calib_canonical_name(int i)
 {
     return (i >= 0 && i < CALIB_N_CANONICAL) ? k_canon_name[i] : "?";
 }

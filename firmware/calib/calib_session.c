@@ -267,7 +267,7 @@ static void rot_captured(calib_session_t *s)
     s->rot_from = (int8_t)pose;
 }
 
-int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3], const float *mag)
+__attribute__((noinline)) int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3], const float *mag)
 {
     for (int a = 0; a < 3; a++) {
         if (!isfinite(acc[a]) || !isfinite(gyro[a]) || (mag != NULL && !isfinite(mag[a]))) {

@@ -238,7 +238,7 @@ int calib_store_save_begin(calib_store_save_t *s, const hal_flash_t *f, uint32_t
     return IBB_OK;
 }
 
-int calib_store_save_step(calib_store_save_t *s)
+__attribute__((noinline)) int calib_store_save_step(calib_store_save_t *s)
 {
     if (!s->active) {
         return IBB_EINVAL;

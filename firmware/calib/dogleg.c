@@ -26,7 +26,7 @@ static double dot(const double *a, const double *b, int n)
     return s;
 }
 
-static double norm_inf(const double *a, int n)
+__attribute__((noinline)) static double norm_inf(const double *a, int n)
 {
     double m = 0.0;
     for (int i = 0; i < n; i++) {
