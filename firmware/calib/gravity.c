@@ -17,7 +17,8 @@
 static double sin2_lat(double x)
 {
     const double half_pi = 1.5707963267948966;
-    x = x > half_pi ? half_pi : (x < -half_pi ? -half_pi : x);
+    x = fabs(x); /* sin^2 is even (the series' terms change sign exactly with x) */
+    x = x > half_pi ? half_pi : x;
     const double x2 = x * x;
     double t = x, s = x;
     for (int k = 1; k <= 12; k++) {
@@ -31,6 +32,8 @@ double calib_normal_gravity(double lat_rad, double h_m)
 {
     const double s2 = sin2_lat(lat_rad);
     const double g0 = G_EQUATOR * (1.0 + K_SOMIGLIANA * s2) / sqrt(1.0 - E2 * s2);
-    return g0 * (1.0 - 2.0 / A_SEMI * (1.0 + F_FLAT + M_RATIO - 2.0 * F_FLAT * s2) * h_m +
-                 3.0 * h_m * h_m / (A_SEMI * A_SEMI));
+    /* 1 - 2/a (1 + f + m - 2 f sin^2) h + 3 h^2 / a^2, its constants folded */
+    const double k_h1 = 2.0 * (1.0 + F_FLAT + M_RATIO) / A_SEMI, k_h1s = 4.0 * F_FLAT / A_SEMI;
+    const double k_h2 = 3.0 / (A_SEMI * A_SEMI);
+    return g0 * (1.0 + h_m * (k_h2 * h_m - k_h1 + k_h1s * s2));
 }
