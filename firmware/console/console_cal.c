@@ -247,6 +247,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     cfg.rate_hz = (float)app->cfg.epoch_hz;
     const char *site = "default 45 deg, 0 m (give LAT_DEG H_M for this site)";
     float lat_deg = 45.0f, h_m = 0.0f; /* shown; calib_session_default_config's site */
+    double lat_src_deg = 45.0;        /* the same site, converted once below */
     if (kind == 'm') {
         float f = 0.0f;
         if (argc == 1 && (console_parse_float(argv[0], &f) != IBB_OK || !(f >= 10.0f && f <= 100.0f))) {
@@ -261,18 +262,18 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
         if (console_parse_float(argv[1], &h_m) != IBB_OK || !(h_m >= -500.0f && h_m <= 9000.0f)) {
             return con_err(c, "cal: H_M is a height in metres, -500 .. 9000");
         }
-        cfg.lat_rad = (double)lat_deg * DEG2RAD_D;
-        cfg.h_m = (double)h_m;
+        lat_src_deg = (double)lat_deg;
         site = "as given";
     } else if (argc == 1) {
         return con_err(c, "usage: cal %s [LAT_DEG H_M]", kind == 'a' ? "accel" : "gyro");
     } else if (app->last_nav.state != NAV_STATE_NONE) {
-        cfg.lat_rad = app->last_nav.lat_deg * DEG2RAD_D;
-        cfg.h_m = (double)app->last_nav.h_m;
+        lat_src_deg = app->last_nav.lat_deg;
         lat_deg = (float)app->last_nav.lat_deg;
         h_m = app->last_nav.h_m;
         site = "from the navigator";
     }
+    cfg.lat_rad = lat_src_deg * DEG2RAD_D; /* 45 deg: the default's own value, bit for bit */
+    cfg.h_m = (double)h_m;
     bool rot = false;
     if (kind == 'g' && calib_check(&app->cfg.cal_accel) == IBB_OK) {
         s_accel_cal = app->cfg.cal_accel;
@@ -362,11 +363,11 @@ static int cmd_cal_abort(console_t *c, int argc, char **argv)
 static const char *const k_stop_name[] = {"none", "gradient", "residual", "step", "trust radius", "iteration limit"};
 
 /* value +- sigma with a scale and decimals */
-static void val_sigma(con_line_t *l, double v, double s, float scale, unsigned dec)
+static void val_sigma(con_line_t *l, float v, float s, float scale, unsigned dec)
 {
-    cl_fix(l, (float)v * scale, dec);
+    cl_fix(l, v * scale, dec);
     cl_str(l, " +- ");
-    cl_fix(l, (float)s * scale, dec);
+    cl_fix(l, s * scale, dec);
 }
 
 /* the fitted triad: 'a' accelerometer, 'm' magnetometer */
@@ -380,7 +381,7 @@ static void param_line(con_line_t *l, const char *lead, int j, double v, double 
 {
     const int grp = j / 3;
     cl_fmt(l, "%s%s = ", lead, calib_param_name(j));
-    val_sigma(l, v, sg, grp == 1 ? 1e3f : 1.0f, grp == 0 ? 6u : (grp == 1 ? 4u : bdec));
+    val_sigma(l, (float)v, (float)sg, grp == 1 ? 1e3f : 1.0f, grp == 0 ? 6u : (grp == 1 ? 4u : bdec));
     cl_str(l, grp == 0 ? "" : (grp == 1 ? " mrad" : bunit));
 }
 
@@ -417,7 +418,7 @@ static bool gyro_line(console_t *c, con_line_t *l, unsigned i)
         cl_str(l, "  gyro bias = ");
         for (int k = 0; k < 3; k++) {
             cl_str(l, k ? ", " : "");
-            val_sigma(l, (double)s_result.gyro.b[k], (double)s_result.gyro_bias_sigma[k], 1e3f, 4);
+            val_sigma(l, s_result.gyro.b[k], s_result.gyro_bias_sigma[k], 1e3f, 4);
         }
         cl_str(l, " mrad/s");
         return true;
