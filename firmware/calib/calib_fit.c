@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "calib/calib.h"
+#include "calib/finite_d.h"
 #include "hal/err.h"
 
 /* faces (+X -X +Y -Y +Z -Z), then edges (axis pairs (x,y), (x,z), (y,z), signs ++ +- -+ --), then corners,
@@ -18,7 +19,8 @@ static const int8_t k_canon[CALIB_N_CANONICAL][3] = {
     {1, 1, 1},   {1, 1, -1},  {1, -1, 1},  {1, -1, -1}, {-1, 1, 1},  {-1, 1, -1},
     {-1, -1, 1}, {-1, -1, -1},
 };
-static const char *const k_canon_name[CALIB_N_CANONICAL] = {
+/* names as fixed-size rows: no pointer table (the longest, "+X+Y+Z", and its NUL fill one row) */
+static const char k_canon_name[CALIB_N_CANONICAL][7] = {
     "+X",     "-X",     "+Y",     "-Y",     "+Z",     "-Z",     "+X+Y",   "+X-Y",   "-X+Y",
     "-X-Y",   "+X+Z",   "+X-Z",   "-X+Z",   "-X-Z",   "+Y+Z",   "+Y-Z",   "-Y+Z",   "-Y-Z",
     "+X+Y+Z", "+X+Y-Z", "+X-Y+Z", "+X-Y-Z", "-X+Y+Z", "-X+Y-Z", "-X-Y+Z", "-X-Y-Z",
@@ -54,7 +56,7 @@ static const float *canon_unit(int i)
     return u;
 }
 
-const char *calib_canonical_name(int i)
+__attribute__((noinline)) const char *calib_canonical_name(int i)
 {
     return (i >= 0 && i < CALIB_N_CANONICAL) ? k_canon_name[i] : "?";
 }
@@ -175,7 +177,7 @@ static void vat(vsrc_t src, int k, double out[3])
 static bool unit_of(const double v[3], double u[3])
 {
     const double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(n > 0.0) || !isfinite(n)) {
+    if (!(n > 0.0) || !ibb_finite_d(n)) {
         return false;
     }
     for (int a = 0; a < 3; a++) {
@@ -425,7 +427,7 @@ static void to_float_cal(calib_fit_result_t *out)
 void calib_fit_unit_gain(calib_fit_result_t *r)
 {
     const double p = r->zeta[0] * r->zeta[1] * r->zeta[2];
-    if (!(p > 0.0) || !isfinite(p)) {
+    if (!(p > 0.0) || !ibb_finite_d(p)) {
         return;
     }
     double k = 1.0; /* cube root by Newton (p is within [1/8, 8] for plausible scale factors) */
@@ -451,13 +453,13 @@ static int fit_triad(vsrc_t src, int n, double ref, const dl_options_t *opt, cal
     out->n = n;
     out->ref = ref;
     if ((src.d == NULL && src.f == NULL) || w == NULL || n < CALIB_NPAR + 1 || n > CALIB_MAX_POSES ||
-        !(ref > 0.0) || !isfinite(ref)) {
+        !(ref > 0.0) || !ibb_finite_d(ref)) {
         return IBB_EINVAL;
     }
     for (int k = 0; k < n; k++) {
         double v[3];
         vat(src, k, v);
-        if (!isfinite(v[0]) || !isfinite(v[1]) || !isfinite(v[2])) {
+        if (!ibb_finite_d(v[0]) || !ibb_finite_d(v[1]) || !ibb_finite_d(v[2])) {
             return IBB_EINVAL;
         }
     }

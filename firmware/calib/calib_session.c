@@ -11,7 +11,7 @@
 
 #define DEG2RAD 0.017453292519943295
 
-static const char *const k_param_names[CALIB_NPAR] = {"SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz"};
+static const char k_param_names[CALIB_NPAR][4] = {"SFx", "SFy", "SFz", "Mx", "My", "Mz", "Bx", "By", "Bz"};
 
 const char *calib_param_name(int j)
 {
@@ -267,7 +267,7 @@ static void rot_captured(calib_session_t *s)
     s->rot_from = (int8_t)pose;
 }
 
-int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3], const float *mag)
+__attribute__((noinline)) int calib_session_feed(calib_session_t *s, const float acc[3], const float gyro[3], const float *mag)
 {
     for (int a = 0; a < 3; a++) {
         if (!isfinite(acc[a]) || !isfinite(gyro[a]) || (mag != NULL && !isfinite(mag[a]))) {

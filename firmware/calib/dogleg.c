@@ -5,6 +5,7 @@
 #include <stdbool.h>
 #include <string.h>
 
+#include "calib/finite_d.h"
 #include "hal/err.h"
 
 void dl_default_options(dl_options_t *o)
@@ -25,7 +26,7 @@ static double dot(const double *a, const double *b, int n)
     return s;
 }
 
-static double norm_inf(const double *a, int n)
+__attribute__((noinline)) static double norm_inf(const double *a, int n)
 {
     double m = 0.0;
     for (int i = 0; i < n; i++) {
@@ -121,7 +122,7 @@ static int gauss_newton(dl_work_t *w, int p, double *h)
     }
     dl_cholesky_solve(w->L, p, h);
     for (int j = 0; j < p; j++) {
-        if (!isfinite(h[j])) {
+        if (!ibb_finite_d(h[j])) {
             return IBB_ERANGE;
         }
     }
@@ -139,11 +140,11 @@ static int eval_full(dl_residual_fn fn, void *ctx, const double *x, int n, int p
         if (rc != IBB_OK) {
             return rc;
         }
-        if (!isfinite(w->r[k])) {
+        if (!ibb_finite_d(w->r[k])) {
             return IBB_ERANGE;
         }
         for (int a = 0; a < p; a++) {
-            if (!isfinite(row[a])) {
+            if (!ibb_finite_d(row[a])) {
                 return IBB_ERANGE;
             }
             w->g[a] += row[a] * w->r[k];
@@ -160,11 +161,26 @@ static int eval_full(dl_residual_fn fn, void *ctx, const double *x, int n, int p
     return IBB_OK;
 }
 
+/* the stop test at an accepted point: DL_STOP_RESIDUAL, DL_STOP_GRADIENT, or 0 to go on */
+__attribute__((noinline)) static int converged(const dl_work_t *w, int n, int p, const dl_options_t *opt)
+{
+    if (norm_inf(w->r, n) <= opt->eps3) {
+        return DL_STOP_RESIDUAL;
+    }
+    return norm_inf(w->g, p) <= opt->eps1 ? DL_STOP_GRADIENT : 0;
+}
+
+/* a step (or trust radius) v too small for x to move: v <= eps2 (|x| + eps2) */
+__attribute__((noinline)) static bool negligible(double v, const double *x, int p, const dl_options_t *opt)
+{
+    return v <= opt->eps2 * (sqrt(dot(x, x, p)) + opt->eps2);
+}
+
 int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_options_t *opt,
              dl_work_t *w, dl_result_t *res)
 {
     memset(res, 0, sizeof(*res));
-    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !isfinite(dot(x, x, p))) {
+    if (fn == NULL || n < p || p < 1 || n > DL_MAX_N || p > DL_MAX_P || !ibb_finite_d(dot(x, x, p))) {
         return IBB_EINVAL;
     }
     double hgn[DL_MAX_P], hdl[DL_MAX_P], xnew[DL_MAX_P];
@@ -178,10 +194,8 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
     double F = 0.5 * dot(w->r, w->r, n);
     res->cost0 = F;
     double delta = opt->delta0;
-    bool found = norm_inf(w->r, n) <= opt->eps3 || norm_inf(g, p) <= opt->eps1;
-    if (found) {
-        res->stop = norm_inf(w->r, n) <= opt->eps3 ? DL_STOP_RESIDUAL : DL_STOP_GRADIENT;
-    }
+    res->stop = converged(w, n, p, opt);
+    bool found = res->stop != 0;
     int k = 0;
     while (!found && k < opt->max_iter) {
         k++;
@@ -209,6 +223,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             double c = 0.0, bb = 0.0;
             for (int j = 0; j < p; j++) {
                 const double aj = -alpha * g[j], bj = hgn[j] - aj;
+                hdl[j] = aj;
                 c += aj * bj;
                 bb += bj * bj;
             }
@@ -216,15 +231,13 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             const double root = sqrt(c * c + bb * rest);
             const double beta = (c <= 0.0) ? (-c + root) / bb : rest / (c + root);
             for (int j = 0; j < p; j++) {
-                const double aj = -alpha * g[j];
-                hdl[j] = aj + beta * (hgn[j] - aj);
+                hdl[j] += beta * (hgn[j] - hdl[j]); /* hdl[j] holds a_j */
             }
             res->blend_steps++;
         }
 
         const double norm_dl = sqrt(dot(hdl, hdl, p));
-        const double norm_x = sqrt(dot(x, x, p));
-        if (norm_dl <= opt->eps2 * (norm_x + opt->eps2)) {
+        if (negligible(norm_dl, x, p, opt)) {
             found = true;
             res->stop = DL_STOP_STEP;
             break;
@@ -242,7 +255,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             if (rc != IBB_OK) {
                 return rc;
             }
-            finite = isfinite(rn);
+            finite = ibb_finite_d(rn);
             dF += (w->r[i] - rn) * (w->r[i] + rn);
             Fnew += rn * rn;
         }
@@ -258,13 +271,8 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
                 return rc;
             }
             F = Fnew;
-            if (norm_inf(w->r, n) <= opt->eps3) {
-                found = true;
-                res->stop = DL_STOP_RESIDUAL;
-            } else if (norm_inf(g, p) <= opt->eps1) {
-                found = true;
-                res->stop = DL_STOP_GRADIENT;
-            }
+            res->stop = converged(w, n, p, opt);
+            found = res->stop != 0;
         }
         if (rho > 0.75) {
             const double d3 = 3.0 * norm_dl;
@@ -273,7 +281,7 @@ int dl_solve(dl_residual_fn fn, void *ctx, int n, int p, double *x, const dl_opt
             }
         } else if (rho < 0.25) {
             delta *= 0.5;
-            if (!found && delta <= opt->eps2 * (sqrt(dot(x, x, p)) + opt->eps2)) {
+            if (!found && negligible(delta, x, p, opt)) {
                 found = true;
                 res->stop = DL_STOP_RADIUS;
             }

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cfloat>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
@@ -12,6 +14,7 @@ extern "C" {
 #include "calib/calib_fit.h"
 #include "calib/calib_session.h"
 #include "calib/dogleg.h"
+#include "calib/finite_d.h"
 #include "calib/gravity.h"
 #include "hal/err.h"
 }
@@ -140,6 +143,28 @@ TEST(Gravity, SomiglianaValues)
     // free-air gradient about -3.086e-6 s^-2
     const double dg = calib_normal_gravity(M_PI / 4, 1000.0) - calib_normal_gravity(M_PI / 4, 0.0);
     EXPECT_NEAR(dg, -3.086e-3, 0.01e-3);
+}
+
+TEST(Gravity, TheSeriesSineMatchesTheLibraryOnEveryLatitude)
+{
+    // gravity.c sums sin(lat) as a Taylor series: the formula with the C library's sine, every
+    // 0.01 deg from pole to pole and at a few heights, must agree to the double's rounding
+    const double e2 = (1 / 298.257223563) * (2 - 1 / 298.257223563);
+    const double f = 1 / 298.257223563, a = 6378137.0, m = 0.00344978650684;
+    double worst = 0.0;
+    for (int i = -9000; i <= 9000; i++) {
+        const double lat = i * 0.01 * M_PI / 180;
+        for (double h : {-400.0, 0.0, 2500.0, 8800.0}) {
+            const double s = std::sin(lat), s2 = s * s;
+            const double g0 = 9.7803253359 * (1 + 0.00193185265241 * s2) / std::sqrt(1 - e2 * s2);
+            const double g = g0 * (1 - 2 / a * (1 + f + m - 2 * f * s2) * h + 3 * h * h / (a * a));
+            worst = std::max(worst, std::abs(calib_normal_gravity(lat, h) - g) / g);
+        }
+    }
+    EXPECT_LT(worst, 1e-15);
+    // beyond the poles the latitude is clamped
+    EXPECT_EQ(calib_normal_gravity(2.0, 0.0), calib_normal_gravity(M_PI / 2, 0.0));
+    EXPECT_EQ(calib_normal_gravity(-2.0, 0.0), calib_normal_gravity(M_PI / 2, 0.0));
 }
 
 TEST(CalibFit, JacobianMatchesFiniteDifferences)
@@ -332,4 +357,22 @@ TEST(CalibFit, RejectsBadInput)
     EXPECT_EQ(calib_fit_triad(v, 10, -1.0, nullptr, &w, &res), IBB_EINVAL);
     v[3][1] = NAN;
     EXPECT_EQ(calib_fit_triad(v, 10, 9.8, nullptr, &w, &res), IBB_EINVAL);
+}
+
+TEST(FiniteD, AgreesWithIsfiniteOnSpecialValuesAndRandomBits)
+{
+    const double special[] = {0.0, -0.0, 1.0, -1.0, DBL_MAX, -DBL_MAX, DBL_MIN, 4.9e-324, -4.9e-324,
+                              HUGE_VAL, -HUGE_VAL, NAN, -NAN, 1e308 * 10.0};
+    for (double x : special) EXPECT_EQ(ibb_finite_d(x), static_cast<bool>(std::isfinite(x))) << x;
+    std::mt19937_64 rng(11);
+    int nonfinite = 0;
+    for (int i = 0; i < 200000; i++) {
+        uint64_t u = rng();
+        if (i % 4 == 0) u |= 0x7ff0000000000000ull; // every fourth an infinity or a NaN
+        double x;
+        std::memcpy(&x, &u, sizeof(x));
+        nonfinite += !std::isfinite(x);
+        ASSERT_EQ(ibb_finite_d(x), static_cast<bool>(std::isfinite(x))) << std::hex << u;
+    }
+    EXPECT_GT(nonfinite, 40000);
 }
