@@ -34,6 +34,26 @@ static void rows_add(float P[EKF_N][EKF_N], int r0, const float m[9], int s0, fl
     }
 }
 
+/* rows [r0, r0+3) of P += a * rows [s0, s0+3) of P: rows_add with M = I (dp' = dv), a third of the work */
+static void rows_axpy(float P[EKF_N][EKF_N], int r0, int s0, float a)
+{
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < EKF_N; j++) {
+            P[r0 + i][j] += a * P[s0 + i][j];
+        }
+    }
+}
+
+/* cols [c0, c0+3) of P += a * cols [s0, s0+3) of P */
+static void cols_axpy(float P[EKF_N][EKF_N], int c0, int s0, float a)
+{
+    for (int i = 0; i < EKF_N; i++) {
+        for (int j = 0; j < 3; j++) {
+            P[i][c0 + j] += a * P[i][s0 + j];
+        }
+    }
+}
+
 /* cols [c0, c0+3) of P += a * cols [s0, s0+3) of P * M^T */
 static void cols_add(float P[EKF_N][EKF_N], int c0, const float m[9], int s0, float a)
 {
@@ -114,11 +134,10 @@ void ekf_gp_decay(ins_state_t *s, float dt, float tau_s)
 void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag, float dt, float dtemp_c,
                    const ekf_noise_t *q)
 {
-    static const float eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     float fx[9];
     skew(fn, fx);
     /* A = Phi P, rows in dependency order (each block row reads rows not yet changed) */
-    rows_add(k->P, EKF_IP, eye, EKF_IV, dt);
+    rows_axpy(k->P, EKF_IP, EKF_IV, dt);
     rows_add(k->P, EKF_IV, fx, EKF_IA, dt);
     rows_add(k->P, EKF_IV, c, EKF_IBA, -dt);
     rows_add(k->P, EKF_IA, c, EKF_IBG, dt);
@@ -127,7 +146,7 @@ void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag
         kt_rows_add(k->P, dtemp_c); /* after the attitude rows, which read the old bias rows */
     }
     /* P = A Phi^T, columns in the same order */
-    cols_add(k->P, EKF_IP, eye, EKF_IV, dt);
+    cols_axpy(k->P, EKF_IP, EKF_IV, dt);
     cols_add(k->P, EKF_IV, fx, EKF_IA, dt);
     cols_add(k->P, EKF_IV, c, EKF_IBA, -dt);
     cols_add(k->P, EKF_IA, c, EKF_IBG, dt);

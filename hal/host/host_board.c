@@ -73,7 +73,11 @@ static int32_t round_sat(float v)
     if (!(v == v)) return 0; /* NaN */
     if (v > 1.0e9f) return 1000000000;
     if (v < -1.0e9f) return -1000000000;
-    return (int32_t)lroundf(v);
+    /* lroundf (half away from zero) without the libm call, which was 5 % of a replay: the
+     * fraction v - trunc(v) is exact in float (zero from 2^24 up) */
+    const int32_t t = (int32_t)v;
+    const float frac = v - (float)t;
+    return frac >= 0.5f ? t + 1 : (frac <= -0.5f ? t - 1 : t);
 }
 
 /* ---- LSM303DLHC accelerometer ---- */
