@@ -45,13 +45,10 @@ EPOCH_HZ = 200
 # KNOWN_WHOLE_ONLY fail on the whole campaign only (the --quick cut passes them): there they are
 # ordinary rows.
 KNOWN_WHOLE_ONLY = {"i2c-nack + uart-noise"}
-KNOWN_GAPS = {
-    "i2c-nack + uart-noise": "firmware/nav (whole crash-suite only): with fixes thinned by 0.5 % flipped bytes, the "
-                             "fix taken at the 193 s collision of seed 1 is 22.3 m off while the state says GNSS "
-                             "(fault-free 6.7 m, allowed +10). Was 85.6 m: after that collision the filter's tilt "
-                             "stayed wrong at rest and dead reckoning ran away between resets; the re-levelling at "
-                             "rest (nav.c relevel) and the accelerometer-bias restart of a diverged reset fixed the "
-                             "run-away, not this first fix",
+KNOWN_GAPS: dict = {
+    # empty since 14 Dec 2026: "i2c-nack + uart-noise" (whole crash-suite, 22.3 m in GNSS state against
+    # 16.7 m allowed) passes with the navigator's receiver error states (15.7 m, fault-free 7.2 m);
+    # docs/robustness.md, finding 14
 }
 
 
