@@ -2,67 +2,15 @@
 // models (hal/host): what reaches the navigator, whether collisions are still recorded, and what
 // is reported. The crash pulse is a rectangle of -5 g for 100 ms: delta-V 5 * 9.80665 * 0.1 m/s
 // = 4.903 m/s = 17.65 km/h.
-#include <gtest/gtest.h>
-
-#include <cmath>
-#include <memory>
-#include <string>
-#include <vector>
-
-extern "C" {
-#include "app/app.h"
-#include "hal_host/host_board.h"
-}
+#include "app_rig.h"
 
 namespace {
 
-constexpr float kG = 9.80665f;
-constexpr uint64_t kEpochUs = 5000;
+constexpr float kG = kAppRigG;
 constexpr double kPulseKmh = 5.0 * 9.80665 * 0.1 * 3.6;
 
-struct Captured {
-    std::vector<deltav_event_t> events;
-    std::vector<std::string> diag;
-};
-
-void on_event(void *ctx, const deltav_event_t *ev, const nav_output_t *)
-{
-    static_cast<Captured *>(ctx)->events.push_back(*ev);
-}
-
-void on_diag(void *ctx, int, const char *what)
-{
-    static_cast<Captured *>(ctx)->diag.push_back(what);
-}
-
-class App : public ::testing::Test {
+class App : public AppRig {
 protected:
-    void SetUp() override
-    {
-        hb = std::make_unique<host_board_t>();
-        host_board_init(hb.get());
-        app = std::make_unique<ibb_app_t>();
-        ibb_app_config_default(&cfg);
-        cfg.gnss_configure = false;
-    }
-    int boot()
-    {
-        const ibb_app_sinks_t sinks = { nullptr, nullptr, on_event, on_diag, &cap, nullptr };
-        return ibb_app_init(app.get(), &hb->hal, &cfg, &sinks);
-    }
-    // One epoch: specific force along x on top of gravity, the vehicle otherwise at rest.
-    void epoch(float fx_mps2, bool new_mag = true)
-    {
-        t += kEpochUs;
-        const float f[3] = { fx_mps2, 0.0f, -kG };
-        const float zero[3] = { 0.0f, 0.0f, 0.0f };
-        const float mag[3] = { 20.0f, 0.0f, 40.0f };
-        host_clock_set_us(hb.get(), t);
-        host_lsm303_set_accel(hb.get(), f);
-        if (new_mag) host_lsm303_set_mag(hb.get(), mag);
-        host_l3gd20_set_rate(hb.get(), zero);
-        (void)ibb_app_epoch(app.get());
-    }
     // 3 s at rest, the pulse, 2 s at rest.
     void drive_with_a_crash()
     {
@@ -70,17 +18,6 @@ protected:
         for (int i = 0; i < 20; i++) epoch(-5.0f * kG);
         for (int i = 0; i < 400; i++) epoch(0.0f);
     }
-    bool diag_has(const std::string &s) const
-    {
-        for (const std::string &d : cap.diag)
-            if (d.find(s) != std::string::npos) return true;
-        return false;
-    }
-    std::unique_ptr<host_board_t> hb;
-    std::unique_ptr<ibb_app_t> app;
-    ibb_app_config_t cfg;
-    Captured cap;
-    uint64_t t = 0;
 };
 
 } // namespace

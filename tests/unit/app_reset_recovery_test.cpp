@@ -7,58 +7,28 @@
 // The crash pulse is a rectangle of -5 g: each 5 ms epoch adds 5 * 9.80665 * 0.005 m/s =
 // 0.8826 km/h of longitudinal delta-V (the independent reference for what the recovered record
 // must hold).
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstddef>
 #include <cstring>
-#include <memory>
-#include <string>
-#include <vector>
+
+#include "app_rig.h"
 
 extern "C" {
-#include "app/app.h"
-#include "hal_host/host_board.h"
 #include "log/ibb_log.h"
 }
 
 namespace {
 
-constexpr float kG = 9.80665f;
-constexpr uint64_t kEpochUs = 5000;
+constexpr float kG = kAppRigG;
 constexpr double kKmhPerEpoch = 5.0 * 9.80665 * 0.005 * 3.6;
 
-struct Captured {
-    std::vector<std::string> diag;
-    std::vector<ibb_record_t> records;
-};
-
-void on_diag(void *ctx, int, const char *what)
-{
-    static_cast<Captured *>(ctx)->diag.push_back(what);
-}
-
-void on_record(void *ctx, const ibb_record_t *r)
-{
-    static_cast<Captured *>(ctx)->records.push_back(*r);
-}
-
-class AppReset : public ::testing::Test {
+class AppReset : public AppRig {
 protected:
     void SetUp() override
     {
-        hb = std::make_unique<host_board_t>();
-        host_board_init(hb.get());
-        app = std::make_unique<ibb_app_t>();
+        AppRig::SetUp();
         std::memset(app.get(), 0, sizeof(ibb_app_t)); // power-on RAM of the simulation: zeros
-        ibb_app_config_default(&cfg);
-        cfg.gnss_configure = false;
         cfg.recover_event = true;
-    }
-    int boot()
-    {
-        const ibb_app_sinks_t sinks = { nullptr, nullptr, nullptr, on_diag, &cap, on_record };
-        return ibb_app_init(app.get(), &hb->hal, &cfg, &sinks);
     }
     // The reset: registers and clock start over, the flash keeps its bytes, app is untouched.
     int reset_and_boot()
@@ -67,20 +37,8 @@ protected:
         host_board_init(hb.get());
         std::memcpy(hb->flash, flash.data(), flash.size());
         t = 0;
-        cap = Captured();
+        cap = AppCaptured();
         return boot();
-    }
-    void epoch(float fx_mps2)
-    {
-        t += kEpochUs;
-        const float f[3] = { fx_mps2, 0.0f, -kG };
-        const float zero[3] = { 0.0f, 0.0f, 0.0f };
-        const float mag[3] = { 20.0f, 0.0f, 40.0f };
-        host_clock_set_us(hb.get(), t);
-        host_lsm303_set_accel(hb.get(), f);
-        host_lsm303_set_mag(hb.get(), mag);
-        host_l3gd20_set_rate(hb.get(), zero);
-        (void)ibb_app_epoch(app.get());
     }
     // 6 s at rest (the 5 s pre-crash history fills), then `pulse` epochs of -5 g: the loop
     // "hangs" there (no more epochs).
@@ -97,17 +55,6 @@ protected:
         EXPECT_EQ(store_read(&app->store, i, &rec, buf, sizeof(buf)), IBB_OK);
         return rec;
     }
-    bool diag_has(const std::string &s) const
-    {
-        for (const std::string &d : cap.diag)
-            if (d.find(s) != std::string::npos) return true;
-        return false;
-    }
-    std::unique_ptr<host_board_t> hb;
-    std::unique_ptr<ibb_app_t> app;
-    ibb_app_config_t cfg;
-    Captured cap;
-    uint64_t t = 0;
 };
 
 } // namespace
