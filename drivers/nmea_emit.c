@@ -291,19 +291,32 @@ static void put_position(emit_buf_t *b, const nmea_emit_fix_t *f, bool pos)
 
 /* ------------------------------------------------------------------------------ sentences ---- */
 
-int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap)
+/* The sentence head shared by every sentence: the fix checked (its UTC in u), "$GNxxx,", the
+ * UTC time and the comma after it. */
+static int begin(const nmea_emit_fix_t *f, char *buf, size_t cap, const char *head, emit_buf_t *b,
+                 emit_utc_t *u)
 {
-    emit_utc_t u;
-    const int rc = check_fix(f, buf, cap, &u);
+    const int rc = check_fix(f, buf, cap, u);
     if (rc != IBB_OK) {
         return rc;
     }
-    emit_buf_t b = {buf, 0, false};
+    *b = (emit_buf_t){buf, 0, false};
+    put_s(b, head);
+    put_time(b, u);
+    put_c(b, ',');
+    return IBB_OK;
+}
+
+int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap)
+{
+    emit_buf_t b;
+    emit_utc_t u;
+    const int rc = begin(f, buf, cap, "$GNGGA,", &b, &u);
+    if (rc != IBB_OK) {
+        return rc;
+    }
     const bool pos = has_position(f);
     /* $GNGGA,time,lat,N,lon,E,quality,numsv,hdop,alt,M,sep,M,age,station */
-    put_s(&b, "$GNGGA,");
-    put_time(&b, &u);
-    put_c(&b, ',');
     put_position(&b, f, pos);
     put_c(&b, ',');
     put_c(&b, f->mode == NMEA_EMIT_GNSS ? '1' : pos ? '6' : '0');
@@ -333,17 +346,14 @@ int nmea_emit_gga(const nmea_emit_fix_t *f, char *buf, size_t cap)
 
 int nmea_emit_rmc(const nmea_emit_fix_t *f, char *buf, size_t cap)
 {
+    emit_buf_t b;
     emit_utc_t u;
-    const int rc = check_fix(f, buf, cap, &u);
+    const int rc = begin(f, buf, cap, "$GNRMC,", &b, &u);
     if (rc != IBB_OK) {
         return rc;
     }
-    emit_buf_t b = {buf, 0, false};
     const bool pos = has_position(f);
     /* $GNRMC,time,status,lat,N,lon,E,knots,course,ddmmyy,magvar,E,mode */
-    put_s(&b, "$GNRMC,");
-    put_time(&b, &u);
-    put_c(&b, ',');
     put_c(&b, f->mode == NMEA_EMIT_GNSS || f->mode == NMEA_EMIT_DR ? 'A' : 'V');
     put_c(&b, ',');
     put_position(&b, f, pos);
@@ -378,17 +388,15 @@ int nmea_emit_rmc(const nmea_emit_fix_t *f, char *buf, size_t cap)
 
 int nmea_emit_gst(const nmea_emit_fix_t *f, char *buf, size_t cap)
 {
+    /* $GNGST,time,rms,smaj,smin,orient,sigma_lat,sigma_lon,sigma_alt: the filter has no range
+     * residuals (rms) and the output carries no N/E correlation (ellipse): those stay empty. */
+    emit_buf_t b;
     emit_utc_t u;
-    const int rc = check_fix(f, buf, cap, &u);
+    const int rc = begin(f, buf, cap, "$GNGST,", &b, &u);
     if (rc != IBB_OK) {
         return rc;
     }
-    emit_buf_t b = {buf, 0, false};
-    /* $GNGST,time,rms,smaj,smin,orient,sigma_lat,sigma_lon,sigma_alt: the filter has no range
-     * residuals (rms) and the output carries no N/E correlation (ellipse): those stay empty. */
-    put_s(&b, "$GNGST,");
-    put_time(&b, &u);
-    put_s(&b, ",,,,,");
+    put_s(&b, ",,,,");
     if (has_position(f) && f->sigma_valid) {
         put_fixed(&b, scale_f(f->sigma_n_m < 0.0f ? 0.0f : f->sigma_n_m, 100.0f, 9999999), 2u);
         put_c(&b, ',');
