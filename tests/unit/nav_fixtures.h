@@ -1,8 +1,10 @@
-// Shared by the navigator's tests (nav_test, nav_robust_test, nav_temp_test): a receiver fix built
-// from numbers, and the inputs of an IMU at rest and level.
+// Shared by the navigator's tests (nav_test, nav_robust_test, nav_temp_test, nav_nhc_test): a
+// receiver fix built from numbers, the inputs of an IMU at rest and level, and one 5 ms step of a
+// straight drive north.
 #ifndef IBB_TESTS_NAV_FIXTURES_H
 #define IBB_TESTS_NAV_FIXTURES_H
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -35,6 +37,18 @@ inline gnss_fix_t fix_at(uint64_t t_us, double lat, double lon, float speed, flo
     f.course_deg = course;
     f.course_valid = speed > 0.1f;
     return f;
+}
+
+// One 5 ms epoch of a car driving north on a level road: t advances, the speed u follows accel
+// (never below zero: the car stops, it does not reverse) and north_m by the trapezoid rule.
+// Returns the longitudinal acceleration the car has in this step (0 while it stands).
+inline double straight_step(uint64_t &t, double &u, double &north_m, double accel)
+{
+    t += 5000;
+    const double u0 = u;
+    u = std::max(0.0, u + accel * 0.005);
+    north_m += 0.5 * (u0 + u) * 0.005;
+    return u > 0.0 || accel > 0.0 ? accel : 0.0;
 }
 
 }  // namespace nav_fixtures

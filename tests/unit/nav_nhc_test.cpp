@@ -53,11 +53,7 @@ struct SuspensionDrive {
     void epochs(int count, double accel)
     {
         for (int i = 0; i < count; i++) {
-            t += 5000;
-            const double u0 = u;
-            u = std::max(0.0, u + accel * 0.005);
-            north_m += 0.5 * (u0 + u) * 0.005;
-            const double a = u > 0.0 || accel > 0.0 ? accel : 0.0;
+            const double a = nav_fixtures::straight_step(t, u, north_m, accel);
             const double rate = (-k_rad_per_mps2 * a - theta) / tau_s;
             theta += rate * 0.005;
             // f_b = Ry(theta)^T (a, 0, -g): the vehicle's specific force in the pitched body

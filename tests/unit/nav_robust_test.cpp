@@ -60,11 +60,7 @@ struct Drive {
     void epochs(int count, double accel)
     {
         for (int i = 0; i < count; i++) {
-            t += 5000;
-            const double u0 = u;
-            u = std::max(0.0, u + accel * 0.005);
-            north_m += 0.5 * (u0 + u) * 0.005;
-            const float a = u > 0.0 || accel > 0.0 ? static_cast<float>(accel) : 0.0f;
+            const float a = static_cast<float>(nav_fixtures::straight_step(t, u, north_m, accel));
             const float f_v[3] = {a, 0.0f, -9.80665f};
             feed(f_v);
             if (gnss && (t / 5000) % 200 == 0) {

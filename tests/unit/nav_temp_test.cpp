@@ -47,11 +47,7 @@ struct WarmDrive {
     void epochs(int count, double accel)
     {
         for (int i = 0; i < count; i++) {
-            t += 5000;
-            const double u0 = u;
-            u = std::max(0.0, u + accel * 0.005);
-            north_m += 0.5 * (u0 + u) * 0.005;
-            const float a = u > 0.0 || accel > 0.0 ? static_cast<float>(accel) : 0.0f;
+            const float a = static_cast<float>(nav_fixtures::straight_step(t, u, north_m, accel));
             const float f[3] = {a, 0.0f, kLevel[2]};
             const float w[3] = {0.0f, 0.0f, static_cast<float>(bias_now())};
             if (feed_temp) {

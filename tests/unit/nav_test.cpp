@@ -199,11 +199,7 @@ struct NorthDrive {
     void epochs(int count, double accel, const float *rate = nullptr, const float *f_extra = nullptr)
     {
         for (int i = 0; i < count; i++) {
-            t += 5000;
-            const double u0 = u;
-            u = std::max(0.0, u + accel * 0.005);
-            north_m += 0.5 * (u0 + u) * 0.005;
-            const float a = u > 0.0 || accel > 0.0 ? static_cast<float>(accel) : 0.0f;
+            const float a = static_cast<float>(nav_fixtures::straight_step(t, u, north_m, accel));
             float f[3] = {a, 0.0f, -9.80665f};
             if (f_extra != nullptr) {
                 for (int k = 0; k < 3; k++) {
