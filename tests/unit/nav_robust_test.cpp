@@ -303,6 +303,18 @@ TEST(NavRobust, BadFixesBetweenGoodOnesDoNotWalkTheFilterOff)
     EXPECT_LT(worst, 3.0) << "largest cross-track offset of the output, m";
 }
 
+// 10 min on a straight road: 40 cycles of 5 s at +2 m/s^2, 3 s cruising, 5 s at -2 m/s^2, 2 s
+// standing - what the mounting estimate learns from.
+void accelerate_and_brake(Drive &d)
+{
+    for (int cycle = 0; cycle < 40; cycle++) {
+        d.epochs(200 * 5, 2.0);
+        d.epochs(200 * 3, 0.0);
+        d.epochs(200 * 5, -2.0);
+        d.epochs(200 * 2, 0.0);
+    }
+}
+
 TEST(NavRobust, ResidualMountingPitchAndYawConverge)
 {
     // the IMU is installed 2 deg nose-up and 3 deg to the right of what the header says; the drive
@@ -313,12 +325,7 @@ TEST(NavRobust, ResidualMountingPitchAndYawConverge)
     ins_quat_from_euler(0.0f, pitch, yaw, q);
     ins_quat_to_dcm(q, d.r);
     d.align();
-    for (int cycle = 0; cycle < 40; cycle++) {
-        d.epochs(200 * 5, 2.0);
-        d.epochs(200 * 3, 0.0);
-        d.epochs(200 * 5, -2.0);
-        d.epochs(200 * 2, 0.0);
-    }
+    accelerate_and_brake(d);
     nav_output_t o;
     nav_get_output(&d.n, d.t, &o);
     std::printf("mounting estimate after %.0f s of qualifying driving: pitch %.3f deg, yaw %.3f deg (true 2, 3)\n",
@@ -340,12 +347,7 @@ TEST(NavRobust, TheTrueMountingIsEstimatedNearZero)
 {
     Drive d;
     d.align();
-    for (int cycle = 0; cycle < 40; cycle++) {
-        d.epochs(200 * 5, 2.0);
-        d.epochs(200 * 3, 0.0);
-        d.epochs(200 * 5, -2.0);
-        d.epochs(200 * 2, 0.0);
-    }
+    accelerate_and_brake(d);
     nav_output_t o;
     nav_get_output(&d.n, d.t, &o);
     std::printf("mounting estimate with the true mounting: pitch %.3f deg, yaw %.3f deg\n",
