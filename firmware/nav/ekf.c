@@ -123,11 +123,32 @@ void ekf_temp_drift(ins_state_t *s, float dtemp_c)
     }
 }
 
+/* Phi of the receiver error over dt: 1 - dt / tau (1 without a correlation time) */
+static float gp_phi(float dt, float tau_s)
+{
+    return tau_s > 0.0f ? 1.0f - dt / tau_s : 1.0f;
+}
+
 void ekf_gp_decay(ins_state_t *s, float dt, float tau_s)
 {
-    const float phi = tau_s > 0.0f ? 1.0f - dt / tau_s : 1.0f;
+    const float phi = gp_phi(dt, tau_s);
     for (int i = 0; i < EKF_NGP; i++) {
         s->gp[i] *= phi;
+    }
+}
+
+void ekf_gp_restart(ekf_t *k, ins_state_t *s, const float sig[2])
+{
+    for (int i = 0; i < EKF_NGP; i++) {
+        const float sg = EKF_GP_FRAC * sig[i];
+        s->gp[i] = 0.0f;
+        for (int j = 0; j < EKF_N; j++) {
+            k->P[EKF_IGP + i][j] = 0.0f;
+            k->P[j][EKF_IGP + i] = 0.0f;
+        }
+        k->P[EKF_IGP + i][EKF_IGP + i] = 1.0f;
+        k->P[EKF_IP + i][EKF_IGP + i] = -sg;
+        k->P[EKF_IGP + i][EKF_IP + i] = -sg;
     }
 }
 
@@ -154,7 +175,7 @@ void ekf_propagate(ekf_t *k, const float c[9], const float fn[3], float rate_mag
         kt_cols_add(k->P, dtemp_c);
     }
     /* receiver error: Phi = 1 - dt / tau on its diagonal; Q keeps the unit variance */
-    const float phi = q->gp_tau_s > 0.0f ? 1.0f - dt / q->gp_tau_s : 1.0f;
+    const float phi = gp_phi(dt, q->gp_tau_s);
     for (int g = EKF_IGP; g < EKF_IGP + EKF_NGP; g++) {
         for (int j = 0; j < EKF_N; j++) {
             k->P[g][j] *= phi;

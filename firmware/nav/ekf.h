@@ -103,6 +103,10 @@ void ekf_propagate(ekf_t *k, const float c_nb[9], const float fn[3], float rate_
 void ekf_temp_drift(ins_state_t *s, float dtemp_c);
 /* The nominal side of the receiver error model: s->gp *= 1 - dt / tau (its expected decay). */
 void ekf_gp_decay(ins_state_t *s, float dt, float tau_s);
+/* The receiver error state when the position was just taken from a fix with north/east sigmas
+ * sig: estimate 0, unit variance, and the fix's correlated error is in the position error too
+ * (dp = e + w with e = EKF_GP_FRAC sig x_r and dx_r = -x_r: cov(dp, dx_r) = -EKF_GP_FRAC sig). */
+void ekf_gp_restart(ekf_t *k, ins_state_t *s, const float sig[2]);
 /* Chi-square statistic y^T (H P H^T + R)^-1 y of an m-row measurement (m <= 3); negative when S
  * is not positive definite. */
 float ekf_chi2(const ekf_t *k, const ekf_row_t *rows, const float *y, const float *r, int m);

@@ -412,25 +412,6 @@ static void fix_sigmas(const gnss_fix_t *fix, float s[3])
     }
 }
 
-/* The receiver error state when the position was just taken from a fix (sigmas sig): estimate 0,
- * unit variance, and the fix's correlated error is in the position error too: dp = e + w with
- * e = EKF_GP_FRAC sig x_r, dx_r = -x_r, so cov(dp, dx_r) = -EKF_GP_FRAC sig. */
-static void gp_restart(nav_t *n, const float sig[3])
-{
-    float (*P)[EKF_N] = n->ekf.P;
-    for (int i = 0; i < EKF_NGP; i++) {
-        const float sg = EKF_GP_FRAC * sig[i];
-        n->ins.gp[i] = 0.0f;
-        for (int j = 0; j < EKF_N; j++) {
-            P[EKF_IGP + i][j] = 0.0f;
-            P[j][EKF_IGP + i] = 0.0f;
-        }
-        P[EKF_IGP + i][EKF_IGP + i] = 1.0f;
-        P[EKF_IP + i][EKF_IGP + i] = -sg;
-        P[EKF_IGP + i][EKF_IP + i] = -sg;
-    }
-}
-
 /* Heading from the course over ground: start the EKF. */
 static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], const float sig[3], float tau)
 {
@@ -459,7 +440,7 @@ static void align_heading(nav_t *n, const gnss_fix_t *fix, const float z[3], con
                                 bg_sig, bg_sig, bg_sig, 0.15f, 0.15f, 0.25f, n->cfg.kt_sigma0, n->cfg.kt_sigma0,
                                 1.0f, 1.0f};
     ekf_init_diag(&n->ekf, sigma);
-    gp_restart(n, sig);
+    ekf_gp_restart(&n->ekf, &n->ins, sig);
     if (n->tilt_static) {
         /* The static tilt absorbed the horizontal accelerometer bias: the tilt error and the bias are
          * correlated so that [f^n x] phi = C dba at rest, i.e. phi_N = -(C dba)_E / g and
@@ -909,7 +890,7 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
     for (int i = 0; i < EKF_N; i++) {
         P[i][i] = d[i];
     }
-    gp_restart(n, sig);
+    ekf_gp_restart(&n->ekf, &n->ins, sig);
     n->stats.pos_resets++;
     memset(n->out_offset, 0, sizeof(n->out_offset));
     n->pos_rejected_run = 0;

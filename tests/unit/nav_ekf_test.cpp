@@ -100,7 +100,8 @@ void run_agreement(bool with_temp)
                                0.15f, 0.15f, 0.25f, 1.7e-4f, 1.7e-4f, 1.0f, 1.0f};
     ekf_init_diag(&k, sig0);
     k.P[EKF_IA][EKF_IBA + 1] = k.P[EKF_IBA + 1][EKF_IA] = 0.5f * 0.01f * 0.15f;  // a correlation
-    k.P[EKF_IP][EKF_IGP] = k.P[EKF_IGP][EKF_IP] = -0.95f * 2.0f;              // as nav.c starts it
+    const float fix_sig[2] = {2.0f, 2.0f};
+    ekf_gp_restart(&k, &s, fix_sig);  // as nav.c starts it after taking the position from a fix
     ref::Filter r;
     r.gp_frac = EKF_GP_FRAC;
     r.p = Vector3d(s.p[0], s.p[1], s.p[2]);
