@@ -25,42 +25,31 @@ add_executable(ibb-firmware.elf
 target_include_directories(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ibb-firmware.elf PRIVATE ibb_firmware ibb_drivers ibb_key_slot ibb_hal_common m)
 target_compile_options(ibb-firmware.elf PRIVATE -Wpedantic)
-# The small strcmp is the image's strcmp (strcmp_small.c): an object of the executable, linked
-# before libc, so newlib's 732-byte version is not pulled in. -fno-builtin: gcc must not see the
-# loop as strcmp and call itself.
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/strcmp_small.c)
-set_source_files_properties(strcmp_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-ffreestanding"
-                            COMPILE_DEFINITIONS IBB_STRCMP_SMALL_IS_STRCMP)
-# The image's strlen, strchr, strcpy and strncmp (string_small.c), as strcmp above; -fno-lto as
-# int64_to_float.c below (gcc may emit calls to them after LTO).
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/string_small.c)
-set_source_files_properties(string_small.c PROPERTIES
-  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
-  COMPILE_DEFINITIONS IBB_STRING_SMALL_IS_LIBC)
-# The image's 64-bit integer -> float helpers (int64_to_float.c): objects of the executable, so
-# libgcc's soft-float add/subtract object (540 B, where its versions live) is not pulled in. -fno-lto:
-# the calls to them are made by the code generator after LTO, which would drop them unused.
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_to_float.c)
-set_source_files_properties(int64_to_float.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
-                            COMPILE_DEFINITIONS IBB_INT64_TO_FLOAT_IS_AEABI)
-# The image's 64-bit division helpers (int64_div.c), for the same reason (libgcc's: 912 B).
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/int64_div.c)
-set_source_files_properties(int64_div.c PROPERTIES COMPILE_OPTIONS "-fno-lto"
-                            COMPILE_DEFINITIONS IBB_INT64_DIV_IS_AEABI)
-# The image's double sqrt (sqrt_small.c), as strcmp above (libm's with its errno wrapper: 524 B).
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sqrt_small.c)
-set_source_files_properties(sqrt_small.c PROPERTIES COMPILE_OPTIONS "-fno-builtin;-fno-lto"
-                            COMPILE_DEFINITIONS IBB_SQRT_SMALL_IS_SQRT)
-# The image's fminf, fmaxf, floorf and memcmp (libm_small.c), as strcmp above (libm's: 420 B).
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/libm_small.c)
-set_source_files_properties(libm_small.c PROPERTIES
-  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
-  COMPILE_DEFINITIONS IBB_LIBM_SMALL_IS_LIBM)
-# The image's memcpy and memset (mem_small.c), as strcmp above (newlib-nano's: 470 B).
-target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/mem_small.c)
-set_source_files_properties(mem_small.c PROPERTIES
-  COMPILE_OPTIONS "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto"
-  COMPILE_DEFINITIONS IBB_MEM_SMALL_IS_LIBC)
+# The image's own small C-library and compiler-runtime functions: objects of the executable, linked
+# before libc/libgcc, so the larger library versions are not pulled in. Each file is compiled with
+# the options given (-fno-builtin: gcc must not see a loop as the function it implements and call
+# itself; -fno-lto where the code generator emits the calls after LTO, which would drop them unused)
+# and the definition that gives its functions the library names (the host tests include the files
+# without it and call them by their own names).
+function(ibb_image_lib_source file define options)
+  target_sources(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/${file})
+  set_source_files_properties(${file} PROPERTIES COMPILE_OPTIONS "${options}" COMPILE_DEFINITIONS ${define})
+endfunction()
+set(IBB_FREESTANDING_NOLTO "-fno-builtin;-ffreestanding;-fno-tree-loop-distribute-patterns;-fno-lto")
+# strcmp (newlib-nano's is its 732-byte speed version)
+ibb_image_lib_source(strcmp_small.c IBB_STRCMP_SMALL_IS_STRCMP "-fno-builtin;-ffreestanding")
+# strlen, strchr, strcpy, strncmp
+ibb_image_lib_source(string_small.c IBB_STRING_SMALL_IS_LIBC "${IBB_FREESTANDING_NOLTO}")
+# 64-bit integer -> float (libgcc's soft-float add/subtract object, where its versions live: 540 B)
+ibb_image_lib_source(int64_to_float.c IBB_INT64_TO_FLOAT_IS_AEABI "-fno-lto")
+# 64-bit division (libgcc's: 912 B)
+ibb_image_lib_source(int64_div.c IBB_INT64_DIV_IS_AEABI "-fno-lto")
+# double sqrt (libm's with its errno wrapper: 524 B)
+ibb_image_lib_source(sqrt_small.c IBB_SQRT_SMALL_IS_SQRT "-fno-builtin;-fno-lto")
+# fminf, fmaxf, floorf and memcmp (libm's: 420 B)
+ibb_image_lib_source(libm_small.c IBB_LIBM_SMALL_IS_LIBM "${IBB_FREESTANDING_NOLTO}")
+# memcpy and memset (newlib-nano's: 470 B)
+ibb_image_lib_source(mem_small.c IBB_MEM_SMALL_IS_LIBC "${IBB_FREESTANDING_NOLTO}")
 # gcc would turn the .data copy / .bss zero loops into memcpy/memset calls otherwise.
 # -fno-lto: the reset code stays a plain object (LTO would merge main() into Reset_Handler; the
 # copy and zero loops must stay loops and run before anything else).
