@@ -454,6 +454,17 @@ static int ensure_dir(const char *dir)
     return 0;
 }
 
+/* The run's heap state (the event tables, the track points, the state itself); NULLs are fine. */
+static void sim_free(sim_t *s)
+{
+    free(s->events);
+    free(s->events_nav);
+    free(s->events_seq);
+    free(s->events_msd);
+    free(s->pts);
+    free(s);
+}
+
 int replay_run(const replay_options_t *opt)
 {
     FILE *in = fopen(opt->log_path, "rb");
@@ -511,7 +522,7 @@ int replay_run(const replay_options_t *opt)
     }
     s->opt = opt;
     if (opt->key_file != NULL && read_key(s, opt->key_file) != 0) {
-        free(s);
+        sim_free(s);
         fclose(in);
         return 2;
     }
@@ -532,11 +543,7 @@ int replay_run(const replay_options_t *opt)
     s->events_seq = calloc(MAX_EVENTS, sizeof(*s->events_seq));
     s->events_msd = calloc(MAX_EVENTS, sizeof(*s->events_msd));
     if (s->events == NULL || s->events_nav == NULL || s->events_seq == NULL || s->events_msd == NULL || out_open(&s->track, opt->out_dir, "track.csv") != 0) {
-        free(s->events);
-        free(s->events_nav);
-        free(s->events_seq);
-        free(s->events_msd);
-        free(s);
+        sim_free(s);
         fclose(in);
         return 2;
     }
@@ -548,11 +555,7 @@ int replay_run(const replay_options_t *opt)
         }
         if (out_open(&s->nmea, opt->out_dir, "track.nmea") != 0) {
             out_abort(&s->track);
-            free(s->events);
-            free(s->events_nav);
-            free(s->events_seq);
-            free(s->events_msd);
-            free(s);
+            sim_free(s);
             fclose(in);
             return 2;
         }
@@ -642,11 +645,6 @@ int replay_run(const replay_options_t *opt)
         }
     }
     out_abort(&s->nmea); /* still open only when an earlier output failed */
-    free(s->events);
-    free(s->events_nav);
-    free(s->events_seq);
-    free(s->events_msd);
-    free(s->pts);
-    free(s);
+    sim_free(s);
     return status;
 }
