@@ -353,6 +353,21 @@ def floor_figures(truth_sensor, seeds: int = 1) -> dict:
             w = nav_floor.worst_of(sig * n, OUTAGE_TARGET_M[d])
             out[f"{k}{tag}_p_within_target"] = w["p_all_within_target"]
             out[f"{k}{tag}_worst_median_m"] = w["worst_median_m"]
+    # what the 60 s bound depends on: the accelerometer's bias instability (an assumption of the
+    # scenario generator) and how tight the vertical constraint can be
+    for tag, over, nhc in (("accel_gm_0.25mg", {"accel_gm_sigma": 0.25e-3 * nav_floor.G}, 0.01),
+                           ("accel_gm_0.1mg", {"accel_gm_sigma": 0.1e-3 * nav_floor.G}, 0.01),
+                           ("nhc_0.5mps", {}, 0.5)):
+        q = dict(p, **over)
+        sig = [nav_floor.outage_sigmas(q, tunnel_kmh(rep, 60) / 3.6, [60], nhc_sigma_mps=nhc)[60.0]
+               for rep in range(OUTAGE_REPEATS)]
+        w = nav_floor.worst_of(sig * 4 * seeds, OUTAGE_TARGET_M[60])
+        out[f"floor_outage_60s_pooled4_worst_median_m_{tag}"] = w["worst_median_m"]
+        out[f"floor_outage_60s_pooled4_p_within_target_{tag}"] = w["p_all_within_target"]
+    # the receiver: open sky in the scenarios (tools/ibb/scenario/gnss_model.py) against a filter that
+    # models its Gauss-Markov error with the velocity at 0.05 m/s
+    out["floor_receiver_alone_sigma_axis_m"] = round(math.hypot(1.6, 0.35), 3)
+    out["floor_receiver_modelled_sigma_axis_m"] = round(nav_floor.receiver_floor(1.6, 120.0, 0.35, 0.05), 3)
     return out
 
 

@@ -167,3 +167,26 @@ def worst_of(sigmas, target_m: float) -> dict:
     hi = 10.0 * max(max(a, c) for a, c in sigmas) + 1e-6
     median = optimize.brentq(lambda r: cdf(r) - 0.5, 1e-9, hi, xtol=1e-4)
     return {"p_all_within_target": round(cdf(target_m), 4), "worst_median_m": round(median, 2)}
+
+
+def receiver_floor(sigma_gm_m: float, tau_s: float, white_m: float, vel_sigma_mps: float,
+                   rate_hz: float = 1.0) -> float:
+    """Steady-state 1-sigma (one axis) of the position of a filter that models the receiver's
+    Gauss-Markov error: fixes z = p + e + w (e Gauss-Markov sigma_gm_m / tau_s, w white white_m) and
+    the motion known from a velocity with white error vel_sigma_mps at rate_hz. The receiver alone
+    is sqrt(sigma_gm^2 + white^2); what the correlated part lets a filter gain is the difference."""
+    dt = 1.0 / rate_hz
+    a = math.exp(-dt / tau_s)
+    phi = np.diag([1.0, a])
+    q = np.diag([(vel_sigma_mps * dt) ** 2, sigma_gm_m ** 2 * (1.0 - a * a)])
+    h = np.array([1.0, 1.0])
+    p = np.diag([1e6, sigma_gm_m ** 2])
+    for _ in range(100000):
+        p = phi @ p @ phi.T + q
+        k = p @ h / (h @ p @ h + white_m ** 2)
+        p_new = p - np.outer(k, h @ p)
+        if abs(p_new[0, 0] - p[0, 0]) < 1e-12 * max(p[0, 0], 1e-30):
+            p = p_new
+            break
+        p = p_new
+    return math.sqrt(p[0, 0])

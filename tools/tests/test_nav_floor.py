@@ -108,3 +108,24 @@ def test_bench_floor_figures_for_its_tunnels(scenario_log):
         assert sig[50] > sig[80]
         assert f[f"{k}_pooled4_p_within_target"] <= f[f"{k}_p_within_target"]
         assert f[f"{k}_pooled4_worst_median_m"] >= f[f"{k}_worst_median_m"]
+
+
+def test_receiver_floor_between_the_two_limits():
+    alone = math.hypot(1.6, 0.35)
+    # the motion unknown from fix to fix: each fix stands alone, the receiver's own error
+    assert nf.receiver_floor(1.6, 120.0, 0.35, 1e3) == pytest.approx(alone, rel=1e-3)
+    # the motion nearly exact: the fixes average the correlated error away
+    assert nf.receiver_floor(1.6, 120.0, 0.35, 1e-3) < 0.2 * alone
+    # and the better the velocity, the smaller the error
+    v = [nf.receiver_floor(1.6, 120.0, 0.35, s) for s in (0.02, 0.05, 0.1, 0.2)]
+    assert v == sorted(v) and v[-1] < alone
+
+
+def test_bench_reports_what_the_60s_bound_depends_on(scenario_log):
+    log = scenario_log({"name": "floor", "segments": [{"type": "stop", "duration_s": 2}]}, 1)
+    f = bn.floor_figures(f"{log}.truth-sensor.json")
+    base = f["floor_outage_60s_pooled4_worst_median_m"]
+    assert f["floor_outage_60s_pooled4_worst_median_m_accel_gm_0.1mg"] < \
+        f["floor_outage_60s_pooled4_worst_median_m_accel_gm_0.25mg"] < base
+    assert f["floor_outage_60s_pooled4_worst_median_m_nhc_0.5mps"] > base
+    assert f["floor_receiver_modelled_sigma_axis_m"] < f["floor_receiver_alone_sigma_axis_m"]
