@@ -328,6 +328,7 @@ def suite(seed: int, quick: bool) -> dict:
     fig["mount_error_outages_open_sky_rms_m"] = s["open_sky_rms_m"]
     fig["kf_gins_consumer_rms_of_max_m"] = {"10s": 4.8, "30s": 22.1, "60s": 88.9}
     fig.update(floor_figures(Path(f"{_scenario_file(seed)}.truth-sensor.json")))
+    fig.update(informed_figures(_scenario_file(seed)))
     return fig
 
 
@@ -368,6 +369,52 @@ def floor_figures(truth_sensor, seeds: int = 1) -> dict:
     # models its Gauss-Markov error with the velocity at 0.05 m/s
     out["floor_receiver_alone_sigma_axis_m"] = round(math.hypot(1.6, 0.35), 3)
     out["floor_receiver_modelled_sigma_axis_m"] = round(nav_floor.receiver_floor(1.6, 120.0, 0.35, 0.05), 3)
+    return out
+
+
+def _nominal_length(d_s: float) -> int:
+    """The outage length D a tunnel of d_s seconds counts for (0: shorter than every D)."""
+    return max([d for d in OUTAGE_S if d <= d_s + 0.5] or [0])
+
+
+def informed_figures(log_path: Path, seeds: int = 1) -> dict:
+    """tools/ibb/nav_floor.py's informed bound on this log's drive (its speed profile and tunnels from
+    LOG.truth.csv / LOG.events.csv, its unit from LOG.truth-sensor.json): per length D the 1-sigma
+    along/cross-track error D s into each tunnel of that length (entry error and drift) of an
+    optimal filter that learnt the entry state from the receiver's fixes and the constraints
+    (bound_informed_outage_<D>s_sigma_along_m / _sigma_cross_m, _rms_m to set beside the measured
+    outage_<D>s_rms_m), and over the tunnels of that length (this log's, and 4 logs' as pooled in
+    docs/navigation.md) the probability that it keeps the worst tunnel within the target and the
+    median of its worst tunnel; the pooled figures again with the accelerometer's bias instability
+    at 0.25 and 0.1 mg (an assumption of the scenario generator)."""
+    from . import nav_floor
+    truth = ibb_eval.load_truth(f"{log_path}.truth.csv")
+    tev = ibb_eval.load_truth_events(f"{log_path}.events.csv")
+    tunnels = [(a, b) for a, b, _ in _env(tev, float(truth["t_s"][-1]))["tunnel"]]
+    speed = np.hypot(truth["vn_mps"], truth["ve_mps"])
+    p = nav_floor.params_from_truth_sensor(f"{log_path}.truth-sensor.json")
+    length = {a: _nominal_length(b - a) for a, b in tunnels}
+    out = {"bound_informed_model": "tools/ibb/nav_floor.py informed_sigmas: the entry state learnt from "
+                                   "the receiver's fixes (its Gauss-Markov error model) and exact constraints "
+                                   "along this drive's speed profile; the scenario's noise and Gauss-Markov biases"}
+    for tag, over in (("", {}), ("_accel_gm_0.25mg", {"accel_gm_sigma": 0.25e-3 * nav_floor.G}),
+                      ("_accel_gm_0.1mg", {"accel_gm_sigma": 0.1e-3 * nav_floor.G})):
+        res = nav_floor.informed_sigmas(dict(p, **over), truth["t_s"], speed, tunnels, OUTAGE_S)
+        for d in OUTAGE_S:
+            sig = [(sa, sc) for a, dd, sa, sc in res if dd == d and length[a] == d]
+            if not sig:
+                continue
+            k = f"bound_informed_outage_{d}s"
+            if not tag:
+                out[f"{k}_sigma_along_m"] = [round(a, 2) for a, _ in sig]
+                out[f"{k}_sigma_cross_m"] = [round(c, 2) for _, c in sig]
+                out[f"{k}_rms_m"] = round(math.sqrt(sum(a * a + c * c for a, c in sig) / len(sig)), 2)
+            for pool, n in (("", seeds), ("_pooled4", 4 * seeds)):
+                if tag and not pool:
+                    continue
+                w = nav_floor.worst_of(sig * n, OUTAGE_TARGET_M[d])
+                out[f"{k}{pool}_p_within_target{tag}"] = w["p_all_within_target"]
+                out[f"{k}{pool}_worst_median_m{tag}"] = w["worst_median_m"]
     return out
 
 

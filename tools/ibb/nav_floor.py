@@ -190,3 +190,154 @@ def receiver_floor(sigma_gm_m: float, tau_s: float, white_m: float, vel_sigma_mp
             break
         p = p_new
     return math.sqrt(p[0, 0])
+
+
+# ------------------------------------------------------------------------------------------------
+# The informed bound: the same optimal filter, but it has to learn the state at the tunnel entry
+# from what a real filter has before it - the receiver's fixes and the vehicle's constraints.
+#
+# `outage_sigmas` above starts every tunnel with the exact state, so it bounds the drift only. Here
+# the optimal filter runs the whole drive: from a vague start it takes the receiver's 1 Hz fixes
+# (position per axis = truth + sigma(env) x(t) + white, x a unit Gauss-Markov process with the
+# environment's correlation time, exactly tools/ibb/scenario/gnss_model.py; horizontal velocity
+# with white error; no vertical velocity, NMEA has none), the exact vertical non-holonomic
+# constraint while moving and exact zero-velocity / zero-rate updates while stopped, along the
+# scenario's own speed profile (speed and along-track acceleration from LOG.truth.csv). Its error
+# at the end of a tunnel window then holds both the entry error and the drift, which is what the
+# bench measures. Error states (along-track x, u; height h and vertical velocity w, up; pitch th,
+# y gyro bias bg, x/z accelerometer biases ax, az; the receiver's unit error states ex, eh, ey;
+# cross-track y, heading psi, z gyro bias bgz):
+#
+#     x' = u    u' = -g th + ax + n_a    h' = w    w' = az + a th + n_a    th' = bg + n_g
+#     y' = v psi    psi' = bgz + n_g    biases and receiver states first-order Gauss-Markov
+#
+# a the along-track acceleration (a pitch error puts it into the vertical channel). Left out: turns
+# (a rotation about the vertical leaves a body-frame tilt and accelerometer bias as inseparable as
+# before: both turn with the body), roll and the lateral accelerometer bias, the temperature drift,
+# scale factors and misalignments (taken as known, as above). With these simplifications it is not
+# a strict lower bound for a manoeuvring drive, but it is the best any filter can do with this
+# information on this speed profile in the linear-Gaussian model.
+
+IN = dict(x=0, u=1, h=2, w=3, th=4, bg=5, ax=6, az=7, ex=8, eh=9, ey=10, y=11, psi=12, bgz=13)
+N_INFORMED = len(IN)
+STOP_MPS = 0.05
+
+
+def informed_model(p: dict, speed_mps: float, accel_mps2: float, tau_rx_s: float):
+    """Continuous (F, diag Q) of the informed model at one instant."""
+    vrw, arw = random_walks(p)
+    tg, ta = p["gyro_gm_tau_s"], p["accel_gm_tau_s"]
+    i = IN
+    f = np.zeros((N_INFORMED, N_INFORMED))
+    f[i["x"], i["u"]] = 1.0
+    f[i["u"], i["th"]] = -G
+    f[i["u"], i["ax"]] = 1.0
+    f[i["h"], i["w"]] = 1.0
+    f[i["w"], i["az"]] = 1.0
+    f[i["w"], i["th"]] = accel_mps2
+    f[i["th"], i["bg"]] = 1.0
+    f[i["y"], i["psi"]] = speed_mps
+    f[i["psi"], i["bgz"]] = 1.0
+    for k, tau in (("bg", tg), ("bgz", tg), ("ax", ta), ("az", ta),
+                   ("ex", tau_rx_s), ("eh", tau_rx_s), ("ey", tau_rx_s)):
+        f[i[k], i[k]] = -1.0 / tau
+    q = np.zeros(N_INFORMED)
+    q[i["u"]] = q[i["w"]] = vrw ** 2
+    q[i["th"]] = q[i["psi"]] = arw ** 2
+    q[i["bg"]] = q[i["bgz"]] = 2.0 * p["gyro_gm_sigma"] ** 2 / tg
+    q[i["ax"]] = q[i["az"]] = 2.0 * p["accel_gm_sigma"] ** 2 / ta
+    q[i["ex"]] = q[i["eh"]] = q[i["ey"]] = 2.0 / tau_rx_s
+    return f, q
+
+
+def _scalar_update(pm: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
+    ph = pm @ h
+    pm = pm - np.outer(ph, ph) / (h @ ph + r)
+    return 0.5 * (pm + pm.T)
+
+
+INFORMED_P0_SIGMA = {"x": 100.0, "y": 100.0, "h": 100.0, "u": 0.01, "w": 0.01,
+                     "th": math.radians(1.0), "psi": math.radians(10.0), "ex": 1.0, "eh": 1.0, "ey": 1.0}
+
+
+def informed_sigmas(p: dict, t_s, speed_mps, tunnels, windows_s, rx_env: dict | None = None,
+                    nhc_sigma_mps: float = 0.01, rate_hz: float = 10.0, fix_hz: float = 1.0,
+                    p0_sigma: dict | None = None) -> list:
+    """For each tunnel (start_s, end_s) and each window D in windows_s with start + D <= end + 1:
+    (start_s, D, sigma_along_m, sigma_cross_m) of the informed optimal filter D s after the tunnel
+    starts (its error then: the entry error and the drift). t_s, speed_mps: the drive's speed profile
+    (any rate; resampled at rate_hz). rx_env: {'open': ENV row, 'tunnel': ENV row} of
+    tools/ibb/scenario/gnss_model.py (the default: that module's table). The drive starts stopped and
+    unknown: INFORMED_P0_SIGMA (p0_sigma overrides entries), the biases at their Gauss-Markov sigma."""
+    if rx_env is None:
+        from .scenario.gnss_model import ENV, REACQ_S
+        rx_env = {"open": ENV["open"], "tunnel": ENV["tunnel"], "reacq_s": REACQ_S}
+    t_s, speed_mps = np.asarray(t_s, float), np.asarray(speed_mps, float)
+    if t_s.size < 2 or np.any(np.diff(t_s) <= 0):
+        raise ValueError("nav_floor: the speed profile needs increasing times")
+    dt = 1.0 / rate_hz
+    tt = np.arange(t_s[0], t_s[-1], dt)
+    v = np.interp(tt, t_s, speed_mps)
+    acc = np.gradient(v, dt)
+    tunnels = sorted((float(a), float(b)) for a, b in tunnels)
+    want = sorted((a + d, a, d) for a, b in tunnels for d in windows_s if a + d <= b + 1.0)
+    i = IN
+    vrw, arw = random_walks(p)
+    pm = np.zeros((N_INFORMED, N_INFORMED))
+    p0 = dict(INFORMED_P0_SIGMA, bg=p["gyro_gm_sigma"], bgz=p["gyro_gm_sigma"],
+              ax=p["accel_gm_sigma"], az=p["accel_gm_sigma"])
+    p0.update(p0_sigma or {})
+    for k, s0 in p0.items():
+        pm[i[k], i[k]] = s0 * s0
+    op, tu = rx_env["open"], rx_env["tunnel"]
+    reacq = rx_env.get("reacq_s", 2.0)
+    sig = np.array([op["sig_h"], op["sig_v"]])
+    a_s = math.exp(-1.0 / fix_hz / 3.0)        # the generator's 3 s smoothing of sigma(env)
+    steps_per_fix = max(1, int(round(rate_hz / fix_hz)))
+    out, wi, last_out = [], 0, -1e9
+    cache = {}
+    for k in range(tt.size):
+        t = tt[k]
+        in_tunnel = any(a <= t < b for a, b in tunnels)
+        if in_tunnel:
+            last_out = t
+        env = tu if in_tunnel else op
+        key = (round(float(v[k]), 3), round(float(acc[k]), 3), env["tau"])
+        if key not in cache:
+            f, q = informed_model(p, key[0], key[1], env["tau"])
+            cache[key] = discretize(f, q, dt)
+        phi, qd = cache[key]
+        pm = phi @ pm @ phi.T + qd
+        while wi < len(want) and want[wi][0] <= t + dt / 2:
+            _, a, d = want[wi]
+            out.append((a, d, math.sqrt(max(pm[i["x"], i["x"]], 0.0)), math.sqrt(max(pm[i["y"], i["y"]], 0.0))))
+            wi += 1
+        if v[k] < STOP_MPS:
+            for kk, r in (("u", nhc_sigma_mps), ("w", nhc_sigma_mps)):
+                h = np.zeros(N_INFORMED)
+                h[i[kk]] = 1.0
+                pm = _scalar_update(pm, h, r * r)
+            for kk in ("bg", "bgz"):     # zero rate: the gyro reads its bias (averaged over dt)
+                h = np.zeros(N_INFORMED)
+                h[i[kk]] = 1.0
+                pm = _scalar_update(pm, h, arw * arw / dt)
+        else:
+            h = np.zeros(N_INFORMED)
+            h[i["w"]], h[i["th"]] = 1.0, -v[k]
+            pm = _scalar_update(pm, h, nhc_sigma_mps ** 2)
+        if k % steps_per_fix == 0:
+            sig = a_s * sig + (1.0 - a_s) * np.array([env["sig_h"], env["sig_v"]])
+            if not in_tunnel and t - last_out >= reacq:
+                wh = op["white"]
+                for pos, e, s in (("x", "ex", sig[0]), ("y", "ey", sig[0]), ("h", "eh", sig[1])):
+                    h = np.zeros(N_INFORMED)
+                    h[i[pos]], h[i[e]] = 1.0, s
+                    pm = _scalar_update(pm, h, wh * wh)
+                h = np.zeros(N_INFORMED)
+                h[i["u"]] = 1.0
+                pm = _scalar_update(pm, h, op["vel"] ** 2)
+                if v[k] >= STOP_MPS:
+                    h = np.zeros(N_INFORMED)
+                    h[i["psi"]] = v[k]
+                    pm = _scalar_update(pm, h, op["vel"] ** 2)
+    return out

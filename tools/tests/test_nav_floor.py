@@ -129,3 +129,89 @@ def test_bench_reports_what_the_60s_bound_depends_on(scenario_log):
         f["floor_outage_60s_pooled4_worst_median_m_accel_gm_0.25mg"] < base
     assert f["floor_outage_60s_pooled4_worst_median_m_nhc_0.5mps"] > base
     assert f["floor_receiver_modelled_sigma_axis_m"] < f["floor_receiver_alone_sigma_axis_m"]
+
+
+# ---- the informed bound: the entry state learnt from the receiver and the constraints ----------
+
+def _cruise(v_mps=18.0, t_end=700.0):
+    """Stopped 5 s, then up to v_mps in 10 s and on at v_mps."""
+    return [0.0, 5.0, 15.0, t_end], [0.0, 0.0, v_mps, v_mps]
+
+
+def _open(**over):
+    from ibb.scenario.gnss_model import ENV
+    return {"open": dict(ENV["open"], **over), "tunnel": ENV["tunnel"], "reacq_s": 2.0}
+
+
+def test_informed_with_a_perfect_unit_averages_the_white_fixes():
+    # nothing moves the errors (perfect unit, exact start but the position), the receiver has only
+    # white error: the position is the mean of the fixes, sigma = (1/100^2 + N / 0.35^2)^-1/2
+    zero = {k: 0.0 for k in ("u", "w", "th", "psi", "ex", "eh", "ey")}
+    got = nf.informed_sigmas(only(), [0.0, 100.0], [15.0, 15.0], [(50.05, 70.0)], [10],
+                             rx_env=_open(sig_h=0.0, sig_v=0.0), p0_sigma=zero)
+    want = 1.0 / math.sqrt(1e-4 + 51 / 0.35 ** 2)      # the fixes at t = 0, 1, ... 50 s
+    assert len(got) == 1 and got[0][:2] == (50.05, 10)
+    assert got[0][2] == pytest.approx(want, rel=1e-9)
+    assert got[0][3] == pytest.approx(want, rel=1e-9)
+
+
+def test_informed_correlated_receiver_error_is_not_averaged_away():
+    # the same, but the error is the receiver's 120 s Gauss-Markov: 51 fixes know the position only
+    # to about the correlated part
+    zero = {k: 0.0 for k in ("u", "w", "th", "psi")}
+    got = nf.informed_sigmas(only(), [0.0, 100.0], [15.0, 15.0], [(50.05, 70.0)], [10],
+                             rx_env=_open(), p0_sigma=zero)
+    assert 0.6 * 1.6 < got[0][2] < 1.6
+
+
+def test_informed_bound_lies_above_the_exact_entry_floor():
+    # starting the tunnel from what the fixes taught can only be worse than starting it exact
+    p = nf.default_params()
+    t, v = _cruise()
+    got = {d: (a, c) for _, d, a, c in nf.informed_sigmas(p, t, v, [(600.05, 661.0)], [10, 30, 60])}
+    floor = nf.outage_sigmas(p, 18.0, [10, 30, 60])
+    for d in (10, 30, 60):
+        assert got[d][0] > floor[float(d)][0]
+        assert got[d][1] > floor[float(d)][1]
+
+
+def test_informed_even_a_perfect_receiver_leaves_the_tilt_bias_split():
+    # exact fixes give the along-track acceleration (g x pitch - x bias), not its two terms: the
+    # entry still costs about 40 % at 30 s over the exact-entry floor
+    p = nf.default_params()
+    t, v = _cruise()
+    rx = _open(sig_h=0.0, sig_v=0.0, white=1e-3, vel=1e-3)
+    got = {d: a for _, d, a, _ in nf.informed_sigmas(p, t, v, [(600.05, 661.0)], [30, 60], rx_env=rx)}
+    floor = nf.outage_sigmas(p, 18.0, [30, 60])
+    assert got[30] > 1.3 * floor[30.0][0]
+    assert got[60] > 1.2 * floor[60.0][0]
+
+
+def test_informed_bound_grows_with_the_accelerometer_bias_instability():
+    p = nf.default_params()
+    t, v = _cruise()
+    s = [nf.informed_sigmas(dict(p, accel_gm_sigma=m * 1e-3 * G), t, v, [(600.05, 661.0)], [60])[0][2]
+         for m in (0.1, 0.25, 0.5)]
+    assert s == sorted(s) and s[0] < 0.8 * s[-1]
+
+
+def test_informed_refuses_a_profile_without_increasing_times():
+    with pytest.raises(ValueError, match="increasing"):
+        nf.informed_sigmas(nf.default_params(), [0.0, 0.0], [1.0, 1.0], [], [10])
+
+
+def test_bench_informed_figures_for_a_drive_with_a_tunnel(scenario_log):
+    log = scenario_log({"name": "informed", "segments": [
+        {"type": "env", "env": "open"}, {"type": "stop", "duration_s": 5},
+        {"type": "accelerate", "to_kmh": 50}, {"type": "cruise", "duration_s": 40},
+        {"type": "env", "env": "tunnel"}, {"type": "cruise", "duration_s": 11},
+        {"type": "env", "env": "open"}, {"type": "cruise", "duration_s": 5}]}, 1)
+    f = bn.informed_figures(log)
+    k = "bound_informed_outage_10s"
+    assert len(f[f"{k}_sigma_along_m"]) == 1 and "bound_informed_outage_30s_rms_m" not in f
+    a, c = f[f"{k}_sigma_along_m"][0], f[f"{k}_sigma_cross_m"][0]
+    assert f[f"{k}_rms_m"] == pytest.approx(math.hypot(a, c), abs=0.01)
+    # after 50 s of fixes the entry is about the receiver's own error
+    assert 0.5 < a < 3.0 and 0.5 < c < 3.0
+    assert f[f"{k}_pooled4_p_within_target"] <= f[f"{k}_p_within_target"]
+    assert f[f"{k}_pooled4_p_within_target_accel_gm_0.1mg"] >= f[f"{k}_pooled4_p_within_target"]
