@@ -43,7 +43,10 @@
 
 #define GATE_TYPES (UBLOX_S_GGA | UBLOX_S_RMC | UBLOX_S_VTG | UBLOX_S_GST)
 #define POLL_MAX_BYTES 2048u   /* bound on the bytes drained per poll (115200 baud: ~58 per 5 ms) */
-#define BAUD_SETTLE_US 100000u /* after CFG-PRT at the old baud: its 28 bytes take 29 ms at 9600 */
+#define BAUD_SETTLE_US 100000u
+#define UBLOX_BURST_MIN_BYTES 32u      /* a burst shorter than this does not teach the byte time */
+#define UBLOX_BURST_MAX_US 900000u     /* nor one spread over most of a 1 Hz period (a stall) */
+#define UBLOX_BYTE_TIME_GAIN 0.125f    /* byte time average over ~8 epochs */ /* after CFG-PRT at the old baud: its 28 bytes take 29 ms at 9600 */
 
 /* ------------------------------------------------------------------ epoch grouping ---- */
 
@@ -73,6 +76,24 @@ static bool epoch_complete(const ublox_t *dev)
     return (have & (UBLOX_S_RMC | UBLOX_S_GST)) != 0;
 }
 
+/* The output burst of the epoch being closed. The receiver sends an epoch's sentences back to
+ * back, so the time between the arrival of its first sentence and of the last one merged is the
+ * transmission of the bytes in between: that learns the byte time (whatever the baud), and the
+ * first sentence's own bytes at that rate complete the burst. Arrivals are seen at poll times
+ * (an epoch, 5 ms): the byte time is averaged over epochs. An epoch whose sentences all arrived in
+ * one read (an imported log writes each fix as one UART record) teaches nothing; without a byte
+ * time the burst is unknown (0) and the navigator takes its configured mean latency. */
+static uint32_t burst_estimate_us(ublox_t *dev, uint64_t last_us)
+{
+    const uint64_t span_us = last_us > dev->burst_first_us ? last_us - dev->burst_first_us : 0u;
+    if (dev->burst_merged >= UBLOX_BURST_MIN_BYTES && span_us > 0u && span_us < UBLOX_BURST_MAX_US) {
+        const float r = (float)span_us / (float)dev->burst_merged;
+        dev->us_per_byte = dev->us_per_byte > 0.0f ? dev->us_per_byte + UBLOX_BYTE_TIME_GAIN * (r - dev->us_per_byte) : r;
+    }
+    if (!(dev->us_per_byte > 0.0f)) return 0u;
+    return (uint32_t)span_us + (uint32_t)((float)dev->burst_first_len * dev->us_per_byte + 0.5f);
+}
+
 /* Close the open epoch. Returns 1 when a fix was written to *out. A quiet-line close (quiet) does
  * not teach `expect`: the missing sentences were lost, the receiver still sends them. */
 static int close_epoch_why(ublox_t *dev, gnss_fix_t *out, bool quiet)
@@ -94,7 +115,10 @@ static int close_epoch_why(ublox_t *dev, gnss_fix_t *out, bool quiet)
     dev->last_time = f->utc_time;
     dev->have_last = true;
     dev->fixes++;
-    if (out) *out = *f;
+    if (out) {
+        *out = *f;
+        out->burst_us = burst_estimate_us(dev, f->t_us);
+    }
     return 1;
 }
 
@@ -189,6 +213,10 @@ static int on_sentence(ublox_t *dev, const nmea_sentence_t *s, uint64_t now_us, 
 {
     const uint8_t bit = type_bit(s->type);
     int got = 0;
+    const uint16_t len = dev->rx_bytes;
+    dev->rx_bytes = 0;
+    if (dev->have_pending) /* saturating: an epoch that never closes must not wrap */
+        dev->burst_bytes = (uint16_t)(dev->burst_bytes + len < UINT16_MAX ? dev->burst_bytes + len : UINT16_MAX);
     if (!bit) { /* GSA, GSV, TXT, unknown: nothing the fix carries */
         break_chain(dev);
         return 0;
@@ -225,6 +253,9 @@ static int on_sentence(ublox_t *dev, const nmea_sentence_t *s, uint64_t now_us, 
             memset(&dev->pending, 0, sizeof dev->pending);
             dev->pending.utc_time = s->time;
             dev->have_pending = true;
+            dev->burst_first_us = now_us;
+            dev->burst_first_len = len;
+            dev->burst_bytes = 0;
             dev->pending_bad = false;
             dev->rmc_pos_valid = false;
             if (dev->vtg_held && s->type == NMEA_GGA) { /* the orphan VTG just before this GGA */
@@ -244,6 +275,7 @@ static int on_sentence(ublox_t *dev, const nmea_sentence_t *s, uint64_t now_us, 
     dev->chain = true;
     dev->pending.sentences = (uint8_t)(dev->pending.sentences | bit);
     dev->pending.t_us = now_us;
+    dev->burst_merged = dev->burst_bytes;
     if (epoch_complete(dev)) got |= close_epoch(dev, out);
     return got;
 }
@@ -264,12 +296,19 @@ void ublox_config_default(ublox_config_t *cfg)
     cfg->attempts = 3u;
 }
 
+/* Switch the UART; the learnt byte time belongs to the old baud. */
+static int set_baud(ublox_t *dev, uint32_t baud)
+{
+    dev->us_per_byte = 0.0f;
+    return dev->uart->set_baud(dev->uart->ctx, baud);
+}
+
 static void cfg_fail(ublox_t *dev, int err)
 {
     /* No answer at the new baud: go back to the old one, where the receiver was talking, so the
      * NMEA stream (and the fixes) continue at the old rate. */
     if (dev->cfg_state == UBLOX_CFG_PRT_NEW && dev->cfg.baud_from && dev->uart && dev->uart->set_baud)
-        (void)dev->uart->set_baud(dev->uart->ctx, dev->cfg.baud_from);
+        (void)set_baud(dev, dev->cfg.baud_from);
     dev->cfg_state = UBLOX_CFG_FAILED;
     dev->cfg_result = err;
     dev->failed_cls = dev->wait_cls;
@@ -351,7 +390,7 @@ static void cfg_acked(ublox_t *dev, uint64_t now_us)
     switch (dev->cfg_state) {
     case UBLOX_CFG_PRT_OLD: /* the receiver answered before switching: the new-baud check still runs */
         if (dev->uart && dev->uart->set_baud) {
-            int r = dev->uart->set_baud(dev->uart->ctx, dev->cfg.baud);
+            int r = set_baud(dev, dev->cfg.baud);
             if (r < 0) {
                 cfg_fail(dev, r);
                 return;
@@ -376,7 +415,7 @@ int ublox_configure_start(ublox_t *dev, const ublox_config_t *cfg, uint64_t now_
     if (cfg->baud && (cfg->baud < 4800u || cfg->baud > 921600u)) return IBB_EINVAL;
     dev->cfg = *cfg;
     if (cfg->baud && cfg->baud_from && dev->uart && dev->uart->set_baud) {
-        int r = dev->uart->set_baud(dev->uart->ctx, cfg->baud_from);
+        int r = set_baud(dev, cfg->baud_from);
         if (r < 0) return r;
     }
     dev->cfg_msg_idx = 0;
@@ -458,6 +497,7 @@ int ublox_feed(ublox_t *dev, const uint8_t *bytes, size_t n, uint64_t now_us, gn
     }
     if (n) dev->last_rx_us = now_us;
     for (size_t i = 0; i < n; i++) {
+        if (dev->rx_bytes < UINT16_MAX / 2u) dev->rx_bytes++; /* every byte takes its time on the line */
         const bool was_in_frame = ubx_in_frame(&dev->ubx);
         int u = ubx_feed(&dev->ubx, bytes[i]);
         if (u == UBX_NOT_MINE) {

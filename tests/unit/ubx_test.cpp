@@ -853,3 +853,79 @@ TEST(UbloxLostSentences, GgaAndRmcThatDisagreeAreNotEmitted)
     EXPECT_EQ(feed_str(&dev, gst_at("090023.00"), 3225000, &f), 1);
     EXPECT_EQ(f.utc_time.sec, 23);
 }
+
+// ------------------------------------------------------------- the output burst ----
+// gnss_fix_t.burst_us: the time from the first byte of an epoch's output to the arrival of the
+// sentence that completes it, learnt from the sentences' arrival times whatever the baud. Here
+// each sentence arrives when its last byte does (d0 + the bytes so far at 10 bits per byte), the
+// receiver starts each epoch's output 30-59 ms after its fix epoch, and the driver is fed at the
+// app's 5 ms polls.
+
+namespace {
+
+struct BurstRun {
+    std::vector<gnss_fix_t> fixes;
+    double exact_us = 0.0;     // bytes through GST x byte time (every epoch has the same bytes)
+    double exact_gga_us = 0.0; // ... through GGA
+};
+
+BurstRun burst_run(unsigned baud, int epochs, bool one_read)
+{
+    const double byte_us = 10.0e6 / baud;
+    std::vector<Sent> s;
+    double exact = 0.0, exact_gga = 0.0;
+    for (int e = 0; e < epochs; e++) {
+        const std::string t = "0900" + std::to_string(20 + e) + ".00"; // e < 40
+        const std::string lines[5] = { rmc_at(t, "16.000"), vtg_kn("16.000"), gga_at(t), kGsa, gst_at(t) };
+        const double start_us = 1.0e6 * e + 30000.0 + (e * 7919) % 29000; // the output delay varies
+        double bytes = 0.0;
+        for (const std::string &l : lines) {
+            bytes += static_cast<double>(l.size());
+            s.push_back({ static_cast<uint64_t>(start_us + bytes * byte_us), l });
+            if (&l == &lines[2]) exact_gga = bytes * byte_us;
+        }
+        exact = bytes * byte_us;
+        if (one_read) { // the whole epoch in one UART record, as tools/ibb/importer.py writes it
+            std::string all;
+            for (const std::string &l : lines) all += l;
+            s.resize(s.size() - 5);
+            s.push_back({ static_cast<uint64_t>(start_us + bytes * byte_us), all });
+        }
+    }
+    ublox_t dev;
+    ublox_init(&dev, nullptr);
+    BurstRun r;
+    for (const Out &o : run(&dev, s, {}, 1000000ull * epochs + 500000)) r.fixes.push_back(o.fix);
+    r.exact_us = exact;
+    r.exact_gga_us = exact_gga;
+    return r;
+}
+
+} // namespace
+
+TEST(UbloxBurst, TheEpochsTransmissionIsTimedFromItsSentencesAtAnyBaud)
+{
+    // 9600 baud: 0.3 s of sentences, the 5 ms polls are 2 % of the span; 115200: 26 ms, so the
+    // polls matter and are averaged over the epochs (the output delay moves their phase)
+    const struct { unsigned baud; double tol_us; } cases[] = { { 9600u, 2500.0 }, { 38400u, 1500.0 }, { 115200u, 1000.0 } };
+    for (const auto &c : cases) {
+        BurstRun r = burst_run(c.baud, 20, false);
+        ASSERT_EQ(r.fixes.size(), 20u) << c.baud;
+        // the first epoch closes on its GGA (the driver has not seen a GST yet): timed to there
+        EXPECT_NEAR(static_cast<double>(r.fixes[0].burst_us), r.exact_gga_us, 5000.0 + 0.02 * r.exact_gga_us) << c.baud;
+        double sum = 0.0;
+        for (size_t i = 1; i < r.fixes.size(); i++) {
+            const double b = static_cast<double>(r.fixes[i].burst_us);
+            EXPECT_NEAR(b, r.exact_us, 5000.0 + 0.02 * r.exact_us) << c.baud << " fix " << i; // one poll
+            sum += b;
+        }
+        EXPECT_NEAR(sum / static_cast<double>(r.fixes.size() - 1), r.exact_us, c.tol_us) << c.baud; // averaged
+    }
+}
+
+TEST(UbloxBurst, AnEpochThatArrivesInOneReadLeavesTheBurstUnknown)
+{
+    BurstRun r = burst_run(9600u, 5, true);
+    ASSERT_EQ(r.fixes.size(), 5u);
+    for (const gnss_fix_t &f : r.fixes) EXPECT_EQ(f.burst_us, 0u);
+}

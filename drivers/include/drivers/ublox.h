@@ -45,6 +45,8 @@ typedef struct gnss_fix {
     bool alt_valid;
     bool course_valid;        /* course_deg present (empty when stationary); vel_valid = speed */
     uint8_t sentences;        /* UBLOX_S_* bits of the sentences grouped into this fix */
+    uint32_t burst_us;        /* from the first byte of the epoch's output to t_us (transmission of its
+                               * sentences, from the learnt byte time); 0 = unknown (see ublox.c) */
 } gnss_fix_t;
 
 /* Sentence bits (gnss_fix_t.sentences, ublox_t.expect). */
@@ -97,6 +99,13 @@ typedef struct ublox {
     float vtg_held_speed_mps, vtg_held_course_deg;
     bool rmc_pos_valid;       /* the open epoch's RMC position, for the GGA/RMC cross-check */
     int32_t rmc_lat_e7, rmc_lon_e7;
+    /* the epoch's output burst on the UART (gnss_fix_t.burst_us) */
+    uint16_t rx_bytes;        /* bytes received since the last complete sentence */
+    uint16_t burst_first_len; /* bytes up to the end of the open epoch's first sentence */
+    uint16_t burst_bytes;     /* bytes after it so far, */
+    uint16_t burst_merged;    /* ... up to the end of the last sentence merged into the epoch */
+    uint64_t burst_first_us;  /* when the open epoch's first sentence was complete */
+    float us_per_byte;        /* learnt UART byte time (0 = not yet) */
     /* UBX side of the stream */
     ubx_parser_t ubx;
     uint32_t ubx_frames, ubx_errors;
