@@ -17,12 +17,14 @@
  *   the receiver alone until valid samples return and the INS re-aligns.
  *
  * Receiver latency: gnss_fix_t.t_us is when the epoch's last sentence arrived, i.e. the fix epoch
- * plus the output delay plus the transmission of every sentence (0.2-0.4 s at 9600 baud). The
- * measurement is compared with the INS extrapolated back by the latency (p - v tau, v - a tau).
- * The per-fix part of the latency comes from the UTC time of the fix: (arrival - UTC time of day)
- * is the clock offset plus the latency, so its deviation from its slow average is the latency's
- * deviation from its mean; the mean itself (gnss_latency_s) is refined from the along-track
- * innovation while driving (adapt_latency).
+ * plus the output delay plus the transmission of every sentence (0.2-0.4 s at 9600 baud, ~0.03 s
+ * of transmission at 115200). The measurement is compared with the INS extrapolated back by the
+ * latency (p - v tau, v - a tau). The per-fix part of the latency comes from the UTC time of the
+ * fix: (arrival - UTC time of day) is the clock offset plus the latency, so its deviation from its
+ * slow average is the latency's deviation from its mean. The mean is the receiver's output delay
+ * (gnss_out_delay_s) plus the average transmission time of the epoch's sentences, which the driver
+ * measures at any baud (gnss_fix_t.burst_us); when it cannot (every sentence in one read, as in an
+ * imported log) the configured gnss_latency_s.
  *
  * Geodetic conversions run in double once per fix, per output row and per re-base, never per epoch.
  */
@@ -46,12 +48,11 @@
 #define NAV_DEG (3.14159265f / 180.0f)
 #define NAV_G0 9.80665f
 #define NAV_STATIC_MIN_EPOCHS 100u /* 0.5 s of standstill before the tilt is taken */
-#define NAV_LATENCY_GAIN 0.05f
+#define NAV_LATENCY_GAIN 0.02f /* the mean latency and the clock offset average over ~50 fixes */
 #define NAV_STILL_GRAVITY_TOL 0.2f /* m/s^2 */
 #define NAV_ZUPT_CHI2 40.0f
 #define NAV_SMOOTH_MIN_M 1.0f        /* a "standstill" whose velocity innovation is this large is motion */
 #define NAV_SMOOTH_STATE_M 5.0f /* output offset above which a fresh-fix output is still called DR */
-#define NAV_LATENCY_MAX_S 1.0f
 #define NAV_REACH_MARGIN_M 500.0f   /* beyond max_speed x dt + this from the last accepted fix: unreachable */
 #define NAV_MAX_ACCEL_MPS2 8.0f     /* a car's acceleration bound for the GNSS-only consistency gate */
 #define NAV_RUN_GAP_S 3.0f          /* rejected fixes further apart than this do not form a run */
@@ -83,7 +84,9 @@ const char *nav_state_str(nav_state_t s)
 /* The defaults as one table (docs/navigation.md has the reasons for each value). */
 static const nav_config_t k_nav_config_default = {
     .gnss_latency_s = 0.30f,
-    .adapt_latency = false, /* measured: the adaptation drifted to 0.6 s on ideal seed 4 */
+    /* the scenario receiver's 30-60 ms before the first byte (tools/ibb/scenario/gnss_model.py; an
+     * assumption: no u-blox 7 document gives it); the transmission at 9600 baud adds ~0.31 s */
+    .gnss_out_delay_s = 0.045f,
     /* Table 1 densities (accel 220 ug/sqrt(Hz), gyro 0.03 dps/sqrt(Hz)) inflated for quantization,
      * sample-and-hold and the unmodelled scale factors; bias walks cover the temperature drift. */
     .noise.vrw = 0.005f,
@@ -900,6 +903,11 @@ static void soft_reset(nav_t *n, const gnss_fix_t *fix, const float z[3], const 
 /* Latency of this fix: mean latency plus the deviation of (arrival - UTC) from its slow average. */
 static float fix_latency(nav_t *n, const gnss_fix_t *fix)
 {
+    if (fix->burst_us > 0u) { /* the mean: output delay + the average transmission of the epoch */
+        const float m = n->cfg.gnss_out_delay_s + (float)fix->burst_us * 1e-6f;
+        n->latency_s = n->have_burst ? n->latency_s + NAV_LATENCY_GAIN * (m - n->latency_s) : m;
+        n->have_burst = true;
+    }
     if (!fix->utc_time.valid) {
         return n->latency_s;
     }
@@ -926,7 +934,7 @@ static float fix_latency(nav_t *n, const gnss_fix_t *fix)
         n->tod_offset_us = d;
         return n->latency_s;
     }
-    const float step_us = 0.02f * dev * 1e6f; /* |dev| <= 0.5 s: exact enough in float */
+    const float step_us = NAV_LATENCY_GAIN * dev * 1e6f; /* |dev| <= 0.5 s: exact enough in float */
     n->tod_offset_us += (int64_t)(step_us + (step_us >= 0.0f ? 0.5f : -0.5f));
     float tau = n->latency_s + dev;
     if (tau < 0.0f) {
@@ -1089,12 +1097,9 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
     int rc = IBB_OK;
 
     if (n->aligned) {
-        float c[9], l[3], y[3];
+        float c[9], l[3];
         ins_quat_to_dcm(n->ins.q, c);
         dcm_vec(c, n->cfg.lever_b, l);
-        for (int i = 0; i < 3; i++) {
-            y[i] = n->ins.p[i] + l[i] - n->ins.v[i] * tau - z[i];
-        }
         float p_before[3];
         memcpy(p_before, n->ins.p, sizeof(p_before));
         rc = ekf_fuse_gnss_pos(&n->ekf, &n->ins, z, sig, n->cfg.lever_b, tau, n->cfg.chi2_pos, NULL);
@@ -1115,16 +1120,6 @@ int nav_gnss_update(nav_t *n, const gnss_fix_t *fix)
         } else if (rc == IBB_OK) {
             n->pos_rejected_run = 0;
             n->rej_us = 0;
-            const float sp = speed_h(n->ins.v);
-            if (n->cfg.adapt_latency && sp > 5.0f) {
-                const float along = (y[0] * n->ins.v[0] + y[1] * n->ins.v[1]) / sp;
-                n->latency_s += NAV_LATENCY_GAIN * along / sp;
-                if (n->latency_s < 0.0f) {
-                    n->latency_s = 0.0f;
-                } else if (n->latency_s > NAV_LATENCY_MAX_S) {
-                    n->latency_s = NAV_LATENCY_MAX_S;
-                }
-            }
         }
         float zv[2];
         if (fix_vel_ne(fix, zv) && fix->speed_mps > 1.0f && n->aligned) {

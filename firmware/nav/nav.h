@@ -64,8 +64,10 @@ typedef struct nav_output {
 /* Tuning and installation (const after nav_init_config; defaults in nav_config_default). */
 typedef struct nav_config {
     float lever_b[3];          /* GNSS antenna position in the vehicle frame, m */
-    float gnss_latency_s;      /* mean delay from the receiver's fix epoch to the last sentence */
-    bool adapt_latency;        /* refine it from the along-track innovation while driving */
+    float gnss_latency_s;      /* mean delay from the receiver's fix epoch to the last sentence, when
+                                * the driver cannot time the sentences (gnss_fix_t.burst_us 0) */
+    float gnss_out_delay_s;    /* receiver's delay from the fix epoch to its first byte (the mean
+                                * latency is this plus the measured transmission) */
     ekf_noise_t noise;
     nav_still_cfg_t still;
     float zupt_sigma_mps, zaru_sigma_rads;
@@ -149,7 +151,8 @@ typedef struct nav {
     bool fix_v_ok;
     uint64_t last_fix_us, last_update_us;
     float last_fix_tau_s;      /* the latency applied to the last accepted fix (its UTC is that much older) */
-    float latency_s;
+    float latency_s;           /* the mean latency in use */
+    bool have_burst;           /* latency_s is averaged from the driver's burst times */
     bool have_tod;
     int64_t tod_offset_us;     /* EMA of (arrival time - UTC time of day), microseconds */
     uint16_t pos_rejected_run, vel_rejected_run;

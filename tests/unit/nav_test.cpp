@@ -77,7 +77,6 @@ void align_at(nav_t *n, uint64_t *t, double lat, double lon, float speed, float 
     nav_config_t c;
     nav_config_default(&c);
     c.gnss_latency_s = 0.0f;
-    c.adapt_latency = false;
     nav_init_config(n, &c);
     for (int i = 0; i < 300; i++) {  // 1.5 s at rest
         *t += 5000;
@@ -353,4 +352,65 @@ TEST(NavEkf, OutputIsNotCalledGnssWhileItStillShowsTheDeadReckoningError)
     EXPECT_GT(dr_rows_after_fix, 0) << "the first rows after the fix still show the smoothed-out error";
     EXPECT_GT(gnss_rows, 50) << "and GNSS comes back once it has decayed";
     EXPECT_LT(worst_gnss_err, 5.5) << "no GNSS row further from the truth than the 5 m offset bound (+ fix noise)";
+}
+
+// The mean latency. A receiver at 9600 baud reports its fix epoch te at te + 0.35 s: 45 ms before
+// its first byte, 0.305 s of sentences. With the driver's burst time (gnss_fix_t.burst_us) the
+// navigator takes 0.045 + 0.305 s and its position sits on the truth; without one (every sentence
+// in one read, as in an imported log) it takes gnss_latency_s, 0.30 s, and lags 0.05 s x 20 m/s =
+// 1 m along track.
+namespace {
+
+double lag_after_drive(uint32_t burst_us, float *latency_s)
+{
+    nav_t n;
+    nav_init(&n); // the default configuration: gnss_out_delay_s 0.045, gnss_latency_s 0.30
+    uint64_t t = 1000000;
+    for (int i = 0; i < 300; i++) { // 1.5 s at rest for the tilt
+        t += 5000;
+        nav_predict(&n, t, kLevel, kNoRate);
+    }
+    const double u = 20.0, lat0 = 45.0;
+    double north_m = 0.0;
+    const uint64_t t_start = t, latency_us = 350000;
+    uint64_t next_fix_us = t_start; // the next fix epoch
+    struct { uint64_t te; double north; } queue[2] = {};
+    int queued = 0;
+    for (int i = 0; i < 200 * 120; i++) {
+        t += 5000;
+        north_m += u * 0.005;
+        nav_predict(&n, t, kLevel, kNoRate);
+        if (t >= next_fix_us) {
+            queue[queued++] = { t, north_m };
+            next_fix_us += 1000000;
+        }
+        if (queued > 0 && t >= queue[0].te + latency_us) {
+            gnss_fix_t f = nav_fixtures::fix_at(t, lat0 + queue[0].north / 111132.95, -73.0, 20.0f, 0.0f);
+            const uint64_t tod_ms = 9ull * 3600000 + queue[0].te / 1000;
+            f.utc_time = { static_cast<uint8_t>(tod_ms / 3600000), static_cast<uint8_t>(tod_ms / 60000 % 60),
+                           static_cast<uint8_t>(tod_ms / 1000 % 60), static_cast<uint16_t>(tod_ms % 1000), true };
+            f.burst_us = burst_us;
+            (void)nav_gnss_update(&n, &f);
+            queue[0] = queue[1];
+            queued--;
+        }
+    }
+    EXPECT_TRUE(n.aligned);
+    *latency_s = n.latency_s;
+    nav_output_t o;
+    nav_get_output(&n, t, &o);
+    return north_m - (o.lat_deg - lat0) * 111132.95;
+}
+
+}  // namespace
+
+TEST(NavLatency, TheMeanLatencyIsTheOutputDelayPlusTheMeasuredTransmission)
+{
+    float lat_s = 0.0f;
+    const double lag = lag_after_drive(305000u, &lat_s);
+    EXPECT_NEAR(lat_s, 0.35f, 1e-4f);
+    EXPECT_NEAR(lag, 0.0, 0.25);
+    const double lag_unknown = lag_after_drive(0u, &lat_s);
+    EXPECT_NEAR(lat_s, 0.30f, 1e-6f);
+    EXPECT_NEAR(lag_unknown, 1.0, 0.25);
 }
