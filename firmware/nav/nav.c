@@ -770,7 +770,12 @@ void nav_predict(nav_t *n, uint64_t t_us, const float f[3], const float w[3])
         const float k = dt / (0.2f + dt);
         for (int i = 0; i < 3; i++) {
             n->lin_acc[i] = f[i] - n->ins.ba[i] + gb[i];
-            n->la_sum[i] += n->lin_acc[i];
+            /* the mounting regression's lateral channel takes the raw specific force: with a yaw
+             * misalignment psi it is -sin(psi) a_x plus terms that do not follow a_x (gravity on a
+             * banked road, the bias), while the filter's roll and y bias do follow it - they take up
+             * the lateral force the wrong mounting leaves (2.31 deg for 3 on demo, 1.3-2.4 on the
+             * outages logs; raw: 3.01, 3.05-3.18; docs/navigation.md) */
+            n->la_sum[i] += i == 1 ? f[i] : n->lin_acc[i];
             n->w_last[i] = wb[i];
             n->fn_acc[i] += fn[i] * dt;
             n->acc_n[i] += k * (fn[i] + n->earth.g[i] - n->acc_n[i]);

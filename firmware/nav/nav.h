@@ -170,7 +170,8 @@ typedef struct nav {
     /* residual mounting estimate (see nav_output_t) */
     float mount_pitch_rad, mount_yaw_rad, mount_s;
     float mreg[10];            /* regression sums: n, x, x^2, x^3, x^4, y, xy, z, xz, x^2 z (forgotten) */
-    float la_sum[3];           /* gravity-compensated acceleration summed over the aiding interval */
+    float la_sum[3];           /* vehicle-frame acceleration summed over the aiding interval: x, z gravity-
+                                * compensated; y the raw specific force (the mounting yaw, nav.c) */
     /* IMU temperature (nav_set_temp_c): low-passed, and its value at the last propagation */
     bool have_temp, temp_new;
     float temp_in_c, temp_lp_c, temp_prop_c;

@@ -28,9 +28,10 @@ def test_wrong_header_mount_is_estimated(tmp_path):
     assert nav["imu_ok"] is True
     assert nav["mount_updates"] > 100 and nav["mount_s"] > 30.0
     # the residual the header leaves: 2 deg pitch, 3 deg yaw; after about a minute of qualifying
-    # driving the estimate is within 1 deg (the long drives of docs/navigation.md come within 0.3)
+    # driving the pitch is within 1 deg, the yaw (from the raw lateral specific force) within 0.3
+    # (3.01 measured; the long drives of docs/navigation.md come within 0.2)
     assert nav["mount_pitch_deg"] == pytest.approx(2.0, abs=1.0)
-    assert nav["mount_yaw_deg"] == pytest.approx(3.0, abs=1.0)
+    assert nav["mount_yaw_deg"] == pytest.approx(3.0, abs=0.3)
     assert nav["fixes_used"] > 60 and nav["filter_resets"] == 0
 
 
