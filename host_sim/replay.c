@@ -273,7 +273,7 @@ static int write_geojson(sim_t *s)
           "\"coordinates\": [",
           f);
     for (size_t i = 0; i < s->n_pts; i++) {
-        fprintf(f, "%s[%.9f, %.9f, %.2f]", i ? ", " : "", s->pts[i].lon, s->pts[i].lat, (double)s->pts[i].h);
+        write_coord3(f, i ? ", [" : "[", s->pts[i].lon, s->pts[i].lat, (double)s->pts[i].h, ", ", "]");
     }
     fputs("]}}", f);
     for (uint32_t i = 0; i < s->n_events; i++) {
@@ -307,7 +307,7 @@ static int write_kml(sim_t *s)
           "</altitudeMode><coordinates>\n",
           f);
     for (size_t i = 0; i < s->n_pts; i++) {
-        fprintf(f, "%.9f,%.9f,%.2f\n", s->pts[i].lon, s->pts[i].lat, (double)s->pts[i].h);
+        write_coord3(f, "", s->pts[i].lon, s->pts[i].lat, (double)s->pts[i].h, ",", "\n");
     }
     fputs("</coordinates></LineString></Placemark>\n", f);
     for (uint32_t i = 0; i < s->n_events; i++) {

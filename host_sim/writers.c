@@ -5,6 +5,8 @@
 #include <stdint.h>
 #include <string.h>
 
+#include "fmt_fixed.h"
+
 int out_open(out_file_t *o, const char *dir, const char *name)
 {
     memset(o, 0, sizeof(*o));
@@ -87,18 +89,65 @@ void write_track_header(FILE *f)
           f);
 }
 
+/* The formatted text of one number (printf's "%.*f", host_sim/fmt_fixed.h) at p; returns the end. The
+ * caller leaves FMT_FIXED_MAX_LEN + 1 bytes free at p. */
+static char *put_fixed(char *p, double v, int decimals)
+{
+    return p + fmt_fixed(p, FMT_FIXED_MAX_LEN + 1u, v, decimals);
+}
+
+static char *put_str(char *p, const char *s)
+{
+    const size_t n = strlen(s);
+    memcpy(p, s, n);
+    return p + n;
+}
+
 void write_track_row(FILE *f, const nav_output_t *n)
 {
-    fprintf(f, "%.6f,", (double)n->t_us * 1e-6);
+    /* The row as fprintf("%.6f,%.9f,%.9f,%.3f,...,%s\n") wrote it, built in one buffer and written once:
+     * 16 numbers of at most FMT_FIXED_MAX_LEN characters, 16 separators, the state name. A write
+     * error sets the stream's error flag as fprintf did (out_commit checks it). */
+    char line[16 * (FMT_FIXED_MAX_LEN + 1) + 64];
+    const char *state = nav_state_str(n->state);
+    char *p = put_fixed(line, (double)n->t_us * 1e-6, 6);
+    *p++ = ',';
     if (n->state == NAV_STATE_NONE) {
-        fprintf(f, ",,,,,,%.3f,%.3f,,,,,,,,%s\n", (double)n->roll_deg, (double)n->pitch_deg, nav_state_str(n->state));
-        return;
+        p = put_str(p, ",,,,,,");
+        p = put_fixed(p, (double)n->roll_deg, 3);
+        *p++ = ',';
+        p = put_fixed(p, (double)n->pitch_deg, 3);
+        p = put_str(p, ",,,,,,,,");
+    } else {
+        const float v3[13] = { n->h_m,       n->vel_ned_mps[0], n->vel_ned_mps[1], n->vel_ned_mps[2], n->roll_deg,
+                               n->pitch_deg, n->yaw_deg,        n->speed_mps,      n->sigma_h_m,      n->sigma_v_m,
+                               n->sigma_n_m, n->sigma_e_m,      n->sigma_d_m };
+        p = put_fixed(p, n->lat_deg, 9);
+        *p++ = ',';
+        p = put_fixed(p, n->lon_deg, 9);
+        *p++ = ',';
+        for (unsigned i = 0; i < 13u; i++) {
+            p = put_fixed(p, (double)v3[i], 3);
+            *p++ = ',';
+        }
     }
-    fprintf(f, "%.9f,%.9f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%s\n", n->lat_deg,
-            n->lon_deg, (double)n->h_m, (double)n->vel_ned_mps[0], (double)n->vel_ned_mps[1],
-            (double)n->vel_ned_mps[2], (double)n->roll_deg, (double)n->pitch_deg, (double)n->yaw_deg,
-            (double)n->speed_mps, (double)n->sigma_h_m, (double)n->sigma_v_m, (double)n->sigma_n_m,
-            (double)n->sigma_e_m, (double)n->sigma_d_m, nav_state_str(n->state));
+    p = put_str(p, state);
+    *p++ = '\n';
+    (void)fwrite(line, 1, (size_t)(p - line), f);
+}
+
+void write_coord3(FILE *f, const char *pre, double lon_deg, double lat_deg, double h_m, const char *sep,
+                  const char *post)
+{
+    char buf[3 * (FMT_FIXED_MAX_LEN + 1) + 64];
+    char *p = put_str(buf, pre);
+    p = put_fixed(p, lon_deg, 9);
+    p = put_str(p, sep);
+    p = put_fixed(p, lat_deg, 9);
+    p = put_str(p, sep);
+    p = put_fixed(p, h_m, 2);
+    p = put_str(p, post);
+    (void)fwrite(buf, 1, (size_t)(p - buf), f);
 }
 
 /* Below this horizontal speed the course over ground is left empty: the direction of a velocity of

@@ -23,6 +23,10 @@ void out_abort(out_file_t *o);
 
 void write_track_header(FILE *f);
 void write_track_row(FILE *f, const nav_output_t *n);
+/* pre, lon with 9 decimals, sep, lat with 9 decimals, sep, h with 2 decimals, post: the coordinates of
+ * track.geojson and track.kml (printf's "%.9f" and "%.2f"; pre, sep and post shorter than 64 bytes together). */
+void write_coord3(FILE *f, const char *pre, double lon_deg, double lat_deg, double h_m, const char *sep,
+                  const char *post);
 /* ISO-8601 UTC of a nav output (normalising seconds past 60); false when not valid. */
 bool nav_utc_iso(const nav_output_t *n, char *buf, size_t cap);
 void write_event_json(FILE *f, const deltav_event_t *ev, const nav_output_t *at_t0, const char *trigger,
