@@ -98,17 +98,25 @@ static void accel_counts(const host_lsm303_model_t *m, int16_t out[3])
     }
 }
 
-static uint8_t accel_reg_read(host_board_t *hb, uint8_t a, const int16_t cnt[3])
+/* OUT_X_L_A .. OUT_Z_H_A (0x28..0x2D) of the current sample: X, Y, Z little-endian, or big-endian
+ * with BLE (CTRL_REG4_A bit 6). */
+static void accel_out_regs(const host_lsm303_model_t *m, uint8_t out[6])
 {
-    host_lsm303_model_t *m = &hb->lsm303;
-    if (a == A_WHO_AM_I) return hb->faults.accel_whoami ? hb->faults.accel_whoami : m->accel_regs[a];
-    if (a >= A_OUT && a <= A_OUT + 5) {
-        int axis = (a - A_OUT) / 2;
-        bool high = ((a - A_OUT) & 1) != 0;
-        if (m->accel_regs[A_CTRL4] & 0x40u) high = !high; /* BLE: big-endian data */
-        uint16_t v = (uint16_t)cnt[axis];
-        return high ? (uint8_t)(v >> 8) : (uint8_t)(v & 0xFFu);
+    int16_t cnt[3];
+    accel_counts(m, cnt);
+    const bool ble = (m->accel_regs[A_CTRL4] & 0x40u) != 0;
+    for (int i = 0; i < 3; i++) {
+        const uint16_t v = (uint16_t)cnt[i];
+        out[2 * i + (ble ? 1 : 0)] = (uint8_t)(v & 0xFFu);
+        out[2 * i + (ble ? 0 : 1)] = (uint8_t)(v >> 8);
     }
+}
+
+/* Any other register (the output registers come from accel_out_regs). */
+static uint8_t accel_reg_read(const host_board_t *hb, uint8_t a)
+{
+    const host_lsm303_model_t *m = &hb->lsm303;
+    if (a == A_WHO_AM_I) return hb->faults.accel_whoami ? hb->faults.accel_whoami : m->accel_regs[a];
     if (a < sizeof m->accel_regs) return m->accel_regs[a];
     return 0;
 }
@@ -122,14 +130,18 @@ static bool accel_writable(uint8_t a)
 static int accel_xfer_read(host_board_t *hb, uint8_t sub, uint8_t *buf, size_t len)
 {
     host_lsm303_model_t *m = &hb->lsm303;
-    int16_t cnt[3];
-    accel_counts(m, cnt);
+    uint8_t out[6];
     uint8_t a = sub & 0x7Fu;
     bool inc = (sub & 0x80u) != 0;
     bool data_read = false;
     for (size_t i = 0; i < len; i++) {
-        buf[i] = accel_reg_read(hb, a, cnt);
-        if (a >= A_OUT && a <= A_OUT + 5) data_read = true;
+        if (a >= A_OUT && a <= A_OUT + 5) {
+            if (!data_read) accel_out_regs(m, out); /* quantized once per transfer, when the output is read */
+            data_read = true;
+            buf[i] = out[a - A_OUT];
+        } else {
+            buf[i] = accel_reg_read(hb, a);
+        }
         if (inc) a = (uint8_t)((a + 1u) & 0x7Fu);
     }
     if (data_read) {
@@ -163,15 +175,24 @@ static void mag_counts(const host_lsm303_model_t *m, int16_t xyz[3])
     }
 }
 
-static uint8_t mag_reg_read(host_board_t *hb, uint8_t a, const int16_t xyz[3])
+/* OUT_X_H_M .. OUT_Y_L_M (0x03..0x08) of the current sample: chip order X, Z, Y, big-endian. */
+static void mag_out_regs(const host_lsm303_model_t *m, uint8_t out[6])
 {
-    host_lsm303_model_t *m = &hb->lsm303;
-    if (a == M_WHO_AM_I) return hb->faults.mag_whoami ? hb->faults.mag_whoami : m->mag_regs[a];
-    if (a >= M_OUT && a <= M_OUT + 5) {
-        static const int order[3] = { 0, 2, 1 }; /* chip order X, Z, Y */
-        uint16_t v = (uint16_t)xyz[order[(a - M_OUT) / 2]];
-        return ((a - M_OUT) & 1) ? (uint8_t)(v & 0xFFu) : (uint8_t)(v >> 8); /* big-endian */
+    static const int order[3] = { 0, 2, 1 };
+    int16_t xyz[3];
+    mag_counts(m, xyz);
+    for (int i = 0; i < 3; i++) {
+        const uint16_t v = (uint16_t)xyz[order[i]];
+        out[2 * i] = (uint8_t)(v >> 8);
+        out[2 * i + 1] = (uint8_t)(v & 0xFFu);
     }
+}
+
+/* Any other register (the output registers come from mag_out_regs). */
+static uint8_t mag_reg_read(const host_board_t *hb, uint8_t a)
+{
+    const host_lsm303_model_t *m = &hb->lsm303;
+    if (a == M_WHO_AM_I) return hb->faults.mag_whoami ? hb->faults.mag_whoami : m->mag_regs[a];
     if (a == M_TEMP_H) return m->mag_regs[0x3E];
     if (a == M_TEMP_L) return m->mag_regs[0x3F];
     if (a <= 0x0Cu || a == M_WHO_AM_I) return m->mag_regs[a];
@@ -191,13 +212,17 @@ static uint8_t mag_next(uint8_t a)
 static int mag_xfer_read(host_board_t *hb, uint8_t sub, uint8_t *buf, size_t len)
 {
     host_lsm303_model_t *m = &hb->lsm303;
-    int16_t xyz[3];
-    mag_counts(m, xyz);
+    uint8_t out[6];
     uint8_t a = sub;
     bool data_read = false;
     for (size_t i = 0; i < len; i++) {
-        buf[i] = mag_reg_read(hb, a, xyz);
-        if (a >= M_OUT && a <= M_OUT + 5) data_read = true;
+        if (a >= M_OUT && a <= M_OUT + 5) {
+            if (!data_read) mag_out_regs(m, out); /* quantized once per transfer, when the output is read */
+            data_read = true;
+            buf[i] = out[a - M_OUT];
+        } else {
+            buf[i] = mag_reg_read(hb, a);
+        }
         a = mag_next(a);
     }
     if (data_read) {
@@ -286,17 +311,26 @@ static void gyro_fifo_pop(host_l3gd20_model_t *g)
     g->fifo_ovrn = false;
 }
 
-static uint8_t gyro_reg_read(host_board_t *hb, uint8_t a, const int16_t cnt[3])
+/* OUT_X_L .. OUT_Z_H (0x28..0x2D) of the sample being read (the FIFO's oldest in FIFO mode, else
+ * the current rate): X, Y, Z little-endian, or big-endian with BLE (CTRL_REG4 bit 6). */
+static void gyro_out_regs(const host_l3gd20_model_t *g, bool fifo, uint8_t out[6])
 {
-    host_l3gd20_model_t *g = &hb->l3gd20;
-    if (a == G_WHO_AM_I) return hb->faults.gyro_whoami ? hb->faults.gyro_whoami : g->regs[a];
-    if (a >= G_OUT && a <= G_OUT + 5) {
-        int axis = (a - G_OUT) / 2;
-        bool high = ((a - G_OUT) & 1) != 0;
-        if (g->regs[G_CTRL4] & 0x40u) high = !high; /* BLE */
-        uint16_t v = (uint16_t)cnt[axis];
-        return high ? (uint8_t)(v >> 8) : (uint8_t)(v & 0xFFu);
+    int16_t cnt[3];
+    if (fifo) memcpy(cnt, g->fifo[0], sizeof cnt);
+    else gyro_quantize(g, cnt);
+    const bool ble = (g->regs[G_CTRL4] & 0x40u) != 0;
+    for (int i = 0; i < 3; i++) {
+        const uint16_t v = (uint16_t)cnt[i];
+        out[2 * i + (ble ? 1 : 0)] = (uint8_t)(v & 0xFFu);
+        out[2 * i + (ble ? 0 : 1)] = (uint8_t)(v >> 8);
     }
+}
+
+/* Any other register (the output registers come from gyro_out_regs). */
+static uint8_t gyro_reg_read(const host_board_t *hb, uint8_t a)
+{
+    const host_l3gd20_model_t *g = &hb->l3gd20;
+    if (a == G_WHO_AM_I) return hb->faults.gyro_whoami ? hb->faults.gyro_whoami : g->regs[a];
     if (a == G_STATUS) {
         if (gyro_fifo_on(g)) return g->fifo_level ? 0x0Fu : 0x00u;
         return g->regs[G_STATUS];
@@ -326,16 +360,22 @@ static int spi_transfer(void *ctx, const uint8_t *tx, uint8_t *rx, size_t len)
     bool rd = (tx[0] & 0x80u) != 0, inc = (tx[0] & 0x40u) != 0;
     uint8_t a = tx[0] & 0x3Fu;
     bool fifo = gyro_fifo_on(g);
-    int16_t cnt[3];
-    if (fifo) memcpy(cnt, g->fifo[0], sizeof cnt);
-    else gyro_quantize(g, cnt);
+    const bool garbage = hb->faults.spi_garbage;
+    uint8_t out[6];
+    bool have_out = false; /* out holds the sample being read: made when an output register is read */
     bool data_read = false;
-    if (rx) rx[0] = hb->faults.spi_garbage ? 0xFFu : 0x00u;
+    if (rx) rx[0] = garbage ? 0xFFu : 0x00u;
     for (size_t i = 1; i < len; i++) {
         uint8_t v = 0;
         if (rd) {
-            v = gyro_reg_read(hb, a, cnt);
-            if (a >= G_OUT && a <= G_OUT + 5) data_read = true;
+            if (a >= G_OUT && a <= G_OUT + 5) {
+                if (!have_out) gyro_out_regs(g, fifo, out);
+                have_out = true;
+                data_read = true;
+                v = out[a - G_OUT];
+            } else {
+                v = gyro_reg_read(hb, a);
+            }
         } else if (gyro_writable(a)) {
             g->regs[a] = tx[i];
             if (a == G_FIFO_CTRL && (tx[i] >> 5) == 0) { /* bypass mode resets the FIFO */
@@ -343,10 +383,10 @@ static int spi_transfer(void *ctx, const uint8_t *tx, uint8_t *rx, size_t len)
                 g->fifo_ovrn = false;
             }
         }
-        if (rx) rx[i] = hb->faults.spi_garbage ? 0xFFu : v;
+        if (rx) rx[i] = garbage ? 0xFFu : v;
         if (rd && fifo && a == G_OUT + 5) { /* a full sample was read: next one, address wraps */
             gyro_fifo_pop(g);
-            memcpy(cnt, g->fifo[0], sizeof cnt);
+            have_out = false;
             if (inc) { a = G_OUT; continue; }
         }
         if (inc) a = (uint8_t)((a + 1u) & 0x3Fu);
