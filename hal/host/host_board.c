@@ -359,38 +359,45 @@ static int spi_transfer(void *ctx, const uint8_t *tx, uint8_t *rx, size_t len)
     if (!tx || len == 0) return IBB_EINVAL;
     bool rd = (tx[0] & 0x80u) != 0, inc = (tx[0] & 0x40u) != 0;
     uint8_t a = tx[0] & 0x3Fu;
-    bool fifo = gyro_fifo_on(g);
-    const bool garbage = hb->faults.spi_garbage;
+    const bool garbage = hb->faults.spi_garbage; /* MISO reads 0xFF whatever the chip drives */
+    if (!rd) {
+        for (size_t i = 1; i < len; i++) {
+            if (gyro_writable(a)) {
+                g->regs[a] = tx[i];
+                if (a == G_FIFO_CTRL && (tx[i] >> 5) == 0) { /* bypass mode resets the FIFO */
+                    g->fifo_level = 0;
+                    g->fifo_ovrn = false;
+                }
+            }
+            if (inc) a = (uint8_t)((a + 1u) & 0x3Fu);
+        }
+        if (rx) memset(rx, garbage ? 0xFF : 0x00, len);
+        return IBB_OK;
+    }
+    const bool fifo = gyro_fifo_on(g);
     uint8_t out[6];
     bool have_out = false; /* out holds the sample being read: made when an output register is read */
     bool data_read = false;
-    if (rx) rx[0] = garbage ? 0xFFu : 0x00u;
+    if (rx) rx[0] = 0x00u;
     for (size_t i = 1; i < len; i++) {
-        uint8_t v = 0;
-        if (rd) {
-            if (a >= G_OUT && a <= G_OUT + 5) {
-                if (!have_out) gyro_out_regs(g, fifo, out);
-                have_out = true;
-                data_read = true;
-                v = out[a - G_OUT];
-            } else {
-                v = gyro_reg_read(hb, a);
-            }
-        } else if (gyro_writable(a)) {
-            g->regs[a] = tx[i];
-            if (a == G_FIFO_CTRL && (tx[i] >> 5) == 0) { /* bypass mode resets the FIFO */
-                g->fifo_level = 0;
-                g->fifo_ovrn = false;
-            }
+        uint8_t v;
+        if (a >= G_OUT && a <= G_OUT + 5) {
+            if (!have_out) gyro_out_regs(g, fifo, out);
+            have_out = true;
+            data_read = true;
+            v = out[a - G_OUT];
+        } else {
+            v = gyro_reg_read(hb, a);
         }
-        if (rx) rx[i] = garbage ? 0xFFu : v;
-        if (rd && fifo && a == G_OUT + 5) { /* a full sample was read: next one, address wraps */
+        if (rx) rx[i] = v;
+        if (fifo && a == G_OUT + 5) { /* a full sample was read: next one, address wraps */
             gyro_fifo_pop(g);
             have_out = false;
             if (inc) { a = G_OUT; continue; }
         }
         if (inc) a = (uint8_t)((a + 1u) & 0x3Fu);
     }
+    if (rx && garbage) memset(rx, 0xFF, len); /* after the reads: their side effects happened */
     if (data_read && !fifo) {
         g->new_data = false;
         g->regs[G_STATUS] = 0;

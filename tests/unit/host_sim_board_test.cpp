@@ -129,6 +129,25 @@ TEST_F(BoardBursts, GyroControlToOutputBurstAndBigEndian)
     EXPECT_EQ(b, (std::vector<uint8_t>{ 0xFF, 0xFF }));
 }
 
+TEST_F(BoardBursts, GyroWriteTransfersAndGarbageKeepTheirSideEffects)
+{
+    const uint8_t tx[3] = { 0x40 | 0x20, 0x0F, 0x00 }; // write CTRL_REG1, CTRL_REG2 with auto-increment
+    uint8_t rx[3] = { 0x55, 0x55, 0x55 };
+    ASSERT_EQ(hb->hal.spi_gyro.transfer(hb->hal.spi_gyro.ctx, tx, rx, 3), IBB_OK);
+    EXPECT_EQ(rx[0] | rx[1] | rx[2], 0); // nothing driven during a write
+    EXPECT_EQ(hb->l3gd20.regs[0x20], 0x0F);
+    hb->faults.spi_garbage = true;
+    const uint8_t tx2[2] = { 0x23, 0x80 };
+    ASSERT_EQ(hb->hal.spi_gyro.transfer(hb->hal.spi_gyro.ctx, tx2, rx, 2), IBB_OK);
+    EXPECT_EQ(rx[0], 0xFF);
+    EXPECT_EQ(rx[1], 0xFF);
+    EXPECT_EQ(hb->l3gd20.regs[0x23], 0x80); // the write still reaches the chip
+    const float r[3] = { 0.5f, 0.0f, 0.0f };
+    host_l3gd20_set_rate(hb.get(), r);
+    EXPECT_EQ(spi_rd(0xC0 | 0x28, 6), std::vector<uint8_t>(6, 0xFF));
+    EXPECT_FALSE(hb->l3gd20.new_data); // the garbled read still read the sample out
+}
+
 TEST_F(BoardBursts, GyroFifoBurstPopsEachSampleInItsByteOrder)
 {
     spi_wr(0x20, 0x0F);
