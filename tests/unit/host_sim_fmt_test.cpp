@@ -17,6 +17,8 @@
 
 namespace {
 
+const double kInf = std::numeric_limits<double>::infinity();
+
 std::string ref(double v, int decimals)
 {
     char b[FMT_FIXED_MAX_LEN + 8];
@@ -122,8 +124,8 @@ TEST(HostSimFmt, CarriesZerosAndTinyValues)
                             47.123456789012345, -122.98765432109876, 1.0, -1.0, 10.0, 100.0, 1e8 };
     for (double v : vals) {
         for (int d = 0; d <= 9; d++) ASSERT_TRUE(same(v, d));
-        ASSERT_TRUE(same(std::nextafter(v, INFINITY), 3));
-        ASSERT_TRUE(same(std::nextafter(v, -INFINITY), 3));
+        ASSERT_TRUE(same(std::nextafter(v, kInf), 3));
+        ASSERT_TRUE(same(std::nextafter(v, -kInf), 3));
     }
     EXPECT_EQ(fmt(-0.0, 3), "-0.000");
     EXPECT_EQ(fmt(-0.0004, 3), "-0.000");
@@ -134,7 +136,7 @@ TEST(HostSimFmt, CarriesZerosAndTinyValues)
 TEST(HostSimFmt, FallbackValuesAndPrecisions)
 {
     const double big[] = { 1e9, -1e9, std::nextafter(1e9, 0.0), std::nextafter(-1e9, 0.0), 1e15, 4.5e15, 1e22,
-                           1e300, DBL_MAX, -DBL_MAX, INFINITY, -INFINITY,
+                           1e300, DBL_MAX, -DBL_MAX, kInf, -kInf,
                            std::numeric_limits<double>::quiet_NaN(), -std::numeric_limits<double>::quiet_NaN() };
     for (double v : big) {
         for (int d = 0; d <= 9; d++) ASSERT_TRUE(same(v, d));
