@@ -604,14 +604,21 @@ def cases() -> List[Case]:
         worst = []
         for j in jumps:
             d = float(j["note"].split()[1]) if j["note"].startswith("offset") else math.nan
-            emax = max_in(t, e, j["t_s"], j["t_s"] + (j["duration_ms"] or 0) / 1000.0 + 5.0)
-            worst.append((emax / d if d else math.nan, emax, d))
-        r, emax, d = max(worst)
-        return r < 0.2, f"{len(jumps)} jump(s); worst: {emax:.1f} m error during a {d:g} m jump ({100 * r:.0f} %)"
+            # what the jump adds to the canyon's own error: the largest error in the jump (and 5 s
+            # after) above the error when it started. (The error itself, against 20 % of the jump,
+            # was at the canyon's ordinary 10 m for the smallest, 51 m jumps: 10.1 m at its start.)
+            t0 = j["t_s"]
+            emax = max_in(t, e, t0, t0 + (j["duration_ms"] or 0) / 1000.0 + 5.0)
+            e0 = max_in(t, e, t0 - 0.5, t0)
+            rise = emax - e0
+            worst.append((rise / d if d else math.nan, rise, emax, d))
+        r, rise, emax, d = max(worst)
+        return r < 0.1, (f"{len(jumps)} jump(s); worst: +{rise:.1f} m (to {emax:.1f} m) during a {d:g} m jump "
+                         f"({100 * r:.1f} %)")
 
     add(name="harsh: canyon multipath", scenario="harsh",
-        expected="the harsh scenario's own multipath jumps (canyon, log-uniform 50-500 m): error during each jump "
-                 "below 20 % of the jump", check=natural, quick=False)
+        expected="the harsh scenario's own multipath jumps (canyon, log-uniform 50-500 m): the error grows by less "
+                 "than 10 % of the jump during it", check=natural, quick=False)
 
     # ---- power cuts: the owners' tests ----
     add(name="power cut: record write", scenario=None,
