@@ -304,7 +304,7 @@ static void load_stored_calibration(ibb_app_t *app)
         app->cfg.cal_gyro = rec.gyro;
         app->cfg.cal_mag = rec.mag;
     } else if (rc != IBB_ENOENT && rc != IBB_EINVAL) {
-        diag(app, rc, "calib: stored calibration unreadable; identity calibration in use");
+        diag(app, rc, "calib: stored calibration unreadable; identity in use");
     }
 }
 
@@ -344,9 +344,9 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     }
     app->stats.retained = (int8_t)retained;
     if (retained == IBB_EBADMSG) {
-        diag(app, retained, "record: RAM kept over the reset fails its CRC: refused (no event taken from it)");
+        diag(app, retained, "record: RAM kept over the reset fails its CRC: refused");
     } else if (retained == IBB_ENOTSUP) {
-        diag(app, retained, "record: RAM kept over the reset is of another firmware layout: refused");
+        diag(app, retained, "record: RAM kept over the reset is of another firmware layout");
     }
     load_stored_calibration(app);
     console_init(&app->console, app, &board->console);
@@ -372,15 +372,15 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
         /* the two parts are independent (drivers/lsm303dlhc.h): say which one is missing */
         if (!app->lsm.accel_ready) {
             app->stats.parts_missing |= IBB_APP_MISSING_ACCEL;
-            diag(app, rc, ids[0] != 0x33u ? "lsm303dlhc: accelerometer identity mismatch (expected 0x33): accelerometer "
-                                            "missing, no collision can be detected"
-                                          : "lsm303dlhc: accelerometer init failed: accelerometer missing");
+            diag(app, rc, ids[0] != 0x33u ? "lsm303dlhc: accelerometer identity mismatch (expected 0x33): no collision "
+                                            "detection"
+                                          : "lsm303dlhc: accelerometer init failed");
         }
         if (!app->lsm.mag_ready) {
             app->stats.parts_missing |= IBB_APP_MISSING_MAG;
-            diag(app, rc, ids[1] != 0x3Cu ? "lsm303dlhc: magnetometer identity mismatch (expected 0x3C): magnetometer "
-                                            "missing, the accelerometer is kept"
-                                          : "lsm303dlhc: magnetometer init failed: magnetometer missing");
+            diag(app, rc, ids[1] != 0x3Cu ? "lsm303dlhc: magnetometer identity mismatch (expected 0x3C); the accelerometer "
+                                            "is kept"
+                                          : "lsm303dlhc: magnetometer init failed");
         }
         first_err = rc;
     }
@@ -388,9 +388,9 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     rc = l3gd20_init(&app->gyro, &app->gyro_cfg, &gid);
     if (rc != IBB_OK) {
         app->stats.parts_missing |= IBB_APP_MISSING_GYRO;
-        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4): gyro missing, navigation without "
-                                         "it, collisions on the accelerometer alone"
-                                       : "l3gd20: init failed: gyro missing");
+        diag(app, rc, rc == IBB_ENODEV ? "l3gd20: identity mismatch (expected 0xD4): no gyro; collisions on the "
+                                         "accelerometer alone"
+                                       : "l3gd20: init failed");
         if (first_err == IBB_OK) {
             first_err = rc;
         }
@@ -464,17 +464,17 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
             app->sinks.record(app->sinks.ctx, r);
         }
         recorder_committed(&app->recorder);
-        diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM (no store: not kept)");
+        diag(app, IBB_OK, "record: event cut by a reset recovered from RAM (no store: not kept)");
         return ret;
     }
-    int rc = store_record(app, r, "record: event recovered after a reset, but the store refused it");
+    int rc = store_record(app, r, "record: event recovered after a reset, refused by the store");
     if (rc != IBB_OK) {
         return rc;
     }
     if (app->sinks.record != NULL) {
         app->sinks.record(app->sinks.ctx, r); /* as in collision_epoch: after the store set its seq */
     }
-    diag(app, IBB_OK, "record: event interrupted by a reset recovered from RAM, stored flagged recovered");
+    diag(app, IBB_OK, "record: event cut by a reset recovered from RAM, stored flagged recovered");
     for (uint32_t k = 0; wait && k < APP_RECOVER_MAX_STEPS && !store_idle(&app->store); k++) {
         rc = store_step(&app->store, true);
         if (rc < 0) {
@@ -647,7 +647,7 @@ int ibb_app_epoch(ibb_app_t *app)
             app->stats.mag_stale++;
             if (!app->mag_frozen) {
                 app->mag_frozen = true;
-                diag(app, IBB_EIO, "lsm303dlhc: magnetometer frozen (no new sample within its output period)");
+                diag(app, IBB_EIO, "lsm303dlhc: magnetometer frozen (no new sample in its output period)");
             }
         }
         if (ls.flags & LSM303_F_MAG_CLIP) {

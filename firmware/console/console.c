@@ -351,7 +351,7 @@ static void run_line(console_t *c)
     }
     c->last_cmd_us = c->now_us;
     if (cmd->needs_auth && !c->authed) {
-        (void)con_err(c, "'%s' needs authentication: run auth first (help auth)", cmd->name);
+        (void)con_err(c, "'%s%s' needs authentication: run auth first (help auth)", "", cmd->name);
         return;
     }
     (void)cmd->run(c, nargs, argv + used);
@@ -570,7 +570,7 @@ static int cmd_stream_raw(console_t *c, int argc, char **argv)
     if (con_free(c) < 64u + pro + (size_t)fl) {
         return con_err(c, "stream: console busy, try again");
     }
-    (void)con_puts(c, "ok: raw stream on (native log follows; type `stream off` to stop)");
+    (void)con_puts(c, "ok: raw stream on (native log; `stream off` stops)");
     (void)con_push_bytes(c, hdr, pro + (size_t)fl);
     c->stream_prev_cfg = app->cfg.stream_raw_log;
     app->cfg.stream_raw_log = true;

@@ -114,7 +114,7 @@ int cmd_auth(console_t *c, int argc, char **argv)
         return con_err(c, "auth: this board has no key storage");
     }
     if (rc == IBB_ENOENT) {
-        return con_err(c, "auth: no device key provisioned (key provision, see docs/console.md)");
+        return con_err(c, "auth: no device key (key provision)");
     }
     if (rc != IBB_OK) {
         return con_err(c, "auth: cannot read the device key: %s", ibb_strerror(rc));
@@ -134,7 +134,7 @@ int cmd_auth(console_t *c, int argc, char **argv)
             (void)con_emit(c, &l);
         }
     } else if (!c->challenge_open) {
-        ret = con_err(c, "auth: no challenge outstanding (send `auth` first)");
+        ret = con_err(c, "auth: no challenge (send `auth` first)");
     } else if (c->now_us > c->challenge_us + CONSOLE_CHALLENGE_TTL_US) {
         c->challenge_open = false;
         ret = con_err(c, "auth: challenge expired (60 s); send `auth` again");
@@ -142,7 +142,7 @@ int cmd_auth(console_t *c, int argc, char **argv)
         uint8_t resp[SHA256_DIGEST_LEN];
         if (console_parse_hex(argv[0], resp, sizeof(resp)) != IBB_OK) {
             /* a typo is not a guess: the challenge stays open and nothing is counted */
-            ret = con_err(c, "auth: the response is 64 hex digits (HMAC-SHA256 of the challenge)");
+            ret = con_err(c, "auth: the response is 64 hex digits");
         } else {
             uint8_t want[SHA256_DIGEST_LEN];
             hmac_sha256(key, sizeof(key), c->nonce, CONSOLE_NONCE_LEN, want);
@@ -153,7 +153,7 @@ int cmd_auth(console_t *c, int argc, char **argv)
                 c->failures = 0;
                 c->locked_until_us = 0;
                 c->last_cmd_us = c->now_us;
-                (void)con_puts(c, "auth ok (session ends with logout, reboot or 10 min without a command)");
+                (void)con_puts(c, "auth ok (until logout, reboot or 10 min idle)");
             } else {
                 c->authed = false;
                 if (c->failures < 0xFFFFFFFFu) {
@@ -214,7 +214,7 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
     int rc = load_key(c, key);
     if (rc == IBB_OK) {
         secure_zero(key, sizeof(key));
-        return con_err(c, "key provision: a key is already provisioned; it cannot be replaced from the console");
+        return con_err(c, "key provision: a key is already provisioned (not replaceable)");
     }
     if (rc != IBB_ENOENT) {
         return con_err(c, "key provision: cannot read the key store: %s", ibb_strerror(rc));
@@ -241,7 +241,7 @@ int cmd_key_provision(console_t *c, int argc, char **argv)
         return con_err(c, "key provision: storing the key failed: %s", ibb_strerror(rc));
     }
     if (!same) {
-        return con_err(c, "key provision: the stored key does not read back (storage fault)");
+        return con_err(c, "key provision: the stored key does not read back");
     }
-    return con_puts(c, "ok: key provisioned (it cannot be read back or replaced from the console)");
+    return con_puts(c, "ok: key provisioned (it cannot be read back or replaced)");
 }

@@ -105,7 +105,7 @@ static void progress_line(console_t *c)
     con_line_t l;
     cl_init(&l);
     if (p.phase == CALIB_PHASE_INIT) {
-        cl_fmt(&l, "cal: keep the unit still: %1 s of the still period left", &p.init_left_s);
+        cl_fmt(&l, "cal: keep still: %1 s left", &p.init_left_s);
     } else {
         cl_fmt(&l, "cal: %u orientations (%u distinct of 26", (unsigned)p.poses, (unsigned)p.canonical_captured);
         bool ready = p.ready;
@@ -169,7 +169,7 @@ void console_sample(console_t *c, const float accel_mps2[3], const float gyro_ra
 
 /* one-line notes (bit order of CON_NOTE_CAL_*, from CON_NOTE_CAL_MOVED) */
 static const char *const k_note_msg[] = {
-    "cal: moved; keep it still (still period restarts)",
+    "cal: moved; still period restarts",
     "cal: noise measured; hold each orientation still >= 2 s",
     NULL, /* wanted */
     NULL, /* captured */
@@ -219,7 +219,7 @@ void console_cal_notes(console_t *c)
         if (c->save_rc == 0) {
             (void)con_puts(c, "cal: saved to flash (loaded at boot)");
         } else {
-            (void)con_err(c, "cal save: the flash write failed (%s); the previous record stays valid", ibb_strerror(c->save_rc));
+            (void)con_err(c, "cal save: flash write failed (%s); previous record kept", ibb_strerror(c->save_rc));
         }
         c->prompt_due = true;
     }
@@ -245,22 +245,22 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     calib_session_config_t cfg;
     calib_session_default_config(&cfg);
     cfg.rate_hz = (float)app->cfg.epoch_hz;
-    const char *site = "default 45 deg, 0 m (give LAT_DEG H_M for this site)";
+    const char *site = "default (give LAT_DEG H_M for this site)";
     float lat_deg = 45.0f, h_m = 0.0f; /* shown; calib_session_default_config's site */
     double lat_src_deg = 45.0;        /* the same site, converted once below */
     if (kind == 'm') {
         float f = 0.0f;
         if (argc == 1 && (console_parse_float(argv[0], &f) != IBB_OK || !(f >= 10.0f && f <= 100.0f))) {
-            return con_err(c, "cal: FIELD_UT is the local field magnitude in uT, 10 .. 100");
+            return con_err(c, "cal: FIELD_UT: local field in uT, 10 .. 100");
         }
         cfg.mag_field_ut = f;
         site = f > 0.0f ? " uT as given" : " magnitude from the data";
     } else if (argc == 2) {
         if (console_parse_float(argv[0], &lat_deg) != IBB_OK || !(lat_deg >= -90.0f && lat_deg <= 90.0f)) {
-            return con_err(c, "cal: LAT_DEG is a latitude in degrees, -90 .. 90");
+            return con_err(c, "cal: LAT_DEG: latitude in deg, -90 .. 90");
         }
         if (console_parse_float(argv[1], &h_m) != IBB_OK || !(h_m >= -500.0f && h_m <= 9000.0f)) {
-            return con_err(c, "cal: H_M is a height in metres, -500 .. 9000");
+            return con_err(c, "cal: H_M: height in m, -500 .. 9000");
         }
         lat_src_deg = (double)lat_deg;
         site = "as given";
@@ -306,8 +306,7 @@ static int cal_start(console_t *c, int argc, char **argv, char kind)
     }
     (void)emit_str(c, &l, site);
     return con_fmt(c,
-                   "cal: keep the unit still for %0 s (noise measurement), then at least %u orientations%s; cal status "
-                   "shows progress, cal abort stops",
+                   "cal: keep still %0 s (noise), then >= %u orientations%s; progress: cal status",
                    &cfg.init_static_s, (unsigned)cfg.min_orientations, kind == 'm' ? " at varied headings" : "");
 }
 
@@ -355,7 +354,7 @@ static int cmd_cal_abort(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     release(c);
-    return con_puts(c, "ok: calibration session ended, nothing changed");
+    return con_puts(c, "ok: session ended, nothing changed");
 }
 
 /* ---- results, one line per poll ---- */
@@ -461,7 +460,7 @@ static bool result_more(console_t *c)
         more = c->cal_kind != 'm' && gyro_line(c, &l, i - nt);
     }
     if (!more) {
-        cl_fmt(&l, "cal: review, then cal save (needs auth) puts the %s parameters in use",
+        cl_fmt(&l, "cal: cal save (needs auth) puts these %s parameters in use",
                k_kind_name[kind_index(c->cal_kind)]);
     }
     (void)con_emit(c, &l);
@@ -583,7 +582,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
     }
     ibb_app_t *app = c->app;
     if (s_saver_owner != NULL) {
-        return con_err(c, "cal save: a save is still being written; retry");
+        return con_err(c, "cal: a save is still being written; retry");
     }
     const hal_flash_t *f = app->board != NULL ? &app->board->flash : NULL;
     calib_record_t rec;
@@ -644,7 +643,7 @@ static int cmd_cal_save(console_t *c, int argc, char **argv)
         s_saver_owner = c;
         return con_fmt(c, "ok: calibration id %u in use; writing it to flash", app->cfg.cal_id);
     }
-    return con_fmt(c, "ok: calibration id %u in use, NOT saved (no calibration flash: %s)", app->cfg.cal_id,
+    return con_fmt(c, "ok: calibration id %u in use, NOT saved (no flash: %s)", app->cfg.cal_id,
                    ibb_strerror(rc));
 }
 
@@ -736,7 +735,7 @@ static bool show_more(console_t *c)
         const int rc = f != NULL ? calib_store_load(f, calib_store_default_offset(f), &rec, &slot, &seq) : IBB_EINVAL;
         if (i > 4u) {
             if (rc != IBB_OK || (uint16_t)seq != c->more_sel) {
-                (void)con_puts(c, "flash: the stored record changed meanwhile; cal show again");
+                (void)con_puts(c, "flash: record changed meanwhile; cal show again");
                 return true;
             }
             stored_triad_line(&l, &rec, (unsigned)(i - 5u));

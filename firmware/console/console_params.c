@@ -23,8 +23,7 @@ static const char *apply_deltav(ibb_app_t *app, const deltav_config_t *nc)
     const deltav_t old = app->deltav;
     if (deltav_init(&app->deltav, nc) != IBB_OK) {
         app->deltav = old;
-        return "the trigger rejects this combination (window longer than the ring, or t0 window above the "
-               "trigger window)";
+        return "rejected: window longer than the ring, or t0 window above the trigger window";
     }
     app->deltav.events = old.events;
     app->deltav.crashes = old.crashes;
@@ -96,7 +95,7 @@ static const char *set_accel_range(ibb_app_t *app, console_t *c, float v)
     if (lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids) != IBB_OK) {
         app->lsm_cfg.accel_fs = old;
         (void)lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids);
-        return "the accelerometer did not take the new range (previous range restored)";
+        return "the accelerometer refused the range (previous one restored)";
     }
     app->cfg.accel_fs = fs;
     return NULL;
@@ -123,7 +122,7 @@ static const char *set_gyro_range(ibb_app_t *app, console_t *c, float v)
     if (l3gd20_init(&app->gyro, &app->gyro_cfg, &id) != IBB_OK) {
         app->gyro_cfg.fs = old;
         (void)l3gd20_init(&app->gyro, &app->gyro_cfg, &id);
-        return "the gyroscope did not take the new range (previous range restored)";
+        return "the gyroscope refused the range (previous one restored)";
     }
     app->cfg.gyro_fs = fs;
     return NULL;
@@ -259,7 +258,7 @@ int cmd_params_set(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     if (p->needs_auth && !c->authed) {
-        return con_err(c, "params set %s: needs authentication: run auth first (help auth)", p->name);
+        return con_err(c, "'%s%s' needs authentication: run auth first (help auth)", "params set ", p->name);
     }
     float v;
     const int rc = console_parse_float(argv[1], &v);

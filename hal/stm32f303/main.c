@@ -232,7 +232,7 @@ static void key_setup(void)
         info("key: provisioned; event records are chained");
     } else {
         info(st == KEY_SLOT_EMPTY ? "key: not provisioned (key provision); records are not chained"
-                                  : "key: key page holds no valid key (interrupted provisioning?); not provisioned");
+                                  : "key: no valid key in the key page (interrupted provisioning?)");
     }
 }
 

@@ -236,7 +236,7 @@ TEST(CalibMag, ConsoleCalMagSolvesSavesAndReportsWhatIsMissing)
 {
     auto rig = make_rig();
     ConsoleRig &R = *rig;
-    EXPECT_EQ(R.answer("cal mag 5"), "error: cal: FIELD_UT is the local field magnitude in uT, 10 .. 100\r\n");
+    EXPECT_EQ(R.answer("cal mag 5"), "error: cal: FIELD_UT: local field in uT, 10 .. 100\r\n");
     const double F = field_ned().norm();
     const std::string start = R.answer("cal mag " + std::to_string(F));
     EXPECT_EQ(start.rfind("cal mag: field 52.50 uT as given\r\n", 0), 0u) << start;
@@ -281,7 +281,7 @@ TEST(CalibMag, ConsoleCalMagSolvesSavesAndReportsWhatIsMissing)
         const double v = std::stod(out.substr(p + 5 + std::strlen(names[j])));
         EXPECT_NEAR(v, truth[j], tol[j]) << names[j];
     }
-    EXPECT_NE(out.find("cal: review, then cal save (needs auth) puts the magnetometer parameters in use"),
+    EXPECT_NE(out.find("cal: cal save (needs auth) puts these magnetometer parameters in use"),
               std::string::npos);
     // cal save is authenticated (console_auth_test covers auth itself): put the result in use as
     // the handler would, through the command after a provisioned key and a challenge

@@ -47,7 +47,7 @@ TEST(ConsoleAuth, ChallengeResponseUnlocksAndLogoutLocks)
     EXPECT_FALSE(r->app.console.authed);
     const auto n = challenge(*r);
     EXPECT_EQ(r->answer("auth " + response(kKey, n)),
-              "auth ok (session ends with logout, reboot or 10 min without a command)\r\n");
+              "auth ok (until logout, reboot or 10 min idle)\r\n");
     EXPECT_TRUE(r->app.console.authed);
     EXPECT_EQ(r->answer("reboot"), "ok: rebooting\r\n");
     EXPECT_EQ(r->reboots, 1);
@@ -71,17 +71,17 @@ TEST(ConsoleAuth, EachChallengeAnswersOnceAndExpires)
 {
     auto r = provisioned();
     EXPECT_EQ(r->answer("auth " + std::string(64, '0')),
-              "error: auth: no challenge outstanding (send `auth` first)\r\n");
+              "error: auth: no challenge (send `auth` first)\r\n");
     const auto n = challenge(*r);
     const std::string good = response(kKey, n);
     ASSERT_EQ(r->answer("auth " + good).rfind("auth ok", 0), 0u);
     ASSERT_EQ(r->answer("logout"), "ok: logged out\r\n");
     // replaying the same response does not work: the challenge is spent
-    EXPECT_EQ(r->answer("auth " + good), "error: auth: no challenge outstanding (send `auth` first)\r\n");
+    EXPECT_EQ(r->answer("auth " + good), "error: auth: no challenge (send `auth` first)\r\n");
     EXPECT_FALSE(r->app.console.authed);
     // a malformed response is not a guess: nothing counted, the challenge stays open
     const auto n2 = challenge(*r);
-    EXPECT_EQ(r->answer("auth 1234"), "error: auth: the response is 64 hex digits (HMAC-SHA256 of the challenge)\r\n");
+    EXPECT_EQ(r->answer("auth 1234"), "error: auth: the response is 64 hex digits\r\n");
     EXPECT_EQ(r->app.console.failures, 0u);
     // 60 s later it has expired
     r->t_us += 60000000u + 5000u;
@@ -133,7 +133,7 @@ TEST(ConsoleAuth, NoKeyNoAuthAndProvisioningOnce)
 {
     auto r = make_rig();
     EXPECT_EQ(r->answer("key status"), "key: not provisioned\r\n");
-    EXPECT_EQ(r->answer("auth"), "error: auth: no device key provisioned (key provision, see docs/console.md)\r\n");
+    EXPECT_EQ(r->answer("auth"), "error: auth: no device key (key provision)\r\n");
     EXPECT_EQ(r->answer("key provision 1234"), "error: key provision: the key is 64 hex digits (32 bytes)\r\n");
     EXPECT_EQ(r->answer("key provision " + std::string(64, '0')),
               "error: key provision: refusing an all-zero or all-ones key\r\n");
@@ -141,7 +141,7 @@ TEST(ConsoleAuth, NoKeyNoAuthAndProvisioningOnce)
               "error: key provision: refusing an all-zero or all-ones key\r\n");
     EXPECT_FALSE(r->have_key);
     EXPECT_EQ(r->answer("key provision " + to_hex(kKey, 32)),
-              "ok: key provisioned (it cannot be read back or replaced from the console)\r\n");
+              "ok: key provisioned (it cannot be read back or replaced)\r\n");
     ASSERT_TRUE(r->have_key);
     EXPECT_EQ(std::memcmp(r->key, kKey, 32), 0);
     EXPECT_EQ(r->answer("key status"), "key: provisioned\r\n");
@@ -153,7 +153,7 @@ TEST(ConsoleAuth, NoKeyNoAuthAndProvisioningOnce)
     uint8_t other[32];
     for (int i = 0; i < 32; i++) other[i] = (uint8_t)(0xA0 + i);
     EXPECT_EQ(r->answer("key provision " + to_hex(other, 32)),
-              "error: key provision: a key is already provisioned; it cannot be replaced from the console\r\n");
+              "error: key provision: a key is already provisioned (not replaceable)\r\n");
     EXPECT_EQ(std::memcmp(r->key, kKey, 32), 0);
 }
 

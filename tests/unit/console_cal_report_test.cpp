@@ -26,10 +26,10 @@ void authenticate(ConsoleRig &R)
 // The answers as the console printed them before its text went through cl_fmt and tables (an
 // echo-less start line comes twice: once from answer(), once from the capture that follows).
 const char *const k_want = R"(cal accel: site lat 45.5000 deg, h -7 m, as given
-cal: keep the unit still for 5 s (noise measurement), then at least 12 orientations; cal status shows progress, cal abort stops
+cal: keep still 5 s (noise), then >= 12 orientations; progress: cal status
 cal accel 45.5 -7
 cal accel: site lat 45.5000 deg, h -7 m, as given
-cal: keep the unit still for 5 s (noise measurement), then at least 12 orientations; cal status shows progress, cal abort stops
+cal: keep still 5 s (noise), then >= 12 orientations; progress: cal status
 ibb> cal: noise measured; hold each orientation still >= 2 s
 cal: orientations wanted first: +Y+Z, +Y, -Y, -Y+Z, -X, +X, ... (25 in all)
 cal: captured orientation 1 (+Z)
@@ -95,7 +95,7 @@ cal: accelerometer from 17 orientations against gravity 9.80667 m/s^2; dog leg 3
   Bz = 0.00013 +- 0.00067 m/s^2
   residual |f| - g RMS: before 0.00137 m/s^2, after 0.00099 (max 0.00204)
   gyro bias = -0.0562 +- 0.0889, -0.0196 +- 0.1103, 0.0380 +- 0.0901 mrad/s
-cal: review, then cal save (needs auth) puts the accelerometer parameters in use
+cal: cal save (needs auth) puts these accelerometer parameters in use
 ok: calibration id 1 in use; writing it to flash
 calibration id 1 in use (X = M SF^-1 (X~ - B); M in mrad)
   accel SF 1.000024 1.000043 0.999902  M -0.3179 0.0305 0.2672  B -0.00035 -0.00104 0.00013
@@ -114,11 +114,11 @@ flash: calibration id 1 stored (slot 0, sequence 1, 17 orientations, residual 0.
   flash mag   M  0.0000 +- n/a, 0.0000 +- n/a, 0.0000 +- n/a mrad
   flash mag   B  0.000 +- n/a, 0.000 +- n/a, 0.000 +- n/a uT
   flash mag   (not calibrated) residual: before n/a, after n/a uT (0 orientations, F n/a uT)
-cal gyro: bias, scale, misalignment; site lat 45.0000 deg, h 0 m, default 45 deg, 0 m (give LAT_DEG H_M for this site)
-cal: keep the unit still for 5 s (noise measurement), then at least 12 orientations; cal status shows progress, cal abort stops
+cal gyro: bias, scale, misalignment; site lat 45.0000 deg, h 0 m, default (give LAT_DEG H_M for this site)
+cal: keep still 5 s (noise), then >= 12 orientations; progress: cal status
 cal gyro
-cal gyro: bias, scale, misalignment; site lat 45.0000 deg, h 0 m, default 45 deg, 0 m (give LAT_DEG H_M for this site)
-cal: keep the unit still for 5 s (noise measurement), then at least 12 orientations; cal status shows progress, cal abort stops
+cal gyro: bias, scale, misalignment; site lat 45.0000 deg, h 0 m, default (give LAT_DEG H_M for this site)
+cal: keep still 5 s (noise), then >= 12 orientations; progress: cal status
 ibb> cal: noise measured; hold each orientation still >= 2 s
 cal: orientations wanted first: +Y+Z, +Y, -Y, -Y+Z, -X, +X, ... (25 in all)
 cal: captured orientation 1 (+Z)
@@ -178,8 +178,8 @@ cal: captured orientation 17 (between canonical ones)
   gyro Mx = -0.6442 +- 0.3956 mrad
   gyro My = 0.0891 +- 0.4358 mrad
   gyro Mz = 0.2951 +- 0.2849 mrad
-cal: review, then cal save (needs auth) puts the gyro parameters in use
-ok: calibration session ended, nothing changed
+cal: cal save (needs auth) puts these gyro parameters in use
+ok: session ended, nothing changed
 )";
 
 }  // namespace
@@ -222,7 +222,7 @@ TEST(ConsoleCalReport, NothingUsesTheScratchWhileASaveIsWritten)
     authenticate(R);
     ASSERT_EQ(R.answer("cal accel 45 0").rfind("cal accel: ", 0), 0u);
     drive_session(R, 13);
-    ASSERT_NE(R.answer("cal solve").find("cal: review, then cal save"), std::string::npos);
+    ASSERT_NE(R.answer("cal solve").find("cal: cal save (needs auth)"), std::string::npos);
     const size_t from = R.tx.size();
     R.rx += "cal save\revents\rcal accel\r";
     R.epochs(400);

@@ -105,7 +105,7 @@ TEST(ConsoleOutput, RawStreamIsAValidLogAndTextStaysOut)
 {
     auto r = make_rig();
     const std::string on = r->cmd("stream raw");
-    const std::string ok = "stream raw\r\nok: raw stream on (native log follows; type `stream off` to stop)\r\n";
+    const std::string ok = "stream raw\r\nok: raw stream on (native log; `stream off` stops)\r\n";
     ASSERT_EQ(on.compare(0, ok.size(), ok), 0) << on;
     EXPECT_TRUE(r->app.cfg.stream_raw_log);
     const size_t start = r->tx.size() - (on.size() - ok.size());

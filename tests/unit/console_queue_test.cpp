@@ -44,7 +44,7 @@ TEST(ConsoleQueue, SessionLinesWaitForAStalledUart)
     const std::vector<std::string> want = lines_with(fast->tx, "cal: captured orientation ");
     ASSERT_EQ(want.size(), (size_t)g_console_scratch.cal.session.n_poses);
     ASSERT_GE(want.size(), 6u);
-    ASSERT_EQ(fast->answer("cal abort"), "ok: calibration session ended, nothing changed\r\n");  // one session per unit
+    ASSERT_EQ(fast->answer("cal abort"), "ok: session ended, nothing changed\r\n");  // one session per unit
 
     // the same session with the UART stalled throughout: the queue fills within the first lines
     auto slow = make_rig();
@@ -66,7 +66,7 @@ TEST(ConsoleQueue, SessionLinesWaitForAStalledUart)
     EXPECT_EQ(slow->app.console.text_dropped, 0u);
     // the session is intact and answers
     EXPECT_NE(slow->answer("cal status").find(" orientations ("), std::string::npos);
-    EXPECT_EQ(slow->answer("cal abort"), "ok: calibration session ended, nothing changed\r\n");
+    EXPECT_EQ(slow->answer("cal abort"), "ok: session ended, nothing changed\r\n");
 }
 
 TEST(ConsoleQueue, StreamOffSummaryFollowsTheFramesOnASlowLine)
@@ -92,9 +92,9 @@ TEST(ConsoleQueue, StreamOffSummaryFollowsTheFramesOnASlowLine)
               std::string::npos)
         << tail;
     // every frame counted as sent is in the bytes before the summary
-    const size_t start = r->tx.find("(native log follows; type `stream off` to stop)\r\n");
+    const size_t start = r->tx.find("(native log; `stream off` stops)\r\n");
     ASSERT_NE(start, std::string::npos);
-    const size_t log0 = start + std::strlen("(native log follows; type `stream off` to stop)\r\n");
+    const size_t log0 = start + std::strlen("(native log; `stream off` stops)\r\n");
     const std::string log = r->tx.substr(log0, end - log0);
     struct Count {
         uint32_t frames = 0;

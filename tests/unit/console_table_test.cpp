@@ -121,7 +121,7 @@ TEST(ConsoleParams, GetSetValidation)
     // detection parameters need auth: refused before the value is even looked at
     const float before = r->app.cfg.deltav.trigger_kmh;
     EXPECT_EQ(r->answer("params set trigger_kmh 9"),
-              "error: params set trigger_kmh: needs authentication: run auth first (help auth)\r\n");
+              "error: 'params set trigger_kmh' needs authentication: run auth first (help auth)\r\n");
     EXPECT_EQ(r->app.cfg.deltav.trigger_kmh, before);
     EXPECT_EQ(r->app.deltav.cfg.trigger_kmh, before);
     // the list has every parameter once, with its range
@@ -157,7 +157,7 @@ TEST(ConsoleParams, AuthenticatedChangesReachTheFirmware)
     EXPECT_EQ(r->app.deltav.cfg.trigger_kmh, 9.5f);
     // a combination the engine refuses is refused and the old one kept
     EXPECT_EQ(r->answer("params set trigger_window_ms 20").rfind("ok:", 0), 0u);
-    EXPECT_EQ(r->answer("params set t0_window_ms 50").rfind("error: params set t0_window_ms: the trigger rejects", 0),
+    EXPECT_EQ(r->answer("params set t0_window_ms 50").rfind("error: params set t0_window_ms: rejected: ", 0),
               0u);
     EXPECT_EQ(r->app.deltav.cfg.t0_window_ms, 20.0f);
     // sensor ranges: only the chip's values, and the driver is re-configured

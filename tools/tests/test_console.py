@@ -122,7 +122,7 @@ def test_params_set_get_validation(sim_factory):
                      ("params set track_hz five", "error: params set track_hz: 'five' is not a number"),
                      ("params set no_such 1", "error: params: no parameter 'no_such' (params lists them)"),
                      ("params set trigger_kmh 9",
-                      "error: params set trigger_kmh: needs authentication: run auth first (help auth)")):
+                      "error: 'params set trigger_kmh' needs authentication: run auth first (help auth)")):
         rc, out, _ = con(s.port, "--cmd", bad)
         assert rc == 1 and out == [msg], bad
     rc, out, _ = con(s.port, "--cmd", "params get track_hz")
