@@ -10,31 +10,9 @@
 #include "calib/calib_session.h"
 #include "calib/calib_store.h"
 #include "console/console.h"
+#include "console/console_line.h"
 #include "record/record.h"
 
-/* One output line being built; text beyond CONSOLE_OUT_LINE - 2 is cut (the line ends in "~"). */
-typedef struct con_line {
-    char buf[CONSOLE_OUT_LINE];
-    uint16_t n;
-    bool cut;
-} con_line_t;
-
-void cl_init(con_line_t *l);
-void cl_str(con_line_t *l, const char *s);
-void cl_strn(con_line_t *l, const char *s, size_t n);
-void cl_char(con_line_t *l, char ch);
-void cl_u32(con_line_t *l, uint32_t v);
-void cl_u64(con_line_t *l, uint64_t v);
-void cl_i32(con_line_t *l, int32_t v);
-void cl_fix(con_line_t *l, float v, unsigned decimals);
-void cl_hex(con_line_t *l, const uint8_t *b, size_t n);
-void cl_pad(con_line_t *l, uint16_t col); /* spaces up to column col */
-/* Formatted text, in place of chains of the calls above (one call and one string per line is
- * what keeps the console small): %s string, %u unsigned, %d int, %c char, %0 .. %6 the float
- * *pointed to* with that many decimals (a pointer: no promotion to double), %#0 .. %#6 the same
- * with "n/a" for NaN (a statistic not available), %% a '%'. */
-void cl_fmt(con_line_t *l, const char *fmt, ...);
-void cl_vfmt(con_line_t *l, const char *fmt, va_list ap);
 
 size_t con_free(const console_t *c);
 /* Queue a line plus CR LF, whole or not at all (IBB_ENOSPC, counted). Text is not queued while the

@@ -83,6 +83,16 @@ void cl_fix(con_line_t *l, float v, unsigned decimals)
     cl_strn(l, tmp, n);
 }
 
+static const char k_hex_digits[] = "0123456789abcdef";
+
+/* v's decimal digits for the place values p, p / 10, .., 1 (leading zeros kept) */
+static void cl_digits(con_line_t *l, uint32_t v, uint32_t p)
+{
+    for (; p != 0u; p /= 10u) {
+        cl_char(l, (char)('0' + v / p % 10u));
+    }
+}
+
 void cl_vfmt(con_line_t *l, const char *f, va_list ap)
 {
     for (; *f != '\0'; f++) {
@@ -110,6 +120,27 @@ void cl_vfmt(con_line_t *l, const char *f, va_list ap)
             cl_i32(l, va_arg(ap, int));
         } else if (k == 'c') {
             cl_char(l, (char)va_arg(ap, int));
+        } else if (k == 'x') {
+            const uint32_t v = va_arg(ap, unsigned);
+            cl_str(l, "0x");
+            for (int sh = 28; sh >= 0; sh -= 4) {
+                cl_char(l, k_hex_digits[(v >> sh) & 15u]);
+            }
+        } else if (k == 'T') {
+            const uint64_t t_us = *va_arg(ap, const uint64_t *);
+            cl_u32(l, (uint32_t)(t_us / 1000000u)); /* 32 bits of seconds last 136 years */
+            cl_char(l, '.');
+            cl_digits(l, (uint32_t)((t_us / 1000u) % 1000u), 100u);
+        } else if (k == 'L') {
+            /* to 1e-7 degrees, rounded half away from zero (this runs about once a second) */
+            const double deg = *va_arg(ap, const double *);
+            const double e7 = deg >= -180.0 && deg <= 180.0 ? deg * 1e7 : 0.0;
+            const int32_t q = (int32_t)(e7 < 0.0 ? e7 - 0.5 : e7 + 0.5);
+            const uint32_t m = q < 0 ? (uint32_t)0 - (uint32_t)q : (uint32_t)q;
+            cl_str(l, q < 0 ? "-" : "");
+            cl_u32(l, m / 10000000u);
+            cl_char(l, '.');
+            cl_digits(l, m % 10000000u, 1000000u);
         } else if (k == '\0') {
             return;
         } else {
@@ -128,10 +159,9 @@ void cl_fmt(con_line_t *l, const char *f, ...)
 
 void cl_hex(con_line_t *l, const uint8_t *b, size_t n)
 {
-    static const char digits[] = "0123456789abcdef";
     for (size_t i = 0; i < n; i++) {
-        cl_char(l, digits[b[i] >> 4]);
-        cl_char(l, digits[b[i] & 15u]);
+        cl_char(l, k_hex_digits[b[i] >> 4]);
+        cl_char(l, k_hex_digits[b[i] & 15u]);
     }
 }
 

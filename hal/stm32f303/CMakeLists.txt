@@ -19,7 +19,6 @@ add_executable(ibb-firmware.elf
   flash.c
   entropy.c
   board.c
-  fmt.c
   main.c
 )
 target_include_directories(ibb-firmware.elf PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})

@@ -29,8 +29,8 @@ stm32_board_t g_stm32_board;
  *  - Console RX 64 B: the console takes up to 64 B per epoch; at 115200 a 5 ms epoch brings 58 B.
  *  - Console TX 512 B: the console keeps its own 512 B output queue (console_t.outq) and hands the
  *    UART only what fits, so this ring need not hold a long answer; at 115200 it drains 58 B per
- *    epoch and holds 44 ms. main.c queues whole lines of at most 192 B (fmt.h) or counts them as
- *    dropped; before the epoch loop starts it waits for room (bounded), so the boot lines are not
+ *    epoch and holds 44 ms. main.c queues whole lines (one console_line.h line, two for the
+ *    status line: at most 318 B with CR LF) or counts them as dropped; before the epoch loop starts it waits for room (bounded), so the boot lines are not
  *    lost.
  * All four are touched only by the CPU (the UART handlers and the HAL functions); the two large
  * ones live in CCM, above the stack (STM32_CCM_BSS). Each byte moved there is a byte less of stack

@@ -24,7 +24,7 @@
 #include <string.h>
 
 #include "app/app.h"
-#include "fmt.h"
+#include "console/console_line.h"
 #include "hal/err.h"
 #include "record/record_mac.h"
 #include "stm32f303/board.h"
@@ -61,23 +61,34 @@ static struct {
     nav_state_t nav_state;
 } s_con;
 
-static void con_line(fmt_line_t *l)
+/* The text of a, then of b (NULL: none), as one console line with CR LF (the console's line
+ * formatter, console/console_line.h: one formatter in the image). */
+static void con_line2(const con_line_t *a, const con_line_t *b)
 {
-    fmt_end(l);
+    const size_t n = (size_t)a->n + (b != NULL ? b->n : 0u) + 2u;
     stm32_uart_t *u = &g_stm32_board.console;
     if (!s_looping && u->ready) {
         /* Before the epoch loop (boot lines, init diagnostics) waiting is allowed: bounded. */
         const uint64_t t0 = stm32_now_us();
-        for (uint32_t n = 0; stm32_uart_tx_free(u) < l->n && stm32_now_us() - t0 < BOOT_LINE_WAIT_US && n < 1000000u;
-             n++) {
+        for (uint32_t k = 0; stm32_uart_tx_free(u) < n && stm32_now_us() - t0 < BOOT_LINE_WAIT_US && k < 1000000u;
+             k++) {
             /* the count bounds it too, should TIM2 not run */
         }
     }
-    if (!u->ready || stm32_uart_tx_free(u) < l->n) {
+    if (!u->ready || stm32_uart_tx_free(u) < n) {
         s_con.lines_dropped++; /* whole lines or nothing: no half lines on the console */
         return;
     }
-    (void)stm32_uart_write(u, (const uint8_t *)l->buf, l->n);
+    (void)stm32_uart_write(u, (const uint8_t *)a->buf, a->n);
+    if (b != NULL) {
+        (void)stm32_uart_write(u, (const uint8_t *)b->buf, b->n);
+    }
+    (void)stm32_uart_write(u, (const uint8_t *)"\r\n", 2u);
+}
+
+static void con_line(const con_line_t *l)
+{
+    con_line2(l, NULL);
 }
 
 static void note_error(int err)
@@ -97,17 +108,17 @@ static void sink_diag(void *ctx, int err, const char *what)
         return;
     }
     s_con.diag_in_window++;
-    fmt_line_t l;
-    fmt_init(&l);
-    fmt_f(&l, "E %s %s", ibb_strerror(err), what);
+    con_line_t l;
+    cl_init(&l);
+    cl_fmt(&l, "E %s %s", ibb_strerror(err), what);
     con_line(&l);
 }
 
 static void info(const char *what)
 {
-    fmt_line_t l;
-    fmt_init(&l);
-    fmt_f(&l, "I %s", what);
+    con_line_t l;
+    cl_init(&l);
+    cl_fmt(&l, "I %s", what);
     con_line(&l);
 }
 
@@ -118,11 +129,11 @@ static void sink_nav(void *ctx, const nav_output_t *o)
     if (s_con.nav_calls++ % NAV_PRINT_DECIM != 0u) {
         return;
     }
-    fmt_line_t l;
-    fmt_init(&l);
-    fmt_f(&l, "N t=%T %s", &o->t_us, nav_state_str(o->state));
+    con_line_t l;
+    cl_init(&l);
+    cl_fmt(&l, "N t=%T %s", &o->t_us, nav_state_str(o->state));
     if (o->state != NAV_STATE_NONE) {
-        fmt_f(&l, " lat=%L lon=%L h=%1 v=%2 yaw=%1 sh=%1", &o->lat_deg, &o->lon_deg, &o->h_m, &o->speed_mps,
+        cl_fmt(&l, " lat=%L lon=%L h=%1 v=%2 yaw=%1 sh=%1", &o->lat_deg, &o->lon_deg, &o->h_m, &o->speed_mps,
               &o->yaw_deg, &o->sigma_h_m);
     }
     con_line(&l);
@@ -131,12 +142,12 @@ static void sink_nav(void *ctx, const nav_output_t *o)
 static void sink_event(void *ctx, const deltav_event_t *ev, const nav_output_t *at_t0)
 {
     (void)ctx;
-    fmt_line_t l;
-    fmt_init(&l);
-    fmt_f(&l, "EV %u crash=%u t0=%T dv_lon=%2 dv_lat=%2 max=%2 at_ms=%0 clipped=%u", ev->event_no, ev->crash_no,
+    con_line_t l;
+    cl_init(&l);
+    cl_fmt(&l, "EV %u crash=%u t0=%T dv_lon=%2 dv_lat=%2 max=%2 at_ms=%0 clipped=%u", ev->event_no, ev->crash_no,
           &ev->t0_us, &ev->dv_lon_kmh, &ev->dv_lat_kmh, &ev->max_dv_kmh, &ev->max_dv_ms, ev->clipped_samples);
     if (at_t0 != NULL && at_t0->state != NAV_STATE_NONE) {
-        fmt_f(&l, " lat=%L lon=%L v=%2", &at_t0->lat_deg, &at_t0->lon_deg, &at_t0->speed_mps);
+        cl_fmt(&l, " lat=%L lon=%L v=%2", &at_t0->lat_deg, &at_t0->lon_deg, &at_t0->speed_mps);
     }
     con_line(&l);
     /* The app itself persists the record in the reserved flash pages (firmware/record/store.c,
@@ -236,29 +247,33 @@ static void key_setup(void)
     }
 }
 
-/* labels[i] (consecutive NUL-terminated strings) then v[i] in decimal, for i < n */
-static void fmt_fields(fmt_line_t *l, const char *labels, const uint32_t *v, size_t n)
+/* labels[i] (consecutive NUL-terminated strings) then v[i] in decimal, for i < n; the labels
+ * after them */
+static const char *fmt_fields(con_line_t *l, const char *labels, const uint32_t *v, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
-        fmt_str(l, labels);
+        cl_str(l, labels);
         while (*labels++ != '\0') {
         }
-        fmt_u32(l, v[i]);
+        cl_u32(l, v[i]);
     }
+    return labels;
 }
 
 static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
 {
-    fmt_line_t l;
-    fmt_init(&l);
-    fmt_f(&l, "Micro-iBB " IBB_FW_VERSION " stm32f303 id=%s sysclk=%u%s%s reset=", cfg->device_id, clk->sysclk_hz,
+    con_line_t l;
+    cl_init(&l);
+    cl_fmt(&l, "Micro-iBB " IBB_FW_VERSION " stm32f303 id=%s sysclk=%u%s%s reset=", cfg->device_id, clk->sysclk_hz,
           clk->hse_ok ? " hse=bypass" : " hse=FAILED(hsi)", clk->pll_ok ? "" : " pll=FAILED");
-    fmt_hex(&l, stm32_reset_flags() >> 24, 2u);
-    fmt_f(&l, " flash_kb=%u", (uint32_t)STM32_FLASH_SIZE_KB);
+    const uint8_t rf = (uint8_t)(stm32_reset_flags() >> 24);
+    cl_str(&l, "0x");
+    cl_hex(&l, &rf, 1u);
+    cl_fmt(&l, " flash_kb=%u", (unsigned)STM32_FLASH_SIZE_KB);
     con_line(&l);
 
-    fmt_init(&l);
-    fmt_f(&l, "M nv=%x size=%u events=+%u/%u calib=+%u/%u", stm32_nv_base(), stm32_nv_size(), stm32_nv_events_offset(),
+    cl_init(&l);
+    cl_fmt(&l, "M nv=%x size=%u events=+%u/%u calib=+%u/%u", stm32_nv_base(), stm32_nv_size(), stm32_nv_events_offset(),
           stm32_nv_events_size(), stm32_nv_calib_offset(), stm32_nv_calib_size());
     con_line(&l);
 
@@ -267,8 +282,8 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     s_had_fault = had_fault;
     reset_cause_text(stm32_reset_flags(), had_fault);
     if (had_fault) {
-        fmt_init(&l);
-        fmt_f(&l, "F fault exc=%u pc=%x lr=%x cfsr=%x hfsr=%x bfar=%x n=%u", f.psr & 0x1FFu, f.pc, f.lr, f.cfsr, f.hfsr,
+        cl_init(&l);
+        cl_fmt(&l, "F fault exc=%u pc=%x lr=%x cfsr=%x hfsr=%x bfar=%x n=%u", f.psr & 0x1FFu, f.pc, f.lr, f.cfsr, f.hfsr,
               f.bfar, f.count);
         con_line(&l);
     }
@@ -277,8 +292,8 @@ static void print_boot(const stm32_clocks_t *clk, const ibb_app_config_t *cfg)
     static const char *const names[5] = {"timer", "i2c1", "spi1", "usart2", "usart1"};
     for (int i = 0; i < 5; i++) {
         if (rcs[i] != IBB_OK) {
-            fmt_init(&l);
-            fmt_f(&l, "E %s board: %s init failed", ibb_strerror(rcs[i]), names[i]);
+            cl_init(&l);
+            cl_fmt(&l, "E %s board: %s init failed", ibb_strerror(rcs[i]), names[i]);
             con_line(&l);
             note_error(rcs[i]);
         }
@@ -296,10 +311,12 @@ static void print_status(void)
                           s_con.lines_dropped, stm32_stack_unused()};
     static const char labels[] = "S ep=\0 miss=\0 skip=\0 err a/g/m/n=\0/\0/\0/\0 fix=\0 ev=\0 uart ovr/drop/fe=\0/\0/\0"
                                  " i2c nak/to/rec=\0/\0/\0 diag_supp=\0 con_drop=\0 stack_free=";
-    fmt_line_t l;
-    fmt_init(&l);
-    fmt_fields(&l, labels, v, sizeof(v) / sizeof(v[0]));
-    con_line(&l);
+    /* up to 18 numbers of 10 digits: longer than one con_line_t, so two halves of one line */
+    con_line_t l, l2;
+    cl_init(&l);
+    cl_init(&l2);
+    (void)fmt_fields(&l2, fmt_fields(&l, labels, v, 9u), v + 9, sizeof(v) / sizeof(v[0]) - 9u);
+    con_line2(&l, &l2);
 }
 
 /* Once a second: re-initialise a sensor that is down. */
