@@ -18,15 +18,6 @@ static void cs(const stm32_spi_config_t *c, int high)
     c->cs_port->BSRR = high ? (1u << c->cs_pin) : (1u << (c->cs_pin + 16u));
 }
 
-static uint32_t port_enable_bit(const stm32_gpio_t *port)
-{
-    if (port == GPIOA) return RCC_AHBENR_GPIOA;
-    if (port == GPIOB) return RCC_AHBENR_GPIOB;
-    if (port == GPIOC) return RCC_AHBENR_GPIOC;
-    if (port == GPIOD) return RCC_AHBENR_GPIOD;
-    return RCC_AHBENR_GPIOE;
-}
-
 static void set_af(stm32_gpio_t *p, uint8_t pin, uint8_t af)
 {
     volatile uint32_t *afr = &p->AFR[pin >> 3];
@@ -45,7 +36,7 @@ int stm32_spi_init(stm32_spi_dev_t *s, const stm32_spi_config_t *cfg)
     if (cfg == NULL || cfg->regs != SPI1 || cfg->br > 7u || cfg->timeout_us == 0u) {
         return IBB_EINVAL;
     }
-    RCC->AHBENR |= port_enable_bit(cfg->port) | port_enable_bit(cfg->cs_port);
+    RCC->AHBENR |= stm32_gpio_enable_bit(cfg->port) | stm32_gpio_enable_bit(cfg->cs_port);
     RCC->APB2ENR |= RCC_APB2_SPI1;
     (void)RCC->APB2ENR;
 

@@ -35,15 +35,6 @@ static void gpio_af(stm32_gpio_t *port, uint8_t pin, uint8_t af, bool pull_up)
     *afr = (*afr & ~(0xFu << shift)) | ((uint32_t)af << shift);
 }
 
-static uint32_t port_enable_bit(const stm32_gpio_t *port)
-{
-    if (port == GPIOA) return RCC_AHBENR_GPIOA;
-    if (port == GPIOB) return RCC_AHBENR_GPIOB;
-    if (port == GPIOC) return RCC_AHBENR_GPIOC;
-    if (port == GPIOD) return RCC_AHBENR_GPIOD;
-    return RCC_AHBENR_GPIOE;
-}
-
 static int brr_for(uint32_t clk_hz, uint32_t baud, uint32_t *brr)
 {
     if (baud < UART_MIN_BAUD || baud > UART_MAX_BAUD) {
@@ -82,7 +73,7 @@ int stm32_uart_init(stm32_uart_t *u, const stm32_uart_config_t *cfg)
     }
     u->baud = cfg->baud;
 
-    RCC->AHBENR |= port_enable_bit(cfg->port);
+    RCC->AHBENR |= stm32_gpio_enable_bit(cfg->port);
     if (cfg->regs == USART1) {
         RCC->APB2ENR |= RCC_APB2_USART1;
     } else if (cfg->regs == USART2) {

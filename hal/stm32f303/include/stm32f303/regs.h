@@ -166,6 +166,12 @@ typedef struct {
 #define GPIOC ((stm32_gpio_t *)0x48000800u)
 #define GPIOD ((stm32_gpio_t *)0x48000C00u)
 #define GPIOE ((stm32_gpio_t *)0x48001000u)
+/* The RCC_AHBENR clock-enable bit of a GPIO port: the ports are 1 KB apart from GPIOA and their
+ * bits consecutive from RCC_AHBENR_GPIOA (RM0316 3.2.2, 9.4.6). */
+static inline uint32_t stm32_gpio_enable_bit(const stm32_gpio_t *port)
+{
+    return RCC_AHBENR_GPIOA << (((uintptr_t)port - (uintptr_t)GPIOA) >> 10);
+}
 #define GPIO_MODE_INPUT 0u
 #define GPIO_MODE_OUTPUT 1u
 #define GPIO_MODE_AF 2u
