@@ -53,7 +53,7 @@ static int wait_bits(volatile uint32_t *reg, uint32_t mask, uint32_t want)
     return IBB_OK;
 }
 
-__attribute__((noinline)) static int adc_start(void) /* LTO inlined it into both callers: -8 B out of line */
+__attribute__((noinline)) static int adc_start(void) /* out of line: -8 B (measured; LTO inlined it) */
 {
     RCC->AHBENR |= RCC_AHBENR_ADC12;
     (void)RCC->AHBENR;
