@@ -130,14 +130,18 @@ void cl_vfmt(con_line_t *l, const char *f, va_list ap)
             const uint64_t t_us = *va_arg(ap, const uint64_t *);
             cl_u32(l, (uint32_t)(t_us / 1000000u)); /* 32 bits of seconds last 136 years */
             cl_char(l, '.');
-            cl_digits(l, (uint32_t)((t_us / 1000u) % 1000u), 100u);
+            cl_digits(l, (uint32_t)(t_us % 1000000u) / 1000u, 100u);
         } else if (k == 'L') {
-            /* to 1e-7 degrees, rounded half away from zero (this runs about once a second) */
-            const double deg = *va_arg(ap, const double *);
-            const double e7 = deg >= -180.0 && deg <= 180.0 ? deg * 1e7 : 0.0;
-            const int32_t q = (int32_t)(e7 < 0.0 ? e7 - 0.5 : e7 + 0.5);
-            const uint32_t m = q < 0 ? (uint32_t)0 - (uint32_t)q : (uint32_t)q;
-            cl_str(l, q < 0 ? "-" : "");
+            /* to 1e-7 degrees, rounded half away from zero (this runs about once a second): the
+             * magnitude (the sign bit cleared) and the sign apart, 0 outside +-180 and for NaN */
+            uint64_t bits;
+            memcpy(&bits, va_arg(ap, const double *), sizeof(bits));
+            const bool neg = (bits >> 63) != 0u;
+            bits &= ~(1ull << 63);
+            double a;
+            memcpy(&a, &bits, sizeof(a));
+            const uint32_t m = a <= 180.0 ? (uint32_t)(a * 1e7 + 0.5) : 0u;
+            cl_str(l, neg && m != 0u ? "-" : "");
             cl_u32(l, m / 10000000u);
             cl_char(l, '.');
             cl_digits(l, m % 10000000u, 1000000u);
