@@ -42,6 +42,11 @@ endif()
 # (102,872 -> 102,672 B, 2026-12-14; one of the three alone: -104, -56, -32 B). Tried and
 # not taken (flash larger or equal): -fno-inline*, -fno-ipa-cp, -fno-ivopts, -fno-gcse,
 # -fno-crossjumping, -fno-tree-vrp, -fno-tree-ch, -fno-store-merging, -fno-ipa-ra, -fshort-enums.
+# Then scalar-evolution constant propagation off and -mno-unaligned-access (gcc emits no unaligned
+# word accesses, which the Cortex-M4 allows; measured smaller here, -24 B each): -48 B together (98,932 -> 98,884 B, 2026-12-14, from a sweep of ~110 single
+# flags on the image, the others larger or equal, among them -fno-ipa-icf +184, -fno-peephole2 +424,
+# -fno-split-wide-types +952, -fno-tree-pre/-fno-tree-vectorize/-fno-shrink-wrap/-fno-ree/-fno-web
+# equal; --param limits of the inliner change nothing at -Os).
 # -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
 # errno); results are the same correctly rounded values. -g: debug information only (no change to
 # the code), so tools/ibb/bench_perf.py can name the source file of each function after LTO.
@@ -50,7 +55,7 @@ endif()
 if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   set(IBB_ARM_SIZE_FLAGS -fno-schedule-insns2 -fno-reorder-blocks -fno-if-conversion -fno-optimize-sibling-calls
       -fno-partial-inlining -fno-move-loop-invariants -fno-tree-loop-im -fno-caller-saves -fno-ssa-phiopt
-      -fno-tree-loop-ivcanon -fno-tree-tail-merge -fno-ipa-sra -fipa-pta)
+      -fno-tree-loop-ivcanon -fno-tree-tail-merge -fno-ipa-sra -fipa-pta -fno-tree-scev-cprop -mno-unaligned-access)
   # Jump threading off only for the project's libraries and the board image (ibb_arm_lto below):
   # without it gcc 12 warns about a maybe-uninitialised variable in hal/qemu_m4/main.c.
   set(IBB_ARM_SIZE_FLAGS_LIB -fno-thread-jumps -fno-tree-dominator-opts)
