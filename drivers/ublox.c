@@ -430,9 +430,8 @@ static void on_ubx_frame(ublox_t *dev, uint64_t now_us)
         }
         return;
     }
-    if (u->cls == UBX_CLASS_NAV && u->id == UBX_ID_NAV_PVT &&
-        ubx_decode_nav_pvt(u->payload, u->len, &dev->last_pvt) == IBB_OK)
-        dev->have_pvt = true;
+    /* Other frames (NAV-PVT, ...) are counted only: the start-up configuration enables none, and
+     * the fix comes from the NMEA sentences (ubx_decode_nav_pvt decodes a NAV-PVT for the tools). */
 }
 
 /* -------------------------------------------------------------------------- public ---- */

@@ -100,8 +100,6 @@ typedef struct ublox {
     /* UBX side of the stream */
     ubx_parser_t ubx;
     uint32_t ubx_frames, ubx_errors;
-    ubx_nav_pvt_t last_pvt;
-    bool have_pvt;
     /* configuration state machine */
     ublox_config_t cfg;
     ublox_cfg_state_t cfg_state;
