@@ -232,16 +232,28 @@ __attribute__((noinline)) static int read_fifo(l3gd20_t *dev, l3gd20_sample_t *o
     return IBB_OK;
 }
 
-int l3gd20_read(l3gd20_t *dev, l3gd20_sample_t *out)
+typedef int (*read_fn)(l3gd20_t *dev, l3gd20_sample_t *out);
+
+static int read_with(l3gd20_t *dev, l3gd20_sample_t *out, read_fn fn)
 {
     if (!dev || !out) return IBB_EINVAL;
     *out = (l3gd20_sample_t){ { 0, 0, 0 }, 0, 0, 0 };
     if (!dev->ready || !dev->cfg) return IBB_EINVAL;
-    int r = dev->cfg->use_fifo ? read_fifo(dev, out) : read_latest(dev, out);
+    int r = fn(dev, out);
     if (r != IBB_OK) {
         out->flags |= L3GD20_F_ERR;
         for (int i = 0; i < 3; i++) out->gyro_raw[i] = 0;
         out->flags &= (uint8_t)~(L3GD20_F_NEW | L3GD20_F_CLIP);
     }
     return r;
+}
+
+int l3gd20_read(l3gd20_t *dev, l3gd20_sample_t *out)
+{
+    return read_with(dev, out, dev && dev->cfg && dev->cfg->use_fifo ? read_fifo : read_latest);
+}
+
+int l3gd20_read_latest(l3gd20_t *dev, l3gd20_sample_t *out)
+{
+    return read_with(dev, out, read_latest);
 }

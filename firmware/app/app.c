@@ -662,7 +662,7 @@ int ibb_app_epoch(ibb_app_t *app)
 
     l3gd20_sample_t gs;
     memset(&gs, 0, sizeof(gs));
-    rc = l3gd20_read(&app->gyro, &gs);
+    rc = l3gd20_read_latest(&app->gyro, &gs); /* gyro_cfg.use_fifo is false (ibb_app_init) */
     if (rc != IBB_OK) {
         app->stats.gyro_errors++;
         flags |= IBB_IMU_GYRO_ERR;

@@ -193,6 +193,33 @@ TEST_F(Gyro, GarbageOnTheBusOrAResetChipIsDetectedOnRead)
     EXPECT_GE(dev.errors, 2u);
 }
 
+// The application reads through l3gd20_read_latest (its gyro runs without the FIFO): the same
+// sample, flags and errors as l3gd20_read on such a device, and no read of an uninitialised one.
+TEST_F(Gyro, ReadLatestIsTheReadOfADeviceWithoutTheFifo)
+{
+    l3gd20_sample_t a, b;
+    EXPECT_EQ(l3gd20_read_latest(&dev, &a), IBB_EINVAL); // not initialised
+    EXPECT_EQ(l3gd20_read_latest(nullptr, &a), IBB_EINVAL);
+    ASSERT_EQ(init(), IBB_OK);
+    const float rates[][3] = { { 10, -20, 30 }, { 499, -499, 0.5f }, { 600, 0, -600 } };
+    for (auto &r : rates) {
+        set_dps(r[0], r[1], r[2]); // a new sample for each read (a read takes its data-ready flag)
+        ASSERT_EQ(l3gd20_read(&dev, &a), IBB_OK);
+        set_dps(r[0], r[1], r[2]);
+        ASSERT_EQ(l3gd20_read_latest(&dev, &b), IBB_OK);
+        EXPECT_TRUE(b.flags & L3GD20_F_NEW);
+        for (int i = 0; i < 3; i++) EXPECT_EQ(a.gyro_raw[i], b.gyro_raw[i]) << r[0];
+        EXPECT_EQ(a.flags, b.flags) << r[0];
+        EXPECT_EQ(a.temp_raw, b.temp_raw);
+    }
+    EXPECT_TRUE(b.flags & L3GD20_F_CLIP); // 600 dps on the 500 dps range
+    hb->faults.spi_garbage = true;
+    EXPECT_EQ(l3gd20_read_latest(&dev, &b), IBB_EIO);
+    EXPECT_TRUE(b.flags & L3GD20_F_ERR);
+    EXPECT_FALSE(b.flags & (L3GD20_F_NEW | L3GD20_F_CLIP));
+    EXPECT_EQ(b.gyro_raw[0], 0);
+}
+
 TEST_F(Gyro, FifoAveragesTheSamplesSinceTheLastRead)
 {
     cfg.use_fifo = true;

@@ -49,6 +49,9 @@ int l3gd20_init(l3gd20_t *dev, const l3gd20_config_t *cfg, uint8_t *id_read);
  * a bus error, or IBB_EIO when the control registers read back differ from the configuration
  * (chip reset, or garbage on the bus). No L3GD20_F_NEW: the data did not update (frozen). */
 int l3gd20_read(l3gd20_t *dev, l3gd20_sample_t *out);
+/* The same for a device configured without the FIFO (use_fifo false; l3gd20_read takes this path
+ * then): a caller that never sets use_fifo links no FIFO code. */
+int l3gd20_read_latest(l3gd20_t *dev, l3gd20_sample_t *out);
 
 float l3gd20_rads_per_count(l3gd20_fs_t fs);
 int l3gd20_fs_from_dps(unsigned dps, l3gd20_fs_t *out);
