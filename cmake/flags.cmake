@@ -46,7 +46,9 @@ endif()
 # word accesses, which the Cortex-M4 allows; measured smaller here, -24 B each): -48 B together (98,932 -> 98,884 B, 2026-12-14, from a sweep of ~110 single
 # flags on the image, the others larger or equal, among them -fno-ipa-icf +184, -fno-peephole2 +424,
 # -fno-split-wide-types +952, -fno-tree-pre/-fno-tree-vectorize/-fno-shrink-wrap/-fno-ree/-fno-web
-# equal; --param limits of the inliner change nothing at -Os).
+# equal). Then the inliner's cost of a call's own instructions 1 instead of 2
+# (--param=uninlined-function-insns=1: -32 B, 98,196 -> 98,164 B; 0 and 2 equal, 3 +40 B; the other
+# inliner limits tried change nothing at -Os, max-inline-insns-size=5 +2.4 KB).
 # -fno-math-errno: sqrtf becomes one vsqrt.f32 instead of a call that also sets errno (nothing reads
 # errno); results are the same correctly rounded values. -g: debug information only (no change to
 # the code), so tools/ibb/bench_perf.py can name the source file of each function after LTO.
@@ -55,7 +57,7 @@ endif()
 if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   set(IBB_ARM_SIZE_FLAGS -fno-schedule-insns2 -fno-reorder-blocks -fno-if-conversion -fno-optimize-sibling-calls
       -fno-partial-inlining -fno-move-loop-invariants -fno-tree-loop-im -fno-caller-saves -fno-ssa-phiopt
-      -fno-tree-loop-ivcanon -fno-tree-tail-merge -fno-ipa-sra -fipa-pta -fno-tree-scev-cprop -mno-unaligned-access)
+      -fno-tree-loop-ivcanon -fno-tree-tail-merge -fno-ipa-sra -fipa-pta -fno-tree-scev-cprop -mno-unaligned-access --param=uninlined-function-insns=1)
   # Jump threading off only for the project's libraries and the board image (ibb_arm_lto below):
   # without it gcc 12 warns about a maybe-uninitialised variable in hal/qemu_m4/main.c.
   set(IBB_ARM_SIZE_FLAGS_LIB -fno-thread-jumps -fno-tree-dominator-opts)
