@@ -66,14 +66,15 @@ typedef struct console_param {
     const char *unit;
     const char *help;
     float min, max;
-    uint8_t decimals;            /* for display */
-    bool integer;                /* value must be a whole number */
-    bool needs_auth;
     const uint16_t *choices;     /* non-NULL: the value must be one of these (n_choices) */
-    uint8_t n_choices;
     float (*get)(const struct ibb_app *app);
     /* Apply a validated value; returns NULL, or a one-line reason the value cannot be applied now. */
     const char *(*set)(struct ibb_app *app, console_t *c, float v);
+    /* the bytes last (one table row 40 B, not 44) */
+    uint8_t decimals;            /* for display */
+    bool integer;                /* value must be a whole number */
+    bool needs_auth;
+    uint8_t n_choices;
     uint8_t dv_off;              /* get/set NULL: the float at this offset in the delta-V config */
 } console_param_t;
 
