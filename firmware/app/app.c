@@ -68,8 +68,7 @@ static unsigned gyro_fs_dps(l3gd20_fs_t fs)
 
 void ibb_app_log_header(const ibb_app_config_t *cfg, ibb_log_header_t *h)
 {
-    ibb_log_header_default(h);
-    memset(h->fw_version, 0, sizeof(h->fw_version));
+    memset(h, 0, sizeof(*h)); /* every field is set below (ibb_log_header_default's would all be overwritten) */
     const char *v = "ibb " IBB_FW_VERSION;
     for (size_t i = 0; v[i] != '\0' && i < sizeof(h->fw_version) - 1u; i++) {
         h->fw_version[i] = v[i];
