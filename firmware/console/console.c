@@ -413,7 +413,7 @@ static void write_notes(console_t *c)
     }
     if ((c->notes & CON_NOTE_AUTH_END) && con_room(c)) {
         c->notes &= (uint16_t)~CON_NOTE_AUTH_END;
-        (void)con_puts(c, "auth: session ended after 10 min without a command");
+        (void)con_puts(c, "auth: session ended (10 min idle)");
         c->prompt_due = true;
     }
     if ((c->notes & CON_NOTE_STREAM_OFF) && con_room(c)) {
@@ -543,7 +543,7 @@ static int cmd_help(console_t *c, int argc, char **argv)
             return con_err(c, "help: no command '%s' (try help)", c->more_arg);
         }
     } else {
-        (void)con_puts(c, "commands ([auth]: needs `auth` first; lines end with Enter):");
+        (void)con_puts(c, "commands ([auth]: needs `auth` first):");
     }
     con_continue(c, help_more, 0);
     return IBB_OK;

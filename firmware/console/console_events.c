@@ -35,7 +35,7 @@ static bool have_store(console_t *c)
         return false;
     }
     if (c->app == NULL || !c->app->store_ok) {
-        (void)con_err(c, "events: no record store on this unit (flash not mounted)");
+        (void)con_err(c, "events: no record store (flash not mounted)");
         return false;
     }
     return true;
@@ -155,7 +155,7 @@ static bool event_more(console_t *c)
     }
     case 2: {
         const float lat = (float)r->lat_deg, lon = (float)r->lon_deg;
-        cl_fmt(&l, "  position %6 %6 (full precision: event export) h %1 m, sigma_h %1 m, heading %1 deg, speed %2 m/s",
+        cl_fmt(&l, "  position %6 %6 h %1 m, sigma_h %1 m, heading %1 deg, speed %2 m/s",
                &lat, &lon, &r->h_m, &r->sigma_h_m, &r->heading_deg, &r->speed_mps);
         break;
     }
@@ -185,7 +185,7 @@ static bool event_more(console_t *c)
         fix_list(&l, "  pre-crash yaw rate (deg/s):", r->pre_yaw_rate_dps, pre_n, 2);
         break;
     default:
-        cl_fmt(&l, "  raw window %u samples at %u Hz (%u before time zero; in event export); %s%s; firmware ",
+        cl_fmt(&l, "  raw window %u samples at %u Hz (%u before time zero); %s%s; firmware ",
                r->raw_n, r->raw_hz, r->raw_pre, (r->flags & RECORD_F_COMPLETE) ? "complete" : "PARTIAL",
                (r->flags & RECORD_F_LOCKED) ? ", locked" : "");
         cl_strn(&l, r->fw_version, sizeof(r->fw_version));

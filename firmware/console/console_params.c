@@ -18,7 +18,7 @@
 static const char *apply_deltav(ibb_app_t *app, const deltav_config_t *nc)
 {
     if (app->deltav.phase != DELTAV_IDLE) {
-        return "busy: a collision pulse is being measured; try again in a second";
+        return "busy: measuring a collision pulse; retry in a second";
     }
     const deltav_t old = app->deltav;
     if (deltav_init(&app->deltav, nc) != IBB_OK) {

@@ -178,5 +178,5 @@ TEST(ConsoleAuth, SessionEndsAfterIdle)
     r->t_us += 200000u;
     r->epochs(2);
     EXPECT_FALSE(r->app.console.authed);
-    EXPECT_NE(r->tx.find("auth: session ended after 10 min without a command"), std::string::npos);
+    EXPECT_NE(r->tx.find("auth: session ended (10 min idle)"), std::string::npos);
 }

@@ -183,7 +183,7 @@ TEST(ConsoleEvents, EventAndExportBySequenceNumber)
     EXPECT_EQ(ev,
               "#2 event 2 crash 1 t0 20.000 s dv 12.6 km/h delta_v GNSS 45.495600 -73.562700 complete\r\n"
               "  time zero 20.000 s device clock; UTC unknown; since previous 10.0 s\r\n"
-              "  position 45.495600 -73.562696 (full precision: event export) h 20.0 m, sigma_h 2.5 m, heading 60.0 deg, speed 8.00 m/s\r\n"
+              "  position 45.495600 -73.562696 h 20.0 m, sigma_h 2.5 m, heading 60.0 deg, speed 8.00 m/s\r\n"
               "  delta-V lon -12.50 lat 0.50 vert 0.00 km/h; max 12.60 km/h at 90 ms; clipped samples 0\r\n"
               "  pulse lon (km/h, 0..120 ms /10 ms): 0.0 -0.5 -0.9 -1.3 -1.8 -2.3 -2.7 -3.1 -3.6 -4.0 -4.5 -5.0 -5.4\r\n"
               "  pulse lon (km/h, 130..250 ms /10 ms): -5.9 -6.3 -6.8 -7.2 -7.7 -8.1 -8.6 -9.0 -9.5 -9.9 -10.3 -10.8 "
@@ -193,7 +193,7 @@ TEST(ConsoleEvents, EventAndExportBySequenceNumber)
               "  pre-crash speed (m/s, 2 Hz, oldest first): 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00 8.00\r\n"
               "  pre-crash accel (m/s^2): 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00\r\n"
               "  pre-crash yaw rate (deg/s): 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00\r\n"
-              "  raw window 20 samples at 200 Hz (5 before time zero; in event export); complete, locked; firmware ibb test, calibration id 7\r\n") << ev;
+              "  raw window 20 samples at 200 Hz (5 before time zero); complete, locked; firmware ibb test, calibration id 7\r\n") << ev;
     // the stored bytes arrive whole, in hex on one line, exactly as the store holds them
     const uint32_t len = r->app.store.index[1].len;
     ASSERT_GT(len, 60u) << "the record should need several pieces";
@@ -229,6 +229,6 @@ TEST(ConsoleEvents, NoStoreIsSaid)
     r->cfg.gnss_configure = false;
     (void)ibb_app_init(&r->app, &r->hb.hal, &r->cfg, nullptr);
     r->epochs(2);
-    EXPECT_EQ(r->answer("events"), "error: events: no record store on this unit (flash not mounted)\r\n");
-    EXPECT_EQ(r->answer("event 1"), "error: events: no record store on this unit (flash not mounted)\r\n");
+    EXPECT_EQ(r->answer("events"), "error: events: no record store (flash not mounted)\r\n");
+    EXPECT_EQ(r->answer("event 1"), "error: events: no record store (flash not mounted)\r\n");
 }
