@@ -402,7 +402,7 @@ static bool triad_line(console_t *c, con_line_t *l, unsigned i)
         param_line(l, "  ", j, f->zeta[j], f->sigma[j], unit, mag ? 3u : 5u);
     } else if (i == CALIB_NPAR + 1u) {
         const float rb = (float)f->rms_before, ra = (float)f->rms_after, mx = (float)f->max_after;
-        cl_fmt(l, "  residual |f| - %c RMS: before %5%s, after %5 (max %5)", mag ? 'F' : 'g', &rb, unit, &ra, &mx);
+        cl_fmt(l, "  residual |f| - %s RMS: before %5%s, after %5 (max %5)", mag ? "F" : "g", &rb, unit, &ra, &mx);
     } else {
         return false;
     }

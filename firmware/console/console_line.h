@@ -35,11 +35,13 @@ void cl_fix(con_line_t *l, float v, unsigned decimals);
 void cl_hex(con_line_t *l, const uint8_t *b, size_t n);
 void cl_pad(con_line_t *l, uint16_t col); /* spaces up to column col */
 /* Formatted text, in place of chains of the calls above (one call and one string per line is
- * what keeps the console small): %s string, %u unsigned, %d int, %c char, %0 .. %6 the float
+ * what keeps the console small): %s string, %u unsigned, %0 .. %6 the float
  * *pointed to* with that many decimals (a pointer: no promotion to double), %#0 .. %#6 the same
  * with "n/a" for NaN (a statistic not available), %x an unsigned as 0x and 8 hex digits, %T the
  * uint64_t pointed to as microseconds printed as seconds.milliseconds, %L the double pointed to as
- * degrees with 7 decimals (0 outside +-180; the navigator's double latitude/longitude), %% a '%'. */
+ * degrees with 7 decimals (0 outside +-180; the navigator's double latitude/longitude), %% a '%'.
+ * Any other character after % is printed as it is and takes no argument (there is no %d or %c:
+ * no line needs them). */
 void cl_fmt(con_line_t *l, const char *fmt, ...);
 void cl_vfmt(con_line_t *l, const char *fmt, va_list ap);
 

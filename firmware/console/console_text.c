@@ -116,10 +116,6 @@ void cl_vfmt(con_line_t *l, const char *f, va_list ap)
             cl_str(l, va_arg(ap, const char *));
         } else if (k == 'u') {
             cl_u32(l, va_arg(ap, unsigned));
-        } else if (k == 'd') {
-            cl_i32(l, va_arg(ap, int));
-        } else if (k == 'c') {
-            cl_char(l, (char)va_arg(ap, int));
         } else if (k == 'x') {
             const uint32_t v = va_arg(ap, unsigned);
             cl_str(l, "0x");
