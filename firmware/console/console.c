@@ -296,7 +296,7 @@ static void unknown(console_t *c, int argc, char **argv)
     c->errors++;
 }
 
-static void run_line(console_t *c)
+__attribute__((noinline)) static void run_line(console_t *c)
 {
     char *argv[CONSOLE_MAX_ARGS];
     c->line_ready = false;

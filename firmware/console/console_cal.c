@@ -362,7 +362,7 @@ static int cmd_cal_abort(console_t *c, int argc, char **argv)
 static const char *const k_stop_name[] = {"none", "gradient", "residual", "step", "trust radius", "iteration limit"};
 
 /* value +- sigma with a scale and decimals */
-static void val_sigma(con_line_t *l, float v, float s, float scale, unsigned dec)
+__attribute__((noinline)) static void val_sigma(con_line_t *l, float v, float s, float scale, unsigned dec)
 {
     cl_fix(l, v * scale, dec);
     cl_str(l, " +- ");

@@ -86,7 +86,7 @@ void cl_fix(con_line_t *l, float v, unsigned decimals)
 static const char k_hex_digits[] = "0123456789abcdef";
 
 /* v's decimal digits for the place values p, p / 10, .., 1 (leading zeros kept) */
-static void cl_digits(con_line_t *l, uint32_t v, uint32_t p)
+__attribute__((noinline)) static void cl_digits(con_line_t *l, uint32_t v, uint32_t p)
 {
     for (; p != 0u; p /= 10u) {
         cl_char(l, (char)('0' + v / p % 10u));
