@@ -343,9 +343,9 @@ int ibb_app_init(ibb_app_t *app, const hal_board_t *board, const ibb_app_config_
     }
     app->stats.retained = (int8_t)retained;
     if (retained == IBB_EBADMSG) {
-        diag(app, retained, "record: RAM kept over the reset fails its CRC: refused");
+        diag(app, retained, "record: retained RAM fails its CRC: refused");
     } else if (retained == IBB_ENOTSUP) {
-        diag(app, retained, "record: RAM kept over the reset is of another firmware layout");
+        diag(app, retained, "record: retained RAM is of another firmware layout");
     }
     load_stored_calibration(app);
     console_init(&app->console, app, &board->console);
@@ -463,17 +463,17 @@ static int recover_event(ibb_app_t *app, uint8_t reset_cause, bool wait)
             app->sinks.record(app->sinks.ctx, r);
         }
         recorder_committed(&app->recorder);
-        diag(app, IBB_OK, "record: event cut by a reset recovered from RAM (no store: not kept)");
+        diag(app, IBB_OK, "record: event cut by a reset recovered (no store: not kept)");
         return ret;
     }
-    int rc = store_record(app, r, "record: event recovered after a reset, refused by the store");
+    int rc = store_record(app, r, "record: recovered event refused by the store");
     if (rc != IBB_OK) {
         return rc;
     }
     if (app->sinks.record != NULL) {
         app->sinks.record(app->sinks.ctx, r); /* as in collision_epoch: after the store set its seq */
     }
-    diag(app, IBB_OK, "record: event cut by a reset recovered from RAM, stored flagged recovered");
+    diag(app, IBB_OK, "record: event cut by a reset recovered, stored flagged recovered");
     for (uint32_t k = 0; wait && k < APP_RECOVER_MAX_STEPS && !store_idle(&app->store); k++) {
         rc = store_step(&app->store, true);
         if (rc < 0) {
@@ -646,7 +646,7 @@ int ibb_app_epoch(ibb_app_t *app)
             app->stats.mag_stale++;
             if (!app->mag_frozen) {
                 app->mag_frozen = true;
-                diag(app, IBB_EIO, "lsm303dlhc: magnetometer frozen (no new sample in its output period)");
+                diag(app, IBB_EIO, "lsm303dlhc: magnetometer frozen (no new samples)");
             }
         }
         if (ls.flags & LSM303_F_MAG_CLIP) {
