@@ -242,8 +242,8 @@ static void key_setup(void)
         wipe(key, sizeof(key));
         info("key: provisioned; event records are chained");
     } else {
-        info(st == KEY_SLOT_EMPTY ? "key: not provisioned (key provision); records are not chained"
-                                  : "key: no valid key in the key page (interrupted provisioning?)");
+        info(st == KEY_SLOT_EMPTY ? "key: not provisioned; records not chained"
+                                  : "key: no valid key (interrupted provisioning?)");
     }
 }
 
