@@ -296,7 +296,7 @@ static void unknown(console_t *c, int argc, char **argv)
     c->errors++;
 }
 
-static void run_line(console_t *c)
+__attribute__((noinline)) static void run_line(console_t *c)
 {
     char *argv[CONSOLE_MAX_ARGS];
     c->line_ready = false;
@@ -351,7 +351,7 @@ static void run_line(console_t *c)
     }
     c->last_cmd_us = c->now_us;
     if (cmd->needs_auth && !c->authed) {
-        (void)con_err(c, "'%s' needs authentication: run auth first (help auth)", cmd->name);
+        (void)con_err(c, "'%s%s' needs authentication: run auth first (help auth)", "", cmd->name);
         return;
     }
     (void)cmd->run(c, nargs, argv + used);
@@ -413,7 +413,7 @@ static void write_notes(console_t *c)
     }
     if ((c->notes & CON_NOTE_AUTH_END) && con_room(c)) {
         c->notes &= (uint16_t)~CON_NOTE_AUTH_END;
-        (void)con_puts(c, "auth: session ended after 10 min without a command");
+        (void)con_puts(c, "auth: session ended (10 min idle)");
         c->prompt_due = true;
     }
     if ((c->notes & CON_NOTE_STREAM_OFF) && con_room(c)) {
@@ -543,7 +543,7 @@ static int cmd_help(console_t *c, int argc, char **argv)
             return con_err(c, "help: no command '%s' (try help)", c->more_arg);
         }
     } else {
-        (void)con_puts(c, "commands ([auth]: needs `auth` first; lines end with Enter):");
+        (void)con_puts(c, "commands ([auth]: needs `auth` first):");
     }
     con_continue(c, help_more, 0);
     return IBB_OK;
@@ -570,7 +570,7 @@ static int cmd_stream_raw(console_t *c, int argc, char **argv)
     if (con_free(c) < 64u + pro + (size_t)fl) {
         return con_err(c, "stream: console busy, try again");
     }
-    (void)con_puts(c, "ok: raw stream on (native log follows; type `stream off` to stop)");
+    (void)con_puts(c, "ok: raw stream on (native log; `stream off` stops)");
     (void)con_push_bytes(c, hdr, pro + (size_t)fl);
     c->stream_prev_cfg = app->cfg.stream_raw_log;
     app->cfg.stream_raw_log = true;

@@ -18,13 +18,12 @@
 static const char *apply_deltav(ibb_app_t *app, const deltav_config_t *nc)
 {
     if (app->deltav.phase != DELTAV_IDLE) {
-        return "busy: a collision pulse is being measured; try again in a second";
+        return "busy: measuring a collision pulse; retry in a second";
     }
     const deltav_t old = app->deltav;
     if (deltav_init(&app->deltav, nc) != IBB_OK) {
         app->deltav = old;
-        return "the trigger rejects this combination (window longer than the ring, or t0 window above the "
-               "trigger window)";
+        return "rejected: window longer than the ring, or t0 window above the trigger window";
     }
     app->deltav.events = old.events;
     app->deltav.crashes = old.crashes;
@@ -96,7 +95,7 @@ static const char *set_accel_range(ibb_app_t *app, console_t *c, float v)
     if (lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids) != IBB_OK) {
         app->lsm_cfg.accel_fs = old;
         (void)lsm303dlhc_init(&app->lsm, &app->lsm_cfg, ids);
-        return "the accelerometer did not take the new range (previous range restored)";
+        return "the accelerometer refused the range (previous one restored)";
     }
     app->cfg.accel_fs = fs;
     return NULL;
@@ -123,33 +122,33 @@ static const char *set_gyro_range(ibb_app_t *app, console_t *c, float v)
     if (l3gd20_init(&app->gyro, &app->gyro_cfg, &id) != IBB_OK) {
         app->gyro_cfg.fs = old;
         (void)l3gd20_init(&app->gyro, &app->gyro_cfg, &id);
-        return "the gyroscope did not take the new range (previous range restored)";
+        return "the gyroscope refused the range (previous one restored)";
     }
     app->cfg.gyro_fs = fs;
     return NULL;
 }
 
 static const console_param_t k_params[] = {
-    {"trigger_kmh", "km/h", "delta-V trigger threshold", 2.0f, 50.0f, 2, false, true,
-     NULL, 0, NULL, NULL, DV(trigger_kmh)},
-    {"trigger_window_ms", "ms", "trigger window (Part 563: 150)", 20.0f, 300.0f, 0, false, true,
-     NULL, 0, NULL, NULL, DV(trigger_window_ms)},
-    {"t0_kmh", "km/h", "time zero delta-V", 0.1f, 5.0f, 2, false, true, NULL, 0,
-     NULL, NULL, DV(t0_kmh)},
-    {"t0_window_ms", "ms", "t0 and end window (Part 563: 20)", 5.0f, 100.0f, 0, false, true,
-     NULL, 0, NULL, NULL, DV(t0_window_ms)},
-    {"end_kmh", "km/h", "end of event delta-V", 0.1f, 5.0f, 2, false, true,
-     NULL, 0, NULL, NULL, DV(end_kmh)},
-    {"max_event_ms", "ms", "longest event", 100.0f, 1000.0f, 0, false, true, NULL,
-     0, NULL, NULL, DV(max_event_ms)},
-    {"multi_event_s", "s", "one crash within this", 0.5f, 60.0f, 1, false, true, NULL, 0,
-     NULL, NULL, DV(multi_event_s)},
-    {"accel_range_g", "g", "accelerometer full scale", 2.0f, 16.0f, 0, true, true, k_accel_g,
-     (uint8_t)(sizeof(k_accel_g) / sizeof(k_accel_g[0])), get_accel_range, set_accel_range, 0},
-    {"gyro_range_dps", "dps", "gyroscope full scale", 250.0f, 2000.0f, 0, true, true, k_gyro_dps,
-     (uint8_t)(sizeof(k_gyro_dps) / sizeof(k_gyro_dps[0])), get_gyro_range, set_gyro_range, 0},
-    {"track_hz", "Hz", "track rate (epoch rate / N)", 0.1f, 200.0f, 2,
-     false, false, NULL, 0, get_track_hz, set_track_hz, 0},
+    {"trigger_kmh", "km/h", "delta-V trigger threshold", 2.0f, 50.0f,
+     NULL, NULL, NULL, 2, false, true, 0, DV(trigger_kmh)},
+    {"trigger_window_ms", "ms", "trigger window (Part 563: 150)", 20.0f, 300.0f,
+     NULL, NULL, NULL, 0, false, true, 0, DV(trigger_window_ms)},
+    {"t0_kmh", "km/h", "time zero delta-V", 0.1f, 5.0f,
+     NULL, NULL, NULL, 2, false, true, 0, DV(t0_kmh)},
+    {"t0_window_ms", "ms", "t0 and end window (Part 563: 20)", 5.0f, 100.0f,
+     NULL, NULL, NULL, 0, false, true, 0, DV(t0_window_ms)},
+    {"end_kmh", "km/h", "end of event delta-V", 0.1f, 5.0f,
+     NULL, NULL, NULL, 2, false, true, 0, DV(end_kmh)},
+    {"max_event_ms", "ms", "longest event", 100.0f, 1000.0f,
+     NULL, NULL, NULL, 0, false, true, 0, DV(max_event_ms)},
+    {"multi_event_s", "s", "one crash within this", 0.5f, 60.0f,
+     NULL, NULL, NULL, 1, false, true, 0, DV(multi_event_s)},
+    {"accel_range_g", "g", "accelerometer full scale", 2.0f, 16.0f,
+     k_accel_g, get_accel_range, set_accel_range, 0, true, true, (uint8_t)(sizeof(k_accel_g) / sizeof(k_accel_g[0])), 0},
+    {"gyro_range_dps", "dps", "gyroscope full scale", 250.0f, 2000.0f,
+     k_gyro_dps, get_gyro_range, set_gyro_range, 0, true, true, (uint8_t)(sizeof(k_gyro_dps) / sizeof(k_gyro_dps[0])), 0},
+    {"track_hz", "Hz", "track rate (epoch rate / N)", 0.1f, 200.0f,
+     NULL, get_track_hz, set_track_hz, 2, false, false, 0, 0},
 };
 
 const console_param_t *console_params(size_t *n)
@@ -259,7 +258,7 @@ int cmd_params_set(console_t *c, int argc, char **argv)
         return IBB_EINVAL;
     }
     if (p->needs_auth && !c->authed) {
-        return con_err(c, "params set %s: needs authentication: run auth first (help auth)", p->name);
+        return con_err(c, "'%s%s' needs authentication: run auth first (help auth)", "params set ", p->name);
     }
     float v;
     const int rc = console_parse_float(argv[1], &v);
