@@ -40,9 +40,7 @@ void detector_config_default(detector_config_t *c, float epoch_hz)
     c->deltav.baseline_tau_s = 0.5f;
     c->deltav.trigger_kmh = 4.5f;    /* low-speed setting: 5 km/h less a 10 % scale-factor margin */
     c->tier_kmh = 8.0f;              /* Part 563 */
-    if (IBB_DETECTOR_PAPER) {
-        paper_config_default(&c->paper, epoch_hz); /* (unused where the rule is not built in) */
-    }
+    paper_config_default(&c->paper, epoch_hz);
     c->freefall_mps2 = 3.0f;
     c->freefall_ms = 60.0f;
     c->veto_s = 1.0f;
