@@ -63,11 +63,6 @@ if(IBB_TARGET STREQUAL "stm32f303" OR IBB_TARGET STREQUAL "qemu-m4")
   set(IBB_ARM_SIZE_FLAGS_LIB -fno-thread-jumps -fno-tree-dominator-opts)
   option(IBB_LTO "Link-time optimisation of the ARM images" ON)
   add_compile_options(-fno-math-errno -g ${IBB_ARM_SIZE_FLAGS})
-  # The collision detector's paper rule (DETECTOR_PAPER) is not in the ARM images: the board runs
-  # the delta-V rule (ibb_app_config_default; no console parameter selects the mode) and the QEMU
-  # image replays with it; ibb-sim and the Linux board keep both rules. -504 B of flash (97,704 ->
-  # 97,200 B, 2026-12-14). detector_init refuses DETECTOR_PAPER with IBB_ENOTSUP in these images.
-  add_compile_definitions(IBB_DETECTOR_PAPER=0)
   add_link_options(${IBB_ARM_SIZE_FLAGS})
   if(IBB_LTO)
     # one LTO partition: the whole program optimised as one unit (-120 B of flash, 2026-12-14)

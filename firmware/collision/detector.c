@@ -5,13 +5,6 @@
 
 #include "hal/err.h"
 
-/* IBB_DETECTOR_PAPER 0 (the ARM images, cmake/flags.cmake): the image carries the delta-V rule only,
- * the one the board runs (its configuration is ibb_app_config_default's, nothing selects another),
- * and detector_init refuses DETECTOR_PAPER (IBB_ENOTSUP); the host and Linux builds have both. */
-#ifndef IBB_DETECTOR_PAPER
-#define IBB_DETECTOR_PAPER 1
-#endif
-
 const char *detector_mode_str(detector_mode_t m)
 {
     return m == DETECTOR_PAPER ? "paper" : "delta_v";
@@ -52,9 +45,6 @@ int detector_init(detector_t *d, const detector_config_t *c, deltav_t *engine)
         !(c->freefall_ms >= 0.0f) || !(c->veto_s >= 0.0f) || !(c->freefall_mps2 >= 0.0f)) {
         return IBB_EINVAL;
     }
-    if (!IBB_DETECTOR_PAPER && c->mode == DETECTOR_PAPER) {
-        return IBB_ENOTSUP;
-    }
     memset(d, 0, sizeof(*d));
     d->cfg = *c;
     const deltav_config_t dc = c->deltav;
@@ -63,11 +53,9 @@ int detector_init(detector_t *d, const detector_config_t *c, deltav_t *engine)
     if (rc != IBB_OK) {
         return rc;
     }
-    if (IBB_DETECTOR_PAPER) {
-        rc = paper_init(&d->paper, &c->paper);
-        if (rc != IBB_OK) {
-            return rc;
-        }
+    rc = paper_init(&d->paper, &c->paper);
+    if (rc != IBB_OK) {
+        return rc;
     }
     d->ff_n = (uint32_t)(c->freefall_ms * 1e-3f * dc.epoch_hz + 0.5f);
     d->veto_n = (uint32_t)(c->veto_s * dc.epoch_hz + 0.5f);
@@ -127,11 +115,10 @@ int detector_update(detector_t *d, const detector_input_t *in, detector_status_t
     st->measuring = d->dv->phase != DELTAV_IDLE;
 
     uint64_t step1_us = 0;
-    const int paper_hit = IBB_DETECTOR_PAPER ? paper_update(&d->paper, in->t_us, in->lin_acc_mps2, in->yaw_rate_rads,
-                                                            in->speed_mps, &step1_us)
-                                             : 0;
+    const int paper_hit = paper_update(&d->paper, in->t_us, in->lin_acc_mps2, in->yaw_rate_rads, in->speed_mps,
+                                       &step1_us);
 
-    if (IBB_DETECTOR_PAPER && d->cfg.mode == DETECTOR_PAPER) {
+    if (d->cfg.mode == DETECTOR_PAPER) {
         /* step1_us is set only when step 1 starts (armed, or confirmed on the same epoch) */
         st->t0_now = d->paper.step1_us == in->t_us && (d->paper.armed_left > 0u || paper_hit == 1);
         if (paper_hit != 1) {

@@ -14,9 +14,7 @@
  *         trigger for veto_s (a dropped unit hits the floor with a real, one-sided delta-V);
  *       - clipped samples enter with their clipped value (a lower bound of the delta-V) and are
  *         counted in the event.
- *   DETECTOR_PAPER: the paper's rule as written (paper.h). Not in the ARM images (IBB_DETECTOR_PAPER
- *     0, cmake/flags.cmake: the board runs the delta-V rule and nothing selects another there);
- *     detector_init refuses it with IBB_ENOTSUP in them.
+ *   DETECTOR_PAPER: the paper's rule as written (paper.h).
  *
  * The delta-V engine always runs (it measures the pulse for the record in both modes). Latency:
  * the decision is taken on the epoch the threshold is crossed; nothing here waits for the
