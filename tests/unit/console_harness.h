@@ -12,6 +12,7 @@
 extern "C" {
 #include "app/app.h"
 #include "console/console.h"
+#include "console/console_int.h"
 #include "console/sha256.h"
 #include "hal_host/host_board.h"
 }
@@ -33,6 +34,15 @@ struct ConsoleRig {
     int reboots = 0;
     uint32_t lockout_ms = 0;
     uint8_t rnd = 0;
+
+    // The calibration session and its flash save have one owner device-wide (the console scratch
+    // is shared); a rig destroyed while its console owns one must not leave the next test's
+    // console "busy" (calib_mag_test run as one process failed so).
+    ~ConsoleRig()
+    {
+        if (g_console_cal_owner == &app.console) g_console_cal_owner = nullptr;
+        if (g_console_save_owner == &app.console) g_console_save_owner = nullptr;
+    }
 
     static int u_read(void *ctx, uint8_t *buf, size_t max)
     {
