@@ -43,10 +43,10 @@
 
 #define GATE_TYPES (UBLOX_S_GGA | UBLOX_S_RMC | UBLOX_S_VTG | UBLOX_S_GST)
 #define POLL_MAX_BYTES 2048u   /* bound on the bytes drained per poll (115200 baud: ~58 per 5 ms) */
-#define BAUD_SETTLE_US 100000u
+#define BAUD_SETTLE_US 100000u /* after CFG-PRT at the old baud: its 28 bytes take 29 ms at 9600 */
 #define UBLOX_BURST_MIN_BYTES 32u      /* a burst shorter than this does not teach the byte time */
 #define UBLOX_BURST_MAX_US 900000u     /* nor one spread over most of a 1 Hz period (a stall) */
-#define UBLOX_BYTE_TIME_GAIN 0.125f    /* byte time average over ~8 epochs */ /* after CFG-PRT at the old baud: its 28 bytes take 29 ms at 9600 */
+#define UBLOX_BYTE_TIME_GAIN 0.125f    /* byte time average over ~8 epochs */
 
 /* ------------------------------------------------------------------ epoch grouping ---- */
 
@@ -115,9 +115,10 @@ static int close_epoch_why(ublox_t *dev, gnss_fix_t *out, bool quiet)
     dev->last_time = f->utc_time;
     dev->have_last = true;
     dev->fixes++;
+    const uint32_t burst_us = burst_estimate_us(dev, f->t_us); /* learns the byte time: every epoch */
     if (out) {
         *out = *f;
-        out->burst_us = burst_estimate_us(dev, f->t_us);
+        out->burst_us = burst_us;
     }
     return 1;
 }
