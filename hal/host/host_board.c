@@ -98,18 +98,24 @@ static void accel_counts(const host_lsm303_model_t *m, int16_t out[3])
     }
 }
 
-/* OUT_X_L_A .. OUT_Z_H_A (0x28..0x2D) of the current sample: X, Y, Z little-endian, or big-endian
- * with BLE (CTRL_REG4_A bit 6). */
-static void accel_out_regs(const host_lsm303_model_t *m, uint8_t out[6])
+/* Three output counts as the six output registers: X, Y, Z little-endian, or big-endian with BLE
+ * (CTRL_REG4 bit 6, the same bit on both parts). */
+static void put_counts(const int16_t cnt[3], uint8_t ctrl4, uint8_t out[6])
 {
-    int16_t cnt[3];
-    accel_counts(m, cnt);
-    const bool ble = (m->accel_regs[A_CTRL4] & 0x40u) != 0;
+    const bool ble = (ctrl4 & 0x40u) != 0;
     for (int i = 0; i < 3; i++) {
         const uint16_t v = (uint16_t)cnt[i];
         out[2 * i + (ble ? 1 : 0)] = (uint8_t)(v & 0xFFu);
         out[2 * i + (ble ? 0 : 1)] = (uint8_t)(v >> 8);
     }
+}
+
+/* OUT_X_L_A .. OUT_Z_H_A (0x28..0x2D) of the current sample. */
+static void accel_out_regs(const host_lsm303_model_t *m, uint8_t out[6])
+{
+    int16_t cnt[3];
+    accel_counts(m, cnt);
+    put_counts(cnt, m->accel_regs[A_CTRL4], out);
 }
 
 /* Any other register (the output registers come from accel_out_regs). */
@@ -318,12 +324,7 @@ static void gyro_out_regs(const host_l3gd20_model_t *g, bool fifo, uint8_t out[6
     int16_t cnt[3];
     if (fifo) memcpy(cnt, g->fifo[0], sizeof cnt);
     else gyro_quantize(g, cnt);
-    const bool ble = (g->regs[G_CTRL4] & 0x40u) != 0;
-    for (int i = 0; i < 3; i++) {
-        const uint16_t v = (uint16_t)cnt[i];
-        out[2 * i + (ble ? 1 : 0)] = (uint8_t)(v & 0xFFu);
-        out[2 * i + (ble ? 0 : 1)] = (uint8_t)(v >> 8);
-    }
+    put_counts(cnt, g->regs[G_CTRL4], out);
 }
 
 /* Any other register (the output registers come from gyro_out_regs). */
