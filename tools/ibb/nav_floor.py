@@ -110,6 +110,13 @@ def discretize(f: np.ndarray, q: np.ndarray, dt: float):
     return phi, 0.5 * (qd + qd.T)
 
 
+def scalar_update(pm: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
+    """Covariance after one scalar measurement with row h and noise variance r (kept symmetric)."""
+    ph = pm @ h
+    pm = pm - np.outer(ph, ph) / (h @ ph + r)
+    return 0.5 * (pm + pm.T)
+
+
 def outage_sigmas(p: dict, speed_mps: float, times_s, nhc_sigma_mps: float | None = 0.01,
                   nhc_hz: float = 10.0) -> dict:
     """{t: (sigma_along_m, sigma_cross_m)} at the given times from an exact state at t = 0.
@@ -134,9 +141,7 @@ def outage_sigmas(p: dict, speed_mps: float, times_s, nhc_sigma_mps: float | Non
                 pm = phi @ pm @ phi.T + qd
                 k += 1
                 if nhc_sigma_mps is not None:
-                    ph_t = pm @ h
-                    pm = pm - np.outer(ph_t, ph_t) / (h @ ph_t + nhc_sigma_mps ** 2)
-                    pm = 0.5 * (pm + pm.T)
+                    pm = scalar_update(pm, h, nhc_sigma_mps ** 2)
             t += step
         out[want] = (math.sqrt(max(pm[IX, IX], 0.0)), math.sqrt(max(pm[IY, IY], 0.0)))
     return out
@@ -250,10 +255,12 @@ def informed_model(p: dict, speed_mps: float, accel_mps2: float, tau_rx_s: float
     return f, q
 
 
-def _scalar_update(pm: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
-    ph = pm @ h
-    pm = pm - np.outer(ph, ph) / (h @ ph + r)
-    return 0.5 * (pm + pm.T)
+def _update(pm: np.ndarray, row: dict, r: float) -> np.ndarray:
+    """scalar_update with the row given as {state name: coefficient} of the informed model."""
+    h = np.zeros(N_INFORMED)
+    for k, c in row.items():
+        h[IN[k]] = c
+    return scalar_update(pm, h, r)
 
 
 INFORMED_P0_SIGMA = {"x": 100.0, "y": 100.0, "h": 100.0, "u": 0.01, "w": 0.01,
@@ -282,7 +289,7 @@ def informed_sigmas(p: dict, t_s, speed_mps, tunnels, windows_s, rx_env: dict | 
     tunnels = sorted((float(a), float(b)) for a, b in tunnels)
     want = sorted((a + d, a, d) for a, b in tunnels for d in windows_s if a + d <= b + 1.0)
     i = IN
-    vrw, arw = random_walks(p)
+    _, arw = random_walks(p)
     pm = np.zeros((N_INFORMED, N_INFORMED))
     p0 = dict(INFORMED_P0_SIGMA, bg=p["gyro_gm_sigma"], bgz=p["gyro_gm_sigma"],
               ax=p["accel_gm_sigma"], az=p["accel_gm_sigma"])
@@ -313,31 +320,19 @@ def informed_sigmas(p: dict, t_s, speed_mps, tunnels, windows_s, rx_env: dict | 
             out.append((a, d, math.sqrt(max(pm[i["x"], i["x"]], 0.0)), math.sqrt(max(pm[i["y"], i["y"]], 0.0))))
             wi += 1
         if v[k] < STOP_MPS:
-            for kk, r in (("u", nhc_sigma_mps), ("w", nhc_sigma_mps)):
-                h = np.zeros(N_INFORMED)
-                h[i[kk]] = 1.0
-                pm = _scalar_update(pm, h, r * r)
+            for kk in ("u", "w"):
+                pm = _update(pm, {kk: 1.0}, nhc_sigma_mps ** 2)
             for kk in ("bg", "bgz"):     # zero rate: the gyro reads its bias (averaged over dt)
-                h = np.zeros(N_INFORMED)
-                h[i[kk]] = 1.0
-                pm = _scalar_update(pm, h, arw * arw / dt)
+                pm = _update(pm, {kk: 1.0}, arw * arw / dt)
         else:
-            h = np.zeros(N_INFORMED)
-            h[i["w"]], h[i["th"]] = 1.0, -v[k]
-            pm = _scalar_update(pm, h, nhc_sigma_mps ** 2)
+            pm = _update(pm, {"w": 1.0, "th": -v[k]}, nhc_sigma_mps ** 2)
         if k % steps_per_fix == 0:
             sig = a_s * sig + (1.0 - a_s) * np.array([env["sig_h"], env["sig_v"]])
             if not in_tunnel and t - last_out >= reacq:
                 wh = op["white"]
                 for pos, e, s in (("x", "ex", sig[0]), ("y", "ey", sig[0]), ("h", "eh", sig[1])):
-                    h = np.zeros(N_INFORMED)
-                    h[i[pos]], h[i[e]] = 1.0, s
-                    pm = _scalar_update(pm, h, wh * wh)
-                h = np.zeros(N_INFORMED)
-                h[i["u"]] = 1.0
-                pm = _scalar_update(pm, h, op["vel"] ** 2)
+                    pm = _update(pm, {pos: 1.0, e: s}, wh * wh)
+                pm = _update(pm, {"u": 1.0}, op["vel"] ** 2)
                 if v[k] >= STOP_MPS:
-                    h = np.zeros(N_INFORMED)
-                    h[i["psi"]] = v[k]
-                    pm = _scalar_update(pm, h, op["vel"] ** 2)
+                    pm = _update(pm, {"psi": v[k]}, op["vel"] ** 2)
     return out
